@@ -1,0 +1,94 @@
+# totp_ros: developer entry points. See README.md.
+#
+#   make setup   .venv/ + pinned Python deps + interface package + this package (idempotent)
+#   make test    setup if needed, then the whole pytest suite
+#   make demo    (not there yet: delivered with the node)
+#   make bench   (not there yet)
+#
+# Every setup step leaves a stamp in .venv/.stamps/, keyed (by make's file dependencies) on
+# the files that define it; a second `make setup` with nothing changed does nothing. Removing
+# .venv/ removes the stamps with it, so the next setup starts over.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -c
+
+PYTHON3 ?= python3
+VENV    := .venv
+PY      := $(VENV)/bin/python
+STAMPS  := $(VENV)/.stamps
+BUILD   := build
+IFACE_BUILD := $(BUILD)/interfaces
+REPO    := $(abspath .)
+
+IFACE_SOURCES := interfaces/CMakeLists.txt interfaces/package.xml $(wildcard interfaces/srv/*.srv) \
+                 cmake/venv_foreign_python_include.cmake
+
+.PHONY: setup test demo bench clean
+.DELETE_ON_ERROR:
+
+setup: $(STAMPS)/package
+
+# 1. the virtual environment
+$(STAMPS)/venv:
+	@mkdir -p $(BUILD)
+	@echo "setup: creating $(VENV)/ with $(PYTHON3)"
+	@$(PYTHON3) -m venv $(VENV) || { echo "setup: creating the virtual environment $(VENV)/ failed"; exit 1; }
+	@mkdir -p $(STAMPS) && touch $@
+
+# 2. pinned Python dependencies (ROS 2 Jazzy wheels, Pinocchio, numpy, ...)
+$(STAMPS)/requirements: requirements.txt $(STAMPS)/venv
+	@mkdir -p $(BUILD)
+	@echo "setup: installing requirements.txt into $(VENV)/ (log: $(BUILD)/pip.log)"
+	@$(PY) -m pip install --disable-pip-version-check -r requirements.txt > $(BUILD)/pip.log 2>&1 \
+	  || { tail -n 20 $(BUILD)/pip.log; echo "setup: installing requirements.txt failed, see $(BUILD)/pip.log"; exit 1; }
+	@touch $@
+
+# 3. the interface package, plain cmake against the venv as a ROS prefix, installed into it.
+#    AMENT_PREFIX_PATH must name the venv during configure (else rosidl finds no typesupport).
+#    cmake/venv_foreign_python_include.cmake maps the foreign /opt/python/cp311-cp311 include
+#    dirs that the message wheels' exported targets name onto this venv's Python (see there).
+$(STAMPS)/interfaces: $(IFACE_SOURCES) $(STAMPS)/requirements
+	@mkdir -p $(IFACE_BUILD)
+	@echo "setup: building totp_ros_interfaces (log: $(IFACE_BUILD)/cmake.log)"
+	@{ AMENT_PREFIX_PATH=$(REPO)/$(VENV) CMAKE_PREFIX_PATH=$(REPO)/$(VENV) \
+	   cmake -S interfaces -B $(IFACE_BUILD) \
+	     -DCMAKE_BUILD_TYPE=Release \
+	     -DBUILD_TESTING=OFF \
+	     -DPython3_EXECUTABLE=$(REPO)/$(PY) \
+	     -DCMAKE_INSTALL_PREFIX=$(REPO)/$(VENV) \
+	     -DCMAKE_PROJECT_INCLUDE=$(REPO)/cmake/venv_foreign_python_include.cmake \
+	   && cmake --build $(IFACE_BUILD) -j 2 \
+	   && cmake --install $(IFACE_BUILD) ; } > $(IFACE_BUILD)/cmake.log 2>&1 \
+	  || { tail -n 30 $(IFACE_BUILD)/cmake.log; echo "setup: building totp_ros_interfaces failed, see $(IFACE_BUILD)/cmake.log"; exit 1; }
+	@$(PY) -c "from totp_ros_interfaces.srv import RetimeTrajectory, CheckTrajectory" \
+	  || { echo "setup: totp_ros_interfaces was built but does not import from $(PY)"; exit 1; }
+	@touch $@
+
+# 4. this package, editable (the code runs from the tree). pip's editable install does not
+#    place data_files, so the ament index marker, package.xml and config/ (a link to the tree)
+#    go into $(VENV)/share by hand: ament_index finds `totp_ros` in the venv prefix as colcon's
+#    --symlink-install would have it.
+$(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/interfaces
+	@echo "setup: installing totp_ros into $(VENV)/ (editable; log: $(BUILD)/pip-package.log)"
+	@$(PY) -m pip install --disable-pip-version-check --no-deps --no-build-isolation -e . > $(BUILD)/pip-package.log 2>&1 \
+	  || { tail -n 20 $(BUILD)/pip-package.log; echo "setup: installing totp_ros (pip install -e .) failed, see $(BUILD)/pip-package.log"; exit 1; }
+	@install -D -m 644 resource/totp_ros $(VENV)/share/ament_index/resource_index/packages/totp_ros
+	@install -D -m 644 package.xml $(VENV)/share/totp_ros/package.xml
+	@ln -sfn $(REPO)/config $(VENV)/share/totp_ros/config
+	@test -x $(VENV)/bin/totp_retimer || { echo "setup: $(VENV)/bin/totp_retimer is missing after installing totp_ros"; exit 1; }
+	@touch $@
+	@echo "setup: done"
+
+test: setup
+	$(PY) -m pytest test/
+
+demo:
+	@echo "make demo: the demo is not there yet (it comes with the node issue)."
+	@exit 1
+
+bench:
+	@echo "make bench: the benchmarks are not there yet."
+	@exit 1
+
+clean:
+	rm -rf $(BUILD) $(VENV)

@@ -1,0 +1,180 @@
+"""Shared pytest fixtures of totp_ros.
+
+ros_env (session, autouse): every test run gets its own ROS 2 graph. It picks a ROS_DOMAIN_ID
+in 1..101 that no other concurrent run of this suite on the machine holds, sets it together
+with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in os.environ of the test process (so rclpy in
+this process and every subprocess that inherits the environment use it), and offers
+`ros_env.env` for subprocesses started with an explicit env= and `ros_env.process(...)`, a
+context manager that starts a helper process and always ends it, with everything it started.
+
+Usage in an integration test:
+
+    def test_node(ros_env):
+        with ros_env.process([sys.executable, '-m', 'totp_ros.node'], ready='...') as proc:
+            ...  # talk to it with rclpy; see test_ros_graph.py for a client in this process
+"""
+
+import contextlib
+import os
+import selectors
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+HELPERS = Path(__file__).resolve().parent / 'helpers'
+
+# ROS 2 on Linux: domain IDs 0..101 are safe with the default port mapping; 0 is everyone's
+# default, so runs of this suite use 1..101.
+DOMAIN_MIN, DOMAIN_MAX = 1, 101
+
+
+def _reserve_domain_id():
+    """Pick a domain ID from the pid and hold it for the whole run.
+
+    The hold is a Linux abstract unix socket (no file anywhere, released by the kernel when
+    this process ends, even on a crash): a second run that starts while this one is alive
+    finds the name taken and moves on to the next ID.
+    """
+    span = DOMAIN_MAX - DOMAIN_MIN + 1
+    start = os.getpid() % span
+    for k in range(span):
+        domain_id = DOMAIN_MIN + (start + k) % span
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        try:
+            sock.bind(f'\0totp_ros.test.ros_domain_id.{domain_id}')
+        except OSError:
+            sock.close()
+            continue
+        return domain_id, sock
+    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_MIN}..{DOMAIN_MAX} is held by another test run')
+
+
+class RosEnv:
+    """The isolated ROS 2 environment of one test run (see the module docstring)."""
+
+    def __init__(self, domain_id):
+        self.domain_id = domain_id
+        self.repo = REPO
+        self.helpers = HELPERS
+
+    @property
+    def env(self):
+        """A copy of os.environ (which carries the isolation variables) for subprocesses."""
+        env = dict(os.environ)
+        env['ROS_DOMAIN_ID'] = str(self.domain_id)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        env['PYTHONUNBUFFERED'] = '1'
+        return env
+
+    @contextlib.contextmanager
+    def process(self, args, ready=None, ready_timeout=30.0, stop_timeout=10.0, **popen_kwargs):
+        """Start `args` in its own process group with this run's environment; end it on exit.
+
+        ready: a string that the process prints on a stdout line once it is up; the context is
+        entered only after that line (a pytest failure with the process output if the process
+        dies first or the line does not come within ready_timeout seconds).
+        On exit: SIGINT to the group, then SIGKILL after stop_timeout; always waited for.
+        """
+        popen_kwargs.setdefault('env', self.env)
+        popen_kwargs.setdefault('cwd', str(REPO))
+        proc = subprocess.Popen(
+            args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, start_new_session=True, **popen_kwargs)
+        proc.output_lines = []
+        try:
+            if ready is not None:
+                self._wait_for_line(proc, ready, ready_timeout)
+            yield proc
+        finally:
+            self._stop(proc, stop_timeout)
+
+    @staticmethod
+    def _wait_for_line(proc, ready, timeout):
+        deadline = time.monotonic() + timeout
+        with selectors.DefaultSelector() as sel:
+            sel.register(proc.stdout, selectors.EVENT_READ)
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    pytest.fail(f'{proc.args!r} did not print {ready!r} within {timeout} s; '
+                                f'output so far:\n' + ''.join(proc.output_lines))
+                if not sel.select(timeout=left):
+                    continue
+                line = proc.stdout.readline()
+                if not line:  # EOF: the process has ended
+                    proc.wait(timeout=5)
+                    pytest.fail(f'{proc.args!r} exited with {proc.returncode} before printing '
+                                f'{ready!r}; output:\n' + ''.join(proc.output_lines))
+                proc.output_lines.append(line)
+                if ready in line:
+                    return
+
+    @staticmethod
+    def _stop(proc, timeout):
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                pass
+        # Whatever is left of the group (the process itself, or anything it started) goes.
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        with contextlib.suppress(Exception):
+            rest = proc.stdout.read()
+            if rest:
+                proc.output_lines.append(rest)
+        proc.stdout.close()
+
+
+@pytest.fixture(scope='session', autouse=True)
+def ros_env():
+    """The isolated ROS 2 environment of this test run (a RosEnv)."""
+    domain_id, hold = _reserve_domain_id()
+    names = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY')
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    # Neither of these may widen (or, for the deprecated one, conflict with) the range above.
+    os.environ.pop('ROS_STATIC_PEERS', None)
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    try:
+        yield RosEnv(domain_id)
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+        hold.close()
+
+
+@pytest.fixture
+def rclpy_node(ros_env):
+    """An rclpy node in this test process, in its own rclpy Context (shut down afterwards).
+
+    Yields (node, executor); spin with executor.spin_until_future_complete(future, timeout_sec).
+    """
+    import rclpy
+    import rclpy.signals
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = rclpy.create_node(f'totp_test_client_{os.getpid()}', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
