@@ -1,0 +1,98 @@
+"""Rigid-body dynamics of the retimed joints, from a URDF, with Pinocchio.
+
+The model is reduced: joints that are not retimed are locked at given positions. Arrays use the
+reduced model's joint order (the URDF's order of the retimed joints).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ConfigurationError
+
+
+class RobotDynamics:
+    """Inverse dynamics of a reduced Pinocchio model; efforts in N*m (N)."""
+
+    def __init__(self, model: pin.Model):
+        self.model = model
+        self.data = model.createData()
+        self._pool = pin.ModelPool(model, 1)
+        self.names: tuple[str, ...] = tuple(model.names[1:])
+
+    @classmethod
+    def from_urdf(cls, urdf_xml: str, joints: list[str] | None = None,
+                  locked_positions: list[float] | None = None) -> "RobotDynamics":
+        """Load `urdf_xml`, keep `joints` (default: every movable joint), lock the others.
+
+        `locked_positions` are the locked joints' positions in the URDF's order (default zeros).
+        """
+        try:
+            full = pin.buildModelFromXML(urdf_xml)
+        except (RuntimeError, ValueError) as error:
+            raise ConfigurationError(f"robot_description is not a URDF Pinocchio can load: "
+                                     f"{error}") from None
+        movable = list(full.names[1:])
+        for name in movable:
+            joint = full.joints[full.getJointId(name)]
+            if joint.nq != 1 or joint.nv != 1:
+                if joints is None or name in joints:
+                    raise ConfigurationError(
+                        f"joint {name} has {joint.nq} position coordinates; only revolute and "
+                        "prismatic joints can be retimed (list the others as locked)")
+        keep = movable if joints is None else list(joints)
+        unknown = [name for name in keep if name not in movable]
+        if unknown:
+            raise ConfigurationError(f"joints: {unknown[0]} is not a movable joint of the "
+                                     f"model (movable: {', '.join(movable)})")
+        if len(set(keep)) != len(keep):
+            raise ConfigurationError("joints: a joint is listed twice")
+        locked = [name for name in movable if name not in keep]
+        values = np.zeros(len(locked)) if not locked_positions else np.asarray(
+            locked_positions, dtype=float)
+        if len(values) != len(locked):
+            raise ConfigurationError(
+                f"locked_joint_positions has {len(values)} values for {len(locked)} locked "
+                f"joints ({', '.join(locked)})")
+        if not locked:
+            return cls(full)
+        reference = pin.neutral(full)
+        for name, value in zip(locked, values):
+            reference[full.joints[full.getJointId(name)].idx_q] = value
+        ids = [full.getJointId(name) for name in locked]
+        return cls(pin.buildReducedModel(full, ids, reference))
+
+    @property
+    def dof(self) -> int:
+        return self.model.nv
+
+    @property
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+
+    @property
+    def urdf_velocity_limit(self) -> np.ndarray:
+        return self.model.velocityLimit.copy()
+
+    @property
+    def urdf_effort_limit(self) -> np.ndarray:
+        return self.model.effortLimit.copy()
+
+    def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Rigid-body effort M(q) qdd + C(q, qd) qd + g(q) for K states, arrays (K, n)."""
+        q, qd, qdd = (np.asfortranarray(np.asarray(x, dtype=float).T) for x in (q, qd, qdd))
+        tau = pin.rneaInParallel(1, self._pool, q, qd, qdd)  # (n, K); (n,) when K == 1
+        return np.array(tau).reshape(self.dof, -1).T
+
+    def path_terms(self, dq: np.ndarray, ddq: np.ndarray,
+                   q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """m(s), c(s), g(s) of tau = m sdd + c sd^2 + g along a path, each (K, n).
+
+        From inverse dynamics only: g = rnea(q, 0, 0), m = rnea(q, 0, q') - g,
+        c = rnea(q, q', q'') - g (RNEA is quadratic in velocity and linear in acceleration).
+        """
+        zero = np.zeros_like(q)
+        g = self.rnea(q, zero, zero)
+        m = self.rnea(q, zero, dq) - g
+        c = self.rnea(q, dq, ddq) - g
+        return m, c, g

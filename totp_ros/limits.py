@@ -1,0 +1,175 @@
+"""Per-joint limits and motor model, and their parsing from a MoveIt/ros2_control style mapping.
+
+Units: positions rad (m), velocities rad/s (m/s), accelerations rad/s^2 (m/s^2), efforts N*m (N).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import ConfigurationError
+
+# The keys of a MoveIt / ros2_control joint_limits.yaml entry, and our motor-model extensions.
+LIMIT_KINDS = ("velocity", "acceleration", "deceleration", "effort")
+EXTENSION_KEYS = ("no_load_velocity", "viscous_friction", "coulomb_friction")
+KNOWN_KEYS = frozenset(
+    [f"has_{kind}_limits" for kind in LIMIT_KINDS] + [f"max_{kind}" for kind in LIMIT_KINDS]
+    + list(EXTENSION_KEYS) + ["has_position_limits", "min_position", "max_position",
+                              "has_jerk_limits", "max_jerk"])
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Limits of n joints, arrays (n,); np.inf means no limit of that kind.
+
+    Effort bounds follow the contract's motor model: with k = max_effort / no_load_velocity,
+    the applied effort tau = rnea + viscous_friction * qd + coulomb_friction * sign(qd) must keep
+    |tau + k * qd| <= max_effort (upper bound max_effort * (1 - qd / no_load_velocity), lower
+    bound -max_effort * (1 + qd / no_load_velocity)).
+    """
+
+    names: tuple[str, ...]
+    position_lower: np.ndarray
+    position_upper: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    deceleration: np.ndarray
+    effort: np.ndarray
+    no_load_velocity: np.ndarray
+    viscous_friction: np.ndarray
+    coulomb_friction: np.ndarray
+
+    @property
+    def dof(self) -> int:
+        return len(self.names)
+
+    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0,
+               effort: float = 1.0) -> "JointLimits":
+        """These limits with each kind multiplied by its factor in (0, 1]."""
+        for name, factor in (("velocity", velocity), ("acceleration", acceleration),
+                             ("effort", effort)):
+            if not 0.0 < factor <= 1.0:
+                raise ConfigurationError(
+                    f"{name}_scaling_factor must be in (0, 1], got {factor}")
+        return replace(self, velocity=self.velocity * velocity,
+                       acceleration=self.acceleration * acceleration,
+                       deceleration=self.deceleration * acceleration,
+                       effort=self.effort * effort)
+
+    def back_emf_gain(self) -> np.ndarray:
+        """k = max_effort / no_load_velocity (N*m*s/rad), 0 where there is no torque-speed line."""
+        with np.errstate(invalid="ignore"):
+            k = self.effort / self.no_load_velocity
+        return np.where(np.isfinite(k), k, 0.0)
+
+    def friction(self, qd: np.ndarray) -> np.ndarray:
+        """Joint friction effort (..., n) at joint velocity qd (..., n)."""
+        return self.viscous_friction * qd + self.coulomb_friction * np.sign(qd)
+
+    def effort_ratio(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """|tau + k qd| / max_effort (..., n): 1 on the speed-dependent effort bound."""
+        return np.abs(tau + self.back_emf_gain() * qd) / self.effort
+
+    def acceleration_ratio(self, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """|qdd| over the acceleration limit, or the deceleration limit where |qd| shrinks.
+
+        At qd == 0 the motion is between accelerating and decelerating, and the looser of the
+        two limits applies.
+        """
+        slowing = qd * qdd < 0
+        at_rest = qd == 0
+        limit = np.where(slowing, self.deceleration, self.acceleration)
+        limit = np.where(at_rest, np.maximum(self.deceleration, self.acceleration), limit)
+        return np.abs(qdd) / limit
+
+
+def parse_joint_limits(
+    names: list[str],
+    urdf_velocity: np.ndarray,
+    urdf_effort: np.ndarray,
+    position_lower: np.ndarray,
+    position_upper: np.ndarray,
+    overrides: Mapping[str, Mapping[str, Any]],
+    use_dynamics: bool = True,
+) -> JointLimits:
+    """JointLimits from URDF defaults and a `joint_limits` mapping {joint: {key: value}}.
+
+    Follows MoveIt's joint_limits.yaml: `has_X: false` means no limit whatever `max_X` says;
+    `has_X: true` needs `max_X`; `max_X` without `has_X` is an error. URDF velocity and effort
+    are the defaults (a URDF value <= 0 means none given). Deceleration defaults to acceleration.
+    Raises ConfigurationError naming the key.
+    """
+    unknown = sorted(set(overrides) - set(names))
+    if unknown:
+        raise ConfigurationError(
+            f"joint_limits.{unknown[0]}: no such retimed joint (retimed: {', '.join(names)})")
+    n = len(names)
+    values = {kind: np.full(n, np.inf) for kind in LIMIT_KINDS}
+    values["velocity"] = np.where(urdf_velocity > 0, urdf_velocity, np.inf)
+    values["effort"] = np.where(urdf_effort > 0, urdf_effort, np.inf)
+    extension = {"no_load_velocity": np.full(n, np.inf), "viscous_friction": np.zeros(n),
+                 "coulomb_friction": np.zeros(n)}
+    has_deceleration = np.zeros(n, dtype=bool)
+    for j, name in enumerate(names):
+        entry = overrides.get(name, {})
+        bad = sorted(set(entry) - KNOWN_KEYS)
+        if bad:
+            raise ConfigurationError(f"joint_limits.{name}.{bad[0]}: unknown key "
+                                     f"(known: {', '.join(sorted(KNOWN_KEYS))})")
+        for kind in LIMIT_KINDS:
+            limit = _limit_from_entry(name, kind, entry)
+            if limit is not None:
+                values[kind][j] = limit
+                has_deceleration[j] |= kind == "deceleration"
+        for key in EXTENSION_KEYS:
+            if key in entry:
+                extension[key][j] = _number(name, key, entry[key],
+                                            positive=key == "no_load_velocity")
+    values["deceleration"] = np.where(has_deceleration, values["deceleration"],
+                                      values["acceleration"])
+    if not use_dynamics:
+        values["effort"] = np.full(n, np.inf)
+    unbounded = np.flatnonzero(~np.isfinite(values["acceleration"]) & ~np.isfinite(values["effort"]))
+    if len(unbounded):
+        name = names[unbounded[0]]
+        raise ConfigurationError(
+            f"joint {name}: nothing bounds its acceleration, so its time-optimal motion is not "
+            f"defined: set joint_limits.{name}.has_acceleration_limits and max_acceleration"
+            + ("" if use_dynamics else ", or enable use_dynamics with an effort limit"))
+    return JointLimits(tuple(names), np.asarray(position_lower, float),
+                       np.asarray(position_upper, float), values["velocity"],
+                       values["acceleration"], values["deceleration"], values["effort"],
+                       **extension)
+
+
+def _limit_from_entry(name: str, kind: str, entry: Mapping[str, Any]) -> float | None:
+    """The limit that `entry` sets for `kind`: a number, np.inf for 'none', None for 'default'."""
+    has_key, max_key = f"has_{kind}_limits", f"max_{kind}"
+    if has_key not in entry:
+        if max_key in entry:
+            raise ConfigurationError(
+                f"joint_limits.{name}.{max_key} is given without joint_limits.{name}.{has_key}")
+        return None
+    flag = entry[has_key]
+    if not isinstance(flag, bool):
+        raise ConfigurationError(f"joint_limits.{name}.{has_key} must be true or false, "
+                                 f"got {flag!r}")
+    if not flag:
+        return np.inf
+    if max_key not in entry:
+        raise ConfigurationError(
+            f"joint_limits.{name}.{has_key} is true but joint_limits.{name}.{max_key} is missing")
+    return _number(name, max_key, entry[max_key], positive=True)
+
+
+def _number(name: str, key: str, value: Any, positive: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigurationError(f"joint_limits.{name}.{key} must be a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (positive and value == 0):
+        need = "> 0" if positive else ">= 0"
+        raise ConfigurationError(f"joint_limits.{name}.{key} must be finite and {need}, "
+                                 f"got {value}")
+    return value

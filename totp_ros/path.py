@@ -1,0 +1,161 @@
+"""The geometric path theta(s), s in [0, 1]: a C2 cubic spline through the waypoints."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .errors import RetimingError
+
+# Waypoints closer than this (max over joints, rad or m) are one waypoint: far below any joint
+# encoder's resolution, far above the rounding noise of a waypoint that was copied or converted.
+MERGE_TOLERANCE = 1e-9
+
+# Rounds of midpoint insertion tried by `refine_overshoot` before giving up; each round halves the
+# chord between the offending waypoints, so 12 rounds bring the spline within 2^-12 of the chord.
+MAX_REFINE_ROUNDS = 12
+
+
+@dataclass(frozen=True)
+class Path:
+    """theta(s) for s in [0, 1]; positions in rad (or m for prismatic joints).
+
+    Knots are placed by chord length (cumulative joint-space distance between waypoints,
+    normalised to 1): the path speed |theta'(s)| is then close to constant, so a grid uniform in s
+    spreads evenly over the motion, and uneven waypoint spacing does not make the spline overshoot
+    the way uniform knots do. The spline is scipy's not-a-knot cubic: C2, through every waypoint,
+    a straight line for two waypoints (the same spline toppra's SplineInterpolator builds).
+    """
+
+    knots: np.ndarray  # (M,) s of each kept waypoint, 0 ... 1
+    waypoints: np.ndarray  # (M, n) the kept waypoints
+    source_index: np.ndarray  # (M,) caller's index of each knot's waypoint; -1 if inserted
+    spline: CubicSpline
+
+    @property
+    def dof(self) -> int:
+        return self.waypoints.shape[1]
+
+    def derivatives(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """theta, theta', theta'' at s (K,), each (K, n); units rad, rad, rad."""
+        return self.spline(s), self.spline(s, 1), self.spline(s, 2)
+
+
+def build_path(
+    waypoints: np.ndarray,
+    joint_names: list[str],
+    position_lower: np.ndarray | None = None,
+    position_upper: np.ndarray | None = None,
+    refine_overshoot: bool = False,
+) -> Path:
+    """A Path through `waypoints` (N, n), validated against the position limits (n,).
+
+    Raises RetimingError naming the waypoint and joint for non-finite values, wrong lengths,
+    waypoints outside the limits, fewer than two distinct waypoints, and a spline that leaves the
+    position limits between waypoints. With `refine_overshoot`, the latter is cured instead by
+    inserting points on the straight chord between the two offending waypoints (the path still
+    passes through every given waypoint, and hugs the chord more tightly there).
+    """
+    points = _validated(waypoints, joint_names, position_lower, position_upper)
+    keep = _distinct(points)
+    points, source = points[keep], np.flatnonzero(keep)
+    if len(points) < 2:
+        raise RetimingError(
+            f"all {len(keep)} waypoints are equal within {MERGE_TOLERANCE:g} rad: "
+            "there is no motion to retime")
+    for _ in range(MAX_REFINE_ROUNDS + 1):
+        path = _spline(points, source)
+        breach = _overshoot(path, joint_names, position_lower, position_upper)
+        if breach is None:
+            return path
+        if not refine_overshoot:
+            raise RetimingError(breach[1] + ": move those waypoints away from the limit, add a "
+                                "waypoint between them, or enable refine_overshoot")
+        points, source = _insert_midpoint(points, source, breach[0])
+    raise RetimingError(breach[1] + f" even after {MAX_REFINE_ROUNDS} refinements")
+
+
+def _validated(waypoints, joint_names, lower, upper) -> np.ndarray:
+    rows = list(waypoints)
+    n = len(joint_names)
+    if len(rows) < 2:
+        raise RetimingError(f"a path needs at least 2 waypoints, got {len(rows)}")
+    for k, row in enumerate(rows):
+        if len(row) != n:
+            raise RetimingError(
+                f"waypoint {k} has {len(row)} positions, expected {n} ({', '.join(joint_names)})")
+    points = np.asarray(rows, dtype=float)
+    bad = ~np.isfinite(points)
+    if bad.any():
+        k, j = np.argwhere(bad)[0]
+        raise RetimingError(f"waypoint {k}, joint {joint_names[j]}: position {points[k, j]} "
+                            "is not a finite number")
+    for bound, side, outside in ((lower, "lower", np.less), (upper, "upper", np.greater)):
+        if bound is None:
+            continue
+        hits = np.argwhere(outside(points, bound))
+        if len(hits):
+            k, j = hits[0]
+            raise RetimingError(
+                f"waypoint {k}, joint {joint_names[j]}: position {points[k, j]:.6g} is beyond "
+                f"the {side} position limit {bound[j]:.6g}")
+    return points
+
+
+def _distinct(points: np.ndarray) -> np.ndarray:
+    """Mask of waypoints that differ from the previous kept one by more than MERGE_TOLERANCE."""
+    keep = np.ones(len(points), dtype=bool)
+    last = points[0]
+    for k in range(1, len(points)):
+        if np.max(np.abs(points[k] - last)) <= MERGE_TOLERANCE:
+            keep[k] = False
+        else:
+            last = points[k]
+    return keep
+
+
+def _spline(points: np.ndarray, source: np.ndarray) -> Path:
+    chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    knots = np.concatenate(([0.0], np.cumsum(chord))) / chord.sum()
+    knots[-1] = 1.0
+    return Path(knots, points, source, CubicSpline(knots, points, axis=0, bc_type="not-a-knot"))
+
+
+def _overshoot(path: Path, names, lower, upper) -> tuple[int, str] | None:
+    """The first knot interval where the spline leaves the limits, with a message; else None."""
+    if lower is None and upper is None:
+        return None
+    lo = np.full(path.dof, -np.inf) if lower is None else lower
+    hi = np.full(path.dof, np.inf) if upper is None else upper
+    c = path.spline.c  # (4, M-1, n): cubic coefficients per interval, highest power first
+    h = np.diff(path.knots)
+    for k in range(len(h)):
+        for j in range(path.dof):
+            a3, a2, a1, a0 = c[:, k, j]
+            roots = np.roots([3 * a3, 2 * a2, a1]) if (a3 or a2) else np.array([])
+            # np.roots gives a real double root a rounding-size imaginary part; extrema of a
+            # real cubic are real, so anything below 1e-12 (in units of s) is taken as real.
+            ts = [r.real for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < h[k]]
+            for t in ts:
+                value = ((a3 * t + a2) * t + a1) * t + a0
+                if value < lo[j] or value > hi[j]:
+                    side, bound = ("lower", lo[j]) if value < lo[j] else ("upper", hi[j])
+                    before, after = _given_neighbours(path.source_index, k)
+                    return k, (
+                        f"the interpolated path leaves the {side} position limit of joint "
+                        f"{names[j]} between waypoints {before} and {after} (reaches "
+                        f"{value:.6g}, limit {bound:.6g}, at s={path.knots[k] + t:.4f})")
+    return None
+
+
+def _given_neighbours(source: np.ndarray, k: int) -> tuple[int, int]:
+    """Indices of the caller's waypoints around knot interval k (inserted points are -1)."""
+    given = source >= 0
+    return source[: k + 1][given[: k + 1]][-1], source[k + 1:][given[k + 1:]][0]
+
+
+def _insert_midpoint(points, source, k):
+    """Insert the chord midpoint of interval k; it has no caller index (-1)."""
+    mid = 0.5 * (points[k] + points[k + 1])
+    return np.insert(points, k + 1, mid, axis=0), np.insert(source, k + 1, -1)

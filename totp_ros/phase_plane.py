@@ -1,0 +1,406 @@
+"""Time-optimal time scaling along a path by integration in the phase plane (Modern Robotics 9.4).
+
+The state is x = sd^2 on a grid s_0 < ... < s_{N-1}. On segment i the path acceleration
+sdd = u_i is constant, so x is linear in s there: x_{i+1} = x_i + 2 ds_i u_i exactly, and the
+segment takes 2 ds_i / (sd_i + sd_{i+1}) seconds. A segment is admissible when every row of
+`constraints.Rows` holds at both of its ends with its own u_i: limits are met at both sides of a
+grid point, so a sample anywhere in between is off by no more than the rows' curvature over one
+segment (second order in ds), not by the jump in sdd at a switch.
+
+The three steps of the notes, on that grid:
+1. The maximum velocity curve (MVC): at each s the largest x with a nonempty [L, U] cone, from the
+   crossings of the rows (closed form, the sd terms included), its velocity-limit part apart.
+2. Backward integration of the maximum deceleration from the end. Wherever that integral meets the
+   MVC, integration restarts from the MVC: the result is the lower envelope of the deceleration
+   curves from every switch point, i.e. the largest x from which the end is still reachable
+   (TOPP-RA's controllable set). Switch points of every kind are not searched for: tangent,
+   discontinuous and zero-inertia points, and the arcs that slide along the velocity-limit curve,
+   are where this envelope leaves the MVC, and fall out of exact per-segment bounds.
+3. Forward integration of the maximum acceleration from the start, clipped by that envelope: the
+   time-optimal profile, bang-bang between the two.
+
+Rows with a term in sd (motor torque-speed line, viscous friction) are not linear in x. They are
+solved exactly by iteration: each round replaces sd = sqrt(x) by its tangent at the previous
+round's profile (exact there), until the profile stops moving.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .constraints import Rows
+from .errors import RetimingError
+
+# Relative size of x (sd^2) below which two values are the same: float64 rounding in the
+# per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
+X_RELATIVE_TOLERANCE = 1e-9
+
+# Inconsistency (relative to the largest x) below which the two passes accept a step as
+# admissible. A per-segment bound divides by alpha, so the 1e-9 rounding above grows by
+# |beta / alpha| (~1e2 on the robots tested, more near zero-inertia points); 1e-6 covers that
+# while anything real, a limit violated by 0.0001 %, is still refused. The independent check of
+# the output stays the judge.
+INCONSISTENCY_TOLERANCE = 1e-6
+
+# Linearisation rounds for rows with an sd term. The tangent of sqrt is exact to first order, so
+# rounds converge quadratically; 30 is far beyond what any test path needed (4 to 8).
+MAX_LINEARISATION_ROUNDS = 30
+LINEARISATION_TOLERANCE = 1e-10  # relative change of x between rounds that counts as converged
+
+# A contact with the MVC closer than this fraction is a switch point: the discrete profile runs
+# below the exact MVC by O(ds^2) at a tangent point, well under 1e-3 on any grid we build.
+CONTACT_FRACTION = 1e-3
+
+
+@dataclass(frozen=True)
+class SwitchPoint:
+    """Where the optimal profile touches the MVC: s, sd (1/s), kind, and the binding limit.
+
+    Kinds: 'velocity_limit' (on the velocity-limit curve), 'zero_inertia' (a binding row's
+    coefficient of sdd changes sign there), 'discontinuous' (the MVC jumps or kinks), 'tangent'.
+    """
+
+    s: float
+    sd: float
+    kind: str
+    limit: str
+
+
+@dataclass(frozen=True)
+class Profile:
+    """The time-optimal time scaling on the grid; arrays (N,) unless noted."""
+
+    s: np.ndarray
+    x: np.ndarray  # sd^2, 1/s^2
+    t: np.ndarray  # s, time at each grid point
+    sdd: np.ndarray  # (N-1,) 1/s^2, constant on each segment
+    mvc: np.ndarray  # largest admissible x at each grid point (inf: unbounded)
+    mvc_velocity: np.ndarray  # the part of the MVC from the joint velocity limits
+    controllable: np.ndarray  # the backward deceleration envelope: largest x that can still stop
+    switch_points: list[SwitchPoint] = field(default_factory=list)
+
+    @property
+    def sd(self) -> np.ndarray:
+        return np.sqrt(self.x)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
+          where: "callable | None" = None) -> Profile:
+    """The time-optimal profile along grid `s` (N,) under `rows` on that grid.
+
+    sd_start, sd_end: path velocity ds/dt (1/s) at s[0] and s[-1]. `where(s)` describes a
+    path position in words for error messages (e.g. 'between waypoints 2 and 3').
+    Raises RetimingError saying where along the path, which joint and which limit.
+    """
+    where = where or (lambda value: f"at s={value:.4f}")
+    mvc, mvc_velocity, mvc_rows = max_velocity_curve(rows)
+    _require_motion_possible(s, rows, mvc, mvc_rows, where)
+    x_start, x_end = sd_start ** 2, sd_end ** 2
+    for value, name, i in ((x_start, "start", 0), (x_end, "end", -1)):
+        if value > mvc[i] * (1 + X_RELATIVE_TOLERANCE):
+            raise RetimingError(
+                f"the {name} path velocity sd={np.sqrt(value):.6g} 1/s is above the largest "
+                f"the limits allow there, sd={np.sqrt(mvc[i]):.6g} 1/s "
+                f"(bound by {_pair_label(rows, mvc_rows[i])})")
+    scale = float(np.max(np.where(np.isfinite(mvc), mvc, 0.0), initial=0.0)) or 1.0
+    has_sd_terms = bool(np.any(rows.d))
+    x_lin = np.where(np.isfinite(mvc), mvc, scale)
+    for _ in range(MAX_LINEARISATION_ROUNDS):
+        segments = _Segments(s, _linearised(rows, x_lin, scale))
+        controllable = segments.backward(x_end, scale, where, rows)
+        x = segments.forward(x_start, x_end, controllable, scale, where)
+        if not has_sd_terms or np.max(np.abs(x - x_lin)) <= LINEARISATION_TOLERANCE * scale:
+            break
+        x_lin = x
+    x = np.minimum(x, mvc)  # rounding only: x <= mvc holds to X_RELATIVE_TOLERANCE by design
+    t = _times(s, x, where)
+    sdd = np.diff(x) / (2 * np.diff(s))
+    switches = switch_points(s, x, mvc, mvc_velocity, mvc_rows, rows)
+    return Profile(s, x, t, sdd, mvc, mvc_velocity, controllable, switches)
+
+
+# ----------------------------------------------------------------------------------------------
+# 1. The maximum velocity curve
+
+
+def _one_sided(rows: Rows) -> tuple[np.ndarray, ...]:
+    """Rows as A sdd + B x + D sd <= H, (K, R1): each two-sided row twice; infinite sides dropped.
+
+    Also returns the index of the Rows column each one-sided row came from.
+    """
+    A = np.hstack([rows.a, -rows.a])
+    B = np.hstack([rows.b, -rows.b])
+    D = np.hstack([rows.d, -rows.d])
+    H = np.hstack([rows.hi - rows.c, rows.c - rows.lo])
+    keep = np.all(np.isfinite(H), axis=0)
+    source = np.tile(np.arange(rows.a.shape[1]), 2)
+    return A[:, keep], B[:, keep], D[:, keep], H[:, keep], source[keep]
+
+
+def max_velocity_curve(rows: Rows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """MVC: the largest x (K,) at each grid point with L(x) <= U(x), exact for the sd terms.
+
+    Returns (mvc, mvc from the velocity rows alone, (K, 2) Rows columns of the binding pair).
+    A row pair (k with A_k <= 0 bounding sdd from below, m with A_m > 0 from above) stays
+    consistent while F(y) = A_m (H_k - B_k y^2 - D_k y) - A_k (H_m - B_m y^2 - D_m y) >= 0,
+    y = sd; the MVC is the first positive root of F over all pairs. Rows with A = 0 pair with a
+    virtual row sdd <= +inf, giving F = H_k - B_k y^2 - D_k y. F(0) < 0 means no motion even at
+    rest; the MVC is 0 there.
+    """
+    A, B, D, H, source = _one_sided(rows)
+    lower = A <= 0
+    upper = A > 0
+    Am, Ak = A[:, None, :], A[:, :, None]
+    p = Ak * B[:, None, :] - Am * B[:, :, None]
+    q = Ak * D[:, None, :] - Am * D[:, :, None]
+    r = Am * H[:, :, None] - Ak * H[:, None, :]
+    valid = lower[:, :, None] & upper[:, None, :]
+    y = np.where(valid, _first_positive_root(p, q, r), np.inf)
+    y = np.where(valid & (r < 0), 0.0, y)
+    pure = A == 0
+    y_pure = np.where(pure, _first_positive_root(-B, -D, H), np.inf)
+    y_pure = np.where(pure & (H < 0), 0.0, y_pure)
+    K, R1 = A.shape
+    flat = y.reshape(K, R1 * R1)
+    best_pair = np.argmin(flat, axis=1) if R1 else np.zeros(K, dtype=int)
+    y_pair = flat[np.arange(K), best_pair] if R1 else np.full(K, np.inf)
+    best_pure = np.argmin(y_pure, axis=1) if R1 else np.zeros(K, dtype=int)
+    y_single = y_pure[np.arange(K), best_pure] if R1 else np.full(K, np.inf)
+    use_pure = y_single <= y_pair
+    k_row = np.where(use_pure, best_pure, best_pair // max(R1, 1))
+    m_row = np.where(use_pure, -1, best_pair % max(R1, 1))
+    pair = np.stack([source[k_row] if R1 else k_row,
+                     np.where(m_row >= 0, source[np.maximum(m_row, 0)] if R1 else -1, -1)], axis=1)
+    mvc = np.minimum(y_pair, y_single) ** 2
+    velocity_only = np.all(rows.a == 0, axis=0) & np.all(rows.d == 0, axis=0) \
+        & np.isfinite(rows.hi).all(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(rows.b[:, velocity_only] > 0,
+                         (rows.hi - rows.c)[:, velocity_only] / rows.b[:, velocity_only], np.inf)
+    mvc_velocity = np.min(ratio, axis=1, initial=np.inf)
+    return mvc, mvc_velocity, pair
+
+
+def _first_positive_root(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Smallest root y > 0 of p y^2 + q y + r (elementwise), inf where there is none.
+
+    Uses the cancellation-free pair of formulas t = -(q + sign(q) sqrt(disc)) / 2, roots t / p
+    and r / t, which stays exact as p -> 0 (a row whose sdd coefficient vanishes).
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        disc = q * q - 4 * p * r
+        root = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        t = -0.5 * (q + np.where(q >= 0, root, -root))
+        y1, y2 = t / p, r / t
+        y1 = np.where((y1 > 0) & np.isfinite(y1), y1, np.inf)
+        y2 = np.where((y2 > 0) & np.isfinite(y2), y2, np.inf)
+        return np.minimum(y1, y2)
+
+
+def _pair_label(rows: Rows, pair: np.ndarray) -> str:
+    k, m = int(pair[0]), int(pair[1])
+    if m < 0 or m == k:
+        return f"the {rows.labels[k]} limit"
+    return f"the {rows.labels[k]} and {rows.labels[m]} limits"
+
+
+def _require_motion_possible(s, rows: Rows, mvc, pair, where) -> None:
+    """Refuse a path on which the MVC reaches zero: no motion through there, even slowly."""
+    stuck = np.flatnonzero(mvc <= 0)
+    if len(stuck) == 0:
+        return
+    i = stuck[0]
+    k = int(pair[i, 0])
+    detail = ""
+    static = np.abs(rows.c[i]) - np.maximum(np.abs(rows.lo[i]), np.abs(rows.hi[i]))
+    over = [j for j in range(len(rows.labels))
+            if rows.labels[j].endswith("effort") and static[j] > 0]
+    if over:
+        j = over[0]
+        detail = (f"; gravity and friction alone need {abs(rows.c[i, j]):.4g} on "
+                  f"{rows.labels[j].rsplit(' ', 1)[0]}, above its effort limit "
+                  f"{rows.hi[i, j]:.4g}")
+    raise RetimingError(
+        f"the limits allow no motion {where(s[i])} (s={s[i]:.4f}): "
+        f"{_pair_label(rows, pair[i])} cannot be met together even at rest{detail}")
+
+
+# ----------------------------------------------------------------------------------------------
+# 2 and 3. Backward and forward integration over the segments
+
+
+def _linearised(rows: Rows, x_lin: np.ndarray, scale: float) -> Rows:
+    """Rows with d * sd replaced by its tangent at x_lin: d (sd0 / 2 + x / (2 sd0)).
+
+    The tangent is exact at x_lin and overestimates sqrt(x) elsewhere. sd0 is kept above a
+    floor of 1e-9 of the largest finite MVC value so that the tangent stays finite at rest
+    (where its error, sd0 / 2, is then negligible).
+    """
+    if not np.any(rows.d):
+        return rows
+    sd0 = np.sqrt(np.maximum(x_lin, 1e-9 * scale))[:, None]
+    return Rows(rows.a, rows.b + rows.d / (2 * sd0), np.zeros_like(rows.d),
+                rows.c + rows.d * sd0 / 2, rows.lo, rows.hi, rows.labels)
+
+
+class _Segments:
+    """Per-segment rows in the variables (x_i, x_{i+1}): alpha x_{i+1} + beta x_i <= gamma.
+
+    A row of grid point i with u = (x_{i+1} - x_i) / (2 ds) gives alpha = A / 2ds,
+    beta = B - A / 2ds; a row of point i+1 gives alpha = A / 2ds + B, beta = -A / 2ds. Rows with
+    alpha < 0 bound x_{i+1} from below ('lower' set, with the row x_{i+1} >= 0), the others from
+    above ('upper' set). Arrays are (N-1, R).
+    """
+
+    def __init__(self, s: np.ndarray, rows: Rows):
+        A, B, D, H, self.source = _one_sided(rows)
+        assert not np.any(D), "rows must be linearised first"
+        self.s = s
+        two_ds = 2 * np.diff(s)[:, None]
+        alpha = np.hstack([A[:-1] / two_ds, A[1:] / two_ds + B[1:]])
+        beta = np.hstack([B[:-1] - A[:-1] / two_ds, -A[1:] / two_ds])
+        gamma = np.hstack([H[:-1], H[1:]])
+        n_seg = len(s) - 1
+        box = (np.full((n_seg, 1), -1.0), np.zeros((n_seg, 1)), np.zeros((n_seg, 1)))
+        self.alpha = np.hstack([alpha, box[0]])
+        self.beta = np.hstack([beta, box[1]])
+        self.gamma = np.hstack([gamma, box[2]])
+        R = A.shape[1]
+        self.labels = [rows.labels[j] for j in self.source] * 2 + ["x >= 0"]
+        self.at_next = np.r_[np.zeros(R, bool), np.ones(R, bool), False]
+        self.lo, self.hi = self._x_range()
+
+    def _x_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """[lo, hi] of x_i for which some x_{i+1} >= 0 satisfies every row (no end bound yet).
+
+        Each pair (k lower, m upper) is consistent iff P x_i <= Q with
+        P = alpha_m beta_k - alpha_k beta_m, Q = alpha_m gamma_k - alpha_k gamma_m.
+        """
+        al, be, ga = self.alpha, self.beta, self.gamma
+        lower = al < 0
+        upper = ~lower
+        P = al[:, None, :] * be[:, :, None] - al[:, :, None] * be[:, None, :]
+        Q = al[:, None, :] * ga[:, :, None] - al[:, :, None] * ga[:, None, :]
+        pair = lower[:, :, None] & upper[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = Q / P
+        hi = np.min(np.where(pair & (P > 0), bound, np.inf), axis=(1, 2))
+        lo = np.max(np.where(pair & (P < 0), bound, -np.inf), axis=(1, 2))
+        broken = np.any(pair & (P == 0) & (Q < 0), axis=(1, 2))
+        lo = np.where(broken, np.inf, np.maximum(lo, 0.0))
+        return lo, hi
+
+    def backward(self, x_end: float, scale: float, where, rows: Rows) -> np.ndarray:
+        """Largest x_i from which x_end at the last grid point is reachable, (N,).
+
+        Lower rows against x_{i+1} <= K: beta_k x_i <= gamma_k - alpha_k K.
+        """
+        tol = INCONSISTENCY_TOLERANCE * scale
+        n_seg = len(self.lo)
+        K = np.empty(n_seg + 1)
+        K[-1] = x_end
+        lower = self.alpha < 0
+        for i in range(n_seg - 1, -1, -1):
+            al, be, ga = self.alpha[i], self.beta[i], self.gamma[i]
+            rhs = ga - al * K[i + 1]
+            on_lower = lower[i]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                bound = rhs / be
+            hi = min(self.hi[i], np.min(bound[on_lower & (be > 0)], initial=np.inf))
+            lo = max(self.lo[i], np.max(bound[on_lower & (be < 0)], initial=-np.inf))
+            if hi < lo - tol or np.any(on_lower & (be == 0) & (rhs < -tol)):
+                raise RetimingError(
+                    f"no admissible motion {where(self._s(i))} (s={self._s(i):.4f}): the "
+                    "limits there cannot be met on any way to the end of the path")
+            K[i] = max(hi, 0.0)
+        return K
+
+    def forward(self, x_start: float, x_end: float, K: np.ndarray, scale: float,
+                where) -> np.ndarray:
+        """The greedy maximum-acceleration profile under the envelope K, (N,)."""
+        tol = INCONSISTENCY_TOLERANCE * scale
+        if x_start > K[0] * (1 + X_RELATIVE_TOLERANCE):
+            raise RetimingError(
+                f"the start path velocity sd={np.sqrt(x_start):.6g} 1/s is too fast to stay "
+                f"within the limits: from the start, at most sd={np.sqrt(K[0]):.6g} 1/s can "
+                "still slow down in time for the limits further along the path")
+        n_seg = len(self.lo)
+        x = np.empty(n_seg + 1)
+        x[0] = x_start
+        upper = self.alpha > 0
+        lower = self.alpha < 0
+        for i in range(n_seg):
+            al, be, ga = self.alpha[i], self.beta[i], self.gamma[i]
+            value = (ga - be * x[i]) / np.where(al != 0, al, 1.0)
+            ub = min(K[i + 1], np.min(value[upper[i]], initial=np.inf))
+            lb = max(0.0, np.max(value[lower[i]], initial=-np.inf))
+            if ub < lb - tol:
+                raise RetimingError(  # only on a numerically inconsistent envelope
+                    f"internal: the forward pass found no admissible step {where(self._s(i))}")
+            x[i + 1] = ub  # never above the envelope: a rounding excess would grow step by step
+        if x[-1] < x_end - tol:
+            raise RetimingError(
+                f"the end path velocity sd={np.sqrt(x_end):.6g} 1/s cannot be reached: "
+                f"accelerating at the limits all the way gives at most "
+                f"sd={np.sqrt(x[-1]):.6g} 1/s at the end")
+        x[-1] = x_end if x[-1] >= x_end - tol else x[-1]
+        return x
+
+    def _s(self, i: int) -> float:
+        return float(self.s[i])
+
+
+def _times(s: np.ndarray, x: np.ndarray, where) -> np.ndarray:
+    """Time (s) at each grid point: each segment takes 2 ds / (sd_i + sd_{i+1})."""
+    speed = np.sqrt(x[:-1]) + np.sqrt(x[1:])
+    if np.any(speed <= 0):
+        i = int(np.flatnonzero(speed <= 0)[0])
+        raise RetimingError(f"the limits allow no motion {where(s[i])}: the path velocity is "
+                            "zero over a whole segment")
+    return np.concatenate(([0.0], np.cumsum(2 * np.diff(s) / speed)))
+
+
+# ----------------------------------------------------------------------------------------------
+# Switch points, for the record and the picture
+
+
+def switch_points(s, x, mvc, mvc_velocity, pair, rows: Rows) -> list[SwitchPoint]:
+    """Each run of grid points where the profile touches the MVC, classified by kind."""
+    with np.errstate(invalid="ignore"):
+        touching = np.isfinite(mvc) & (x >= (1 - CONTACT_FRACTION) * mvc) & (mvc > 0)
+    touching[0] = touching[-1] = False  # the end points are boundary conditions, not switches
+    points = []
+    i = 0
+    while i < len(s):
+        if not touching[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(s) and touching[j + 1]:
+            j += 1
+        c = (i + j) // 2
+        points.append(SwitchPoint(float(s[c]), float(np.sqrt(x[c])),
+                                  _kind(c, mvc, mvc_velocity, pair, rows), _pair_label(rows,
+                                                                                        pair[c])))
+        i = j + 1
+    return points
+
+
+def _kind(i, mvc, mvc_velocity, pair, rows: Rows) -> str:
+    if mvc_velocity[i] <= mvc[i] * (1 + CONTACT_FRACTION):
+        return "velocity_limit"
+    lo, hi = max(i - 1, 0), min(i + 2, len(mvc))
+    for j in pair[i]:
+        if j >= 0 and np.any(np.diff(np.sign(rows.a[lo:hi, j])) != 0):
+            return "zero_inertia"
+    if 0 < i < len(mvc) - 1:
+        left, right = mvc[i] - mvc[i - 1], mvc[i + 1] - mvc[i]
+        # a kink or jump: the slope changes by more than the slope itself over one cell
+        if abs(right - left) > max(abs(right), abs(left)):
+            return "discontinuous"
+    return "tangent"

@@ -1,0 +1,102 @@
+"""The solver core's entry point: waypoints and limits in, a timed trajectory out (no ROS)."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .constraints import path_rows
+from .dynamics import RobotDynamics
+from .limits import JointLimits
+from .path import Path, build_path
+from .phase_plane import Profile, solve
+from .sampling import Trajectory, evaluate, times_at, uniform_times
+
+# Solver grid: at least this many points along the whole path, and at least this many segments
+# between consecutive waypoints. The discretisation error of the duration falls as ds^2; at 800
+# points it is below 1e-4 relative on the test paths, well inside the 0.1 % of the closed forms.
+MIN_GRID_POINTS = 800
+MIN_SEGMENTS_PER_INTERVAL = 4
+
+
+@dataclass(frozen=True)
+class RetimeResult:
+    path: Path
+    profile: Profile
+    trajectory: Trajectory
+    solve_time: float  # s, wall time from waypoints to samples
+
+    @property
+    def duration(self) -> float:
+        return self.profile.duration
+
+
+def solver_grid(knots: np.ndarray, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
+    """Grid in s (G,) holding every knot, each knot interval split evenly.
+
+    An interval of length h gets max(MIN_SEGMENTS_PER_INTERVAL, ceil(h * min_points)) segments,
+    so short intervals (tight curvature, dense waypoints) are resolved too.
+    """
+    h = np.diff(knots)
+    counts = np.maximum(MIN_SEGMENTS_PER_INTERVAL, np.ceil(h * min_points)).astype(int)
+    pieces = [np.linspace(a, b, c, endpoint=False) for a, b, c in zip(knots[:-1], knots[1:],
+                                                                      counts)]
+    return np.concatenate(pieces + [knots[-1:]])
+
+
+class Retimer:
+    """Retimes paths of one robot under one set of limits (scaled per call)."""
+
+    def __init__(self, limits: JointLimits, dynamics: RobotDynamics | None = None,
+                 refine_overshoot: bool = False, grid_points: int = MIN_GRID_POINTS):
+        if dynamics is not None and tuple(dynamics.names) != tuple(limits.names):
+            raise ValueError("limits and dynamics must name the same joints in the same order")
+        self.limits = limits
+        self.dynamics = dynamics
+        self.refine_overshoot = refine_overshoot
+        self.grid_points = grid_points
+
+    def retime(self, waypoints: np.ndarray, *, velocity_scaling: float = 1.0,
+               acceleration_scaling: float = 1.0, effort_scaling: float = 1.0,
+               sample_period: float = 0.01, sd_start: float = 0.0,
+               sd_end: float = 0.0) -> RetimeResult:
+        """Retime waypoints (N, n) in the limits' joint order.
+
+        sample_period (s): > 0 gives uniform samples ending exactly at the duration; 0 gives one
+        sample per distinct input waypoint. sd_start, sd_end: path velocity ds/dt (1/s) at the
+        ends, s in [0, 1]. Raises RetimingError with a message naming the problem.
+        """
+        started = time.perf_counter()
+        limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling)
+        path = build_path(waypoints, list(limits.names), limits.position_lower,
+                          limits.position_upper, self.refine_overshoot)
+        profile = self.solve(path, limits, sd_start, sd_end)
+        if sample_period > 0:
+            t = uniform_times(profile.duration, sample_period)
+        else:
+            t = times_at(profile, path.knots[path.source_index >= 0])
+        trajectory = evaluate(path, profile, t)
+        if self.dynamics is not None:
+            effort = self.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
+            trajectory = replace(trajectory, effort=effort + limits.friction(trajectory.qd))
+        return RetimeResult(path, profile, trajectory, time.perf_counter() - started)
+
+    def solve(self, path: Path, limits: JointLimits, sd_start: float = 0.0,
+              sd_end: float = 0.0) -> Profile:
+        """The phase-plane profile of `path` under `limits` (already scaled)."""
+        s = solver_grid(path.knots, self.grid_points)
+        q, dq, ddq = path.derivatives(s)
+        rows = path_rows(limits, self.dynamics, q, dq, ddq)
+        return solve(s, rows, sd_start, sd_end, where=lambda value: _where(path, value))
+
+
+def _where(path: Path, s: float) -> str:
+    """'between waypoints 2 and 3' (the caller's indices) for a path position s."""
+    k = int(np.clip(np.searchsorted(path.knots, s, side="right") - 1, 0, len(path.knots) - 2))
+    given = path.source_index
+    before = given[: k + 1][given[: k + 1] >= 0][-1]
+    after = given[k + 1:][given[k + 1:] >= 0][0]
+    if np.isclose(s, path.knots[k]) and given[k] >= 0:
+        return f"at waypoint {given[k]}"
+    return f"between waypoints {before} and {after}"
