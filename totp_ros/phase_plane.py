@@ -48,6 +48,12 @@ INCONSISTENCY_TOLERANCE = 1e-6
 MAX_LINEARISATION_ROUNDS = 30
 LINEARISATION_TOLERANCE = 1e-10  # relative change of x between rounds that counts as converged
 
+# Newton on a piecewise-linear convex function ends after at most one step per linear piece it
+# crosses; the rows give a few dozen pieces at most.
+MAX_NEWTON_STEPS = 100
+# Doublings from x = 1 when nothing caps x: 2^200 (1e60) is beyond any physical sd^2.
+MAX_BRACKET_DOUBLINGS = 200
+
 # A contact with the MVC closer than this fraction is a switch point: the discrete profile runs
 # below the exact MVC by O(ds^2) at a tangent point, well under 1e-3 on any grid we build.
 CONTACT_FRACTION = 1e-3
@@ -111,8 +117,10 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
     has_sd_terms = bool(np.any(rows.d))
     x_lin = np.where(np.isfinite(mvc), mvc, scale)
     for _ in range(MAX_LINEARISATION_ROUNDS):
-        segments = _Segments(s, _linearised(rows, x_lin, scale))
-        controllable = segments.backward(x_end, scale, where, rows)
+        linear = _linearised(rows, x_lin, scale)
+        point_mvc = mvc if linear is rows else _linear_mvc(linear)[0]
+        segments = _Segments(s, linear, point_mvc)
+        controllable = segments.backward(x_end)
         x = segments.forward(x_start, x_end, controllable, scale, where)
         if not has_sd_terms or np.max(np.abs(x - x_lin)) <= LINEARISATION_TOLERANCE * scale:
             break
@@ -146,6 +154,26 @@ def max_velocity_curve(rows: Rows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """MVC: the largest x (K,) at each grid point with L(x) <= U(x), exact for the sd terms.
 
     Returns (mvc, mvc from the velocity rows alone, (K, 2) Rows columns of the binding pair).
+    """
+    mvc, pair = _linear_mvc(rows) if not np.any(rows.d) else _mvc_with_speed_terms(rows)
+    velocity_only = np.all(rows.a == 0, axis=0) & np.all(rows.d == 0, axis=0) \
+        & np.isfinite(rows.hi).all(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(rows.b[:, velocity_only] > 0,
+                         (rows.hi - rows.c)[:, velocity_only] / rows.b[:, velocity_only], np.inf)
+    return mvc, np.min(ratio, axis=1, initial=np.inf), pair
+
+
+def _linear_mvc(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """MVC of rows without sd terms, by `largest_feasible` over sdd; (K,), (K, 2) pair."""
+    A, B, _, H, source = _one_sided(rows)
+    x, k, m = largest_feasible(A, B, H, np.full(len(A), np.inf))
+    return x, np.stack([source[k], source[m]], axis=1)
+
+
+def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """MVC of rows with sd terms, exactly: the first positive root over all row pairs.
+
     A row pair (k with A_k <= 0 bounding sdd from below, m with A_m > 0 from above) stays
     consistent while F(y) = A_m (H_k - B_k y^2 - D_k y) - A_k (H_m - B_m y^2 - D_m y) >= 0,
     y = sd; the MVC is the first positive root of F over all pairs. Rows with A = 0 pair with a
@@ -176,14 +204,7 @@ def max_velocity_curve(rows: Rows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     m_row = np.where(use_pure, -1, best_pair % max(R1, 1))
     pair = np.stack([source[k_row] if R1 else k_row,
                      np.where(m_row >= 0, source[np.maximum(m_row, 0)] if R1 else -1, -1)], axis=1)
-    mvc = np.minimum(y_pair, y_single) ** 2
-    velocity_only = np.all(rows.a == 0, axis=0) & np.all(rows.d == 0, axis=0) \
-        & np.isfinite(rows.hi).all(axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(rows.b[:, velocity_only] > 0,
-                         (rows.hi - rows.c)[:, velocity_only] / rows.b[:, velocity_only], np.inf)
-    mvc_velocity = np.min(ratio, axis=1, initial=np.inf)
-    return mvc, mvc_velocity, pair
+    return np.minimum(y_pair, y_single) ** 2, pair
 
 
 def _first_positive_root(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -253,71 +274,41 @@ class _Segments:
 
     A row of grid point i with u = (x_{i+1} - x_i) / (2 ds) gives alpha = A / 2ds,
     beta = B - A / 2ds; a row of point i+1 gives alpha = A / 2ds + B, beta = -A / 2ds. Rows with
-    alpha < 0 bound x_{i+1} from below ('lower' set, with the row x_{i+1} >= 0), the others from
-    above ('upper' set). Arrays are (N-1, R).
+    alpha < 0 bound x_{i+1} from below ('lower', with the row x_{i+1} >= 0), alpha > 0 from above
+    ('upper'). Arrays are (N-1, R).
     """
 
-    def __init__(self, s: np.ndarray, rows: Rows):
-        A, B, D, H, self.source = _one_sided(rows)
+    def __init__(self, s: np.ndarray, rows: Rows, point_mvc: np.ndarray):
+        A, B, D, H, source = _one_sided(rows)
         assert not np.any(D), "rows must be linearised first"
         self.s = s
         two_ds = 2 * np.diff(s)[:, None]
-        alpha = np.hstack([A[:-1] / two_ds, A[1:] / two_ds + B[1:]])
-        beta = np.hstack([B[:-1] - A[:-1] / two_ds, -A[1:] / two_ds])
-        gamma = np.hstack([H[:-1], H[1:]])
         n_seg = len(s) - 1
-        box = (np.full((n_seg, 1), -1.0), np.zeros((n_seg, 1)), np.zeros((n_seg, 1)))
-        self.alpha = np.hstack([alpha, box[0]])
-        self.beta = np.hstack([beta, box[1]])
-        self.gamma = np.hstack([gamma, box[2]])
-        R = A.shape[1]
-        self.labels = [rows.labels[j] for j in self.source] * 2 + ["x >= 0"]
-        self.at_next = np.r_[np.zeros(R, bool), np.ones(R, bool), False]
-        self.lo, self.hi = self._x_range()
-
-    def _x_range(self) -> tuple[np.ndarray, np.ndarray]:
-        """[lo, hi] of x_i for which some x_{i+1} >= 0 satisfies every row (no end bound yet).
-
-        Each pair (k lower, m upper) is consistent iff P x_i <= Q with
-        P = alpha_m beta_k - alpha_k beta_m, Q = alpha_m gamma_k - alpha_k gamma_m.
-        """
-        al, be, ga = self.alpha, self.beta, self.gamma
-        lower = al < 0
-        upper = ~lower
-        P = al[:, None, :] * be[:, :, None] - al[:, :, None] * be[:, None, :]
-        Q = al[:, None, :] * ga[:, :, None] - al[:, :, None] * ga[:, None, :]
-        pair = lower[:, :, None] & upper[:, None, :]
+        self.alpha = np.hstack([A[:-1] / two_ds, A[1:] / two_ds + B[1:], -np.ones((n_seg, 1))])
+        self.beta = np.hstack([B[:-1] - A[:-1] / two_ds, -A[1:] / two_ds, np.zeros((n_seg, 1))])
+        self.gamma = np.hstack([H[:-1], H[1:], np.zeros((n_seg, 1))])
+        self.labels = [rows.labels[j] for j in source] * 2 + ["x >= 0"]
+        # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
+        self.hi, _, _ = largest_feasible(self.alpha, self.beta, self.gamma, point_mvc[:-1])
         with np.errstate(divide="ignore", invalid="ignore"):
-            bound = Q / P
-        hi = np.min(np.where(pair & (P > 0), bound, np.inf), axis=(1, 2))
-        lo = np.max(np.where(pair & (P < 0), bound, -np.inf), axis=(1, 2))
-        broken = np.any(pair & (P == 0) & (Q < 0), axis=(1, 2))
-        lo = np.where(broken, np.inf, np.maximum(lo, 0.0))
-        return lo, hi
+            # backward: lower rows against x_{i+1} <= K give beta x_i <= gamma - alpha K
+            back = (self.alpha < 0) & (self.beta > 0)
+            self._back0 = np.where(back, self.gamma / self.beta, np.inf)
+            self._back1 = np.where(back, self.alpha / self.beta, 0.0)
+            # forward: x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
+            up, low = self.alpha > 0, self.alpha < 0
+            self._up0 = np.where(up, self.gamma / self.alpha, np.inf)
+            self._up1 = np.where(up, self.beta / self.alpha, 0.0)
+            self._low0 = np.where(low, self.gamma / self.alpha, -np.inf)
+            self._low1 = np.where(low, self.beta / self.alpha, 0.0)
 
-    def backward(self, x_end: float, scale: float, where, rows: Rows) -> np.ndarray:
-        """Largest x_i from which x_end at the last grid point is reachable, (N,).
-
-        Lower rows against x_{i+1} <= K: beta_k x_i <= gamma_k - alpha_k K.
-        """
-        tol = INCONSISTENCY_TOLERANCE * scale
-        n_seg = len(self.lo)
+    def backward(self, x_end: float) -> np.ndarray:
+        """Largest x_i from which x_end at the last grid point is reachable, (N,)."""
+        n_seg = len(self.hi)
         K = np.empty(n_seg + 1)
         K[-1] = x_end
-        lower = self.alpha < 0
         for i in range(n_seg - 1, -1, -1):
-            al, be, ga = self.alpha[i], self.beta[i], self.gamma[i]
-            rhs = ga - al * K[i + 1]
-            on_lower = lower[i]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                bound = rhs / be
-            hi = min(self.hi[i], np.min(bound[on_lower & (be > 0)], initial=np.inf))
-            lo = max(self.lo[i], np.max(bound[on_lower & (be < 0)], initial=-np.inf))
-            if hi < lo - tol or np.any(on_lower & (be == 0) & (rhs < -tol)):
-                raise RetimingError(
-                    f"no admissible motion {where(self._s(i))} (s={self._s(i):.4f}): the "
-                    "limits there cannot be met on any way to the end of the path")
-            K[i] = max(hi, 0.0)
+            K[i] = max(0.0, min(self.hi[i], np.min(self._back0[i] - self._back1[i] * K[i + 1])))
         return K
 
     def forward(self, x_start: float, x_end: float, K: np.ndarray, scale: float,
@@ -329,30 +320,90 @@ class _Segments:
                 f"the start path velocity sd={np.sqrt(x_start):.6g} 1/s is too fast to stay "
                 f"within the limits: from the start, at most sd={np.sqrt(K[0]):.6g} 1/s can "
                 "still slow down in time for the limits further along the path")
-        n_seg = len(self.lo)
+        n_seg = len(self.hi)
         x = np.empty(n_seg + 1)
         x[0] = x_start
-        upper = self.alpha > 0
-        lower = self.alpha < 0
         for i in range(n_seg):
-            al, be, ga = self.alpha[i], self.beta[i], self.gamma[i]
-            value = (ga - be * x[i]) / np.where(al != 0, al, 1.0)
-            ub = min(K[i + 1], np.min(value[upper[i]], initial=np.inf))
-            lb = max(0.0, np.max(value[lower[i]], initial=-np.inf))
+            ub = min(K[i + 1], np.min(self._up0[i] - self._up1[i] * x[i]))
+            lb = max(0.0, np.max(self._low0[i] - self._low1[i] * x[i]))
             if ub < lb - tol:
-                raise RetimingError(  # only on a numerically inconsistent envelope
-                    f"internal: the forward pass found no admissible step {where(self._s(i))}")
+                raise RetimingError(self._stuck_message(i, x[i], where))
             x[i + 1] = ub  # never above the envelope: a rounding excess would grow step by step
         if x[-1] < x_end - tol:
             raise RetimingError(
                 f"the end path velocity sd={np.sqrt(x_end):.6g} 1/s cannot be reached: "
                 f"accelerating at the limits all the way gives at most "
                 f"sd={np.sqrt(x[-1]):.6g} 1/s at the end")
-        x[-1] = x_end if x[-1] >= x_end - tol else x[-1]
+        x[-1] = max(x[-1], x_end) if x[-1] >= x_end - tol else x[-1]
         return x
 
-    def _s(self, i: int) -> float:
-        return float(self.s[i])
+    def _stuck_message(self, i: int, x_i: float, where) -> str:
+        up = self._up0[i] - self._up1[i] * x_i
+        low = self._low0[i] - self._low1[i] * x_i
+        return (f"no admissible motion {where(self.s[i])} (s={self.s[i]:.4f}) at path velocity "
+                f"sd={np.sqrt(x_i):.4g} 1/s: the {self.labels[int(np.argmin(up))]} and "
+                f"{self.labels[int(np.argmax(low))]} limits cannot be met together")
+
+
+def largest_feasible(A: np.ndarray, B: np.ndarray, H: np.ndarray,
+                     cap: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Largest x <= cap (G,) for which some v satisfies every row A v + B x <= H, rows (G, R).
+
+    The rows bound v from below (A < 0) and above (A > 0) by lines in x, so
+    phi(x) = max lower - min upper is convex and piecewise linear, and Newton's method from the
+    right of its largest root reaches it exactly in a few steps. Rows with A = 0 cap x directly.
+    Returns (x, binding lower row, binding upper row); x = 0 where even x = 0 is inadmissible.
+    """
+    lower, upper = A < 0, A > 0
+    pure = ~(lower | upper)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where(pure, 0.0, -B / A)
+        icpt = np.where(pure, 0.0, H / A)
+        pure_cap = np.min(np.where(pure & (B > 0), H / B, np.inf), axis=1)
+    x = np.minimum(cap, pure_cap)
+    rows = np.arange(len(A))
+
+    def phi(x):
+        value = icpt + slope * x[:, None]
+        k = np.argmax(np.where(lower, value, -np.inf), axis=1)
+        m = np.argmin(np.where(upper, value, np.inf), axis=1)
+        lo = np.where(lower[rows, k], value[rows, k], -np.inf)
+        hi = np.where(upper[rows, m], value[rows, m], np.inf)
+        with np.errstate(invalid="ignore"):
+            gap = np.where(np.isfinite(lo) & np.isfinite(hi), lo - hi, -np.inf)
+        return gap, k, m, np.abs(lo) + np.abs(hi)
+
+    unbounded = ~np.isfinite(x)
+    if unbounded.any():
+        x = np.where(unbounded, _upper_bracket(phi, unbounded), x)
+    for _ in range(MAX_NEWTON_STEPS):
+        finite = np.isfinite(x)
+        gap, k, m, size = phi(np.where(finite, x, 0.0))
+        # relative to the bounds compared: float64 rounding of a few operations
+        open_ = finite & (gap > 1e-12 * size)
+        if not open_.any():
+            return np.maximum(x, 0.0), k, m
+        dgap = slope[rows, k] - slope[rows, m]
+        step = np.where(dgap > 0, gap / np.where(dgap > 0, dgap, 1.0), np.inf)
+        x = np.where(open_, np.maximum(x - step, 0.0), x)
+        x = np.where(open_ & (dgap <= 0), 0.0, x)  # gap only grows leftwards: nothing admissible
+    raise RetimingError("internal: the maximum velocity curve did not converge")
+
+
+def _upper_bracket(phi, unbounded: np.ndarray) -> np.ndarray:
+    """For points with no finite cap: the first x = 2^j with phi(x) > 0, or inf if none."""
+    x = np.where(unbounded, 1.0, np.inf)
+    out = np.full(len(x), np.inf)
+    searching = unbounded.copy()
+    for _ in range(MAX_BRACKET_DOUBLINGS):
+        gap, _, _, size = phi(np.where(searching, x, 0.0))
+        found = searching & (gap > 1e-12 * size)
+        out = np.where(found, x, out)
+        searching &= ~found
+        if not searching.any():
+            break
+        x = x * 2
+    return out
 
 
 def _times(s: np.ndarray, x: np.ndarray, where) -> np.ndarray:
