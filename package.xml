@@ -21,6 +21,7 @@
   <depend>python3-scipy</depend>
   <depend>python3-yaml</depend>
   <depend>pinocchio</depend>
+  <depend>python3-numba</depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -18,6 +18,11 @@ from .sampling import Trajectory, evaluate, times_at, uniform_times
 # points it is below 1e-4 relative on the test paths, well inside the 0.1 % of the closed forms.
 MIN_GRID_POINTS = 800
 MIN_SEGMENTS_PER_INTERVAL = 4
+# With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
+# bound changes within a segment while sdd cannot, and the duration error falls only as ds
+# (measured on the motor-line closed form: 0.35 % at 800 points, 0.1 % at 3200). This factor
+# keeps it under 0.05 % there.
+SPEED_DEPENDENT_GRID_FACTOR = 8
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,10 @@ class Retimer:
     def solve(self, path: Path, limits: JointLimits, sd_start: float = 0.0,
               sd_end: float = 0.0) -> Profile:
         """The phase-plane profile of `path` under `limits` (already scaled)."""
-        s = solver_grid(path.knots, self.grid_points)
+        speed_dependent = np.isfinite(limits.effort) & (
+            (limits.viscous_friction > 0) | np.isfinite(limits.no_load_velocity))
+        points = self.grid_points * (SPEED_DEPENDENT_GRID_FACTOR if speed_dependent.any() else 1)
+        s = solver_grid(path.knots, points)
         q, dq, ddq = path.derivatives(s)
         rows = path_rows(limits, self.dynamics, q, dq, ddq)
         return solve(s, rows, sd_start, sd_end, where=lambda value: _where(path, value))

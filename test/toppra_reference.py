@@ -1,0 +1,40 @@
+"""toppra 0.6.10 on the same geometric path: the independent reference of the tests."""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import toppra
+import toppra.algorithm
+import toppra.constraint as tc
+
+from totp_ros.dynamics import RobotDynamics
+from totp_ros.limits import JointLimits
+from totp_ros.path import Path
+
+logging.getLogger("toppra").setLevel(logging.ERROR)
+
+
+def toppra_duration(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
+                    gridpoints: int = 1500):
+    """Duration (s) and the toppra trajectory on a fine uniform grid, interpolation scheme.
+
+    The interpolation scheme with ParametrizeConstAccel stays within the limits between grid
+    points (solver-notes.md), so its duration approaches the true optimum from above.
+    """
+    spline = toppra.SplineInterpolator(path.knots, path.waypoints)
+    constraints = [tc.JointVelocityConstraint(np.c_[-limits.velocity, limits.velocity]),
+                   tc.JointAccelerationConstraint(np.c_[-limits.acceleration,
+                                                        limits.acceleration])]
+    if dynamics is not None:
+        def inverse_dynamics(q, qd, qdd):
+            return dynamics.rnea(q[None], qd[None], qdd[None])[0]
+        constraints.append(tc.JointTorqueConstraint(
+            inverse_dynamics, np.c_[-limits.effort, limits.effort], np.zeros(limits.dof)))
+    for constraint in constraints:
+        constraint.discretization_type = tc.DiscretizationType.Interpolation
+    solver = toppra.algorithm.TOPPRA(constraints, spline,
+                                     gridpoints=np.linspace(0, 1, gridpoints),
+                                     parametrizer="ParametrizeConstAccel")
+    trajectory = solver.compute_trajectory(0, 0)
+    return (None if trajectory is None else trajectory.duration), trajectory
