@@ -40,6 +40,11 @@ class CheckReport:
     def feasible(self) -> bool:
         return self.worst <= 1 + FEASIBILITY_TOLERANCE and not self.position_violation
 
+    def binding(self, threshold: float = 0.99) -> list[str]:
+        """'<joint> <kind>' for each limit the trajectory reaches to within 1 % (by default)."""
+        return [f"{self.names[j]} {kind}" for kind in ("velocity", "acceleration", "effort")
+                for j in np.flatnonzero(getattr(self, f"{kind}_ratio") >= threshold)]
+
     def violations(self) -> list[str]:
         """One line per joint and limit over 1 + tolerance, e.g. 'j2 effort 1.2 at t=0.3 s'."""
         lines = list(self.position_violation)
