@@ -237,19 +237,20 @@ def _require_motion_possible(s, rows: Rows, mvc, pair, where) -> None:
     if len(stuck) == 0:
         return
     i = stuck[0]
-    k = int(pair[i, 0])
-    detail = ""
-    static = np.abs(rows.c[i]) - np.maximum(np.abs(rows.lo[i]), np.abs(rows.hi[i]))
-    over = [j for j in range(len(rows.labels))
-            if rows.labels[j].endswith("effort") and static[j] > 0]
-    if over:
-        j = over[0]
-        detail = (f"; gravity and friction alone need {abs(rows.c[i, j]):.4g} on "
-                  f"{rows.labels[j].rsplit(' ', 1)[0]}, above its effort limit "
-                  f"{rows.hi[i, j]:.4g}")
     raise RetimingError(
         f"the limits allow no motion {where(s[i])} (s={s[i]:.4f}): "
-        f"{_pair_label(rows, pair[i])} cannot be met together even at rest{detail}")
+        f"{_pair_label(rows, pair[i])} cannot be met together even at rest"
+        f"{_static_detail(rows, i)}")
+
+
+def _static_detail(rows: Rows, i: int) -> str:
+    """'; gravity ... alone needs X on joint, above its effort limit Y' where that is so."""
+    for j, label in enumerate(rows.labels):
+        if label.endswith(" effort") and abs(rows.c[i, j]) > max(abs(rows.lo[i, j]),
+                                                                 abs(rows.hi[i, j])):
+            return (f"; gravity and friction alone need {abs(rows.c[i, j]):.4g} on "
+                    f"{label.rsplit(' ', 1)[0]}, above its effort limit {rows.hi[i, j]:.4g}")
+    return ""
 
 
 # ----------------------------------------------------------------------------------------------
@@ -270,6 +271,9 @@ def _linearised(rows: Rows, x_lin: np.ndarray, scale: float) -> Rows:
                 rows.c + rows.d * sd0 / 2, rows.lo, rows.hi, rows.labels)
 
 
+FORWARD = "forward motion"  # the label of the row x_{i+1} >= 0
+
+
 class _Segments:
     """Per-segment rows in the variables (x_i, x_{i+1}): alpha x_{i+1} + beta x_i <= gamma.
 
@@ -288,7 +292,8 @@ class _Segments:
         self.alpha = np.hstack([A[:-1] / two_ds, A[1:] / two_ds + B[1:], -np.ones((n_seg, 1))])
         self.beta = np.hstack([B[:-1] - A[:-1] / two_ds, -A[1:] / two_ds, np.zeros((n_seg, 1))])
         self.gamma = np.hstack([H[:-1], H[1:], np.zeros((n_seg, 1))])
-        self.labels = [rows.labels[j] for j in source] * 2 + ["x >= 0"]
+        self.rows = rows
+        self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD]
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
         self.hi, _, _ = largest_feasible(self.alpha, self.beta, self.gamma, point_mvc[:-1])
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -330,9 +335,11 @@ class _Segments:
     def _stuck_message(self, i: int, x_i: float, where) -> str:
         up = self._up0[i] - self._up1[i] * x_i
         low = self._low0[i] - self._low1[i] * x_i
+        upper, lower = self.labels[int(np.argmin(up))], self.labels[int(np.argmax(low))]
+        why = (f"the {upper} limit leaves no way forward along the path" if lower == FORWARD
+               else f"the {upper} and {lower} limits cannot be met together")
         return (f"no admissible motion {where(self.s[i])} (s={self.s[i]:.4f}) at path velocity "
-                f"sd={np.sqrt(x_i):.4g} 1/s: the {self.labels[int(np.argmin(up))]} and "
-                f"{self.labels[int(np.argmax(low))]} limits cannot be met together")
+                f"sd={np.sqrt(x_i):.4g} 1/s: {why}{_static_detail(self.rows, i)}")
 
 
 # The two passes are sequential over the grid and cannot be vectorised; compiled, they take
@@ -411,11 +418,13 @@ def largest_feasible(A: np.ndarray, B: np.ndarray, H: np.ndarray,
     for _ in range(MAX_NEWTON_STEPS):
         finite = np.isfinite(x)
         gap, k, m, size = phi(np.where(finite, x, 0.0))
-        # relative to the bounds compared: float64 rounding of a few operations
-        open_ = finite & (gap > 1e-12 * size)
+        dgap = slope[rows, k] - slope[rows, m]
+        # float64 rounding of a few operations on the terms compared (the bounds, and the slope
+        # times x inside them, which can be far larger than the bounds after cancellation)
+        size = size + np.abs(dgap) * np.where(finite, x, 0.0)
+        open_ = finite & (gap > 1e-12 * size) & (x > 0)  # at x = 0 and open: no motion at all
         if not open_.any():
             return np.maximum(x, 0.0), k, m
-        dgap = slope[rows, k] - slope[rows, m]
         step = np.where(dgap > 0, gap / np.where(dgap > 0, dgap, 1.0), np.inf)
         x = np.where(open_, np.maximum(x - step, 0.0), x)
         x = np.where(open_ & (dgap <= 0), 0.0, x)  # gap only grows leftwards: nothing admissible
