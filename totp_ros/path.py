@@ -123,30 +123,40 @@ def _spline(points: np.ndarray, source: np.ndarray) -> Path:
 
 
 def _overshoot(path: Path, names, lower, upper) -> tuple[int, str] | None:
-    """The first knot interval where the spline leaves the limits, with a message; else None."""
+    """The first knot interval where the spline leaves the limits, with a message; else None.
+
+    Checks each cubic piece at its interior extrema (roots of its derivative), in closed form.
+    """
     if lower is None and upper is None:
         return None
     lo = np.full(path.dof, -np.inf) if lower is None else lower
     hi = np.full(path.dof, np.inf) if upper is None else upper
-    c = path.spline.c  # (4, M-1, n): cubic coefficients per interval, highest power first
-    h = np.diff(path.knots)
-    for k in range(len(h)):
-        for j in range(path.dof):
-            a3, a2, a1, a0 = c[:, k, j]
-            roots = np.roots([3 * a3, 2 * a2, a1]) if (a3 or a2) else np.array([])
-            # np.roots gives a real double root a rounding-size imaginary part; extrema of a
-            # real cubic are real, so anything below 1e-12 (in units of s) is taken as real.
-            ts = [r.real for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < h[k]]
-            for t in ts:
-                value = ((a3 * t + a2) * t + a1) * t + a0
-                if value < lo[j] or value > hi[j]:
-                    side, bound = ("lower", lo[j]) if value < lo[j] else ("upper", hi[j])
-                    before, after = _given_neighbours(path.source_index, k)
-                    return k, (
-                        f"the interpolated path leaves the {side} position limit of joint "
-                        f"{names[j]} between waypoints {before} and {after} (reaches "
-                        f"{value:.6g}, limit {bound:.6g}, at s={path.knots[k] + t:.4f})")
-    return None
+    a3, a2, a1, a0 = path.spline.c  # each (M-1, n): cubic coefficients of each interval
+    h = np.diff(path.knots)[:, None]
+    # extrema where 3 a3 t^2 + 2 a2 t + a1 = 0; t = (-a2 -+ sqrt(a2^2 - 3 a3 a1)) / (3 a3)
+    disc = a2 * a2 - 3 * a3 * a1
+    root = np.sqrt(np.maximum(disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        linear_t = -a1 / (2 * a2)  # where a3 == 0 the derivative is linear
+        candidates = [np.where(a3 != 0, (-a2 - root) / (3 * a3), linear_t),
+                      np.where(a3 != 0, (-a2 + root) / (3 * a3), linear_t)]
+    worst = None
+    for t in candidates:
+        inside = (disc >= 0) & np.isfinite(t) & (t > 0) & (t < h)
+        t = np.where(inside, t, 0.0)
+        value = ((a3 * t + a2) * t + a1) * t + a0
+        bad = inside & ((value < lo) | (value > hi))
+        for k, j in np.argwhere(bad):
+            if worst is None or k < worst[0]:
+                worst = (k, j, float(t[k, j]), float(value[k, j]))
+    if worst is None:
+        return None
+    k, j, t, value = worst
+    side, bound = ("lower", lo[j]) if value < lo[j] else ("upper", hi[j])
+    before, after = _given_neighbours(path.source_index, k)
+    return k, (f"the interpolated path leaves the {side} position limit of joint {names[j]} "
+               f"between waypoints {before} and {after} (reaches {value:.6g}, limit "
+               f"{bound:.6g}, at s={path.knots[k] + t:.4f})")
 
 
 def _given_neighbours(source: np.ndarray, k: int) -> tuple[int, int]:

@@ -8,21 +8,17 @@ import numpy as np
 
 from .constraints import path_rows
 from .dynamics import RobotDynamics
+from .grid import MIN_GRID_POINTS, solver_grid
 from .limits import JointLimits
 from .path import Path, build_path
 from .phase_plane import Profile, solve
 from .sampling import Trajectory, evaluate, times_at, uniform_times
 
-# Solver grid: at least this many points along the whole path, and at least this many segments
-# between consecutive waypoints. The discretisation error of the duration falls as ds^2; at 800
-# points it is below 1e-4 relative on the test paths, well inside the 0.1 % of the closed forms.
-MIN_GRID_POINTS = 800
-MIN_SEGMENTS_PER_INTERVAL = 4
 # With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
 # bound changes within a segment while sdd cannot, and the duration error falls only as ds
-# (measured on the motor-line closed form: 0.35 % at 800 points, 0.1 % at 3200). This factor
-# keeps it under 0.05 % there.
-SPEED_DEPENDENT_GRID_FACTOR = 8
+# (measured on the motor-line closed form: 0.35 % at 800 points, 0.1 % at 3200). 16 times
+# MIN_GRID_POINTS keeps it under 0.05 % there.
+SPEED_DEPENDENT_GRID_FACTOR = 16
 
 
 @dataclass(frozen=True)
@@ -35,19 +31,6 @@ class RetimeResult:
     @property
     def duration(self) -> float:
         return self.profile.duration
-
-
-def solver_grid(knots: np.ndarray, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
-    """Grid in s (G,) holding every knot, each knot interval split evenly.
-
-    An interval of length h gets max(MIN_SEGMENTS_PER_INTERVAL, ceil(h * min_points)) segments,
-    so short intervals (tight curvature, dense waypoints) are resolved too.
-    """
-    h = np.diff(knots)
-    counts = np.maximum(MIN_SEGMENTS_PER_INTERVAL, np.ceil(h * min_points)).astype(int)
-    pieces = [np.linspace(a, b, c, endpoint=False) for a, b, c in zip(knots[:-1], knots[1:],
-                                                                      counts)]
-    return np.concatenate(pieces + [knots[-1:]])
 
 
 class Retimer:
@@ -93,7 +76,7 @@ class Retimer:
         speed_dependent = np.isfinite(limits.effort) & (
             (limits.viscous_friction > 0) | np.isfinite(limits.no_load_velocity))
         points = self.grid_points * (SPEED_DEPENDENT_GRID_FACTOR if speed_dependent.any() else 1)
-        s = solver_grid(path.knots, points)
+        s = solver_grid(path, points)
         q, dq, ddq = path.derivatives(s)
         rows = path_rows(limits, self.dynamics, q, dq, ddq)
         return solve(s, rows, sd_start, sd_end, where=lambda value: _where(path, value))

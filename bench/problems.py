@@ -1,0 +1,38 @@
+"""Benchmark problems: real robots, smooth planner-like paths, velocity/acceleration/effort."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from totp_ros.config import build_retimer, load_params_file, robot_xml, settings_from_parameters
+from totp_ros.limits import JointLimits
+from totp_ros.retimer import Retimer
+
+CONFIG = {"panda": "config/panda.yaml", "ur5": "config/ur5.yaml"}
+# Effort scaled down so that effort limits bind on these paths, as velocity and acceleration do.
+EFFORT_SCALE = {"panda": 0.8, "ur5": 0.5}
+
+
+def robot_retimer(name: str) -> Retimer:
+    settings = settings_from_parameters(load_params_file(CONFIG[name]))
+    retimer = build_retimer(settings, robot_xml(settings))
+    return Retimer(retimer.limits.scaled(effort=EFFORT_SCALE[name]), retimer.dynamics,
+                   refine_overshoot=True)
+
+
+def planner_path(limits: JointLimits, count: int, seed: int) -> np.ndarray:
+    """`count` waypoints along a smooth curve through 6 random poses (what a planner outputs
+    after shortcutting and densifying), in the middle half of each joint's range."""
+    rng = np.random.default_rng(seed)
+    middle = (limits.position_lower + limits.position_upper) / 2
+    span = np.minimum(limits.position_upper - limits.position_lower, 4.0)
+    poses = middle + (rng.random((6, limits.dof)) - 0.5) * span * 0.5
+    curve = CubicSpline(np.linspace(0, 1, len(poses)), poses, axis=0)
+    return curve(np.linspace(0, 1, count))
+
+
+def one_joint_retimer() -> Retimer:
+    inf, one = np.inf, (lambda v: np.array([float(v)]))
+    limits = JointLimits(("j",), one(-10), one(10), one(1.0), one(2.0), one(2.0), one(inf),
+                         one(inf), one(0.0), one(0.0))
+    return Retimer(limits, None)
