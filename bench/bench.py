@@ -41,7 +41,8 @@ def worst_ratio(retimer, t, q, qd, qdd) -> float:
 
 
 def row(label, retimer, waypoints, repeats=REPEATS):
-    ours_time, ours = median_time(lambda: retimer.retime(waypoints, sample_period=PERIOD),
+    ours_time, ours = median_time(lambda: retimer.retime(waypoints, sample_period=PERIOD,
+                                                          efforts=False),
                                   repeats)
     fine = retimer.retime(waypoints, sample_period=CHECK_PERIOD).trajectory
     ours_worst = worst_ratio(retimer, fine.t, fine.q, fine.qd, fine.qdd)
@@ -88,7 +89,8 @@ def growth_table(output: Path) -> list[str]:
     timings = []
     for count in counts:
         waypoints = planner_path(retimer.limits, count, seed=1)
-        elapsed, result = median_time(lambda: retimer.retime(waypoints, sample_period=PERIOD),
+        elapsed, result = median_time(lambda: retimer.retime(waypoints, sample_period=PERIOD,
+                                                             efforts=False),
                                       max(3, REPEATS // 3))
         timings.append(elapsed)
         lines.append(f"| {count} | {len(result.profile.s)} | {elapsed * 1e3:.2f} | "

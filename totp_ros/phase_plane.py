@@ -294,19 +294,17 @@ class _Segments:
         self.gamma = np.hstack([H[:-1], H[1:], np.zeros((n_seg, 1))])
         self.rows = rows
         self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD]
+        # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
+        lines = _Lines(self.alpha, self.beta, self.gamma)
+        self._up0, self._up1 = lines.up_icpt, -lines.up_slope
+        self._low0, self._low1 = lines.low_icpt, -lines.low_slope
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
-        self.hi, _, _ = largest_feasible(self.alpha, self.beta, self.gamma, point_mvc[:-1])
+        self.hi, _, _ = lines.largest_feasible(point_mvc[:-1])
         with np.errstate(divide="ignore", invalid="ignore"):
             # backward: lower rows against x_{i+1} <= K give beta x_i <= gamma - alpha K
             back = (self.alpha < 0) & (self.beta > 0)
             self._back0 = np.where(back, self.gamma / self.beta, np.inf)
             self._back1 = np.where(back, self.alpha / self.beta, 0.0)
-            # forward: x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
-            up, low = self.alpha > 0, self.alpha < 0
-            self._up0 = np.where(up, self.gamma / self.alpha, np.inf)
-            self._up1 = np.where(up, self.beta / self.alpha, 0.0)
-            self._low0 = np.where(low, self.gamma / self.alpha, -np.inf)
-            self._low1 = np.where(low, self.beta / self.alpha, 0.0)
 
     def backward(self, x_end: float) -> np.ndarray:
         """Largest x_i from which x_end at the last grid point is reachable, (N,)."""
@@ -388,47 +386,66 @@ def largest_feasible(A: np.ndarray, B: np.ndarray, H: np.ndarray,
                      cap: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Largest x <= cap (G,) for which some v satisfies every row A v + B x <= H, rows (G, R).
 
-    The rows bound v from below (A < 0) and above (A > 0) by lines in x, so
-    phi(x) = max lower - min upper is convex and piecewise linear, and Newton's method from the
-    right of its largest root reaches it exactly in a few steps. Rows with A = 0 cap x directly.
     Returns (x, binding lower row, binding upper row); x = 0 where even x = 0 is inadmissible.
     """
-    lower, upper = A < 0, A > 0
-    pure = ~(lower | upper)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.where(pure, 0.0, -B / A)
-        icpt = np.where(pure, 0.0, H / A)
-        pure_cap = np.min(np.where(pure & (B > 0), H / B, np.inf), axis=1)
-    x = np.minimum(cap, pure_cap)
-    rows = np.arange(len(A))
+    return _Lines(A, B, H).largest_feasible(cap)
 
-    def phi(x):
-        value = icpt + slope * x[:, None]
-        k = np.argmax(np.where(lower, value, -np.inf), axis=1)
-        m = np.argmin(np.where(upper, value, np.inf), axis=1)
-        lo = np.where(lower[rows, k], value[rows, k], -np.inf)
-        hi = np.where(upper[rows, m], value[rows, m], np.inf)
+
+class _Lines:
+    """Rows A v + B x <= H as lines in x: v >= icpt + slope x (A < 0), v <= ... (A > 0).
+
+    The gap phi(x) = max lower line - min upper line is convex and piecewise linear, so
+    Newton's method from the right of its largest root reaches it exactly in a few steps.
+    Rows with A = 0 cap x directly. Inert entries hold -inf / +inf.
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray):
+        lower, upper = A < 0, A > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inverse = 1.0 / A
+            icpt, slope = H * inverse, -B * inverse
+            pure = ~(lower | upper)
+            self.pure_cap = np.min(np.where(pure & (B > 0), H / B, np.inf), axis=1)
+        self.low_icpt = np.where(lower, icpt, -np.inf)
+        self.low_slope = np.where(lower, slope, 0.0)
+        self.up_icpt = np.where(upper, icpt, np.inf)
+        self.up_slope = np.where(upper, slope, 0.0)
+        self.rows = np.arange(len(A))
+
+    def gap(self, x: np.ndarray):
+        """phi(x) (G,), the binding lower and upper rows, and the size of the terms compared."""
+        rows = self.rows
+        value = self.low_icpt + self.low_slope * x[:, None]
+        k = np.argmax(value, axis=1)
+        lo = value[rows, k]
+        value = self.up_icpt + self.up_slope * x[:, None]
+        m = np.argmin(value, axis=1)
+        hi = value[rows, m]
         with np.errstate(invalid="ignore"):
             gap = np.where(np.isfinite(lo) & np.isfinite(hi), lo - hi, -np.inf)
         return gap, k, m, np.abs(lo) + np.abs(hi)
 
-    unbounded = ~np.isfinite(x)
-    if unbounded.any():
-        x = np.where(unbounded, _upper_bracket(phi, unbounded), x)
-    for _ in range(MAX_NEWTON_STEPS):
-        finite = np.isfinite(x)
-        gap, k, m, size = phi(np.where(finite, x, 0.0))
-        dgap = slope[rows, k] - slope[rows, m]
-        # float64 rounding of a few operations on the terms compared (the bounds, and the slope
-        # times x inside them, which can be far larger than the bounds after cancellation)
-        size = size + np.abs(dgap) * np.where(finite, x, 0.0)
-        open_ = finite & (gap > 1e-12 * size) & (x > 0)  # at x = 0 and open: no motion at all
-        if not open_.any():
-            return np.maximum(x, 0.0), k, m
-        step = np.where(dgap > 0, gap / np.where(dgap > 0, dgap, 1.0), np.inf)
-        x = np.where(open_, np.maximum(x - step, 0.0), x)
-        x = np.where(open_ & (dgap <= 0), 0.0, x)  # gap only grows leftwards: nothing admissible
-    raise RetimingError("internal: the maximum velocity curve did not converge")
+    def largest_feasible(self, cap: np.ndarray):
+        """Largest x <= cap with phi(x) <= 0; (x, lower row, upper row), x = 0 if none."""
+        x = np.minimum(cap, self.pure_cap)
+        rows = self.rows
+        unbounded = ~np.isfinite(x)
+        if unbounded.any():
+            x = np.where(unbounded, _upper_bracket(self.gap, unbounded), x)
+        for _ in range(MAX_NEWTON_STEPS):
+            finite = np.isfinite(x)
+            gap, k, m, size = self.gap(np.where(finite, x, 0.0))
+            dgap = self.low_slope[rows, k] - self.up_slope[rows, m]
+            # float64 rounding of a few operations on the terms compared (the bounds, and the
+            # slope times x inside them, which can be far larger than the bounds)
+            size = size + np.abs(dgap) * np.where(finite, x, 0.0)
+            open_ = finite & (gap > 1e-12 * size) & (x > 0)  # open at x = 0: no motion at all
+            if not open_.any():
+                return np.maximum(x, 0.0), k, m
+            step = np.where(dgap > 0, gap / np.where(dgap > 0, dgap, 1.0), np.inf)
+            x = np.where(open_, np.maximum(x - step, 0.0), x)
+            x = np.where(open_ & (dgap <= 0), 0.0, x)  # gap only grows leftwards: none
+        raise RetimingError("internal: the maximum velocity curve did not converge")
 
 
 def _upper_bracket(phi, unbounded: np.ndarray) -> np.ndarray:

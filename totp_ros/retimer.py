@@ -47,13 +47,14 @@ class Retimer:
 
     def retime(self, waypoints: np.ndarray, *, velocity_scaling: float = 1.0,
                acceleration_scaling: float = 1.0, effort_scaling: float = 1.0,
-               sample_period: float = 0.01, sd_start: float = 0.0,
-               sd_end: float = 0.0) -> RetimeResult:
+               sample_period: float = 0.01, sd_start: float = 0.0, sd_end: float = 0.0,
+               efforts: bool = True) -> RetimeResult:
         """Retime waypoints (N, n) in the limits' joint order.
 
         sample_period (s): > 0 gives uniform samples ending exactly at the duration; 0 gives one
         sample per distinct input waypoint. sd_start, sd_end: path velocity ds/dt (1/s) at the
-        ends, s in [0, 1]. Raises RetimingError with a message naming the problem.
+        ends, s in [0, 1]. efforts: also predict the joint efforts at the samples (one RNEA
+        per sample). Raises RetimingError with a message naming the problem.
         """
         started = time.perf_counter()
         limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling)
@@ -65,7 +66,7 @@ class Retimer:
         else:
             t = times_at(profile, path.knots[path.source_index >= 0])
         trajectory = evaluate(path, profile, t)
-        if self.dynamics is not None:
+        if efforts and self.dynamics is not None:
             effort = self.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
             trajectory = replace(trajectory, effort=effort + limits.friction(trajectory.qd))
         return RetimeResult(path, profile, trajectory, time.perf_counter() - started)
