@@ -1,0 +1,465 @@
+"""The totp_retimer node as a user runs it: its own process, a params file, talked to over DDS.
+
+Two long-running nodes per module (module-scoped fixtures): `panda` (config/panda.yaml, URDF
+from example-robot-data) and `waiting` (no URDF in its params file: the model comes on
+/robot_description). Start-up failures run the console script to its exit.
+"""
+from __future__ import annotations
+
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from robots import load, random_waypoints
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from totp_ros.client import LATCHED, RetimerClient
+
+REPO = Path(__file__).resolve().parents[1]
+EXECUTABLE = str(REPO / ".venv" / "bin" / "totp_retimer")
+PANDA_YAML = REPO / "config" / "panda.yaml"
+JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+TOLERANCE = 1e-3  # the check's feasibility tolerance (check.py)
+# The Panda stretched out horizontally: about 55 N*m on joint 2 just to hold it.
+STRETCHED = [0.0, 1.5, 0.0, -0.1, 0.0, 1.5, 0.0]
+
+
+# -- processes ------------------------------------------------------------------------------
+
+class Output:
+    """Collects a node's output lines in a thread (so its pipe never fills) for assertions."""
+
+    def __init__(self, proc):
+        self.proc = proc
+        self.thread = threading.Thread(target=self._drain, daemon=True)
+        self.thread.start()
+
+    def _drain(self):
+        try:
+            for line in self.proc.stdout:
+                self.proc.output_lines.append(line)
+        except (ValueError, OSError):  # closed under us at the end
+            pass
+
+    def text(self) -> str:
+        return "".join(self.proc.output_lines)
+
+    def mark(self) -> int:
+        return len(self.proc.output_lines)
+
+    def wait_for(self, words, since=0, timeout=15.0) -> str:
+        """The first line after `since` holding every one of `words`."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            for line in self.proc.output_lines[since:]:
+                if all(word in line for word in words):
+                    return line
+            time.sleep(0.02)
+        raise AssertionError(f"no line with {words} within {timeout} s; output:\n{self.text()}")
+
+    def stop(self, sig=signal.SIGINT) -> int:
+        """Signal the node, wait for its exit; the exit code (output drained)."""
+        self.proc.send_signal(sig)
+        code = self.proc.wait(timeout=15)
+        self.thread.join(timeout=5)
+        return code
+
+
+@pytest.fixture(scope="module")
+def client(ros_env):
+    with RetimerClient(timeout=20.0) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def waiting_client(ros_env):
+    with RetimerClient("totp_retimer_waiting", timeout=20.0) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def panda(ros_env):
+    args = [EXECUTABLE, "--ros-args", "--params-file", str(PANDA_YAML)]
+    with ros_env.process(args, ready="ready") as proc:
+        output = Output(proc)
+        yield output
+        code = output.stop()
+    assert code == 0, output.text()
+    assert "Traceback" not in output.text()
+
+
+@pytest.fixture(scope="module")
+def waiting(ros_env, tmp_path_factory):
+    """A node whose params file has no URDF (under /**, renamed so it has its own services)."""
+    parameters = yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
+    del parameters["robot_description_file"]
+    params = tmp_path_factory.mktemp("waiting") / "params.yaml"
+    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": parameters}}))
+    args = [EXECUTABLE, "--ros-args", "-r", "__node:=totp_retimer_waiting",
+            "--params-file", str(params)]
+    with ros_env.process(args, ready="ready") as proc:
+        yield Output(proc)
+
+
+# -- requests -------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def limits():
+    return load("panda")[1]
+
+
+def path_message(waypoints, names=JOINTS) -> JointTrajectory:
+    return JointTrajectory(joint_names=list(names), points=[
+        JointTrajectoryPoint(positions=[float(v) for v in row]) for row in waypoints])
+
+
+def random_path(limits, seed, count=5) -> np.ndarray:
+    return random_waypoints(limits, count, np.random.default_rng(seed), spread=0.4)
+
+
+def arrays(trajectory: JointTrajectory):
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                  for p in trajectory.points])
+    q, qd, qdd = (np.array([getattr(p, field) for p in trajectory.points])
+                  for field in ("positions", "velocities", "accelerations"))
+    return t, q, qd, qdd
+
+
+def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoints):
+    """The contract of the output (contract.md, 'The output trajectory')."""
+    assert list(trajectory.joint_names) == list(names)
+    assert trajectory.header.stamp.sec == 0 and trajectory.header.stamp.nanosec == 0
+    n = len(names)
+    for point in trajectory.points:
+        assert len(point.positions) == len(point.velocities) == len(point.accelerations) == n
+        assert len(point.effort) == 0  # joint_trajectory_controller refuses efforts
+    t, q, qd, _ = arrays(trajectory)
+    assert t[0] == 0.0
+    assert np.all(np.diff(t) > 0)
+    assert abs(t[-1] - duration) < 1e-9
+    assert np.allclose(q[0], waypoints[0]) and np.allclose(q[-1], waypoints[-1])
+    assert np.allclose(qd[0], 0, atol=1e-9) and np.allclose(qd[-1], 0, atol=1e-9)
+
+
+# -- the service and the topic ---------------------------------------------------------------
+
+def test_retime_service(panda, client, limits):
+    waypoints = random_path(limits, 1)
+    response = client.retime(path_message(waypoints))
+    assert response.success, response.message
+    assert response.duration > 0 and response.solve_time > 0
+    assert_controller_ready(response.trajectory, JOINTS, response.duration, waypoints)
+    assert len(response.trajectory.points) == int(np.ceil(response.duration / 0.01 - 1e-9)) + 1
+    for ratios in (response.max_velocity_ratio, response.max_acceleration_ratio,
+                   response.max_effort_ratio):
+        assert len(ratios) == 7 and max(ratios) <= 1 + TOLERANCE
+    # time-optimal: some limit is reached, and it is reported
+    assert response.binding_limits
+    assert all(entry.split()[0] in JOINTS and entry.split()[1] in ("velocity", "acceleration",
+                                                                   "effort")
+               for entry in response.binding_limits)
+    panda.wait_for(["~/retime", "7 joints", "5 waypoints", "duration", "solve time", "binding"])
+
+
+def test_joint_order_of_the_request_is_kept(panda, client, limits):
+    waypoints = random_path(limits, 2)
+    plain = client.retime(path_message(waypoints))
+    shuffle = np.random.default_rng(2).permutation(7)
+    names = [JOINTS[j] for j in shuffle]
+    shuffled = client.retime(path_message(waypoints[:, shuffle], names))
+    assert plain.success and shuffled.success, shuffled.message
+    assert list(shuffled.trajectory.joint_names) == names
+    assert shuffled.duration == pytest.approx(plain.duration, rel=1e-12)
+    for a, b in zip(arrays(plain.trajectory)[1:], arrays(shuffled.trajectory)[1:]):
+        assert np.allclose(a[:, shuffle], b, atol=1e-12)
+    assert np.allclose(np.array(plain.max_velocity_ratio)[shuffle], shuffled.max_velocity_ratio)
+
+
+def test_topic_round_trip(panda, client, limits):
+    waypoints = random_path(limits, 3)
+    mark = panda.mark()
+    trajectory = client.send_path(path_message(waypoints))
+    line = panda.wait_for(["~/path", "retimed 7 joints"], since=mark)
+    duration = float(line.split("duration ")[1].split(" s")[0])
+    t = arrays(trajectory)[0]
+    assert t[-1] == pytest.approx(duration, abs=1e-4)
+    assert_controller_ready(trajectory, JOINTS, t[-1], waypoints)
+    assert client.received(0.3) == []  # one message per path
+
+
+def test_topic_refusal_is_logged_and_nothing_published(panda, client, limits):
+    client.wait_for_topics()
+    mark = panda.mark()
+    client.path_publisher.publish(path_message(random_path(limits, 4)[:1]))
+    line = panda.wait_for(["~/path refused"], since=mark)
+    assert "at least 2 waypoints" in line and "ERROR" in line
+    assert client.received(0.5) == []
+    assert client.send_path(path_message(random_path(limits, 4))).points  # still serving
+
+
+def test_service_overrides_and_sample_period(panda, client, limits):
+    path = path_message(random_path(limits, 5))
+    base = client.retime(path)
+    slower = client.retime(path, velocity_scaling_factor=0.5, acceleration_scaling_factor=0.5)
+    assert slower.success and slower.duration > 1.5 * base.duration
+    coarse = client.retime(path, sample_period=0.1)
+    assert coarse.duration == pytest.approx(base.duration, rel=1e-9)
+    assert len(coarse.trajectory.points) == int(np.ceil(coarse.duration / 0.1 - 1e-9)) + 1
+    moving = client.retime(path, end_path_velocity=0.05)
+    assert moving.success, moving.message
+    assert np.abs(arrays(moving.trajectory)[2][-1]).max() > 1e-3  # arrives moving, as asked
+
+
+# -- ~/check ---------------------------------------------------------------------------------
+
+def test_check_own_output_is_feasible(panda, client, limits):
+    response = client.retime(path_message(random_path(limits, 6)))
+    report = client.check(response.trajectory)
+    assert report.feasible, report.message
+    assert list(report.joint_names) == JOINTS
+    worst = max(max(report.max_velocity_ratio), max(report.max_acceleration_ratio),
+                max(report.max_effort_ratio))
+    assert 0.99 <= worst <= 1 + TOLERANCE  # time-optimal: at a limit, not beyond
+    assert len(report.max_velocity_time) == len(report.max_effort_time) == 7
+
+
+def test_check_too_fast_is_infeasible(panda, client, limits):
+    trajectory = client.retime(path_message(random_path(limits, 6))).trajectory
+    for point in trajectory.points:  # the same motion played 1.5 times faster
+        seconds = (point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec) / 1.5
+        point.time_from_start.sec = int(seconds)
+        point.time_from_start.nanosec = int(round((seconds - int(seconds)) * 1e9)) % 10 ** 9
+        point.velocities = [1.5 * v for v in point.velocities]
+        point.accelerations = [2.25 * a for a in point.accelerations]
+    report = client.check(trajectory)
+    assert not report.feasible
+    assert "infeasible" in report.message and "x its limit" in report.message
+    assert max(report.max_velocity_ratio) > 1 + TOLERANCE
+    assert max(report.max_acceleration_ratio) > 1 + TOLERANCE
+
+
+def test_check_refuses_missing_velocities(panda, client, limits):
+    trajectory = client.retime(path_message(random_path(limits, 7))).trajectory
+    for point in trajectory.points:
+        point.velocities = []
+    report = client.check(trajectory)
+    assert not report.feasible
+    assert "velocities" in report.message and "point 0" in report.message
+    trajectory.points = []
+    assert "no points" in client.check(trajectory).message
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "solver core: at velocity_scaling_factor 0.4 the output exceeds the scaled velocity limit "
+    "by up to 0.19 % on random Panda paths (8 of 20 seeds; 1.00104 on this one), beyond the "
+    "0.1 % the check tolerates; reported to the core's owner"))
+def test_check_output_of_a_scaled_request_is_feasible(panda, client, limits):
+    response = client.retime(path_message(random_path(limits, 8)), velocity_scaling_factor=0.4)
+    assert response.success, response.message
+    assert max(response.max_velocity_ratio) <= 1 + TOLERANCE, response.max_velocity_ratio
+
+
+# -- parameters at run time --------------------------------------------------------------------
+
+def test_scaling_factor_changed_at_run_time(panda, client, limits):
+    path = path_message(random_path(limits, 12))
+    before = client.retime(path).duration
+    try:
+        [result] = client.set_parameters(velocity_scaling_factor=0.4)
+        assert result.successful, result.reason
+        after = client.retime(path)
+        assert after.success and after.duration > 1.2 * before
+        # ~/check measures against the limits scaled by the node parameters
+        assert max(client.check(after.trajectory).max_velocity_ratio) > 0.99
+        for bad in (1.5, 0.0, -0.2):
+            [result] = client.set_parameters(velocity_scaling_factor=bad)
+            assert not result.successful and "velocity_scaling_factor" in result.reason
+        assert client.retime(path).duration == pytest.approx(after.duration, rel=1e-9)
+        [result] = client.set_parameters(robot_description_file="/elsewhere.urdf")
+        assert not result.successful  # read-only
+        [result] = client.set_parameters(sample_period=0.0)  # one point per waypoint
+        assert result.successful, result.reason
+        assert len(client.retime(path).trajectory.points) == 5
+    finally:
+        results = client.set_parameters(velocity_scaling_factor=1.0, sample_period=0.01)
+        assert all(result.successful for result in results)
+    assert client.retime(path).duration == pytest.approx(before, rel=1e-9)
+
+
+# -- refusals ---------------------------------------------------------------------------------
+
+def _good(limits):
+    return random_path(limits, 10)
+
+
+MALFORMED = {
+    # case: (path builder, request fields, words the message must hold)
+    "no points": (lambda w: path_message(w[:0]), {}, ["at least 2 waypoints", "got 0"]),
+    "one point": (lambda w: path_message(w[:1]), {}, ["at least 2 waypoints", "got 1"]),
+    "nan": (lambda w: path_message(_set(w, 2, 2, np.nan)), {},
+            ["waypoint 2", "panda_joint3", "not a finite number"]),
+    "inf": (lambda w: path_message(_set(w, 1, 0, -np.inf)), {},
+            ["waypoint 1", "panda_joint1", "not a finite number"]),
+    "short point": (lambda w: _edit(path_message(w), 3, w[3][:6]), {},
+                    ["point 3", "6 positions", "expected 7"]),
+    "long point": (lambda w: _edit(path_message(w), 0, list(w[0]) + [0.0]), {},
+                   ["point 0", "8 positions", "expected 7"]),
+    "unknown joint": (lambda w: path_message(w, JOINTS[:6] + ["elbow"]), {},
+                      ["unknown joint elbow", "panda_joint1"]),
+    "repeated joint": (lambda w: path_message(w, JOINTS[:6] + ["panda_joint2"]), {},
+                       ["panda_joint2", "twice"]),
+    "missing joint": (lambda w: path_message(w[:, :6], JOINTS[:6]), {},
+                      ["missing panda_joint7"]),
+    "no joint names": (lambda w: path_message(w, []), {}, ["joint_names is empty"]),
+    "outside position limits": (lambda w: path_message(_set(w, 1, 1, 2.5)), {},
+                                ["waypoint 1", "panda_joint2", "upper position limit"]),
+    "no motion": (lambda w: path_message([w[0], w[0], w[0]]), {}, ["no motion"]),
+    "too weak to hold the arm": (lambda w: path_message([STRETCHED, _set([STRETCHED], 0, 0, 0.3)[0]]),
+                                 {"effort_scaling_factor": 0.05}, ["effort", "panda_joint2"]),
+    "scaling factor out of range": (path_message, {"velocity_scaling_factor": 1.5},
+                                    ["velocity_scaling_factor", "(0.0, 1.0]"]),
+    "negative sample period": (path_message, {"sample_period": -0.01}, ["sample_period", ">= 0"]),
+    "nan path velocity": (path_message, {"start_path_velocity": float("nan")},
+                          ["start_path_velocity"]),
+}
+
+
+def _set(waypoints, k, j, value):
+    """A copy of `waypoints` with joint j of waypoint k set to `value`."""
+    changed = np.array(waypoints, dtype=float)
+    changed[k, j] = value
+    return changed
+
+
+def _edit(message, k, positions):
+    message.points[k].positions = [float(v) for v in positions]
+    return message
+
+
+@pytest.mark.parametrize("case", MALFORMED)
+def test_malformed_request_is_refused_and_node_keeps_serving(panda, client, limits, case):
+    build, fields, words = MALFORMED[case]
+    waypoints = _good(limits)
+    response = client.retime(build(waypoints), **fields)
+    assert not response.success
+    for word in words:
+        assert word in response.message, response.message
+    assert not response.trajectory.points
+    good = client.retime(path_message(waypoints))
+    assert good.success, good.message
+
+
+# -- the model from /robot_description --------------------------------------------------------
+
+def test_model_arrives_on_robot_description(waiting, waiting_client, limits):
+    path = path_message(random_path(limits, 11))
+    early = waiting_client.retime(path)
+    assert not early.success and "no robot model yet" in early.message
+    assert "/robot_description" in early.message
+    assert "no robot model yet" in waiting_client.check(JointTrajectory(joint_names=JOINTS)).message
+    urdf = load_urdf()
+    publisher = waiting_client.node.create_publisher(String, "/robot_description", LATCHED)
+    try:
+        publisher.publish(String(data=urdf))
+        waiting.wait_for(["robot model from /robot_description", "7 joints"])
+        response = waiting_client.retime(path)
+        assert response.success, response.message
+        # a model that cannot be used leaves the one in use; a good new one replaces it
+        mark = waiting.mark()
+        publisher.publish(String(data="<robot name='broken'>"))
+        waiting.wait_for(["cannot be used", "keeping the previous one"], since=mark)
+        assert waiting_client.retime(path).success
+        publisher.publish(String(data=urdf))
+        waiting.wait_for(["robot model from /robot_description"], since=mark)
+        assert waiting_client.retime(path).duration == pytest.approx(response.duration)
+    finally:
+        waiting_client.node.destroy_publisher(publisher)
+    # SIGTERM (as a launch system or systemd ends it): clean, no traceback
+    assert waiting.stop(signal.SIGTERM) == 0, waiting.text()
+    assert "Traceback" not in waiting.text()
+
+
+def load_urdf() -> str:
+    from robots import URDF
+    return URDF["panda"].read_text()
+
+
+# -- start-up: params files with a mistake, and the other config --------------------------------
+
+def _panda_parameters():
+    return yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
+
+
+def _mistake(edit):
+    parameters = _panda_parameters()
+    edit(parameters)
+    return {"totp_retimer": {"ros__parameters": parameters}}
+
+
+BAD_PARAMS = {
+    # case: (params file, text the error must hold)
+    "unknown joint": (_mistake(lambda p: p["joint_limits"].update(
+        panda_joint9={"has_velocity_limits": True, "max_velocity": 1.0})),
+        "joint_limits.panda_joint9"),
+    "has without max": (_mistake(lambda p: p["joint_limits"]["panda_joint3"].pop(
+        "max_acceleration")), "joint_limits.panda_joint3.max_acceleration"),
+    "max without has": (_mistake(lambda p: p["joint_limits"]["panda_joint5"].update(
+        max_effort=10.0)), "joint_limits.panda_joint5.has_effort_limits"),
+    "scaling factor out of range": (_mistake(lambda p: p.update(effort_scaling_factor=1.5)),
+                                    "effort_scaling_factor"),
+    "misspelt parameter": (_mistake(lambda p: p.update(velocity_scalng_factor=0.5)),
+                           "velocity_scalng_factor"),
+    "missing URDF file": (_mistake(lambda p: p.update(robot_description_file="/no/such.urdf")),
+                          "/no/such.urdf"),
+}
+
+
+@pytest.fixture(scope="module")
+def bad_starts(ros_env, tmp_path_factory):
+    """Every bad params file started at once (they only parse, load and exit)."""
+    folder = tmp_path_factory.mktemp("bad_params")
+    procs = {}
+    for k, (case, (document, _)) in enumerate(BAD_PARAMS.items()):
+        params = folder / f"bad{k}.yaml"
+        params.write_text(yaml.safe_dump(document))
+        procs[case] = subprocess.Popen(
+            [EXECUTABLE, "--ros-args", "--params-file", str(params)], env=ros_env.env,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(REPO))
+    results = {}
+    try:
+        for case, proc in procs.items():
+            out, err = proc.communicate(timeout=60)
+            results[case] = (proc.returncode, out, err)
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return results
+
+
+@pytest.mark.parametrize("case", BAD_PARAMS)
+def test_params_file_with_a_mistake_ends_the_node(bad_starts, case):
+    code, out, err = bad_starts[case]
+    assert code == 1, out + err
+    assert BAD_PARAMS[case][1] in err
+    assert "cannot start" in err and "Traceback" not in err
+
+
+def test_ur5_config_starts(ros_env, tmp_path):
+    """config/ur5.yaml loads (under /** and renamed, so that it cannot meet the Panda node)."""
+    document = yaml.safe_load((REPO / "config" / "ur5.yaml").read_text())
+    params = tmp_path / "ur5.yaml"
+    params.write_text(yaml.safe_dump({"/**": document["totp_retimer"]}))
+    args = [EXECUTABLE, "--ros-args", "-r", "__node:=totp_retimer_ur5", "--params-file",
+            str(params)]
+    with ros_env.process(args, ready="ready") as proc:
+        line = proc.output_lines[-1]
+    assert "retiming 6 joints" in line and "shoulder_pan_joint" in line
+    assert proc.returncode == 0

@@ -1,0 +1,129 @@
+"""A small rclpy client of a running totp_retimer node (used by the demo and the tests).
+
+    with RetimerClient() as client:
+        response = client.retime(path)                  # ~/retime
+        report = client.check(response.trajectory)      # ~/check
+        trajectory = client.send_path(path)             # ~/path -> ~/trajectory
+
+It owns an rclpy Context of its own (no signal handlers), so it can live next to other rclpy
+code in one process.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import rclpy
+import rclpy.signals
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory
+
+from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
+
+from .config import NODE_NAME
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class RetimerClient:
+    """Talks to the node `node_name` over DDS; every call waits at most `timeout` s."""
+
+    def __init__(self, node_name: str = NODE_NAME, timeout: float = 30.0):
+        self.target = "/" + node_name.lstrip("/")
+        self.timeout = timeout
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(f"totp_client_{os.getpid()}_{id(self):x}",
+                                      context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._clients = {}
+        self._received: list[JointTrajectory] = []
+        self.path_publisher = self.node.create_publisher(JointTrajectory, f"{self.target}/path",
+                                                         RELIABLE)
+        self.trajectory_subscription = self.node.create_subscription(
+            JointTrajectory, f"{self.target}/trajectory", self._received.append, RELIABLE)
+
+    def __enter__(self) -> "RetimerClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    # -- services ---------------------------------------------------------------------------
+
+    def call(self, service_type, service: str, request):
+        """The response of `service` (a name under the node, e.g. 'retime') to `request`."""
+        name = f"{self.target}/{service}"
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = self.node.create_client(service_type, name)
+        if not client.wait_for_service(timeout_sec=self.timeout):
+            raise TimeoutError(f"{name} did not appear within {self.timeout} s")
+        future = client.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=self.timeout)
+        if not future.done():
+            raise TimeoutError(f"no answer from {name} within {self.timeout} s")
+        return future.result()
+
+    def retime(self, path: JointTrajectory, **fields) -> RetimeTrajectory.Response:
+        """~/retime; `fields` are the request's other fields (velocity_scaling_factor, ...)."""
+        return self.call(RetimeTrajectory, "retime", RetimeTrajectory.Request(path=path, **fields))
+
+    def check(self, trajectory: JointTrajectory) -> CheckTrajectory.Response:
+        return self.call(CheckTrajectory, "check", CheckTrajectory.Request(trajectory=trajectory))
+
+    def set_parameters(self, **values):
+        """rcl_interfaces SetParameters results (successful, reason), one per value."""
+        request = SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg()
+                        for name, value in values.items()])
+        return self.call(SetParameters, "set_parameters", request).results
+
+    # -- topics -----------------------------------------------------------------------------
+
+    def wait_for_topics(self) -> None:
+        """Until the node's ~/path subscription and ~/trajectory publisher match ours."""
+        self.spin_until(lambda: self.path_publisher.get_subscription_count() > 0
+                        and self.trajectory_subscription.get_publisher_count() > 0,
+                        f"{self.target}/path and /trajectory")
+
+    def send_path(self, path: JointTrajectory, timeout: float | None = None) -> JointTrajectory:
+        """Publish `path` on ~/path; the next message on ~/trajectory (TimeoutError if none)."""
+        self.wait_for_topics()
+        del self._received[:]
+        self.path_publisher.publish(path)
+        self.spin_until(lambda: self._received, f"a message on {self.target}/trajectory",
+                        timeout)
+        return self._received[0]
+
+    def received(self, seconds: float) -> list[JointTrajectory]:
+        """Everything that arrives on ~/trajectory within `seconds` (spinning meanwhile)."""
+        del self._received[:]
+        self.spin_for(seconds)
+        return list(self._received)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+
+    def spin_until(self, condition, what: str, timeout: float | None = None) -> None:
+        timeout = self.timeout if timeout is None else timeout
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                raise TimeoutError(f"{what}: nothing within {timeout} s")
+            self.executor.spin_once(timeout_sec=0.05)

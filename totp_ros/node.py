@@ -1,0 +1,389 @@
+"""The totp_retimer node: a thin ROS 2 adapter around the solver core.
+
+Messages are turned into numpy arrays (and back) here; everything algorithmic happens in the
+core (config, retimer, check). Interfaces (see README.md, "Node"):
+
+- subscribes ~/path (trajectory_msgs/JointTrajectory; timing ignored), publishes the retimed
+  trajectory on ~/trajectory (reliable, volatile), one message per accepted path;
+- services ~/retime (totp_ros_interfaces/RetimeTrajectory) and ~/check (CheckTrajectory);
+- the robot model from robot_description, robot_description_file, or else the
+  /robot_description topic (std_msgs/String, reliable, transient local).
+
+Every refusal is an answer (success=false and a message) or, on the topic, one error log line
+and nothing published; the node keeps serving. A params file with a mistake ends the node at
+start-up with an error line naming the key and exit code 1.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import traceback
+
+import numpy as np
+import rclpy
+import rclpy.logging
+from builtin_interfaces.msg import Duration
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
+
+from . import config
+from .check import check_trajectory
+from .errors import ConfigurationError, RetimingError
+from .joint_order import column_order
+
+READY = "ready"
+# Parameters rclpy declares on every node; not ours to validate.
+RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+# Parameters that may change at run time (the others are declared read-only).
+SCALING = ("velocity_scaling_factor", "acceleration_scaling_factor", "effort_scaling_factor")
+NO_MODEL = ("no robot model yet: the node waits for a URDF on /robot_description "
+            "(std_msgs/String, transient local, as robot_state_publisher publishes it), or set "
+            "robot_description / robot_description_file")
+
+
+class Refusal(Exception):
+    """A request the node cannot serve; the message says why in a user's words."""
+
+
+class RetimerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(config.NODE_NAME, automatically_declare_parameters_from_overrides=True,
+                         **kwargs)
+        self.retimer = None
+        self.model_problem = NO_MODEL
+        self.model_source = ""
+
+    # -- start-up ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Declare and validate the parameters, load the model, create the interfaces.
+
+        Raises ConfigurationError (naming the key) for a params file with a mistake.
+        """
+        overrides = {name: param.value for name, param in
+                     self.get_parameters_by_prefix("").items() if name not in RCLPY_PARAMETERS}
+        values = {name: _coerced(name, value) for name, value in overrides.items()}
+        settings = config.settings_from_parameters(values)  # unknown keys, ranges
+        self._declare(values)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.settings = settings
+
+        xml = config.robot_xml(settings)
+        if xml is not None:
+            source = settings.robot_description_file or "the robot_description parameter"
+            self._load_model(xml, source)  # a bad model or limits end the node here
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
+        self.publisher = self.create_publisher(JointTrajectory, "~/trajectory", reliable)
+        self.create_subscription(JointTrajectory, "~/path", self._on_path, reliable)
+        self.create_service(RetimeTrajectory, "~/retime", self._on_retime)
+        self.create_service(CheckTrajectory, "~/check", self._on_check)
+        if xml is None:
+            latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.create_subscription(String, "/robot_description", self._on_model, latched)
+            self.get_logger().info(f"{READY}: no URDF given, waiting for /robot_description")
+        else:
+            self.get_logger().info(
+                f"{READY}: retiming {self.retimer.limits.dof} joints "
+                f"({', '.join(self.retimer.limits.names)}) of {self.model_source}")
+
+    def _declare(self, values: dict) -> None:
+        """Re-declare the overrides with descriptors: PARAMETERS and joint_limits.*."""
+        for spec in config.PARAMETERS:
+            range_ = []
+            if spec.minimum is not None or spec.maximum is not None:
+                range_ = [FloatingPointRange(from_value=float(spec.minimum), step=0.0,
+                                             to_value=float(spec.maximum))]
+            text = spec.description
+            if spec.exclusive_minimum:
+                text += f" (range ({spec.minimum:g}, {spec.maximum:g}]: {spec.minimum:g} excluded)"
+            descriptor = ParameterDescriptor(description=text, read_only=spec.read_only,
+                                             floating_point_range=range_)
+            self._redeclare(spec.name, values.get(spec.name, spec.default), descriptor)
+        for name, value in values.items():
+            if name.startswith(config.JOINT_LIMITS_PREFIX):
+                descriptor = ParameterDescriptor(
+                    description="joint limit (joint_limits.yaml convention, read at start-up)",
+                    read_only=True)
+                self._redeclare(name, value, descriptor)
+
+    def _redeclare(self, name, value, descriptor) -> None:
+        if self.has_parameter(name):
+            self.undeclare_parameter(name)
+        self.declare_parameter(name, value, descriptor, ignore_override=True)
+
+    def _load_model(self, xml: str, source: str) -> None:
+        retimer = config.build_retimer(self.settings, xml)
+        _warm_up(retimer)
+        self.retimer, self.model_source, self.model_problem = retimer, source, ""
+
+    def _on_model(self, message: String) -> None:
+        try:
+            self._load_model(message.data, "/robot_description")
+        except RetimingError as error:
+            if self.retimer is None:
+                self.model_problem = f"the model from /robot_description cannot be used: {error}"
+                self.get_logger().error(self.model_problem)
+            else:
+                self.get_logger().error(f"a new model on /robot_description cannot be used: "
+                                        f"{error}; keeping the previous one")
+            return
+        self.get_logger().info(
+            f"robot model from /robot_description: retiming {self.retimer.limits.dof} joints "
+            f"({', '.join(self.retimer.limits.names)})")
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name in config.SPECS:
+                problem = config.check_value(parameter.name, parameter.value)
+                if problem:
+                    return SetParametersResult(successful=False, reason=problem)
+        return SetParametersResult(successful=True)
+
+    # -- the interfaces ---------------------------------------------------------------------
+
+    def _on_path(self, message: JointTrajectory) -> None:
+        try:
+            output, summary = self._retime(message, RetimeTrajectory.Request())
+        except Refusal as refusal:
+            self.get_logger().error(f"~/path refused, nothing published: {refusal}")
+            return
+        self.publisher.publish(output)
+        self.get_logger().info(f"~/path: {summary}")
+
+    def _on_retime(self, request, response):
+        try:
+            output, summary = self._retime(request.path, request)
+        except Refusal as refusal:
+            response.success, response.message = False, str(refusal)
+            self.get_logger().warning(f"~/retime refused: {refusal}")
+            return response
+        response.success = True
+        response.trajectory = output
+        response.duration = summary.duration
+        response.solve_time = summary.solve_time
+        response.binding_limits = summary.binding
+        response.max_velocity_ratio = summary.ratios[0]
+        response.max_acceleration_ratio = summary.ratios[1]
+        response.max_effort_ratio = summary.ratios[2]
+        response.message = str(summary)
+        self.get_logger().info(f"~/retime: {summary}")
+        return response
+
+    def _on_check(self, request, response):
+        try:
+            report, order = self._check(request.trajectory)
+        except Refusal as refusal:
+            response.feasible, response.message = False, f"cannot check: {refusal}"
+            self.get_logger().warning(f"~/check refused: {refusal}")
+            return response
+        response.feasible = report.feasible
+        response.joint_names = list(request.trajectory.joint_names)
+        for kind in ("velocity", "acceleration", "effort"):
+            setattr(response, f"max_{kind}_ratio", getattr(report, f"{kind}_ratio")[order].tolist())
+            setattr(response, f"max_{kind}_time", getattr(report, f"{kind}_time")[order].tolist())
+        if report.feasible:
+            response.message = f"feasible: worst ratio to a limit {report.worst:.4g}"
+        else:
+            response.message = "infeasible: " + "; ".join(report.violations())
+        return response
+
+    # -- the work, with every failure turned into a Refusal ---------------------------------
+
+    def _retime(self, path: JointTrajectory, request):
+        """(JointTrajectory, Summary) for a path and the per-request overrides of `request`."""
+        retimer = self._retimer()
+        order = _joint_order(path.joint_names, retimer.limits.names)
+        waypoints = _matrix(path.points, "positions", len(path.joint_names))[:, order]
+        factors = {name: self._factor(name, getattr(request, name)) for name in SCALING}
+        period = float(request.sample_period)
+        if not math.isfinite(period) or period < 0:
+            raise Refusal(f"sample_period must be >= 0 s (0: the node parameter), got {period}")
+        period = period or self.get_parameter("sample_period").value
+        sd = {}
+        for field, key in (("start_path_velocity", "sd_start"), ("end_path_velocity", "sd_end")):
+            value = float(getattr(request, field))
+            if not math.isfinite(value) or value < 0:
+                raise Refusal(f"{field} must be a finite ds/dt >= 0 (1/s), got {value}")
+            sd[key] = value
+        retimer.refine_overshoot = self.get_parameter("refine_overshoot").value
+        try:
+            result = retimer.retime(
+                waypoints, velocity_scaling=factors["velocity_scaling_factor"],
+                acceleration_scaling=factors["acceleration_scaling_factor"],
+                effort_scaling=factors["effort_scaling_factor"], sample_period=period, **sd)
+            trajectory = result.trajectory
+            limits = retimer.limits.scaled(*(factors[name] for name in SCALING))
+            report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
+                                      limits, retimer.dynamics)
+        except RetimingError as error:
+            raise Refusal(str(error)) from None
+        except Exception as error:  # a bug: say so, keep serving
+            self.get_logger().debug(traceback.format_exc())
+            raise Refusal(f"internal error ({type(error).__name__}: {error}); please report "
+                          "it with the request") from None
+        back = np.argsort(order)  # limits order -> request order
+        output = _trajectory_message(path, trajectory.t, trajectory.q[:, back],
+                                     trajectory.qd[:, back], trajectory.qdd[:, back])
+        ratios = [getattr(report, f"{kind}_ratio")[back].tolist()
+                  for kind in ("velocity", "acceleration", "effort")]
+        summary = Summary(len(order), len(path.points), len(trajectory.t),
+                          float(trajectory.t[-1]), result.solve_time, report.binding(), ratios)
+        return output, summary
+
+    def _check(self, message: JointTrajectory):
+        retimer = self._retimer()
+        order = _joint_order(message.joint_names, retimer.limits.names)
+        n = len(message.joint_names)
+        if not message.points:
+            raise Refusal("the trajectory has no points")
+        arrays = [_matrix(message.points, field, n)[:, order]
+                  for field in ("positions", "velocities", "accelerations")]
+        t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                      for p in message.points])
+        if np.any(np.diff(t) < 0):
+            raise Refusal("time_from_start must not decrease from one point to the next")
+        limits = retimer.limits.scaled(*(self.get_parameter(name).value for name in SCALING))
+        try:
+            report = check_trajectory(t, *arrays, limits, retimer.dynamics)
+        except RetimingError as error:
+            raise Refusal(str(error)) from None
+        return report, np.argsort(order)
+
+    def _retimer(self):
+        if self.retimer is None:
+            raise Refusal(self.model_problem or NO_MODEL)
+        return self.retimer
+
+    def _factor(self, name: str, requested: float) -> float:
+        if requested == 0:
+            return self.get_parameter(name).value
+        problem = config.check_value(name, float(requested))
+        if problem:
+            raise Refusal(problem + " (0: the node parameter)")
+        return float(requested)
+
+
+class Summary:
+    """What one retimed path came to; str() is the log line."""
+
+    def __init__(self, joints, waypoints, points, duration, solve_time, binding, ratios):
+        self.joints, self.waypoints, self.points = joints, waypoints, points
+        self.duration, self.solve_time, self.binding, self.ratios = (duration, solve_time,
+                                                                     binding, ratios)
+
+    def __str__(self):
+        return (f"retimed {self.joints} joints, {self.waypoints} waypoints -> {self.points} "
+                f"points, duration {self.duration:.4f} s, solve time "
+                f"{1e3 * self.solve_time:.1f} ms, binding: {', '.join(self.binding) or 'none'}")
+
+
+# -- messages <-> arrays ----------------------------------------------------------------------
+
+def _joint_order(names, model_names) -> np.ndarray:
+    """Index into `names` (the message's joints) of each of the model's retimed joints."""
+    try:
+        return np.array(column_order(names, model_names))
+    except RetimingError as error:
+        raise Refusal(str(error)) from None
+
+
+def _matrix(points, field: str, n: int) -> np.ndarray:
+    """(K, n) array of one field of every point, or a Refusal naming the first bad point."""
+    rows = [getattr(point, field) for point in points]
+    for k, row in enumerate(rows):
+        if len(row) != n:
+            what = f"has no {field}" if len(row) == 0 else f"has {len(row)} {field}"
+            raise Refusal(f"point {k} {what}; expected {n}, one per joint name"
+                          + ("" if field == "positions" or len(row) else
+                             ": ~/check needs positions, velocities and accelerations at "
+                             "every point"))
+    return np.array(rows, dtype=float).reshape(len(rows), n)
+
+
+def _duration(seconds: float) -> Duration:
+    nanoseconds = int(round(seconds * 1e9))
+    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def _trajectory_message(request: JointTrajectory, t, q, qd, qdd) -> JointTrajectory:
+    """The output for joint_trajectory_controller: request's joints, stamp zero, no efforts."""
+    message = JointTrajectory()
+    message.header.frame_id = request.header.frame_id
+    message.joint_names = list(request.joint_names)
+    message.points = [
+        JointTrajectoryPoint(positions=p, velocities=v, accelerations=a,
+                             time_from_start=_duration(tk))
+        for tk, p, v, a in zip(t.tolist(), q.tolist(), qd.tolist(), qdd.tolist())]
+    return message
+
+
+def _coerced(name: str, value):
+    """A params-file value in the type the parameter is declared with (1 -> 1.0 for doubles)."""
+    spec = config.SPECS.get(name)
+    if spec is None:
+        return value
+    default = spec.default
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, list):
+        if isinstance(value, (list, tuple)) and len(value) == 0:
+            return list(default)
+        if isinstance(default[0], float) and isinstance(value, (list, tuple)) and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return [float(v) for v in value]
+        if not isinstance(value, (list, tuple)) or not all(
+                isinstance(v, type(default[0])) for v in value):
+            kind = "numbers" if isinstance(default[0], float) else "strings"
+            raise ConfigurationError(f"{name} must be a list of {kind}, got {value!r}")
+        return list(value)
+    if type(value) is not type(default) and not (isinstance(default, float)
+                                                  and isinstance(value, float)):
+        raise ConfigurationError(f"{name} must be a {type(default).__name__}, got {value!r}")
+    return value
+
+
+def _warm_up(retimer) -> None:
+    """Retime a short path once so that the first request does not pay for compilation."""
+    middle = (retimer.limits.position_lower + retimer.limits.position_upper) / 2
+    middle = np.where(np.isfinite(middle), middle, 0.0)
+    span = np.minimum(retimer.limits.position_upper - retimer.limits.position_lower, 1.0)
+    span = np.where(np.isfinite(span), span, 1.0)
+    try:
+        retimer.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]))
+    except RetimingError:
+        pass  # a robot that cannot hold this pose; the real requests will say so
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)  # installs rclpy's SIGINT and SIGTERM handlers: shutdown, no trace
+    node = None
+    try:
+        node = RetimerNode()
+        node.start()
+        rclpy.spin(node)
+    except (RetimingError, ParameterException) as error:
+        (node.get_logger() if node else rclpy.logging.get_logger(config.NODE_NAME)).error(
+            f"cannot start: {error}")
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
