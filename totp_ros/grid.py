@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import RetimingError
 from .path import Path
 
 # Limits hold exactly at every grid point. In between, a joint acceleration q'' x + q' u (u
@@ -16,6 +17,9 @@ GRID_EXCESS = 2.5e-4
 # ds^2; see the tests against the closed forms) and this many segments between waypoints.
 MIN_GRID_POINTS = 400
 MIN_SEGMENTS_PER_INTERVAL = 2
+# The solver's work is linear in the grid; this bounds it (about 2 s and 1 GB at the most). A
+# path that needs more bends too sharply between some waypoints to be followed.
+MAX_GRID_POINTS = 200_000
 
 
 def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
@@ -27,6 +31,14 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
         spacing = np.sqrt(8 * GRID_EXCESS * length / (5 * jerk))
     counts = np.maximum.reduce([np.full(len(h), float(MIN_SEGMENTS_PER_INTERVAL)),
                                 np.ceil(h * min_points), np.ceil(h / spacing)]).astype(int)
+    if counts.sum() > MAX_GRID_POINTS:
+        k = int(np.argmax(counts / h))
+        given = path.source_index
+        before = given[: k + 1][given[: k + 1] >= 0][-1]
+        raise RetimingError(
+            f"the path bends too sharply near waypoint {before} (third derivative up to "
+            f"{jerk.max():.3g} rad per unit s^3) to be retimed on at most {MAX_GRID_POINTS} "
+            "grid points: smooth or thin out the waypoints there")
     first = np.repeat(np.cumsum(counts) - counts, counts)
     step = np.arange(counts.sum()) - first
     grid = np.repeat(path.knots[:-1], counts) + step * np.repeat(h / counts, counts)

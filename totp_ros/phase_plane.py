@@ -49,6 +49,12 @@ INCONSISTENCY_TOLERANCE = 1e-6
 MAX_LINEARISATION_ROUNDS = 30
 LINEARISATION_TOLERANCE = 1e-10  # relative change of x between rounds that counts as converged
 
+# A row's sdd coefficient (a multiple of theta') below this fraction of its largest value on the
+# grid is rounding, and is taken as zero: where a path reverses, every theta' is ~1e-16 of its
+# size, and dividing by it would make sdd bounds of 1e16 out of noise. A genuine zero-inertia
+# crossing changes sign between grid points, and on one is zero indeed.
+SDD_ROUNDING = 1e-12
+
 # Newton on a piecewise-linear convex function ends after at most one step per linear piece it
 # crosses; the rows give a few dozen pieces at most.
 MAX_NEWTON_STEPS = 100
@@ -142,7 +148,8 @@ def _one_sided(rows: Rows) -> tuple[np.ndarray, ...]:
 
     Also returns the index of the Rows column each one-sided row came from.
     """
-    A = np.hstack([rows.a, -rows.a])
+    a = np.where(np.abs(rows.a) <= SDD_ROUNDING * np.abs(rows.a).max(axis=0), 0.0, rows.a)
+    A = np.hstack([a, -a])
     B = np.hstack([rows.b, -rows.b])
     D = np.hstack([rows.d, -rows.d])
     H = np.hstack([rows.hi - rows.c, rows.c - rows.lo])
