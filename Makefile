@@ -2,7 +2,7 @@
 #
 #   make setup   .venv/ + pinned Python deps + interface package + this package (idempotent)
 #   make test    setup if needed, then the whole pytest suite
-#   make demo    (not there yet: delivered with the node)
+#   make demo    setup if needed, then the node on the Franka Panda end to end (totp_ros/demo.py)
 #   make bench   (not there yet)
 #
 # Every setup step leaves a stamp in .venv/.stamps/, keyed (by make's file dependencies) on
@@ -88,9 +88,9 @@ $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/in
 test: setup
 	$(PY) -m pytest test/
 
-demo:
-	@echo "make demo: the demo is not there yet (it comes with the node issue)."
-	@exit 1
+# the node on the Panda, end to end (totp_ros/demo.py): topic, services, summary, picture
+demo: setup
+	@$(PY) -m totp_ros.demo
 
 bench:
 	@echo "make bench: the benchmarks are not there yet."

@@ -18,7 +18,6 @@ import contextlib
 import os
 import selectors
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -26,34 +25,12 @@ from pathlib import Path
 
 import pytest
 
+# The domain ID reservation (1..101, held by an abstract unix socket) lives in the package,
+# where `make demo` uses it too.
+from totp_ros.ros_domain import reserve_domain_id as _reserve_domain_id
+
 REPO = Path(__file__).resolve().parents[1]
 HELPERS = Path(__file__).resolve().parent / 'helpers'
-
-# ROS 2 on Linux: domain IDs 0..101 are safe with the default port mapping; 0 is everyone's
-# default, so runs of this suite use 1..101.
-DOMAIN_MIN, DOMAIN_MAX = 1, 101
-
-
-def _reserve_domain_id():
-    """Pick a domain ID from the pid and hold it for the whole run.
-
-    The hold is a Linux abstract unix socket (no file anywhere, released by the kernel when
-    this process ends, even on a crash): a second run that starts while this one is alive
-    finds the name taken and moves on to the next ID.
-    """
-    span = DOMAIN_MAX - DOMAIN_MIN + 1
-    start = os.getpid() % span
-    for k in range(span):
-        domain_id = DOMAIN_MIN + (start + k) % span
-        sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-        try:
-            sock.bind(f'\0totp_ros.test.ros_domain_id.{domain_id}')
-        except OSError:
-            sock.close()
-            continue
-        return domain_id, sock
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_MIN}..{DOMAIN_MAX} is held by another test run')
-
 
 class RosEnv:
     """The isolated ROS 2 environment of one test run (see the module docstring)."""

@@ -221,7 +221,8 @@ class RetimerNode(Node):
             result = retimer.retime(
                 waypoints, velocity_scaling=factors["velocity_scaling_factor"],
                 acceleration_scaling=factors["acceleration_scaling_factor"],
-                effort_scaling=factors["effort_scaling_factor"], sample_period=period, **sd)
+                effort_scaling=factors["effort_scaling_factor"], sample_period=period,
+                efforts=False, **sd)
             trajectory = result.trajectory
             limits = retimer.limits.scaled(*(factors[name] for name in SCALING))
             report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
