@@ -200,11 +200,15 @@ def _row(values) -> str:
 
 def trajectory_yaml(result: RetimeResult, names: Sequence[str], source: str,
                     binding: Sequence[str]) -> str:
-    """A timed trajectory as YAML, laid out like trajectory_msgs/JointTrajectory."""
+    """A timed trajectory as YAML, laid out like trajectory_msgs/JointTrajectory.
+
+    `duration` is the last point's time_from_start: the profile's duration for uniform samples,
+    within ~1e-9 s of it with one sample per waypoint (the core recomputes that last time).
+    """
     tr = result.trajectory
     lines = [f"# timed by totp_retime from {source}",
              f"joint_names: [{', '.join(names)}]",
-             f"duration: {_number(result.duration)}  # s",
+             f"duration: {_number(tr.t[-1])}  # s, time_from_start of the last point",
              f"solve_time: {_number(result.solve_time)}  # s",
              f"binding_limits: [{', '.join(binding)}]",
              "points:  # time_from_start s; positions rad (m), velocities rad/s, "
@@ -383,7 +387,7 @@ def retime_main(argv: Sequence[str] | None = None) -> int:
             _fail(prog, str(error))
             continue
         progress.clear()
-        print(f"{name}: duration {result.duration:.6f} s, {len(tr.t)} points, solve "
+        print(f"{name}: duration {tr.t[-1]:.6f} s, {len(tr.t)} points, solve "
               f"{result.solve_time * 1e3:.0f} ms -> {', '.join(str(t) for t in targets)}",
               flush=True)
     progress.done(len(args.paths) - failures, failures)

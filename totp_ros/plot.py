@@ -36,6 +36,8 @@ CONE_LEVELS = (0.35, 0.85)
 CONE_LENGTH_PX = 24.0
 # A ratio to a limit at least this large counts as binding in the right-hand panels.
 BINDING_RATIO = 0.99
+# A row without sdd term counts as met within this fraction of its size (float64 rounding).
+ROW_RELATIVE_TOLERANCE = 1e-9
 # A forward curve that reaches the MVC within this fraction touches it and goes on.
 TOUCH_TOLERANCE = 1e-6
 
@@ -105,7 +107,10 @@ def sdd_bounds(rows: Rows, i, x) -> tuple[np.ndarray, np.ndarray]:
         safe = np.where(a == 0, 1.0, a)
         upper = np.where(a > 0, above / safe, np.where(a < 0, below / safe, np.inf))
         lower = np.where(a > 0, below / safe, np.where(a < 0, above / safe, -np.inf))
-    violated = ((a == 0) & ((below > 0) | (above < 0))).any(axis=1)
+    # on the velocity-limit curve itself the row holds with equality, up to rounding
+    slack = ROW_RELATIVE_TOLERANCE * (np.abs(rest) + np.where(np.isfinite(rows.hi[i]), np.abs(
+        rows.hi[i]), 0.0))
+    violated = ((a == 0) & ((below > slack) | (above < -slack))).any(axis=1)
     U = np.where(violated, -np.inf, upper.min(axis=1, initial=np.inf))
     L = np.where(violated, np.inf, lower.max(axis=1, initial=-np.inf))
     return L, U

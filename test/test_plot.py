@@ -1,0 +1,56 @@
+"""plot.py in-process: the motion cones' L and U against the solver's own profile, the forward
+curves, and plot_result's guard against a picture drawn under the wrong limits."""
+import numpy as np
+import pytest
+
+from totp_ros.config import build_retimer, load_params_file, robot_xml, \
+    settings_from_parameters
+from totp_ros.constraints import path_rows
+from totp_ros.plot import forward_curve, plot_result, sdd_bounds
+from test_cli import PARAMS, WAYPOINTS, png_size
+
+
+@pytest.fixture(scope='module')
+def panda():
+    settings = settings_from_parameters(load_params_file(PARAMS))
+    return build_retimer(settings, robot_xml(settings))
+
+
+def test_profile_lies_in_the_motion_cones_and_cones_close_above_the_mvc(panda):
+    result = panda.retime(WAYPOINTS)
+    profile = result.profile
+    q, dq, ddq = result.path.derivatives(profile.s)
+    rows = path_rows(panda.limits, panda.dynamics, q, dq, ddq)
+    index = np.arange(len(profile.s) - 1)
+    L, U = sdd_bounds(rows, index, profile.x[:-1])
+    scale = np.abs(profile.sdd).max()
+    # each segment's sdd is admissible at its first grid point (the solver holds both ends)
+    assert np.all(profile.sdd >= L - 1e-6 * scale) and np.all(profile.sdd <= U + 1e-6 * scale)
+    # strictly inside the MVC there is a cone; above it there is none
+    L, U = sdd_bounds(rows, index, 0.5 * profile.mvc[:-1])
+    assert np.all(L <= U)
+    L, U = sdd_bounds(rows, index, 1.01 * profile.mvc[:-1])
+    assert np.all(L > U)
+
+
+def test_forward_curve_from_the_start_follows_the_profile_and_stays_below_the_mvc(panda):
+    result = panda.retime(WAYPOINTS)
+    profile = result.profile
+    q, dq, ddq = result.path.derivatives(profile.s)
+    rows = path_rows(panda.limits, panda.dynamics, q, dq, ddq)
+    s, x = forward_curve(profile.s, rows, profile.mvc, 0, 0.0)
+    assert len(s) > 5 and np.all(np.diff(s) > 0)
+    inside = np.searchsorted(profile.s, s[:-1])
+    assert np.all(x[:-1] <= profile.mvc[inside] * (1 + 1e-6))
+    # the profile starts by accelerating at U: the curve and the profile agree there
+    np.testing.assert_allclose(x[:4], profile.x[:4], rtol=1e-6, atol=1e-12)
+
+
+def test_plot_result_draws_with_scaled_limits_and_refuses_the_wrong_ones(panda, tmp_path):
+    result = panda.retime(WAYPOINTS[:3], velocity_scaling=0.5, effort_scaling=0.5)
+    scaled = panda.limits.scaled(0.5, 1.0, 0.5)
+    out = plot_result(result, panda, tmp_path / 'sub' / 'p.png', 'panda', limits=scaled, dpi=40)
+    assert out == tmp_path / 'sub' / 'p.png' and png_size(out) == (600, 320)
+    with pytest.raises(ValueError, match='not retimed under these limits'):
+        plot_result(result, panda, tmp_path / 'q.png', 'panda')
+    assert not (tmp_path / 'q.png').exists()
