@@ -10,6 +10,7 @@ import platform
 import statistics
 import sys
 import time
+import tracemalloc
 from importlib.metadata import version
 from pathlib import Path
 
@@ -71,30 +72,42 @@ def header() -> str:
 def comparison_table() -> list[str]:
     lines = ["| problem | ours (ms) | toppra (ms) | ratio | our duration (s) | toppra duration "
              "(s) | our worst ratio | toppra worst ratio |", "|---|---|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
     for name in ("panda", "ur5"):
         retimer = robot_retimer(name)
-        for count in (8, 30, 100):
+        for count in (8, 30, 100, 1000):
             lines.append(row(f"{name}, {count} waypoints", retimer,
-                             planner_path(retimer.limits, count, seed=count)))
+                             planner_path(retimer.limits, count, seed=count),
+                             REPEATS if count < 1000 else max(3, REPEATS // 5)))
             print(lines[-1], flush=True)
     lines.append(row("one joint, 2 waypoints", one_joint_retimer(), np.array([[0.0], [2.0]])))
     print(lines[-1], flush=True)
     return lines
 
 
+def peak_memory(function) -> float:
+    """Peak memory (MB) that `function` allocates, traced (numpy's buffers included)."""
+    tracemalloc.start()
+    function()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 1e6
+
+
 def growth_table(output: Path) -> list[str]:
     retimer = robot_retimer("panda")
-    counts = [8, 30, 100, 300, 1000]
-    lines = ["| waypoints | grid points | ours (ms) | ms per waypoint |", "|---|---|---|---|"]
+    counts = [8, 30, 100, 300, 1000, 3000, 10000]
+    lines = ["| waypoints | grid points | ours (ms) | us per waypoint | peak memory (MB) |",
+             "|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
     timings = []
     for count in counts:
         waypoints = planner_path(retimer.limits, count, seed=1)
-        elapsed, result = median_time(lambda: retimer.retime(waypoints, sample_period=PERIOD,
-                                                             efforts=False),
-                                      max(3, REPEATS // 3))
+        run = lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False)  # noqa
+        elapsed, result = median_time(run, max(3, REPEATS // 3) if count <= 1000 else 3)
         timings.append(elapsed)
         lines.append(f"| {count} | {len(result.profile.s)} | {elapsed * 1e3:.2f} | "
-                     f"{elapsed * 1e3 / count:.3f} |")
+                     f"{elapsed * 1e6 / count:.1f} | {peak_memory(run):.1f} |")
         print(lines[-1], flush=True)
     import matplotlib
     matplotlib.use("Agg")

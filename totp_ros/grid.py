@@ -1,4 +1,4 @@
-"""The solver's grid in s, chosen from the path's third derivative."""
+"""The solver's grid in s, from the path's third derivative and speed."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,38 +8,54 @@ from .path import Path
 
 # Limits hold exactly at every grid point. In between, a joint acceleration q'' x + q' u (u
 # constant on a segment, x linear in s) is quadratic in s and can exceed its limit by about
-# 5/8 ds^2 |q'''| |u|, with q''' constant on each spline interval. Each interval's spacing keeps
-# that below GRID_EXCESS of the limit, taking |u| <= limit / |q'| and |q'| about the path length
-# (chord-length knots make the path speed nearly constant). 2.5e-4 leaves a factor 4 to the
-# 1e-3 the output promises, for the effort rows, whose curvature this only tracks.
+# 5/8 ds^2 |q'''| |u|, with q''' constant on each spline interval and |u| <= limit / |q'|. The
+# spacing keeps that below GRID_EXCESS of the limit, |q'| taken as the slowest path speed on the
+# interval. 2.5e-4 leaves a factor 4 to the 1e-3 the output promises, for the effort rows,
+# whose curvature this only tracks.
 GRID_EXCESS = 2.5e-4
-# At least this many points along the whole path (the duration's discretisation error falls as
-# ds^2; see the tests against the closed forms) and this many segments between waypoints.
+# At least this many points along the whole path: the duration's discretisation error falls as
+# ds^2 (see the tests against the closed forms).
 MIN_GRID_POINTS = 400
-MIN_SEGMENTS_PER_INTERVAL = 2
+# Path speed below this fraction of the path length counts as this fraction: where a path
+# reverses the speed passes through zero, and the knot there is kept in the grid instead.
+SLOW_FRACTION = 1e-2
+# Waypoints where the chords turn by more than this (cosine below) stay grid points: there the
+# spline bends within one interval, beyond what the interval's third derivative tells. A dense,
+# smooth planner path turns by a fraction of a degree per waypoint and keeps none.
+TURN_COSINE = np.cos(np.radians(10.0))
 # The solver's work is linear in the grid; this bounds it (about 2 s and 1 GB at the most). A
-# path that needs more bends too sharply between some waypoints to be followed.
+# path that needs more bends too sharply to be followed.
 MAX_GRID_POINTS = 200_000
 
 
 def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
-    """Grid in s (G,) holding every knot, each knot interval split evenly."""
+    """Grid in s (G,), denser where the path bends (see GRID_EXCESS); independent of how many
+    waypoints there are, but for the waypoints where the path turns (TURN_COSINE)."""
     h = np.diff(path.knots)
     length = np.linalg.norm(np.diff(path.waypoints, axis=0), axis=1).sum()
     jerk = 6 * np.abs(path.spline.c[0]).max(axis=1)  # max_j |q_j'''| on each interval
-    with np.errstate(divide="ignore"):
-        spacing = np.sqrt(8 * GRID_EXCESS * length / (5 * jerk))
-    counts = np.maximum.reduce([np.full(len(h), float(MIN_SEGMENTS_PER_INTERVAL)),
-                                np.ceil(h * min_points), np.ceil(h / spacing)]).astype(int)
-    if counts.sum() > MAX_GRID_POINTS:
-        k = int(np.argmax(counts / h))
+    inside = path.knots[:-1, None] + h[:, None] * np.linspace(0, 1, 5)
+    speed = np.linalg.norm(path.spline(inside.ravel(), 1), axis=1).reshape(inside.shape)
+    slowest = np.maximum(speed.min(axis=1), SLOW_FRACTION * length)
+    density = np.maximum(min_points, np.sqrt(5 * jerk / (8 * GRID_EXCESS * slowest)))
+    # a segment may reach into the neighbouring intervals: take their density too
+    density = np.max([density, np.r_[density[1:], 0.0], np.r_[0.0, density[:-1]]], axis=0)
+    cumulative = np.concatenate(([0.0], np.cumsum(density * h)))
+    count = int(np.ceil(cumulative[-1]))
+    if count > MAX_GRID_POINTS:
+        k = int(np.argmax(density))
         given = path.source_index
         before = given[: k + 1][given[: k + 1] >= 0][-1]
         raise RetimingError(
             f"the path bends too sharply near waypoint {before} (third derivative up to "
             f"{jerk.max():.3g} rad per unit s^3) to be retimed on at most {MAX_GRID_POINTS} "
             "grid points: smooth or thin out the waypoints there")
-    first = np.repeat(np.cumsum(counts) - counts, counts)
-    step = np.arange(counts.sum()) - first
-    grid = np.repeat(path.knots[:-1], counts) + step * np.repeat(h / counts, counts)
-    return np.append(grid, path.knots[-1])
+    grid = np.interp(np.linspace(0.0, cumulative[-1], count + 1), cumulative, path.knots)
+    chords = np.diff(path.waypoints, axis=0)
+    norms = np.linalg.norm(chords, axis=1)
+    turn = np.sum(chords[1:] * chords[:-1], axis=1) / (norms[1:] * norms[:-1])
+    corners = path.knots[1:-1][turn < TURN_COSINE]
+    if len(corners):
+        grid = np.union1d(grid, corners)
+    grid[0], grid[-1] = 0.0, 1.0
+    return grid
