@@ -452,14 +452,27 @@ def test_params_file_with_a_mistake_ends_the_node(bad_starts, case):
     assert "cannot start" in err and "Traceback" not in err
 
 
-def test_ur5_config_starts(ros_env, tmp_path):
-    """config/ur5.yaml loads (under /** and renamed, so that it cannot meet the Panda node)."""
-    document = yaml.safe_load((REPO / "config" / "ur5.yaml").read_text())
-    params = tmp_path / "ur5.yaml"
+def _readme_params() -> str:
+    """The complete params file of README.md ("Node", "Parameters")."""
+    text = (REPO / "README.md").read_text()
+    start = text.index("```yaml\n", text.index("A complete params file")) + len("```yaml\n")
+    return text[start:text.index("```", start)]
+
+
+@pytest.mark.parametrize("source, joints", [
+    ("config/ur5.yaml", "retiming 6 joints (shoulder_pan_joint"),
+    ("README.md", "retiming 7 joints (panda_joint1"),
+])
+def test_other_params_files_start(ros_env, tmp_path, source, joints):
+    """config/ur5.yaml and the README's example load (under /** and renamed, so that they
+    cannot meet the Panda node)."""
+    text = _readme_params() if source == "README.md" else (REPO / source).read_text()
+    document = yaml.safe_load(text)
+    params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({"/**": document["totp_retimer"]}))
-    args = [EXECUTABLE, "--ros-args", "-r", "__node:=totp_retimer_ur5", "--params-file",
+    args = [EXECUTABLE, "--ros-args", "-r", "__node:=totp_retimer_other", "--params-file",
             str(params)]
     with ros_env.process(args, ready="ready") as proc:
         line = proc.output_lines[-1]
-    assert "retiming 6 joints" in line and "shoulder_pan_joint" in line
+    assert joints in line
     assert proc.returncode == 0
