@@ -38,7 +38,7 @@ CONE_LENGTH_PX = 24.0
 BINDING_RATIO = 0.99
 # A row without sdd term counts as met within this fraction of its size (float64 rounding).
 ROW_RELATIVE_TOLERANCE = 1e-9
-# A forward curve that reaches the MVC within this fraction touches it and goes on.
+# A forward curve within this fraction of the MVC has reached it (and ends there).
 TOUCH_TOLERANCE = 1e-6
 
 SWITCH_STYLE = {  # kind: (marker, colour, legend text)
@@ -71,7 +71,7 @@ def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name:
 
     fig = Figure(figsize=(15, 8), dpi=dpi)
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(3, 2, width_ratios=(1.55, 1), left=0.05, right=0.865, top=0.89,
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.55, 1), left=0.05, right=0.865, top=0.875,
                             bottom=0.2, wspace=0.14, hspace=0.32)
     plane = fig.add_subplot(grid[:, 0])
     panels = [fig.add_subplot(grid[k, 1]) for k in range(3)]
@@ -82,11 +82,25 @@ def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name:
     kept = len(result.path.knots)
     fig.suptitle(f"{robot_name}: time-optimal retiming of {kept} waypoints ({limits.dof} "
                  f"joints)   duration {result.duration:.3f} s   solve time "
-                 f"{result.solve_time * 1e3:.0f} ms", fontsize=15, fontweight="bold")
+                 f"{result.solve_time * 1e3:.0f} ms", fontsize=15, fontweight="bold", y=0.985)
+    fig.text(0.5, 0.935, _scaling_note(retimer.limits, limits), ha="center", fontsize=11)
     out = pathlib.Path(output_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, format="png")
     return out
+
+
+def _scaling_note(unscaled: JointLimits, limits: JointLimits) -> str:
+    """'limits scaled: effort x 0.65' where `limits` are `unscaled` scaled, else 'limits as
+    configured (no scaling)'."""
+    parts = []
+    for kind in ("velocity", "acceleration", "effort"):
+        base, now = getattr(unscaled, kind), getattr(limits, kind)
+        finite = np.isfinite(base) & (base > 0)
+        factor = float(np.median(now[finite] / base[finite])) if finite.any() else 1.0
+        if abs(factor - 1.0) > 1e-9:
+            parts.append(f"{kind} x {factor:.3g}")
+    return f"limits scaled: {', '.join(parts)}" if parts else "limits as configured (no scaling)"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -100,43 +114,65 @@ def sdd_bounds(rows: Rows, i, x) -> tuple[np.ndarray, np.ndarray]:
     is violated, or the rows contradict each other, L > U: the point is inadmissible.
     """
     i, x = np.atleast_1d(i), np.atleast_1d(np.asarray(x, dtype=float))
-    a, b, d, c = rows.a[i], rows.b[i], rows.d[i], rows.c[i]
-    rest = b * x[:, None] + d * np.sqrt(x)[:, None] + c
-    below, above = rows.lo[i] - rest, rows.hi[i] - rest  # a * sdd must lie in [below, above]
+    rest = rows.b[i] * x[:, None] + rows.d[i] * np.sqrt(x)[:, None] + rows.c[i]
+    return _solve_rows(rows.a[i], rest, rows.lo[i], rows.hi[i])
+
+
+def _solve_rows(alpha, beta, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """The range [least, greatest] of v with lo <= alpha v + beta <= hi for every row (last
+    axis); least > greatest where there is none. A row with alpha = 0 only checks
+    lo <= beta <= hi, within rounding (on the velocity-limit curve it holds with equality)."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        safe = np.where(a == 0, 1.0, a)
-        upper = np.where(a > 0, above / safe, np.where(a < 0, below / safe, np.inf))
-        lower = np.where(a > 0, below / safe, np.where(a < 0, above / safe, -np.inf))
-    # on the velocity-limit curve itself the row holds with equality, up to rounding
-    slack = ROW_RELATIVE_TOLERANCE * (np.abs(rest) + np.where(np.isfinite(rows.hi[i]), np.abs(
-        rows.hi[i]), 0.0))
-    violated = ((a == 0) & ((below > slack) | (above < -slack))).any(axis=1)
-    U = np.where(violated, -np.inf, upper.min(axis=1, initial=np.inf))
-    L = np.where(violated, np.inf, lower.max(axis=1, initial=-np.inf))
-    return L, U
+        safe = np.where(alpha == 0, 1.0, alpha)
+        below, above = (lo - beta) / safe, (hi - beta) / safe
+        upper = np.where(alpha > 0, above, np.where(alpha < 0, below, np.inf))
+        lower = np.where(alpha > 0, below, np.where(alpha < 0, above, -np.inf))
+    slack = ROW_RELATIVE_TOLERANCE * (np.abs(beta) + np.where(np.isfinite(hi), np.abs(hi), 0.0))
+    violated = ((alpha == 0) & ((beta < lo - slack) | (beta > hi + slack))).any(axis=-1)
+    return (np.where(violated, np.inf, lower.max(axis=-1, initial=-np.inf)),
+            np.where(violated, -np.inf, upper.min(axis=-1, initial=np.inf)))
 
 
 def forward_curve(s: np.ndarray, rows: Rows, mvc: np.ndarray, start: int,
                   x_start: float) -> tuple[np.ndarray, np.ndarray]:
     """The integral curve of maximum acceleration U from (s[start], x_start), until it leaves the
-    admissible region (crosses the MVC, or L > U) or reaches the end. Returns (s, x) arrays."""
+    admissible region (reaches or crosses the MVC, or no step is admissible) or the end. A
+    curve that starts on the MVC (where the profile leaves it) goes on while it stays there.
+
+    Steps as the solver's segments do: sdd constant over a step and every row met at both of
+    its ends, so the curve matches the profile wherever the profile accelerates at U, kinks of
+    the MVC included. (The sd term of a motor model is frozen at the step's start.)
+    Returns (s, x) arrays.
+    """
     xs = [x_start]
     for i in range(start, len(s) - 1):
-        # U at both ends of the step (as the solver's segments hold each row at both ends), so
-        # that a kink of the MVC between two grid points does not throw the curve over it
-        L, U = sdd_bounds(rows, [i, i + 1], [xs[-1], xs[-1]])
-        u = U.min()
-        if not L[0] <= U[0] or not np.isfinite(u):
+        x = xs[-1]
+        y_low, y_high = _step_range(rows, i, x, 2 * (s[i + 1] - s[i]))
+        if y_high < y_low - 1e-9 * max(x, 1e-12):
             break
-        x_next = max(xs[-1] + 2 * (s[i + 1] - s[i]) * u, 0.0)
-        if x_next > mvc[i + 1] * (1 + TOUCH_TOLERANCE):
+        if y_high > mvc[i + 1] * (1 + TOUCH_TOLERANCE):
             # stop on the MVC where the straight step crosses it
-            over, under = x_next - mvc[i + 1], mvc[i] - xs[-1]
+            over, under = y_high - mvc[i + 1], mvc[i] - x
             f = under / (under + over) if under + over > 0 else 0.0
-            xs.append(xs[-1] + f * (x_next - xs[-1]))
+            xs.append(x + f * (y_high - x))
             return np.concatenate([s[start:i + 1], [s[i] + f * (s[i + 1] - s[i])]]), np.array(xs)
-        xs.append(min(x_next, mvc[i + 1]))  # touching the MVC (a tangent point) goes on
+        xs.append(min(y_high, mvc[i + 1]))
+        if y_high >= mvc[i + 1] * (1 - TOUCH_TOLERANCE) and x < mvc[i] * (1 - TOUCH_TOLERANCE):
+            break  # reached the MVC from below: the curve ends there, as the notes draw it
     return s[start:start + len(xs)], np.array(xs)
+
+
+def _step_range(rows: Rows, i: int, x: float, two_ds: float) -> tuple[float, float]:
+    """Least and greatest x_{i+1} reachable from x_i = x with constant sdd = (x_{i+1} - x) / two_ds
+    and every row met at s_i and at s_{i+1}: each row is lo <= alpha x_{i+1} + beta <= hi."""
+    sd = np.sqrt(x)
+    alpha = np.concatenate([rows.a[i] / two_ds, rows.a[i + 1] / two_ds + rows.b[i + 1]])
+    beta = np.concatenate([-rows.a[i] * x / two_ds + rows.b[i] * x + rows.d[i] * sd + rows.c[i],
+                           -rows.a[i + 1] * x / two_ds + rows.d[i + 1] * sd + rows.c[i + 1]])
+    lo, hi = np.concatenate([rows.lo[i], rows.lo[i + 1]]), np.concatenate([rows.hi[i],
+                                                                           rows.hi[i + 1]])
+    least, greatest = _solve_rows(alpha, beta, lo, hi)
+    return max(float(least), 0.0), float(greatest)
 
 
 def _subset(rows: Rows, keep: np.ndarray) -> Rows:
