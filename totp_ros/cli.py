@@ -276,14 +276,30 @@ def _add_common_options(parser: argparse.ArgumentParser) -> None:
             help=f"factor in (0, 1] on {what} (default: {name} of the params file, else 1)")
 
 
-def _load(args, parser_prog: str) -> tuple[Settings, Retimer]:
+def _load(args) -> tuple[Settings, Retimer]:
     flat = load_params_file(args.params, args.node_name)
     settings = settings_from_parameters(flat)
     urdf = robot_xml(settings)
     if urdf is None:
         raise RetimingError(f"{args.params}: neither robot_description nor "
                             "robot_description_file is set: the tools need the robot model")
-    return settings, build_retimer(settings, urdf)
+    retimer = build_retimer(settings, urdf)
+    _warm_up(retimer)
+    return settings, retimer
+
+
+def _warm_up(retimer: Retimer) -> None:
+    """Retime a short path once, so that the solve times reported for the user's files are
+    those of a warm process: the first retime call of a process also loads the compiled solver
+    passes (~0.2 s, against ~10 ms for a Panda path after that)."""
+    limits = retimer.limits
+    lower = np.where(np.isfinite(limits.position_lower), limits.position_lower, -1.0)
+    upper = np.where(np.isfinite(limits.position_upper), limits.position_upper, 1.0)
+    middle, span = (lower + upper) / 2, np.minimum(upper - lower, 1.0)
+    try:
+        retimer.retime(np.stack([middle - 0.1 * span, middle + 0.1 * span]), sample_period=0)
+    except RetimingError:
+        pass  # the user's own paths will say what is wrong
 
 
 def _scaling(args, settings: Settings) -> dict[str, float]:
@@ -309,7 +325,7 @@ def retime_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="totp_retime",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Retime joint paths time-optimally, offline (no ROS graph), under the "
+        description="Retime joint paths time-optimally, offline (no ROS graph), under the\n"
                     "limits of a params file, and write each timed trajectory as YAML and/or CSV.",
         epilog="""path files (joint names in any order; every retimed joint exactly once):
   YAML  joint_names: [j1, j2, ...]
@@ -358,7 +374,7 @@ def retime_main(argv: Sequence[str] | None = None) -> int:
     if clash:
         parser.error(clash)
     try:
-        settings, retimer = _load(args, prog)
+        settings, retimer = _load(args)
     except RetimingError as error:
         return _fail(prog, str(error))
     scaling = _scaling(args, settings)
@@ -461,10 +477,10 @@ def plot_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="totp_plot",
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Retime one joint path under the limits of a params file and draw its phase "
-                    "plane (maximum velocity curve, integral curves, switch points, motion "
-                    "cones, the profile) beside its joint velocity, acceleration and effort "
-                    "ratios to the limits over time, as a PNG.",
+        description="Retime one joint path under the limits of a params file and draw, as a "
+                    "PNG, its\nphase plane (maximum velocity curve, integral curves, switch "
+                    "points, motion cones,\nthe profile) beside its joint velocity, "
+                    "acceleration and effort ratios to the limits\nover time.",
         epilog="""the path file is YAML (joint_names: [...], points: [[...], ...]) or CSV (a
 header row of joint names, one waypoint per row); see totp_retime --help.
 
@@ -506,7 +522,7 @@ def plot_main(argv: Sequence[str] | None = None) -> int:
     if output.suffix.lower() != ".png":
         parser.error(f"--output must name a .png file, got {output}")
     try:
-        settings, retimer = _load(args, prog)
+        settings, retimer = _load(args)
         scaling = _scaling(args, settings)
         limits = retimer.limits.scaled(*scaling.values())
         waypoints = read_path_file(args.path, limits.names)

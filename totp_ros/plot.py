@@ -13,7 +13,6 @@ Headless: the figure is drawn on matplotlib's Agg canvas, whatever MPLBACKEND sa
 from __future__ import annotations
 
 import pathlib
-from dataclasses import replace
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -23,7 +22,7 @@ from matplotlib.patches import Patch, Polygon
 
 from .constraints import Rows, path_rows
 from .limits import JointLimits
-from .phase_plane import CONTACT_FRACTION, max_velocity_curve
+from .phase_plane import max_velocity_curve
 from .retimer import RetimeResult, Retimer
 from .sampling import evaluate, uniform_times
 
