@@ -255,10 +255,6 @@ def test_check_refuses_missing_velocities(panda, client, limits):
     assert "no points" in client.check(trajectory).message
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "solver core: at velocity_scaling_factor 0.4 the output can exceed the scaled velocity limit "
-    "by more than the check's 0.1 % (at db55662: 1 of 20 random Panda paths, 1.0012 on this "
-    "one; before it, 8 of 20 up to 1.0019); reported to the core's owner"))
 def test_check_output_of_a_scaled_request_is_feasible(panda, client, limits):
     response = client.retime(path_message(random_path(limits, 13)), velocity_scaling_factor=0.4)
     assert response.success, response.message

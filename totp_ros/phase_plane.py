@@ -412,7 +412,9 @@ class _Lines:
             inverse = 1.0 / A
             icpt, slope = H * inverse, -B * inverse
             pure = ~(lower | upper)
-            self.pure_cap = np.min(np.where(pure & (B > 0), H / B, np.inf), axis=1)
+            caps = np.where(pure & (B > 0), H / B, np.inf)
+        self.pure_row = np.argmin(caps, axis=1) if caps.shape[1] else np.zeros(len(A), int)
+        self.pure_cap = np.min(caps, axis=1, initial=np.inf)
         self.low_icpt = np.where(lower, icpt, -np.inf)
         self.low_slope = np.where(lower, slope, 0.0)
         self.up_icpt = np.where(upper, icpt, np.inf)
@@ -448,6 +450,9 @@ class _Lines:
             size = size + np.abs(dgap) * np.where(finite, x, 0.0)
             open_ = finite & (gap > 1e-12 * size) & (x > 0)  # open at x = 0: no motion at all
             if not open_.any():
+                capped = x >= self.pure_cap  # bound by a row of x alone (a velocity limit)
+                k = np.where(capped, self.pure_row, k)
+                m = np.where(capped, self.pure_row, m)
                 return np.maximum(x, 0.0), k, m
             step = np.where(dgap > 0, gap / np.where(dgap > 0, dgap, 1.0), np.inf)
             x = np.where(open_, np.maximum(x - step, 0.0), x)

@@ -49,7 +49,7 @@ def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
     speed = profile.sd[i] + np.sqrt(np.maximum(x_here, 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         dt = np.where(delta > 0, 2 * delta / speed, 0.0)
-    return profile.t[i] + dt
+    return np.where(s >= profile.s[-1], profile.t[-1], profile.t[i] + dt)  # the end exactly
 
 
 def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
