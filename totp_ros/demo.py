@@ -40,7 +40,7 @@ WAYPOINTS = np.array([
 KINDS = ("velocity", "acceleration", "effort")
 
 
-def _isolate() -> socket.socket | None:
+def isolate() -> socket.socket | None:
     """Discovery on localhost; a domain ID of our own unless the caller chose one."""
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     if os.environ.get("ROS_DOMAIN_ID"):
@@ -50,25 +50,26 @@ def _isolate() -> socket.socket | None:
     return hold
 
 
-def _start_node(log) -> subprocess.Popen:
+def start_node(log, log_path: Path = NODE_LOG, params: Path = PARAMS) -> subprocess.Popen:
+    """The node as its own process, logging to `log` (open on `log_path`), once it is ready."""
     executable = Path(sys.prefix) / "bin" / "totp_retimer"
-    node = subprocess.Popen([str(executable), "--ros-args", "--params-file", str(PARAMS)],
+    node = subprocess.Popen([str(executable), "--ros-args", "--params-file", str(params)],
                             stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                             cwd=str(REPO), start_new_session=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
     deadline = time.monotonic() + READY_TIMEOUT
-    while ": ready" not in NODE_LOG.read_text():
+    while ": ready" not in log_path.read_text():
         if node.poll() is not None:
             raise RuntimeError(f"the node exited with {node.returncode} before it was ready:\n"
-                               + NODE_LOG.read_text())
+                               + log_path.read_text())
         if time.monotonic() > deadline:
             raise RuntimeError(f"the node was not ready within {READY_TIMEOUT:.0f} s:\n"
-                               + NODE_LOG.read_text())
+                               + log_path.read_text())
         time.sleep(0.05)
     return node
 
 
-def _stop_node(node: subprocess.Popen) -> int:
+def stop_node(node: subprocess.Popen) -> int:
     """SIGINT, as Ctrl-C would; SIGKILL to the whole group if it does not end in 10 s."""
     if node.poll() is None:
         node.send_signal(signal.SIGINT)
@@ -148,12 +149,9 @@ def _fallback_picture(result, retimer) -> None:
 
 
 def run() -> None:
-    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    from .client import RetimerClient, path_message
 
-    from .client import RetimerClient
-
-    path = JointTrajectory(joint_names=JOINTS, points=[
-        JointTrajectoryPoint(positions=row.tolist()) for row in WAYPOINTS])
+    path = path_message(JOINTS, WAYPOINTS)
     print(f"demo: {len(WAYPOINTS)} waypoints of the Franka Panda's {len(JOINTS)} arm joints, "
           f"limits from {PARAMS.relative_to(REPO)} (ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']})")
     with RetimerClient() as client:
@@ -187,19 +185,19 @@ def run() -> None:
 
 
 def main() -> int:
-    hold = _isolate()
+    hold = isolate()
     BUILD.mkdir(exist_ok=True)
     node = None
     started = time.monotonic()
     try:
         with NODE_LOG.open("w") as log:
-            node = _start_node(log)
+            node = start_node(log)
             run()
     except (RuntimeError, TimeoutError) as error:
         print(f"demo: FAILED: {error}", file=sys.stderr)
         return 1
     finally:
-        code = _stop_node(node) if node is not None else None
+        code = stop_node(node) if node is not None else None
         if hold is not None:
             hold.close()
     if code != 0:

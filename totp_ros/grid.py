@@ -10,9 +10,10 @@ from .path import Path
 # constant on a segment, x linear in s) is quadratic in s and can exceed its limit by about
 # 5/8 ds^2 |q'''| |u|, with q''' constant on each spline interval and |u| <= limit / |q'|. The
 # spacing keeps that below GRID_EXCESS of the limit, |q'| taken as the slowest path speed on the
-# interval. 4e-4 leaves a factor 2.5 to the 1e-3 the output promises, for the effort rows,
-# whose curvature this only tracks (measured: at most 3e-4 over the tests and the fuzzing).
-GRID_EXCESS = 4e-4
+# interval. 2.5e-4 leaves a factor 4 to the 1e-3 the output promises, for the effort rows,
+# whose curvature this only tracks. (The velocity rows are also enforced at each segment's
+# middle, phase_plane.solve, since their curve v^2 / q'^2 bends more than q''' tells.)
+GRID_EXCESS = 2.5e-4
 # At least this many points along the whole path: the duration's discretisation error falls as
 # ds^2 (see the tests against the closed forms).
 MIN_GRID_POINTS = 400
@@ -38,12 +39,6 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
     speed = np.linalg.norm(path.spline(inside.ravel(), 1), axis=1).reshape(inside.shape)
     slowest = np.maximum(speed.min(axis=1), SLOW_FRACTION * length)
     density = np.maximum(min_points, np.sqrt(5 * jerk / (8 * GRID_EXCESS * slowest)))
-    # On the velocity-limit curve x = v^2 / q'^2, which the grid's linear x undercuts by
-    # ds^2 / 8 |6 (q'' / q')^2 - 2 q''' / q'| relative: the same bound for the velocity rows.
-    bend = np.abs(path.spline(path.knots, 2)).max(axis=1)
-    curvature = np.maximum(bend[:-1], bend[1:]) / slowest  # q'' is linear on each interval
-    density = np.maximum(density, np.sqrt((6 * curvature ** 2 + 2 * jerk / slowest)
-                                          / (8 * GRID_EXCESS)))
     # a segment may reach into the neighbouring intervals: take their density too
     density = np.max([density, np.r_[density[1:], 0.0], np.r_[0.0, density[:-1]]], axis=0)
     cumulative = np.concatenate(([0.0], np.cumsum(density * h)))

@@ -103,11 +103,13 @@ class Profile:
 
 
 def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
-          where: "callable | None" = None) -> Profile:
+          where: "callable | None" = None, midpoint_rows: Rows | None = None) -> Profile:
     """The time-optimal profile along grid `s` (N,) under `rows` on that grid.
 
     sd_start, sd_end: path velocity ds/dt (1/s) at s[0] and s[-1]. `where(s)` describes a
     path position in words for error messages (e.g. 'between waypoints 2 and 3').
+    `midpoint_rows` (N-1 points, rows without sd terms) are enforced at each segment's middle
+    too: for the velocity limits, whose curve x = v^2 / q'^2 bends between grid points.
     Raises RetimingError saying where along the path, which joint and which limit.
     """
     where = where or (lambda value: f"at s={value:.4f}")
@@ -126,7 +128,7 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
     for _ in range(MAX_LINEARISATION_ROUNDS):
         linear = _linearised(rows, x_lin, scale)
         point_mvc = mvc if linear is rows else _linear_mvc(linear)[0]
-        segments = _Segments(s, linear, point_mvc)
+        segments = _Segments(s, linear, point_mvc, midpoint_rows)
         controllable = segments.backward(x_end)
         x = segments.forward(x_start, x_end, controllable, scale, where)
         if not has_sd_terms or np.max(np.abs(x - x_lin)) <= LINEARISATION_TOLERANCE * scale:
@@ -290,17 +292,26 @@ class _Segments:
     ('upper'). Arrays are (N-1, R).
     """
 
-    def __init__(self, s: np.ndarray, rows: Rows, point_mvc: np.ndarray):
+    def __init__(self, s: np.ndarray, rows: Rows, point_mvc: np.ndarray,
+                 midpoint_rows: Rows | None = None):
         A, B, D, H, source = _one_sided(rows)
         assert not np.any(D), "rows must be linearised first"
         self.s = s
         two_ds = 2 * np.diff(s)[:, None]
         n_seg = len(s) - 1
-        self.alpha = np.hstack([A[:-1] / two_ds, A[1:] / two_ds + B[1:], -np.ones((n_seg, 1))])
-        self.beta = np.hstack([B[:-1] - A[:-1] / two_ds, -A[1:] / two_ds, np.zeros((n_seg, 1))])
-        self.gamma = np.hstack([H[:-1], H[1:], np.zeros((n_seg, 1))])
-        self.rows = rows
+        alpha = [A[:-1] / two_ds, A[1:] / two_ds + B[1:], -np.ones((n_seg, 1))]
+        beta = [B[:-1] - A[:-1] / two_ds, -A[1:] / two_ds, np.zeros((n_seg, 1))]
+        gamma = [H[:-1], H[1:], np.zeros((n_seg, 1))]
         self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD]
+        if midpoint_rows is not None:  # at the middle, x = (x_i + x_{i+1}) / 2
+            Am, Bm, Dm, Hm, middle = _one_sided(midpoint_rows)
+            assert not np.any(Dm), "midpoint rows take no sd terms"
+            alpha.append(Am / two_ds + Bm / 2)
+            beta.append(-Am / two_ds + Bm / 2)
+            gamma.append(Hm)
+            self.labels += [midpoint_rows.labels[j] for j in middle]
+        self.alpha, self.beta, self.gamma = (np.hstack(part) for part in (alpha, beta, gamma))
+        self.rows = rows
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         lines = _Lines(self.alpha, self.beta, self.gamma)
         self._up0, self._up1 = lines.up_icpt, -lines.up_slope

@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .constraints import path_rows
+from .constraints import path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .grid import MIN_GRID_POINTS, solver_grid
 from .limits import JointLimits
@@ -80,7 +80,9 @@ class Retimer:
         s = solver_grid(path, points)
         q, dq, ddq = path.derivatives(s)
         rows = path_rows(limits, self.dynamics, q, dq, ddq)
-        return solve(s, rows, sd_start, sd_end, where=lambda value: _where(path, value))
+        middle = velocity_rows(limits, path.spline((s[:-1] + s[1:]) / 2, 1))
+        return solve(s, rows, sd_start, sd_end, where=lambda value: _where(path, value),
+                     midpoint_rows=middle)
 
 
 def _where(path: Path, s: float) -> str:
