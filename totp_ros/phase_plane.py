@@ -25,7 +25,7 @@ round's profile (exact there), until the profile stops moving.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -182,55 +182,21 @@ def _linear_mvc(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
-    """MVC of rows with sd terms, exactly: the first positive root over all row pairs.
-
-    A row pair (k with A_k <= 0 bounding sdd from below, m with A_m > 0 from above) stays
-    consistent while F(y) = A_m (H_k - B_k y^2 - D_k y) - A_k (H_m - B_m y^2 - D_m y) >= 0,
-    y = sd; the MVC is the first positive root of F over all pairs. Rows with A = 0 pair with a
-    virtual row sdd <= +inf, giving F = H_k - B_k y^2 - D_k y. F(0) < 0 means no motion even at
-    rest; the MVC is 0 there.
-    """
-    A, B, D, H, source = _one_sided(rows)
-    lower = A <= 0
-    upper = A > 0
-    Am, Ak = A[:, None, :], A[:, :, None]
-    p = Ak * B[:, None, :] - Am * B[:, :, None]
-    q = Ak * D[:, None, :] - Am * D[:, :, None]
-    r = Am * H[:, :, None] - Ak * H[:, None, :]
-    valid = lower[:, :, None] & upper[:, None, :]
-    y = np.where(valid, _first_positive_root(p, q, r), np.inf)
-    y = np.where(valid & (r < 0), 0.0, y)
-    pure = A == 0
-    y_pure = np.where(pure, _first_positive_root(-B, -D, H), np.inf)
-    y_pure = np.where(pure & (H < 0), 0.0, y_pure)
-    K, R1 = A.shape
-    flat = y.reshape(K, R1 * R1)
-    best_pair = np.argmin(flat, axis=1) if R1 else np.zeros(K, dtype=int)
-    y_pair = flat[np.arange(K), best_pair] if R1 else np.full(K, np.inf)
-    best_pure = np.argmin(y_pure, axis=1) if R1 else np.zeros(K, dtype=int)
-    y_single = y_pure[np.arange(K), best_pure] if R1 else np.full(K, np.inf)
-    use_pure = y_single <= y_pair
-    k_row = np.where(use_pure, best_pure, best_pair // max(R1, 1))
-    m_row = np.where(use_pure, -1, best_pair % max(R1, 1))
-    pair = np.stack([source[k_row] if R1 else k_row,
-                     np.where(m_row >= 0, source[np.maximum(m_row, 0)] if R1 else -1, -1)], axis=1)
-    return np.minimum(y_pair, y_single) ** 2, pair
-
-
-def _first_positive_root(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Smallest root y > 0 of p y^2 + q y + r (elementwise), inf where there is none.
-
-    Uses the cancellation-free pair of formulas t = -(q + sign(q) sqrt(disc)) / 2, roots t / p
-    and r / t, which stays exact as p -> 0 (a row whose sdd coefficient vanishes).
-    """
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        disc = q * q - 4 * p * r
-        root = np.sqrt(np.where(disc >= 0, disc, np.nan))
-        t = -0.5 * (q + np.where(q >= 0, root, -root))
-        y1, y2 = t / p, r / t
-        y1 = np.where((y1 > 0) & np.isfinite(y1), y1, np.inf)
-        y2 = np.where((y2 > 0) & np.isfinite(y2), y2, np.inf)
-        return np.minimum(y1, y2)
+    """MVC of rows with sd terms, by Newton's method on sqrt: each round takes the linear MVC
+    of the rows with sd replaced by its tangent at the previous round's MVC (exact at its
+    fixed point), starting from the MVC without the sd terms."""
+    x, pair = _linear_mvc(replace(rows, d=np.zeros_like(rows.d)))
+    scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
+    for _ in range(MAX_LINEARISATION_ROUNDS):
+        # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
+        new, pair = _linear_mvc(_linearised(rows, np.where(np.isfinite(x), x, scale), scale))
+        with np.errstate(invalid="ignore"):  # inf - inf where both are unbounded
+            same = (new == x) | (np.abs(new - x) <= LINEARISATION_TOLERANCE * scale)
+        if np.all(same):
+            return new, pair
+        x = new
+    raise RetimingError("internal: the maximum velocity curve with speed-dependent effort "
+                        "limits did not converge")
 
 
 def _pair_label(rows: Rows, pair: np.ndarray) -> str:
