@@ -3,7 +3,7 @@
 #   make setup   .venv/ + pinned Python deps + interface package + this package (idempotent)
 #   make test    setup if needed, then the whole pytest suite
 #   make demo    setup if needed, then the node on the Franka Panda end to end (totp_ros/demo.py)
-#   make bench   (not there yet)
+#   make bench   our retimer against toppra in one run (bench/), and the ~/retime round trip
 #
 # Every setup step leaves a stamp in .venv/.stamps/, keyed (by make's file dependencies) on
 # the files that define it; a second `make setup` with nothing changed does nothing. Removing
@@ -92,9 +92,9 @@ test: setup
 demo: setup
 	@$(PY) -m totp_ros.demo
 
-bench:
-	@echo "make bench: the benchmarks are not there yet."
-	@exit 1
+bench: setup
+	@$(PY) bench/bench.py
+	@$(PY) bench/bench_ros.py
 
 clean:
 	rm -rf $(BUILD) $(VENV)

@@ -36,6 +36,7 @@ from .check import check_trajectory
 from .config import NODE_NAME, Settings, build_retimer, check_value, load_params_file, \
     robot_xml, settings_from_parameters
 from .errors import RetimingError
+from .joint_order import column_order
 from .retimer import RetimeResult, Retimer
 
 YAML_SUFFIXES = (".yaml", ".yml")
@@ -74,20 +75,10 @@ def read_path_file(path: str | os.PathLike, joint_names: Sequence[str]) -> np.nd
 
 def _column_order(names: list[str], joint_names: Sequence[str], path: Path) -> list[int]:
     """Index into the file's columns for each retimed joint, in the retimer's order."""
-    seen: dict[str, int] = {}
-    for k, name in enumerate(names):
-        if name in seen:
-            raise PathFileError(f"{path}: joint_names: {name} appears twice")
-        seen[name] = k
-    unknown = [name for name in names if name not in joint_names]
-    if unknown:
-        raise PathFileError(f"{path}: joint_names: unknown joint {unknown[0]} (the retimed "
-                            f"joints: {', '.join(joint_names)})")
-    missing = [name for name in joint_names if name not in seen]
-    if missing:
-        raise PathFileError(f"{path}: joint_names: missing joint{'s' * (len(missing) > 1)} "
-                            f"{', '.join(missing)} (every retimed joint needs a position)")
-    return [seen[name] for name in joint_names]
+    try:
+        return column_order(names, joint_names)
+    except RetimingError as error:
+        raise PathFileError(f"{path}: joint_names: {error}") from None
 
 
 def _read_yaml(text: str, path: Path) -> tuple[list[str], np.ndarray]:
