@@ -280,8 +280,8 @@ class _Segments:
         self.rows = rows
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         lines = _Lines(self.alpha, self.beta, self.gamma)
-        self._up0, self._up1 = lines.up_icpt, -lines.up_slope
-        self._low0, self._low1 = lines.low_icpt, -lines.low_slope
+        self._up0, self._up1 = lines.up_icpt, -lines.slope
+        self._low0, self._low1 = lines.low_icpt, -lines.slope
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
         self.hi, _, _ = lines.largest_feasible(point_mvc[:-1])
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -385,26 +385,32 @@ class _Lines:
 
     def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray):
         lower, upper = A < 0, A > 0
+        pure = ~(lower | upper)
         with np.errstate(divide="ignore", invalid="ignore"):
             inverse = 1.0 / A
-            icpt, slope = H * inverse, -B * inverse
-            pure = ~(lower | upper)
-            caps = np.where(pure & (B > 0), H / B, np.inf)
-        self.pure_row = np.argmin(caps, axis=1) if caps.shape[1] else np.zeros(len(A), int)
-        self.pure_cap = np.min(caps, axis=1, initial=np.inf)
+            icpt = H * inverse
+            self.slope = np.where(pure, 0.0, -B * inverse)
         self.low_icpt = np.where(lower, icpt, -np.inf)
-        self.low_slope = np.where(lower, slope, 0.0)
         self.up_icpt = np.where(upper, icpt, np.inf)
-        self.up_slope = np.where(upper, slope, 0.0)
-        self.rows = np.arange(len(A))
+        self.pure_cap = np.full(len(A), np.inf)
+        self.pure_row = np.zeros(len(A), dtype=int)
+        columns = np.flatnonzero(pure.any(axis=0))  # only these can cap x directly
+        if len(columns):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                caps = np.where(pure[:, columns] & (B[:, columns] > 0),
+                                H[:, columns] / B[:, columns], np.inf)
+            self.pure_row = columns[np.argmin(caps, axis=1)]
+            self.pure_cap = np.min(caps, axis=1)
 
-    def gap(self, x: np.ndarray):
-        """phi(x) (G,), the binding lower and upper rows, and the size of the terms compared."""
-        rows = self.rows
-        value = self.low_icpt + self.low_slope * x[:, None]
+    def gap(self, x: np.ndarray, at: np.ndarray | slice = slice(None)):
+        """phi(x) at the points `at`, their binding lower and upper rows, and the size of the
+        terms compared."""
+        line = self.slope[at] * x[:, None]
+        value = self.low_icpt[at] + line
+        rows = np.arange(len(x))
         k = np.argmax(value, axis=1)
         lo = value[rows, k]
-        value = self.up_icpt + self.up_slope * x[:, None]
+        value = self.up_icpt[at] + line
         m = np.argmin(value, axis=1)
         hi = value[rows, m]
         with np.errstate(invalid="ignore"):
@@ -414,26 +420,28 @@ class _Lines:
     def largest_feasible(self, cap: np.ndarray):
         """Largest x <= cap with phi(x) <= 0; (x, lower row, upper row), x = 0 if none."""
         x = np.minimum(cap, self.pure_cap)
-        rows = self.rows
         unbounded = ~np.isfinite(x)
         if unbounded.any():
             x = np.where(unbounded, _upper_bracket(self.gap, unbounded), x)
+        k = np.zeros(len(x), dtype=int)
+        m = np.zeros(len(x), dtype=int)
+        at = np.flatnonzero(np.isfinite(x))  # the points still moving; inf stays inf
         for _ in range(MAX_NEWTON_STEPS):
-            finite = np.isfinite(x)
-            gap, k, m, size = self.gap(np.where(finite, x, 0.0))
-            dgap = self.low_slope[rows, k] - self.up_slope[rows, m]
+            here = x[at]
+            gap, k[at], m[at], size = self.gap(here, at)
+            dgap = self.slope[at, k[at]] - self.slope[at, m[at]]
             # float64 rounding of a few operations on the terms compared (the bounds, and the
             # slope times x inside them, which can be far larger than the bounds)
-            size = size + np.abs(dgap) * np.where(finite, x, 0.0)
-            open_ = finite & (gap > 1e-12 * size) & (x > 0)  # open at x = 0: no motion at all
-            if not open_.any():
+            open_ = (gap > 1e-12 * (size + np.abs(dgap) * here)) & (here > 0)
+            if not open_.any():  # (open at x = 0: no motion at all)
                 capped = x >= self.pure_cap  # bound by a row of x alone (a velocity limit)
                 k = np.where(capped, self.pure_row, k)
                 m = np.where(capped, self.pure_row, m)
                 return np.maximum(x, 0.0), k, m
-            step = np.where(dgap > 0, gap / np.where(dgap > 0, dgap, 1.0), np.inf)
-            x = np.where(open_, np.maximum(x - step, 0.0), x)
-            x = np.where(open_ & (dgap <= 0), 0.0, x)  # gap only grows leftwards: none
+            at, gap, dgap, here = at[open_], gap[open_], dgap[open_], here[open_]
+            step = gap / np.where(dgap > 0, dgap, 1.0)
+            # where the gap only grows leftwards nothing is admissible: 0
+            x[at] = np.where(dgap > 0, np.maximum(here - step, 0.0), 0.0)
         raise RetimingError("internal: the maximum velocity curve did not converge")
 
 
@@ -472,21 +480,11 @@ def switch_points(s, x, mvc, mvc_velocity, pair, rows: Rows) -> list[SwitchPoint
     with np.errstate(invalid="ignore"):
         touching = np.isfinite(mvc) & (x >= (1 - CONTACT_FRACTION) * mvc) & (mvc > 0)
     touching[0] = touching[-1] = False  # the end points are boundary conditions, not switches
-    points = []
-    i = 0
-    while i < len(s):
-        if not touching[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(s) and touching[j + 1]:
-            j += 1
-        c = (i + j) // 2
-        points.append(SwitchPoint(float(s[c]), float(np.sqrt(x[c])),
-                                  _kind(c, mvc, mvc_velocity, pair, rows), _pair_label(rows,
-                                                                                        pair[c])))
-        i = j + 1
-    return points
+    edges = np.diff(touching.astype(np.int8))
+    starts, ends = np.flatnonzero(edges == 1) + 1, np.flatnonzero(edges == -1)
+    return [SwitchPoint(float(s[c]), float(np.sqrt(x[c])), _kind(c, mvc, mvc_velocity, pair, rows),
+                        _pair_label(rows, pair[c]))
+            for c in (starts + ends) // 2]
 
 
 def _kind(i, mvc, mvc_velocity, pair, rows: Rows) -> str:
