@@ -155,3 +155,38 @@ def rclpy_node(ros_env):
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+# -- the node on the Panda (test_node.py, test_robustness.py; helpers in node_helpers.py) -------
+
+@pytest.fixture(scope='module')
+def panda(ros_env):
+    """totp_retimer with config/panda.yaml, one per test module; its Output (node_helpers).
+
+    Ends with SIGINT; exit code 0 and no traceback are asserted afterwards.
+    """
+    from node_helpers import PANDA_YAML, Output, node_args
+
+    with ros_env.process(node_args(PANDA_YAML), ready='ready') as proc:
+        output = Output(proc)
+        yield output
+        code = output.stop()
+    assert code == 0, output.text()
+    assert 'Traceback' not in output.text()
+
+
+@pytest.fixture(scope='module')
+def client(ros_env):
+    """A RetimerClient of the node `totp_retimer` (the `panda` fixture)."""
+    from totp_ros.client import RetimerClient
+
+    with RetimerClient(timeout=20.0) as client:
+        yield client
+
+
+@pytest.fixture(scope='module')
+def limits():
+    """The Panda's joint limits as config/panda.yaml sets them (test/robots.py)."""
+    from robots import load
+
+    return load('panda')[1]

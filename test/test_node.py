@@ -8,74 +8,23 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import threading
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from robots import load, random_waypoints
+from node_helpers import (JOINTS, REPO, TOLERANCE, Output, arrays,
+                          assert_controller_ready, node_args, panda_parameters,
+                          params_for_any_node, path_message, random_path)
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from totp_ros.client import LATCHED, RetimerClient
 
-REPO = Path(__file__).resolve().parents[1]
-EXECUTABLE = str(REPO / ".venv" / "bin" / "totp_retimer")
-PANDA_YAML = REPO / "config" / "panda.yaml"
-JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
-TOLERANCE = 1e-3  # the check's feasibility tolerance (check.py)
 # The Panda stretched out horizontally: about 55 N*m on joint 2 just to hold it.
 STRETCHED = [0.0, 1.5, 0.0, -0.1, 0.0, 1.5, 0.0]
 
 
-# -- processes ------------------------------------------------------------------------------
-
-class Output:
-    """Collects a node's output lines in a thread (so its pipe never fills) for assertions."""
-
-    def __init__(self, proc):
-        self.proc = proc
-        self.thread = threading.Thread(target=self._drain, daemon=True)
-        self.thread.start()
-
-    def _drain(self):
-        try:
-            for line in self.proc.stdout:
-                self.proc.output_lines.append(line)
-        except (ValueError, OSError):  # closed under us at the end
-            pass
-
-    def text(self) -> str:
-        return "".join(self.proc.output_lines)
-
-    def mark(self) -> int:
-        return len(self.proc.output_lines)
-
-    def wait_for(self, words, since=0, timeout=15.0) -> str:
-        """The first line after `since` holding every one of `words`."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            for line in self.proc.output_lines[since:]:
-                if all(word in line for word in words):
-                    return line
-            time.sleep(0.02)
-        raise AssertionError(f"no line with {words} within {timeout} s; output:\n{self.text()}")
-
-    def stop(self, sig=signal.SIGINT) -> int:
-        """Signal the node, wait for its exit; the exit code (output drained)."""
-        self.proc.send_signal(sig)
-        code = self.proc.wait(timeout=15)
-        self.thread.join(timeout=5)
-        return code
-
-
-@pytest.fixture(scope="module")
-def client(ros_env):
-    with RetimerClient(timeout=20.0) as client:
-        yield client
-
+# -- processes (the `panda`, `client` and `limits` fixtures are in conftest.py) ----------------
 
 @pytest.fixture(scope="module")
 def waiting_client(ros_env):
@@ -84,67 +33,13 @@ def waiting_client(ros_env):
 
 
 @pytest.fixture(scope="module")
-def panda(ros_env):
-    args = [EXECUTABLE, "--ros-args", "--params-file", str(PANDA_YAML)]
-    with ros_env.process(args, ready="ready") as proc:
-        output = Output(proc)
-        yield output
-        code = output.stop()
-    assert code == 0, output.text()
-    assert "Traceback" not in output.text()
-
-
-@pytest.fixture(scope="module")
 def waiting(ros_env, tmp_path_factory):
     """A node whose params file has no URDF (under /**, renamed so it has its own services)."""
-    parameters = yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
+    parameters = panda_parameters()
     del parameters["robot_description_file"]
-    params = tmp_path_factory.mktemp("waiting") / "params.yaml"
-    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": parameters}}))
-    args = [EXECUTABLE, "--ros-args", "-r", "__node:=totp_retimer_waiting",
-            "--params-file", str(params)]
-    with ros_env.process(args, ready="ready") as proc:
+    params = params_for_any_node(tmp_path_factory.mktemp("waiting") / "params.yaml", parameters)
+    with ros_env.process(node_args(params, "totp_retimer_waiting"), ready="ready") as proc:
         yield Output(proc)
-
-
-# -- requests -------------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def limits():
-    return load("panda")[1]
-
-
-def path_message(waypoints, names=JOINTS) -> JointTrajectory:
-    return JointTrajectory(joint_names=list(names), points=[
-        JointTrajectoryPoint(positions=[float(v) for v in row]) for row in waypoints])
-
-
-def random_path(limits, seed, count=5) -> np.ndarray:
-    return random_waypoints(limits, count, np.random.default_rng(seed), spread=0.4)
-
-
-def arrays(trajectory: JointTrajectory):
-    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
-                  for p in trajectory.points])
-    q, qd, qdd = (np.array([getattr(p, field) for p in trajectory.points])
-                  for field in ("positions", "velocities", "accelerations"))
-    return t, q, qd, qdd
-
-
-def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoints):
-    """The contract of the output (contract.md, 'The output trajectory')."""
-    assert list(trajectory.joint_names) == list(names)
-    assert trajectory.header.stamp.sec == 0 and trajectory.header.stamp.nanosec == 0
-    n = len(names)
-    for point in trajectory.points:
-        assert len(point.positions) == len(point.velocities) == len(point.accelerations) == n
-        assert len(point.effort) == 0  # joint_trajectory_controller refuses efforts
-    t, q, qd, _ = arrays(trajectory)
-    assert t[0] == 0.0
-    assert np.all(np.diff(t) > 0)
-    assert abs(t[-1] - duration) < 1e-9
-    assert np.allclose(q[0], waypoints[0]) and np.allclose(q[-1], waypoints[-1])
-    assert np.allclose(qd[0], 0, atol=1e-9) and np.allclose(qd[-1], 0, atol=1e-9)
 
 
 # -- the service and the topic ---------------------------------------------------------------
@@ -388,12 +283,8 @@ def load_urdf() -> str:
 
 # -- start-up: params files with a mistake, and the other config --------------------------------
 
-def _panda_parameters():
-    return yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
-
-
 def _mistake(edit):
-    parameters = _panda_parameters()
+    parameters = panda_parameters()
     edit(parameters)
     return {"totp_retimer": {"ros__parameters": parameters}}
 
@@ -425,7 +316,7 @@ def bad_starts(ros_env, tmp_path_factory):
         params = folder / f"bad{k}.yaml"
         params.write_text(yaml.safe_dump(document))
         procs[case] = subprocess.Popen(
-            [EXECUTABLE, "--ros-args", "--params-file", str(params)], env=ros_env.env,
+            node_args(params), env=ros_env.env,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(REPO))
     results = {}
     try:
@@ -463,12 +354,9 @@ def test_other_params_files_start(ros_env, tmp_path, source, joints):
     """config/ur5.yaml and the README's example load (under /** and renamed, so that they
     cannot meet the Panda node)."""
     text = _readme_params() if source == "README.md" else (REPO / source).read_text()
-    document = yaml.safe_load(text)
-    params = tmp_path / "params.yaml"
-    params.write_text(yaml.safe_dump({"/**": document["totp_retimer"]}))
-    args = [EXECUTABLE, "--ros-args", "-r", "__node:=totp_retimer_other", "--params-file",
-            str(params)]
-    with ros_env.process(args, ready="ready") as proc:
+    parameters = yaml.safe_load(text)["totp_retimer"]["ros__parameters"]
+    params = params_for_any_node(tmp_path / "params.yaml", parameters)
+    with ros_env.process(node_args(params, "totp_retimer_other"), ready="ready") as proc:
         line = proc.output_lines[-1]
     assert joints in line
     assert proc.returncode == 0

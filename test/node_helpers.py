@@ -1,0 +1,143 @@
+"""Helpers of the node's integration tests (test_node.py, test_robustness.py).
+
+The fixtures that use them (`panda`, `client`, `limits`) are in conftest.py; this module holds
+the plain pieces: where the node is, its output as a user sees it, requests, the checks of the
+output contract, and the node's resident memory.
+"""
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+from robots import random_waypoints
+from trajectory_msgs.msg import JointTrajectory
+
+from totp_ros import client as _client
+
+REPO = Path(__file__).resolve().parents[1]
+EXECUTABLE = str(REPO / ".venv" / "bin" / "totp_retimer")
+PANDA_YAML = REPO / "config" / "panda.yaml"
+JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+TOLERANCE = 1e-3  # the check's feasibility tolerance (check.py)
+
+
+# -- processes ------------------------------------------------------------------------------
+
+class Output:
+    """Collects a node's output lines in a thread (so its pipe never fills) for assertions."""
+
+    def __init__(self, proc):
+        self.proc = proc
+        self.thread = threading.Thread(target=self._drain, daemon=True)
+        self.thread.start()
+
+    def _drain(self):
+        try:
+            for line in self.proc.stdout:
+                self.proc.output_lines.append(line)
+        except (ValueError, OSError):  # closed under us at the end
+            pass
+
+    def text(self) -> str:
+        return "".join(self.proc.output_lines)
+
+    def mark(self) -> int:
+        return len(self.proc.output_lines)
+
+    def lines(self, words, since=0) -> list[str]:
+        """The lines after `since` holding every one of `words`."""
+        return [line for line in self.proc.output_lines[since:]
+                if all(word in line for word in words)]
+
+    def wait_for(self, words, since=0, timeout=15.0) -> str:
+        """The first line after `since` holding every one of `words`."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            found = self.lines(words, since)
+            if found:
+                return found[0]
+            time.sleep(0.02)
+        raise AssertionError(f"no line with {words} within {timeout} s; output:\n{self.text()}")
+
+    def stop(self, sig=signal.SIGINT) -> int:
+        """Signal the node, wait for its exit; the exit code (output drained)."""
+        self.proc.send_signal(sig)
+        code = self.proc.wait(timeout=15)
+        self.thread.join(timeout=5)
+        return code
+
+
+def panda_parameters() -> dict:
+    """The ros__parameters of config/panda.yaml (a fresh copy to edit)."""
+    return yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
+
+
+def params_for_any_node(path: Path, parameters: dict) -> Path:
+    """Write `parameters` as a params file under /** (for a node renamed with __node:=)."""
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": parameters}}))
+    return path
+
+
+def node_args(params: Path, name: str | None = None) -> list[str]:
+    """The command line of the node with a params file, renamed to `name` if given."""
+    rename = ["-r", f"__node:={name}"] if name else []
+    return [EXECUTABLE, "--ros-args", *rename, "--params-file", str(params)]
+
+
+def rss_kib(pid: int) -> int:
+    """Resident memory of process `pid` (VmRSS of /proc/<pid>/status), KiB."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise AssertionError(f"no VmRSS in /proc/{pid}/status")
+
+
+# -- requests and answers ---------------------------------------------------------------------
+
+def path_message(waypoints, names=JOINTS) -> JointTrajectory:
+    return _client.path_message(names, waypoints)
+
+
+def random_path(limits, seed, count=5, spread=0.4) -> np.ndarray:
+    return random_waypoints(limits, count, np.random.default_rng(seed), spread=spread)
+
+
+def seconds(point) -> float:
+    return point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec
+
+
+def arrays(trajectory: JointTrajectory):
+    t = np.array([seconds(p) for p in trajectory.points])
+    q, qd, qdd = (np.array([getattr(p, field) for p in trajectory.points])
+                  for field in ("positions", "velocities", "accelerations"))
+    return t, q, qd, qdd
+
+
+def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoints,
+                            start_at_rest=True, end_at_rest=True, sample_period=None):
+    """The contract of the output (contract.md, 'The output trajectory').
+
+    sample_period: if > 0, the number of points it implies is checked too.
+    """
+    assert list(trajectory.joint_names) == list(names)
+    assert trajectory.header.stamp.sec == 0 and trajectory.header.stamp.nanosec == 0
+    n = len(names)
+    for point in trajectory.points:
+        assert len(point.positions) == len(point.velocities) == len(point.accelerations) == n
+        assert len(point.effort) == 0  # joint_trajectory_controller refuses efforts
+    t, q, qd, qdd = arrays(trajectory)
+    assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))
+    assert t[0] == 0.0
+    assert np.all(np.diff(t) > 0)
+    assert abs(t[-1] - duration) < 1e-9
+    if sample_period:
+        assert len(t) == int(np.ceil(duration / sample_period - 1e-9)) + 1
+    assert np.allclose(q[0], waypoints[0]) and np.allclose(q[-1], waypoints[-1])
+    if start_at_rest:
+        assert np.allclose(qd[0], 0, atol=1e-9)
+    if end_at_rest:
+        assert np.allclose(qd[-1], 0, atol=1e-9)
