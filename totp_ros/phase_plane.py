@@ -8,8 +8,9 @@ grid point, so a sample anywhere in between is off by no more than the rows' cur
 segment (second order in ds), not by the jump in sdd at a switch.
 
 The three steps of the notes, on that grid:
-1. The maximum velocity curve (MVC): at each s the largest x with a nonempty [L, U] cone, from the
-   crossings of the rows (closed form, the sd terms included), its velocity-limit part apart.
+1. The maximum velocity curve (MVC): at each s the largest x with a nonempty [L, U] cone, by
+   Newton's method on the convex, piecewise-linear gap max L - min U (exact in a few steps), its
+   velocity-limit part apart.
 2. Backward integration of the maximum deceleration from the end. Wherever that integral meets the
    MVC, integration restarts from the MVC: the result is the lower envelope of the deceleration
    curves from every switch point, i.e. the largest x from which the end is still reachable
