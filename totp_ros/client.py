@@ -24,8 +24,11 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
 from .config import NODE_NAME
+from .node import QUEUE_DEPTH
 
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+# The node's depth: a burst of paths is neither dropped by our publisher's history before it is
+# sent nor by our subscription's before we take the trajectories.
+RELIABLE = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -79,9 +82,18 @@ class RetimerClient:
         if not client.wait_for_service(timeout_sec=self.timeout):
             raise TimeoutError(f"{name} did not appear within {self.timeout} s")
         future = client.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=self.timeout)
-        if not future.done():
-            raise TimeoutError(f"no answer from {name} within {self.timeout} s")
+        # Not executor.spin_until_future_complete: each call of it starts a new callback
+        # generator in rclpy 7.1 (Jazzy) and abandons the old one before it drops its finished
+        # tasks, so the executor's task list grew by 3 per call and every spin walked it: over
+        # 800 calls the rate fell from ~70 to ~20 calls/s. spin_once with one timeout (spin_until)
+        # keeps one generator, which drops them.
+        try:
+            self.spin_until(future.done, f"an answer from {name}")
+        except TimeoutError:
+            # Forget it: else every unanswered call (a node that died) stays in the client's
+            # pending requests for good, and a late answer would land in a future nobody reads.
+            client.remove_pending_request(future)
+            raise TimeoutError(f"no answer from {name} within {self.timeout} s") from None
         return future.result()
 
     def retime(self, path: JointTrajectory, **fields) -> RetimeTrajectory.Response:
@@ -108,12 +120,24 @@ class RetimerClient:
 
     def send_path(self, path: JointTrajectory, timeout: float | None = None) -> JointTrajectory:
         """Publish `path` on ~/path; the next message on ~/trajectory (TimeoutError if none)."""
+        self.take_trajectories()  # forget earlier ones
+        self.publish_path(path)
+        return self.take_trajectories(1, timeout)[0]
+
+    def publish_path(self, path: JointTrajectory) -> None:
+        """Publish `path` on ~/path and return; its trajectory comes to take_trajectories."""
         self.wait_for_topics()
-        del self._received[:]
         self.path_publisher.publish(path)
-        self.spin_until(lambda: self._received, f"a message on {self.target}/trajectory",
-                        timeout)
-        return self._received[0]
+
+    def take_trajectories(self, count: int = 0,
+                          timeout: float | None = None) -> list[JointTrajectory]:
+        """The messages received on ~/trajectory since the last take, once there are at least
+        `count` of them (spinning meanwhile; TimeoutError if they do not come)."""
+        self.spin_until(lambda: len(self._received) >= count,
+                        f"{count} messages on {self.target}/trajectory", timeout)
+        taken = list(self._received)
+        del self._received[:]
+        return taken
 
     def received(self, seconds: float) -> list[JointTrajectory]:
         """Everything that arrives on ~/trajectory within `seconds` (spinning meanwhile)."""

@@ -40,6 +40,14 @@ from .errors import ConfigurationError, RetimingError
 from .joint_order import column_order
 
 READY = "ready"
+# History depth of ~/path and ~/trajectory: how many paths may wait while the node works on
+# one (KEEP_LAST drops the oldest beyond it, silently). At ~100 short paths/s, 100 is a second's
+# burst; with depth 10, 50 paths published at once came out as 11 trajectories.
+QUEUE_DEPTH = 100
+# Most points the node puts in one trajectory message. Building a message costs ~30 us a point
+# in Python (a 1 s path at sample_period 1e-6, 825,000 points, blocked the node for ~30 s and
+# grew it by ~200 MB); 100,000 points is 100 s at 1 kHz, ~3 s to build.
+MAX_OUTPUT_POINTS = 100_000
 # Parameters rclpy declares on every node; not ours to validate.
 RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
 # Parameters that may change at run time (the others are declared read-only).
@@ -81,7 +89,7 @@ class RetimerNode(Node):
             source = settings.robot_description_file or "the robot_description parameter"
             self._load_model(xml, source)  # a bad model or limits end the node here
 
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+        reliable = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.VOLATILE)
         self.publisher = self.create_publisher(JointTrajectory, "~/trajectory", reliable)
         self.create_subscription(JointTrajectory, "~/path", self._on_path, reliable)
@@ -224,11 +232,20 @@ class RetimerNode(Node):
                 effort_scaling=factors["effort_scaling_factor"], sample_period=period,
                 efforts=False, **sd)
             trajectory = result.trajectory
+            if len(trajectory.t) > MAX_OUTPUT_POINTS:
+                raise Refusal(
+                    f"the trajectory ({trajectory.t[-1]:.6g} s) would have {len(trajectory.t)} "
+                    + (f"points at sample_period {period:g} s" if period else
+                       "points (one per waypoint)")
+                    + f", more than the {MAX_OUTPUT_POINTS} the node sends in one message: "
+                    + ("use a longer sample_period" if period else "send fewer waypoints"))
             limits = retimer.limits.scaled(*(factors[name] for name in SCALING))
             report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
                                       limits, retimer.dynamics)
         except RetimingError as error:
             raise Refusal(str(error)) from None
+        except Refusal:
+            raise
         except Exception as error:  # a bug: say so, keep serving
             self.get_logger().debug(traceback.format_exc())
             raise Refusal(f"internal error ({type(error).__name__}: {error}); please report "
