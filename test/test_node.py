@@ -6,6 +6,7 @@ from example-robot-data) and `waiting` (no URDF in its params file: the model co
 """
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 
@@ -15,6 +16,7 @@ import yaml
 from node_helpers import (JOINTS, REPO, TOLERANCE, Output, arrays,
                           assert_controller_ready, node_args, panda_parameters,
                           params_for_any_node, path_message, random_path)
+from robots import URDF
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -261,13 +263,31 @@ def test_model_arrives_on_robot_description(waiting, waiting_client, limits):
         waiting.wait_for(["robot model from /robot_description", "7 joints"])
         response = waiting_client.retime(path)
         assert response.success, response.message
-        # a model that cannot be used leaves the one in use; a good new one replaces it
-        mark = waiting.mark()
-        publisher.publish(String(data="<robot name='broken'>"))
-        waiting.wait_for(["cannot be used", "keeping the previous one"], since=mark)
-        assert waiting_client.retime(path).success
-        publisher.publish(String(data=urdf))
-        waiting.wait_for(["robot model from /robot_description"], since=mark)
+        # a model that cannot be used leaves the one in use: not a URDF, or another robot's
+        for bad in ("<robot name='broken'>", URDF["ur5"].read_text()):
+            mark = waiting.mark()
+            publisher.publish(String(data=bad))
+            waiting.wait_for(["cannot be used", "keeping the previous one"], since=mark)
+            assert waiting_client.retime(path).duration == pytest.approx(response.duration)
+        # a good new one replaces it, for ~/retime and ~/check: the Panda at half its URDF
+        # velocity limits is slower on a long sweep of joint 1, where the velocity limit binds
+        sweep = path_message([[-2.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0],
+                              [2.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0]])
+        fast = waiting_client.retime(sweep)
+        assert fast.success and "panda_joint1 velocity" in fast.binding_limits, fast.message
+        for data, words in ((_velocity_limits_scaled(urdf, 0.5), "slower"), (urdf, "back")):
+            mark = waiting.mark()
+            publisher.publish(String(data=data))
+            waiting.wait_for(["robot model from /robot_description"], since=mark)
+            again = waiting_client.retime(sweep)
+            assert again.success, again.message
+            report = waiting_client.check(fast.trajectory)
+            if words == "slower":
+                assert again.duration > 1.5 * fast.duration
+                assert not report.feasible and report.max_velocity_ratio[0] > 1.9
+            else:
+                assert again.duration == pytest.approx(fast.duration, rel=1e-9)
+                assert report.feasible, report.message
         assert waiting_client.retime(path).duration == pytest.approx(response.duration)
     finally:
         waiting_client.node.destroy_publisher(publisher)
@@ -277,8 +297,13 @@ def test_model_arrives_on_robot_description(waiting, waiting_client, limits):
 
 
 def load_urdf() -> str:
-    from robots import URDF
     return URDF["panda"].read_text()
+
+
+def _velocity_limits_scaled(urdf: str, factor: float) -> str:
+    """The URDF with every <limit velocity="..."> times `factor` (not k_velocity)."""
+    return re.sub(r'(\s)velocity="([^"]+)"',
+                  lambda m: f'{m.group(1)}velocity="{float(m.group(2)) * factor:g}"', urdf)
 
 
 # -- start-up: params files with a mistake, and the other config --------------------------------
@@ -304,6 +329,21 @@ BAD_PARAMS = {
                            "velocity_scalng_factor"),
     "missing URDF file": (_mistake(lambda p: p.update(robot_description_file="/no/such.urdf")),
                           "/no/such.urdf"),
+    # nothing bounds joint 4's acceleration: no limit of its own, and no dynamics
+    "no acceleration limit, no dynamics": (_mistake(lambda p: (
+        p.update(use_dynamics=False), p["joint_limits"].pop("panda_joint4"))),
+        "joint_limits.panda_joint4.has_acceleration_limits"),
+    # the same as MoveIt writes it (has false, max 0)
+    "acceleration limit off, no dynamics": (_mistake(lambda p: (
+        p.update(use_dynamics=False), p["joint_limits"].update(panda_joint4={
+            "has_acceleration_limits": False, "max_acceleration": 0.0}))),
+        "joint_limits.panda_joint4.has_acceleration_limits"),
+    # the URDF has a velocity limit, but the flag asks for one of the file's own
+    "has_velocity_limits without max_velocity": (_mistake(lambda p: p["joint_limits"][
+        "panda_joint6"].update(has_velocity_limits=True)),
+        "joint_limits.panda_joint6.max_velocity"),
+    "scaling factor 0 (excluded)": (_mistake(lambda p: p.update(velocity_scaling_factor=0.0)),
+                                    "velocity_scaling_factor must be in (0.0, 1.0]"),
 }
 
 
