@@ -76,6 +76,13 @@ def panda_parameters() -> dict:
     return yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
 
 
+def readme_params() -> str:
+    """The complete params file of README.md ("Node", "Parameters"), as text."""
+    text = (REPO / "README.md").read_text()
+    start = text.index("```yaml\n", text.index("A complete params file")) + len("```yaml\n")
+    return text[start:text.index("```", start)]
+
+
 def params_for_any_node(path: Path, parameters: dict) -> Path:
     """Write `parameters` as a params file under /** (for a node renamed with __node:=)."""
     path.write_text(yaml.safe_dump({"/**": {"ros__parameters": parameters}}))

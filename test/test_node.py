@@ -15,7 +15,7 @@ import pytest
 import yaml
 from node_helpers import (JOINTS, REPO, TOLERANCE, Output, arrays,
                           assert_controller_ready, node_args, panda_parameters,
-                          params_for_any_node, path_message, random_path)
+                          params_for_any_node, path_message, random_path, readme_params)
 from robots import URDF
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -379,13 +379,6 @@ def test_params_file_with_a_mistake_ends_the_node(bad_starts, case):
     assert "cannot start" in err and "Traceback" not in err
 
 
-def _readme_params() -> str:
-    """The complete params file of README.md ("Node", "Parameters")."""
-    text = (REPO / "README.md").read_text()
-    start = text.index("```yaml\n", text.index("A complete params file")) + len("```yaml\n")
-    return text[start:text.index("```", start)]
-
-
 @pytest.mark.parametrize("source, joints", [
     ("config/ur5.yaml", "retiming 6 joints (shoulder_pan_joint"),
     ("README.md", "retiming 7 joints (panda_joint1"),
@@ -393,7 +386,7 @@ def _readme_params() -> str:
 def test_other_params_files_start(ros_env, tmp_path, source, joints):
     """config/ur5.yaml and the README's example load (under /** and renamed, so that they
     cannot meet the Panda node)."""
-    text = _readme_params() if source == "README.md" else (REPO / source).read_text()
+    text = readme_params() if source == "README.md" else (REPO / source).read_text()
     parameters = yaml.safe_load(text)["totp_retimer"]["ros__parameters"]
     params = params_for_any_node(tmp_path / "params.yaml", parameters)
     with ros_env.process(node_args(params, "totp_retimer_other"), ready="ready") as proc:

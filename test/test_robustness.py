@@ -21,12 +21,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+import yaml
 from builtin_interfaces.msg import Duration
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from node_helpers import (JOINTS, TOLERANCE, Output, assert_controller_ready, node_args,
                           panda_parameters, params_for_any_node, path_message, random_path,
-                          rss_kib)
+                          readme_params, rss_kib)
 from robots import load
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -452,6 +453,26 @@ def test_node_killed_and_restarted_while_a_client_calls(ros_env, tmp_path, capsy
                    f"gap failed with TimeoutError (<= {max(c[1] - c[0] for c in gap):.1f} s each); "
                    f"first success {after[first_ok][1] - ready:.2f} s after the new node was "
                    f"ready, then {len(after) - first_ok} of {len(after) - first_ok} succeeded")
+
+
+STOPS = 4
+
+
+def test_stopped_right_after_ready_exits_cleanly(ros_env, tmp_path):
+    """SIGINT as soon as "ready" is out (a launch file torn down at once): exit 0, no traceback.
+    With the README's params file and the environment a user has (no PYTHONUNBUFFERED, which
+    narrows the window) this failed 17 times in 20 before node.main made its executor ahead of
+    start()."""
+    parameters = yaml.safe_load(readme_params())["totp_retimer"]["ros__parameters"]
+    params = params_for_any_node(tmp_path / "params.yaml", parameters)
+    env = {name: value for name, value in ros_env.env.items() if name != "PYTHONUNBUFFERED"}
+    for k in range(STOPS):
+        with ros_env.process(node_args(params, f"totp_retimer_stopped{k}"), ready="ready",
+                             env=env) as proc:
+            pass  # ros_env.process sends SIGINT at once, and waits
+        text = "".join(proc.output_lines)
+        assert proc.returncode == 0, text
+        assert "Traceback" not in text and "Exception" not in text, text
 
 
 # -- long paths ------------------------------------------------------------------------------

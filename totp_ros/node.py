@@ -25,7 +25,7 @@ import rclpy.logging
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -385,18 +385,30 @@ def _warm_up(retimer) -> None:
 
 def main(args=None) -> int:
     rclpy.init(args=args)  # installs rclpy's SIGINT and SIGTERM handlers: shutdown, no trace
-    node = None
+    node = executor = None
     try:
         node = RetimerNode()
+        # The executor before start(), which says "ready": with rclpy.spin(node) after it, a
+        # SIGINT just after that line shut rclpy down before spin had made its executor, which
+        # then failed (RCLError, a traceback, exit 1: 17 of 20 stops right after "ready" with
+        # the README's params file; in `make test` the same stop once ended in SIGSEGV).
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
         node.start()
-        rclpy.spin(node)
+        executor.spin()
     except (RetimingError, ParameterException) as error:
         (node.get_logger() if node else rclpy.logging.get_logger(config.NODE_NAME)).error(
             f"cannot start: {error}")
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # rclpy was shut down (SIGINT, SIGTERM) while it made or waited on an entity: a stop
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
