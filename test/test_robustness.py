@@ -461,8 +461,8 @@ STOPS = 4
 def test_stopped_right_after_ready_exits_cleanly(ros_env, tmp_path):
     """SIGINT as soon as "ready" is out (a launch file torn down at once): exit 0, no traceback.
     With the README's params file and the environment a user has (no PYTHONUNBUFFERED, which
-    narrows the window) this failed 17 times in 20 before node.main made its executor ahead of
-    start()."""
+    narrows the window) this failed 17 times in 20 (RCLError, exit 1) while rclpy's own signal
+    handlers shut rclpy down from their thread; they also ended stops in SIGSEGV now and then."""
     parameters = yaml.safe_load(readme_params())["totp_retimer"]["ros__parameters"]
     params = params_for_any_node(tmp_path / "params.yaml", parameters)
     env = {name: value for name, value in ros_env.env.items() if name != "PYTHONUNBUFFERED"}

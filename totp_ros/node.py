@@ -16,6 +16,7 @@ start-up with an error line naming the key and exit code 1.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import traceback
 
@@ -29,6 +30,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -40,6 +42,8 @@ from .errors import ConfigurationError, RetimingError
 from .joint_order import column_order
 
 READY = "ready"
+# s: how soon the node notices SIGINT or SIGTERM while it has nothing to do
+STOP_LATENCY = 0.1
 # History depth of ~/path and ~/trajectory: how many paths may wait while the node works on
 # one (KEEP_LAST drops the oldest beyond it, silently). At ~100 short paths/s, 100 is a second's
 # burst; with depth 10, 50 paths published at once came out as 11 trajectories.
@@ -384,28 +388,28 @@ def _warm_up(retimer) -> None:
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)  # installs rclpy's SIGINT and SIGTERM handlers: shutdown, no trace
+    # Our own SIGINT and SIGTERM handlers: rclpy's shut rclpy down from a thread of theirs,
+    # under whatever this thread is doing, and a stop just after "ready" ended in an RCLError
+    # traceback and exit 1 (17 of 20 stops with the README's params file) or in SIGSEGV. Ours
+    # only ask the loop below to stop (within STOP_LATENCY), and all ends in this thread.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, frame: stop.append(number))
     node = executor = None
     try:
         node = RetimerNode()
-        # The executor before start(), which says "ready": with rclpy.spin(node) after it, a
-        # SIGINT just after that line shut rclpy down before spin had made its executor, which
-        # then failed (RCLError, a traceback, exit 1: 17 of 20 stops right after "ready" with
-        # the README's params file; in `make test` the same stop once ended in SIGSEGV).
+        node.start()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        node.start()
-        executor.spin()
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=STOP_LATENCY)
     except (RetimingError, ParameterException) as error:
         (node.get_logger() if node else rclpy.logging.get_logger(config.NODE_NAME)).error(
             f"cannot start: {error}")
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # rclpy was shut down (SIGINT, SIGTERM) while it made or waited on an entity: a stop
     finally:
         if executor is not None:
             executor.shutdown()
