@@ -54,7 +54,7 @@ FACTORS_MAYBE = [1e-3]  # a path too long to sample
 EFFORT_FACTORS_OK = [0.0, 1.0]
 EFFORT_FACTORS_MAYBE = [0.3, 1e-3]  # too weak to hold the arm in some poses
 FACTORS_BAD = [1.0 + 1e-9, 1.5, -0.5, 1e300, NAN, INF, -INF]
-PERIODS_OK = [0.0, NODE_PERIOD, 0.25, 10.0, 1e3]  # 1e9: see the xfail below
+PERIODS_OK = [0.0, NODE_PERIOD, 0.25, 10.0, 1e3, 1e9]
 PERIODS_BAD = [-0.01, -INF, NAN, INF]
 PERIOD_TOO_FINE = 1e-6  # more points than the node sends (MAX_OUTPUT_POINTS) unless very short
 # ds/dt at the ends (1/s; 0: at rest): above the velocity limit curve refused, else moving
@@ -165,11 +165,6 @@ def cases(draw, with_fields=True):
     return case
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "core bug, sampling.uniform_times: count = ceil(duration / period - 1e-9) is 0 once the "
-    "period exceeds ~1e9 x the duration, so the 'trajectory' is one point at t = 0 at the first "
-    "waypoint, and ~/retime answers success with it (duration 0). Found by the node fuzzing "
-    "(sample_period 1e9 in a request; the node parameter stops at 10 s)."))
 def test_sample_period_far_longer_than_the_path():
     """Reproduction in the core: Panda, 2 waypoints (a 0.378 s path), sample_period 1e9 s."""
     waypoints = np.array([

@@ -33,8 +33,10 @@ def uniform_times(duration: float, period: float) -> np.ndarray:
     """
     if period <= 0:
         raise RetimingError(f"sample_period must be > 0 s here, got {period}")
-    count = int(np.ceil(duration / period - 1e-9)) if duration > 0 else 0  # 1e-9: period ratio
-    if count + 1 > MAX_SAMPLES:                                            # rounding only
+    # 1e-9: a duration that is a whole number of periods up to rounding gets no extra sample;
+    # at least one segment, however long the period, so that the last sample is at the end
+    count = max(1, int(np.ceil(duration / period - 1e-9))) if duration > 0 else 0
+    if count + 1 > MAX_SAMPLES:
         raise RetimingError(
             f"a {duration:.6g} s trajectory at {period:g} s would have {count + 1} points, "
             f"more than {MAX_SAMPLES}: use a longer sample_period")
