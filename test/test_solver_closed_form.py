@@ -6,6 +6,7 @@ from scipy.optimize import brentq
 
 from totp_ros.check import check_trajectory
 from totp_ros.dynamics import RobotDynamics
+from totp_ros.errors import RetimingError
 from totp_ros.limits import JointLimits
 from totp_ros.retimer import Retimer
 
@@ -119,3 +120,10 @@ def test_motor_torque_speed_line():
     # the exact bound is what makes it this fast: a flat torque line at the slowest the motor
     # gets (E (1 - peak / w0)) would be much slower, and the flat E much faster
     assert result.trajectory.qd.max() == pytest.approx(peak, rel=1e-2)
+
+
+@pytest.mark.parametrize("field, value", [("sd_start", np.nan), ("sd_end", -0.1),
+                                          ("sample_period", np.inf), ("sample_period", -1.0)])
+def test_bad_end_velocities_and_periods_are_refused(field, value):
+    with pytest.raises(RetimingError, match=field):
+        Retimer(one_joint(1.0, 2.0)).retime(np.array([[0.0], [1.0]]), **{field: value})

@@ -8,6 +8,7 @@ import numpy as np
 
 from .constraints import path_rows, velocity_rows
 from .dynamics import RobotDynamics
+from .errors import RetimingError
 from .grid import MIN_GRID_POINTS, solver_grid
 from .limits import JointLimits
 from .path import Path, build_path
@@ -57,6 +58,10 @@ class Retimer:
         per sample). Raises RetimingError with a message naming the problem.
         """
         started = time.perf_counter()
+        for name, value in (("sd_start", sd_start), ("sd_end", sd_end),
+                            ("sample_period", sample_period)):
+            if not np.isfinite(value) or value < 0:
+                raise RetimingError(f"{name} must be a finite number >= 0, got {value}")
         limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling)
         path = build_path(waypoints, list(limits.names), limits.position_lower,
                           limits.position_upper, self.refine_overshoot)
