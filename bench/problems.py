@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from totp_ros.config import build_retimer, load_params_file, robot_xml, settings_from_parameters
+from totp_ros.config import load_retimer
 from totp_ros.limits import JointLimits
 from totp_ros.retimer import Retimer
 
@@ -14,8 +14,7 @@ EFFORT_SCALE = {"panda": 0.8, "ur5": 0.5}
 
 
 def robot_retimer(name: str) -> Retimer:
-    settings = settings_from_parameters(load_params_file(CONFIG[name]))
-    retimer = build_retimer(settings, robot_xml(settings))
+    retimer = load_retimer(CONFIG[name])
     return Retimer(retimer.limits.scaled(effort=EFFORT_SCALE[name]), retimer.dynamics,
                    refine_overshoot=True)
 

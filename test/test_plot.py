@@ -3,8 +3,7 @@ curves, and plot_result's guard against a picture drawn under the wrong limits."
 import numpy as np
 import pytest
 
-from totp_ros.config import build_retimer, load_params_file, robot_xml, \
-    settings_from_parameters
+from totp_ros.config import load_retimer
 from totp_ros.constraints import path_rows
 from totp_ros.plot import forward_curve, plot_result, sdd_bounds
 from test_cli import PARAMS, WAYPOINTS, png_size
@@ -12,8 +11,7 @@ from test_cli import PARAMS, WAYPOINTS, png_size
 
 @pytest.fixture(scope='module')
 def panda():
-    settings = settings_from_parameters(load_params_file(PARAMS))
-    return build_retimer(settings, robot_xml(settings))
+    return load_retimer(PARAMS)
 
 
 def test_profile_lies_in_the_motion_cones_and_cones_close_above_the_mvc(panda):

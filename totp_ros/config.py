@@ -191,3 +191,13 @@ def build_retimer(settings: Settings, urdf_xml: str) -> Retimer:
                                 settings.use_dynamics)
     return Retimer(limits, dynamics if settings.use_dynamics else None,
                    refine_overshoot=settings.refine_overshoot)
+
+
+def load_retimer(params_file: str | os.PathLike, node_name: str = NODE_NAME) -> Retimer:
+    """The Retimer a params file describes (its URDF from robot_description or the file)."""
+    settings = settings_from_parameters(load_params_file(params_file, node_name))
+    urdf = robot_xml(settings)
+    if urdf is None:
+        raise ConfigurationError(f"{params_file}: sets neither robot_description nor "
+                                 "robot_description_file")
+    return build_retimer(settings, urdf)
