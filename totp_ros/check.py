@@ -16,6 +16,8 @@ from .limits import JointLimits
 # retimer promises for its own output at any sampling period; a controller's limit check at
 # 0.1 % is far below its own tracking error.
 FEASIBILITY_TOLERANCE = 1e-3
+# The kinds of limit a report holds a ratio for: CheckReport.<kind>_ratio, <kind>_time.
+KINDS = ("velocity", "acceleration", "effort")
 
 
 @dataclass(frozen=True)
@@ -42,13 +44,13 @@ class CheckReport:
 
     def binding(self, threshold: float = 0.99) -> list[str]:
         """'<joint> <kind>' for each limit the trajectory reaches to within 1 % (by default)."""
-        return [f"{self.names[j]} {kind}" for kind in ("velocity", "acceleration", "effort")
+        return [f"{self.names[j]} {kind}" for kind in KINDS
                 for j in np.flatnonzero(getattr(self, f"{kind}_ratio") >= threshold)]
 
     def violations(self) -> list[str]:
         """One line per joint and limit over 1 + tolerance, e.g. 'j2 effort 1.2 at t=0.3 s'."""
         lines = list(self.position_violation)
-        for kind in ("velocity", "acceleration", "effort"):
+        for kind in KINDS:
             ratio, when = getattr(self, f"{kind}_ratio"), getattr(self, f"{kind}_time")
             for j in np.flatnonzero(ratio > 1 + FEASIBILITY_TOLERANCE):
                 lines.append(f"{self.names[j]} {kind} at {ratio[j]:.4g} x its limit "

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .check import KINDS
 from .ros_domain import reserve_domain_id
 
 REPO = Path(__file__).resolve().parents[1]
@@ -37,7 +38,6 @@ WAYPOINTS = np.array([
     [0.0, 0.3, -0.3, -1.9, -0.2, 2.2, 0.4],
     [-0.6, -0.5, 0.0, -2.4, 0.0, 1.8, 0.785],
 ])
-KINDS = ("velocity", "acceleration", "effort")
 
 
 def isolate() -> socket.socket | None:

@@ -37,7 +37,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
 from . import config
-from .check import check_trajectory
+from .check import KINDS, check_trajectory
 from .errors import ConfigurationError, RetimingError
 from .joint_order import column_order
 
@@ -201,7 +201,7 @@ class RetimerNode(Node):
             return response
         response.feasible = report.feasible
         response.joint_names = list(request.trajectory.joint_names)
-        for kind in ("velocity", "acceleration", "effort"):
+        for kind in KINDS:
             setattr(response, f"max_{kind}_ratio", getattr(report, f"{kind}_ratio")[order].tolist())
             setattr(response, f"max_{kind}_time", getattr(report, f"{kind}_time")[order].tolist())
         if report.feasible:
@@ -258,7 +258,7 @@ class RetimerNode(Node):
         output = _trajectory_message(path, trajectory.t, trajectory.q[:, back],
                                      trajectory.qd[:, back], trajectory.qdd[:, back])
         ratios = [getattr(report, f"{kind}_ratio")[back].tolist()
-                  for kind in ("velocity", "acceleration", "effort")]
+                  for kind in KINDS]
         summary = Summary(len(order), len(path.points), len(trajectory.t),
                           float(trajectory.t[-1]), result.solve_time, report.binding(), ratios)
         return output, summary
