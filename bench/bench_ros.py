@@ -16,7 +16,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from problems import EFFORT_SCALE, planner_path, robot_retimer  # noqa: E402
 from toppra_user import toppra_retime  # noqa: E402
 
-from totp_ros.client import RetimerClient, path_message  # noqa: E402
+from totp_ros.client import RetimerClient  # noqa: E402
+from totp_ros.messages import path_message  # noqa: E402
 from totp_ros.demo import BUILD, isolate, start_node, stop_node  # noqa: E402
 
 CALLS = 100

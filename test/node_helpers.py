@@ -16,7 +16,8 @@ import yaml
 from robots import random_waypoints
 from trajectory_msgs.msg import JointTrajectory
 
-from totp_ros import client as _client
+from totp_ros import messages
+from totp_ros.messages import seconds
 
 REPO = Path(__file__).resolve().parents[1]
 EXECUTABLE = str(REPO / ".venv" / "bin" / "totp_retimer")
@@ -106,15 +107,12 @@ def rss_kib(pid: int) -> int:
 # -- requests and answers ---------------------------------------------------------------------
 
 def path_message(waypoints, names=JOINTS) -> JointTrajectory:
-    return _client.path_message(names, waypoints)
+    return messages.path_message(names, waypoints)
 
 
 def random_path(limits, seed, count=5, spread=0.4) -> np.ndarray:
     return random_waypoints(limits, count, np.random.default_rng(seed), spread=spread)
 
-
-def seconds(point) -> float:
-    return point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec
 
 
 def arrays(trajectory: JointTrajectory):

@@ -21,6 +21,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from totp_ros.client import LATCHED, RetimerClient
+from totp_ros.messages import played_faster
 
 # The Panda stretched out horizontally: about 55 N*m on joint 2 just to hold it.
 STRETCHED = [0.0, 1.5, 0.0, -0.1, 0.0, 1.5, 0.0]
@@ -128,13 +129,7 @@ def test_check_own_output_is_feasible(panda, client, limits):
 
 def test_check_too_fast_is_infeasible(panda, client, limits):
     trajectory = client.retime(path_message(random_path(limits, 6))).trajectory
-    for point in trajectory.points:  # the same motion played 1.5 times faster
-        seconds = (point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec) / 1.5
-        point.time_from_start.sec = int(seconds)
-        point.time_from_start.nanosec = int(round((seconds - int(seconds)) * 1e9)) % 10 ** 9
-        point.velocities = [1.5 * v for v in point.velocities]
-        point.accelerations = [2.25 * a for a in point.accelerations]
-    report = client.check(trajectory)
+    report = client.check(played_faster(trajectory, 1.5))
     assert not report.feasible
     assert "infeasible" in report.message and "x its limit" in report.message
     assert max(report.max_velocity_ratio) > 1 + TOLERANCE

@@ -19,7 +19,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
@@ -32,12 +32,6 @@ RELIABLE = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def path_message(joint_names, waypoints) -> JointTrajectory:
-    """A geometric path as a JointTrajectory: one point of positions per waypoint (N, n)."""
-    return JointTrajectory(joint_names=list(joint_names), points=[
-        JointTrajectoryPoint(positions=[float(v) for v in row]) for row in waypoints])
 
 
 class RetimerClient:

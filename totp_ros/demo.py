@@ -94,21 +94,6 @@ def _worst(response) -> str:
     return ", ".join(parts)
 
 
-def _played_faster(trajectory, factor: float):
-    """The same motion `factor` times faster: times / factor, qd * factor, qdd * factor^2."""
-    from builtin_interfaces.msg import Duration
-    faster = type(trajectory)(joint_names=list(trajectory.joint_names))
-    for point in trajectory.points:
-        seconds = (point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec) / factor
-        nanoseconds = int(round(seconds * 1e9))
-        faster.points.append(type(point)(
-            positions=list(point.positions),
-            velocities=[factor * v for v in point.velocities],
-            accelerations=[factor ** 2 * a for a in point.accelerations],
-            time_from_start=Duration(sec=nanoseconds // 10 ** 9, nanosec=nanoseconds % 10 ** 9)))
-    return faster
-
-
 def _picture() -> tuple[str, float]:
     """Retime the same path in this process (same params file) and draw it; (how, duration)."""
     from . import config
@@ -149,7 +134,8 @@ def _fallback_picture(result, retimer) -> None:
 
 
 def run() -> None:
-    from .client import RetimerClient, path_message
+    from .client import RetimerClient
+    from .messages import path_message, played_faster
 
     path = path_message(JOINTS, WAYPOINTS)
     print(f"demo: {len(WAYPOINTS)} waypoints of the Franka Panda's {len(JOINTS)} arm joints, "
@@ -174,7 +160,7 @@ def run() -> None:
               f"; worst ratios to the limits: {_worst(report)}")
         if not report.feasible:
             raise RuntimeError(f"~/check finds the node's own output infeasible: {report.message}")
-        fast = client.check(_played_faster(response.trajectory, 1.5))
+        fast = client.check(played_faster(response.trajectory, 1.5))
         print(f"          played 1.5x faster: {'feasible' if fast.feasible else 'infeasible'}; "
               f"worst {_worst(fast)}")
         if fast.feasible:

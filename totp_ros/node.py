@@ -23,7 +23,6 @@ import traceback
 import numpy as np
 import rclpy
 import rclpy.logging
-from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -40,6 +39,7 @@ from . import config
 from .check import KINDS, check_trajectory
 from .errors import ConfigurationError, RetimingError
 from .joint_order import column_order
+from .messages import duration, seconds
 
 READY = "ready"
 # s: how soon the node notices SIGINT or SIGTERM while it has nothing to do
@@ -271,8 +271,7 @@ class RetimerNode(Node):
             raise Refusal("the trajectory has no points")
         arrays = [_matrix(message.points, field, n)[:, order]
                   for field in ("positions", "velocities", "accelerations")]
-        t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
-                      for p in message.points])
+        t = np.array([seconds(p) for p in message.points])
         if np.any(np.diff(t) < 0):
             raise Refusal("time_from_start must not decrease from one point to the next")
         limits = retimer.limits.scaled(*(self.get_parameter(name).value for name in SCALING))
@@ -333,11 +332,6 @@ def _matrix(points, field: str, n: int) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(len(rows), n)
 
 
-def _duration(seconds: float) -> Duration:
-    nanoseconds = int(round(seconds * 1e9))
-    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
 def _trajectory_message(request: JointTrajectory, t, q, qd, qdd) -> JointTrajectory:
     """The output for joint_trajectory_controller: request's joints, stamp zero, no efforts."""
     message = JointTrajectory()
@@ -345,7 +339,7 @@ def _trajectory_message(request: JointTrajectory, t, q, qd, qdd) -> JointTraject
     message.joint_names = list(request.joint_names)
     message.points = [
         JointTrajectoryPoint(positions=p, velocities=v, accelerations=a,
-                             time_from_start=_duration(tk))
+                             time_from_start=duration(tk))
         for tk, p, v, a in zip(t.tolist(), q.tolist(), qd.tolist(), qdd.tolist())]
     return message
 

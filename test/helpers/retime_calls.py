@@ -21,7 +21,8 @@ PR_SET_PDEATHSIG = 1
 
 def main():
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    from totp_ros.client import RetimerClient, path_message
+    from totp_ros.client import RetimerClient
+    from totp_ros.messages import path_message
 
     node_name, paths_file = sys.argv[1], sys.argv[2]
     with open(paths_file) as stream:
