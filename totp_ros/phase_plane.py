@@ -201,8 +201,9 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pair_label(rows: Rows, pair: np.ndarray) -> str:
+    """'the <limit> limit' for a row of x alone (k == m), else both rows of the pair."""
     k, m = int(pair[0]), int(pair[1])
-    if m < 0 or m == k:
+    if m == k:
         return f"the {rows.labels[k]} limit"
     return f"the {rows.labels[k]} and {rows.labels[m]} limits"
 
