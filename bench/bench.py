@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from problems import one_joint_retimer, planner_path, robot_retimer  # noqa: E402
 from toppra_user import toppra_retime  # noqa: E402
 
-from totp_ros.check import check_trajectory  # noqa: E402
+from totp_ros.core.check import check_trajectory  # noqa: E402
 
 PERIOD = 0.01  # s, output sample period of both solvers (100 Hz)
 CHECK_PERIOD = 0.001  # s, the 1 kHz resampling at which both outputs are checked

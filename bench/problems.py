@@ -5,8 +5,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from totp_ros.config import load_retimer
-from totp_ros.limits import JointLimits
-from totp_ros.retimer import Retimer
+from totp_ros.core.limits import JointLimits
+from totp_ros.core.retimer import Retimer
 
 CONFIG = {"panda": "config/panda.yaml", "ur5": "config/ur5.yaml"}
 # Effort scaled down so that effort limits bind on these paths, as velocity and acceleration do.

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from totp_ros.config import load_retimer, resolve_resource
-from totp_ros.dynamics import RobotDynamics
-from totp_ros.limits import JointLimits
+from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.limits import JointLimits
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 URDF = {"panda": resolve_resource(

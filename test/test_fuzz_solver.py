@@ -10,11 +10,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from robots import load
-from totp_ros.check import check_trajectory
-from totp_ros.errors import RetimingError
-from totp_ros.limits import JointLimits
-from totp_ros.retimer import Retimer
-from totp_ros.sampling import evaluate, times_at
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.errors import RetimingError
+from totp_ros.core.limits import JointLimits
+from totp_ros.core.retimer import Retimer
+from totp_ros.core.sampling import evaluate, times_at
 
 UR5 = load("ur5")
 KINEMATIC = JointLimits(("a", "b", "c"), np.full(3, -2.0), np.full(3, 2.0), np.array([1.0, 2, 3]),

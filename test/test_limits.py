@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from totp_ros.errors import ConfigurationError
-from totp_ros.limits import parse_joint_limits
+from totp_ros.core.errors import ConfigurationError
+from totp_ros.core.limits import parse_joint_limits
 
 NAMES = ["j1", "j2"]
 

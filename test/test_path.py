@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from totp_ros.errors import RetimingError
-from totp_ros.path import MERGE_TOLERANCE, build_path
+from totp_ros.core.errors import RetimingError
+from totp_ros.core.path import MERGE_TOLERANCE, build_path
 
 NAMES = ["a", "b"]
 LOWER, UPPER = np.array([-1.0, -1.0]), np.array([1.0, 1.0])

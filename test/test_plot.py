@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from totp_ros.config import load_retimer
-from totp_ros.constraints import path_rows
+from totp_ros.core.constraints import path_rows
 from totp_ros.plot import forward_curve, plot_result, sdd_bounds
 from test_cli import PARAMS, WAYPOINTS, png_size
 

@@ -33,7 +33,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from totp_ros.client import RetimerClient
 from totp_ros.node import MAX_OUTPUT_POINTS, QUEUE_DEPTH
-from totp_ros.retimer import Retimer
+from totp_ros.core.retimer import Retimer
 
 DYNAMICS, LIMITS = load("panda")
 NODE_PERIOD = 0.01  # sample_period of config/panda.yaml

@@ -4,11 +4,11 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from totp_ros.check import check_trajectory
-from totp_ros.dynamics import RobotDynamics
-from totp_ros.errors import RetimingError
-from totp_ros.limits import JointLimits
-from totp_ros.retimer import Retimer
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.errors import RetimingError
+from totp_ros.core.limits import JointLimits
+from totp_ros.core.retimer import Retimer
 
 REL = 1e-3  # the 0.1 %
 INF = np.inf

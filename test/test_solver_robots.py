@@ -4,10 +4,10 @@ import pytest
 
 from robots import load, random_waypoints
 from toppra_reference import toppra_duration
-from totp_ros.check import check_trajectory
-from totp_ros.errors import RetimingError
-from totp_ros.path import build_path
-from totp_ros.retimer import Retimer
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.errors import RetimingError
+from totp_ros.core.path import build_path
+from totp_ros.core.retimer import Retimer
 
 # Effort scaled so that velocity, acceleration and effort limits all bind on these paths.
 CASES = [("panda", 0.8, seed) for seed in range(12)] + [("ur5", 0.5, seed) for seed in range(12)]

@@ -8,9 +8,9 @@ import toppra
 import toppra.algorithm
 import toppra.constraint as tc
 
-from totp_ros.dynamics import RobotDynamics
-from totp_ros.limits import JointLimits
-from totp_ros.path import Path
+from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.limits import JointLimits
+from totp_ros.core.path import Path
 
 logging.getLogger("toppra").setLevel(logging.ERROR)
 

@@ -32,12 +32,12 @@ from typing import Sequence
 import numpy as np
 import yaml
 
-from .check import check_trajectory
+from .core.check import check_trajectory
 from .config import NODE_NAME, Settings, build_retimer, check_value, load_params_file, \
     robot_xml, settings_from_parameters
-from .errors import RetimingError
+from .core.errors import RetimingError
 from .joint_order import column_order
-from .retimer import RetimeResult, Retimer
+from .core.retimer import RetimeResult, Retimer
 
 YAML_SUFFIXES = (".yaml", ".yml")
 CSV_SUFFIXES = (".csv",)

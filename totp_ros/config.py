@@ -14,10 +14,10 @@ from typing import Any, Mapping
 
 import yaml
 
-from .dynamics import RobotDynamics
-from .errors import ConfigurationError
-from .limits import parse_joint_limits
-from .retimer import Retimer
+from .core.dynamics import RobotDynamics
+from .core.errors import ConfigurationError
+from .core.limits import parse_joint_limits
+from .core.retimer import Retimer
 
 NODE_NAME = "totp_retimer"
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .check import KINDS
+from .core.check import KINDS
 from .ros_domain import reserve_domain_id
 
 REPO = Path(__file__).resolve().parents[1]

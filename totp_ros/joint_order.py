@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from .errors import RetimingError
+from .core.errors import RetimingError
 
 
 def column_order(names: Sequence[str], retimed: Sequence[str]) -> list[int]:

@@ -36,8 +36,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
 from . import config
-from .check import KINDS, check_trajectory
-from .errors import ConfigurationError, RetimingError
+from .core.check import KINDS, check_trajectory
+from .core.errors import ConfigurationError, RetimingError
 from .joint_order import column_order
 from .messages import duration, seconds
 

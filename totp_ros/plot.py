@@ -20,11 +20,11 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
-from .constraints import Rows, path_rows
-from .limits import JointLimits
-from .phase_plane import max_velocity_curve
-from .retimer import RetimeResult, Retimer
-from .sampling import evaluate, uniform_times
+from .core.constraints import Rows, path_rows
+from .core.limits import JointLimits
+from .core.phase_plane import max_velocity_curve
+from .core.retimer import RetimeResult, Retimer
+from .core.sampling import evaluate, uniform_times
 
 # Samples in time for the right-hand panels (independent of the result's sample period, which
 # may be one point per waypoint).
