@@ -56,6 +56,18 @@ LINEARISATION_TOLERANCE = 1e-10  # relative change of x between rounds that coun
 # crossing changes sign between grid points, and on one is zero indeed.
 SDD_ROUNDING = 1e-12
 
+# A per-segment coefficient (a sum like q'/2ds + q'') at most this fraction of its terms'
+# magnitudes is taken as zero. The terms come from spline and RNEA evaluations whose absolute
+# rounding is ~1e-16 of the largest quantity involved (|q'| far from the reversal, gravity in
+# an effort row), divided by 2ds >= 1e-5: up to ~1e-11 of the terms. Taking a sum this small as
+# zero drops at most this fraction of the row's terms times x from the row, a limit excess of
+# the order of 1e-9 relative, a millionth of the 1e-3 the output promises.
+CANCELLATION = 1e-9
+
+# Coefficients whose reciprocal overflows float64 (a joint that moves by 1e-313 rad) are 0:
+# the bound computed by dividing by them would be inf - inf.
+UNINVERTIBLE = 1 / np.finfo(float).max
+
 # Newton on a piecewise-linear convex function ends after at most one step per linear piece it
 # crosses; the rows give a few dozen pieces at most.
 MAX_NEWTON_STEPS = 100
@@ -151,7 +163,8 @@ def _one_sided(rows: Rows) -> tuple[np.ndarray, ...]:
 
     Also returns the index of the Rows column each one-sided row came from.
     """
-    a = np.where(np.abs(rows.a) <= SDD_ROUNDING * np.abs(rows.a).max(axis=0), 0.0, rows.a)
+    a = np.where((np.abs(rows.a) <= SDD_ROUNDING * np.abs(rows.a).max(axis=0))
+                 | (np.abs(rows.a) < UNINVERTIBLE), 0.0, rows.a)
     A = np.hstack([a, -a])
     B = np.hstack([rows.b, -rows.b])
     D = np.hstack([rows.d, -rows.d])
@@ -267,18 +280,20 @@ class _Segments:
         self.s = s
         two_ds = 2 * np.diff(s)[:, None]
         n_seg = len(s) - 1
-        alpha = [A[:-1] / two_ds, A[1:] / two_ds + B[1:], -np.ones((n_seg, 1))]
-        beta = [B[:-1] - A[:-1] / two_ds, -A[1:] / two_ds, np.zeros((n_seg, 1))]
+        # each coefficient is a sum of two terms, kept apart to tell a cancellation (below)
+        alpha = [(A[:-1] / two_ds, 0.0), (A[1:] / two_ds, B[1:]), (-np.ones((n_seg, 1)), 0.0)]
+        beta = [(B[:-1], -A[:-1] / two_ds), (-A[1:] / two_ds, 0.0), (np.zeros((n_seg, 1)), 0.0)]
         gamma = [H[:-1], H[1:], np.zeros((n_seg, 1))]
         self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD]
         if midpoint_rows is not None:  # at the middle, x = (x_i + x_{i+1}) / 2
             Am, Bm, Dm, Hm, middle = _one_sided(midpoint_rows)
             assert not np.any(Dm), "midpoint rows take no sd terms"
-            alpha.append(Am / two_ds + Bm / 2)
-            beta.append(-Am / two_ds + Bm / 2)
+            alpha.append((Am / two_ds, Bm / 2))
+            beta.append((-Am / two_ds, Bm / 2))
             gamma.append(Hm)
             self.labels += [midpoint_rows.labels[j] for j in middle]
-        self.alpha, self.beta, self.gamma = (np.hstack(part) for part in (alpha, beta, gamma))
+        self.alpha, self.beta = _cancelled(alpha), _cancelled(beta)
+        self.gamma = np.hstack(gamma)
         self.rows = rows
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         lines = _Lines(self.alpha, self.beta, self.gamma)
@@ -324,6 +339,20 @@ class _Segments:
                else f"the {upper} and {lower} limits cannot be met together")
         return (f"no admissible motion {where(self.s[i])} (s={self.s[i]:.4f}) at path velocity "
                 f"sd={np.sqrt(x_i):.4g} 1/s: {why}{_static_detail(self.rows, i)}")
+
+
+def _cancelled(parts: list[tuple[np.ndarray, np.ndarray | float]]) -> np.ndarray:
+    """The sums p + q of `parts`, side by side, with sums that cancel to rounding set to 0.
+
+    Where a joint reverses, q'/2ds and q'' (or their effort counterparts) can cancel: the
+    row then bounds the other x of the segment alone, and what is left of the sum is rounding
+    whose sign is random. Divided into a bound on x it turned a row met with equality into a
+    bound of +-inf, and feasible paths were refused (issue 10, defect 1). See CANCELLATION.
+    """
+    total = np.hstack([p + q for p, q in parts])
+    size = np.hstack([np.abs(p) + np.abs(q) for p, q in parts])
+    return np.where((np.abs(total) <= CANCELLATION * size) | (np.abs(total) < UNINVERTIBLE),
+                    0.0, total)
 
 
 # The two passes are sequential over the grid and cannot be vectorised; compiled, they take
@@ -388,7 +417,7 @@ class _Lines:
     def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray):
         lower, upper = A < 0, A > 0
         pure = ~(lower | upper)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             inverse = 1.0 / A
             icpt = H * inverse
             self.slope = np.where(pure, 0.0, -B * inverse)
@@ -398,7 +427,7 @@ class _Lines:
         self.pure_row = np.zeros(len(A), dtype=int)
         columns = np.flatnonzero(pure.any(axis=0))  # only these can cap x directly
         if len(columns):
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # B tiny: no cap
                 caps = np.where(pure[:, columns] & (B[:, columns] > 0),
                                 H[:, columns] / B[:, columns], np.inf)
             self.pure_row = columns[np.argmin(caps, axis=1)]
@@ -440,10 +469,14 @@ class _Lines:
                 k = np.where(capped, self.pure_row, k)
                 m = np.where(capped, self.pure_row, m)
                 return np.maximum(x, 0.0), k, m
-            at, gap, dgap, here = at[open_], gap[open_], dgap[open_], here[open_]
-            step = gap / np.where(dgap > 0, dgap, 1.0)
+            at, dgap, here = at[open_], dgap[open_], here[open_]
+            # the root of the two binding lines from their intercepts, not here - gap / dgap:
+            # from a huge cap (a nearly unbounded velocity row) that difference cancels to
+            # nothing and gave 0 for a point that admits x = 0.125 (issue 10, defect 1)
+            root = (self.up_icpt[at, m[at]] - self.low_icpt[at, k[at]]) / np.where(
+                dgap > 0, dgap, 1.0)
             # where the gap only grows leftwards nothing is admissible: 0
-            x[at] = np.where(dgap > 0, np.maximum(here - step, 0.0), 0.0)
+            x[at] = np.where(dgap > 0, np.clip(root, 0.0, here), 0.0)
         raise RetimingError("internal: the maximum velocity curve did not converge")
 
 
