@@ -22,7 +22,7 @@ The three steps of the notes, on that grid:
 
 Rows with a term in sd (motor torque-speed line, viscous friction) are not linear in x. They are
 solved exactly by iteration: each round replaces sd = sqrt(x) by its tangent at the previous
-round's profile (exact there), until the profile stops moving.
+round's profile (exact there), starting from rest, until the profile stops moving.
 """
 from __future__ import annotations
 
@@ -137,11 +137,17 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
                 f"(bound by {_pair_label(rows, mvc_rows[i])})")
     scale = float(np.max(np.where(np.isfinite(mvc), mvc, 0.0), initial=0.0)) or 1.0
     has_sd_terms = bool(np.any(rows.d))
-    x_lin = np.where(np.isfinite(mvc), mvc, scale)
+    # The rounds start from rest (the tangent at the floor of _linearised) and rise towards
+    # the profile. Started from the MVC instead, a tangent at a joint speed above twice a
+    # motor's no-load speed has an intercept d sd0 / 2 above the effort limit: the row then
+    # admitted no motion from rest, refused as 'gravity and friction alone need' a torque
+    # nobody needs (issue 10, defect 2). From below, each round's tangent point is under
+    # the profile it bounds; 7 to 8 rounds on the motor-line closed forms.
+    x_lin = np.zeros_like(mvc)
     for _ in range(MAX_LINEARISATION_ROUNDS):
         linear = _linearised(rows, x_lin, scale)
         point_mvc = mvc if linear is rows else _linear_mvc(linear)[0]
-        segments = _Segments(s, linear, point_mvc, midpoint_rows)
+        segments = _Segments(s, linear, point_mvc, midpoint_rows, physical=rows)
         controllable = segments.backward(x_end)
         x = segments.forward(x_start, x_end, controllable, scale, where)
         if not has_sd_terms or np.max(np.abs(x - x_lin)) <= LINEARISATION_TOLERANCE * scale:
@@ -274,7 +280,7 @@ class _Segments:
     """
 
     def __init__(self, s: np.ndarray, rows: Rows, point_mvc: np.ndarray,
-                 midpoint_rows: Rows | None = None):
+                 midpoint_rows: Rows | None = None, physical: Rows | None = None):
         A, B, D, H, source = _one_sided(rows)
         assert not np.any(D), "rows must be linearised first"
         self.s = s
@@ -294,7 +300,7 @@ class _Segments:
             self.labels += [midpoint_rows.labels[j] for j in middle]
         self.alpha, self.beta = _cancelled(alpha), _cancelled(beta)
         self.gamma = np.hstack(gamma)
-        self.rows = rows
+        self.rows = rows if physical is None else physical  # for messages: real torques
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         lines = _Lines(self.alpha, self.beta, self.gamma)
         self._up0, self._up1 = lines.up_icpt, -lines.slope
