@@ -16,7 +16,7 @@ logging.getLogger("toppra").setLevel(logging.ERROR)
 
 
 def toppra_duration(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
-                    gridpoints: int = 1500):
+                    gridpoints: int = 1500, sd_start: float = 0.0, sd_end: float = 0.0):
     """Duration (s) and the toppra trajectory on a fine uniform grid, interpolation scheme.
 
     The interpolation scheme with ParametrizeConstAccel stays within the limits between grid
@@ -36,5 +36,5 @@ def toppra_duration(path: Path, limits: JointLimits, dynamics: RobotDynamics | N
     solver = toppra.algorithm.TOPPRA(constraints, spline,
                                      gridpoints=np.linspace(0, 1, gridpoints),
                                      parametrizer="ParametrizeConstAccel")
-    trajectory = solver.compute_trajectory(0, 0)
+    trajectory = solver.compute_trajectory(sd_start, sd_end)
     return (None if trajectory is None else trajectory.duration), trajectory

@@ -24,6 +24,8 @@ SLOW_FRACTION = 1e-2
 # spline bends within one interval, beyond what the interval's third derivative tells. A dense,
 # smooth planner path turns by a fraction of a degree per waypoint and keeps none.
 TURN_COSINE = np.cos(np.radians(10.0))
+# Halvings of the first and last grid segment (_graded_ends): 2 x 8 more points.
+END_GRADING = 8
 # The solver's work is linear in the grid; this bounds it (about 2 s and 1 GB at the most). A
 # path that needs more bends too sharply to be followed.
 MAX_GRID_POINTS = 200_000
@@ -59,4 +61,18 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
     if len(corners):
         grid = np.union1d(grid, corners)
     grid[0], grid[-1] = 0.0, 1.0
-    return grid
+    return _graded_ends(grid)
+
+
+def _graded_ends(grid: np.ndarray) -> np.ndarray:
+    """`grid` with END_GRADING points more at each end, each halving the end segment.
+
+    An end velocity on the maximum velocity curve leaves one admissible sdd at that end, and
+    the last segment must start from where that sdd leads back: the reachable end falls short
+    of the curve by O(h^2) in the end segment's length h (2.6e-4 relative at h = 1/400, a
+    refusal, issue 10 defect 5). Halving the end segments END_GRADING times brings that to
+    2.6e-4 / 4^END_GRADING = 4e-9, within the solver's consistency tolerance.
+    """
+    first, last = grid[1] - grid[0], grid[-1] - grid[-2]
+    halving = 0.5 ** np.arange(1, END_GRADING + 1)
+    return np.union1d(grid, np.concatenate((first * halving, 1.0 - last * halving)))
