@@ -31,7 +31,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
@@ -39,7 +39,7 @@ from . import config
 from .core.check import KINDS, check_trajectory
 from .core.errors import ConfigurationError, RetimingError
 from .joint_order import column_order
-from .messages import duration, seconds
+from .messages import seconds, trajectory_points
 
 READY = "ready"
 # s: how soon the node notices SIGINT or SIGTERM while it has nothing to do
@@ -48,9 +48,9 @@ STOP_LATENCY = 0.1
 # one (KEEP_LAST drops the oldest beyond it, silently). At ~100 short paths/s, 100 is a second's
 # burst; with depth 10, 50 paths published at once came out as 11 trajectories.
 QUEUE_DEPTH = 100
-# Most points the node puts in one trajectory message. Building a message costs ~30 us a point
+# Most points the node puts in one trajectory message. Building a message cost ~30 us a point
 # in Python (a 1 s path at sample_period 1e-6, 825,000 points, blocked the node for ~30 s and
-# grew it by ~200 MB); 100,000 points is 100 s at 1 kHz, ~3 s to build.
+# grew it by ~200 MB); 100,000 points is 100 s at 1 kHz, ~1.5 s to build (messages.py).
 MAX_OUTPUT_POINTS = 100_000
 # Parameters rclpy declares on every node; not ours to validate.
 RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
@@ -337,10 +337,7 @@ def _trajectory_message(request: JointTrajectory, t, q, qd, qdd) -> JointTraject
     message = JointTrajectory()
     message.header.frame_id = request.header.frame_id
     message.joint_names = list(request.joint_names)
-    message.points = [
-        JointTrajectoryPoint(positions=p, velocities=v, accelerations=a,
-                             time_from_start=duration(tk))
-        for tk, p, v, a in zip(t.tolist(), q.tolist(), qd.tolist(), qdd.tolist())]
+    message.points = trajectory_points(t, q, qd, qdd)
     return message
 
 
