@@ -1,0 +1,98 @@
+"""RobotDynamics.path_terms against Pinocchio's own RNEA, point by point.
+
+The reference is the three-RNEA formulation in Pinocchio itself (pin.rnea at each point):
+g = rnea(q, 0, 0), m = rnea(q, 0, q') - g, c = rnea(q, q', q'') - g. Checked on the real robots
+(example-robot-data Panda with its fingers locked, UR5) and on synthetic trees that hold every
+single-axis joint kind the URDF parser makes, with branches, offsets and armature, and on a
+model with a joint kind the one-pass kernel does not take (it must fall back, same numbers).
+"""
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robots import load
+from totp_ros.core.dynamics import RobotDynamics
+
+# Absolute agreement per unit of the largest term: float64 rounding through a chain of ~10
+# bodies (~1e3 operations of terms up to ~1e2 N*m) stays near 1e-13; 1e-12 leaves margin while
+# any modelling slip (a wrong sign, frame or axis) shows up at 1e-3 or more.
+AGREEMENT = 1e-12
+
+
+def reference_terms(model: pin.Model, q, dq, ddq):
+    data = model.createData()
+    g, m, c = (np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(len(q))])
+               for v, a in ((0 * dq, 0 * dq), (0 * dq, dq), (dq, ddq)))
+    return m - g, c - g, g
+
+
+def assert_agrees(dynamics: RobotDynamics, q, dq, ddq):
+    expected = reference_terms(dynamics.model, q, dq, ddq)
+    for name, got, want in zip("mcg", dynamics.path_terms(dq, ddq, q), expected):
+        scale = 1.0 + np.abs(want).max(initial=0.0)
+        assert np.abs(got - want).max(initial=0.0) <= AGREEMENT * scale, name
+
+
+def random_states(rng, count, n, speed=3.0):
+    return rng.uniform(-np.pi, np.pi, (count, n)), *rng.uniform(-speed, speed, (2, count, n))
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5"])
+def test_real_robots(robot):
+    dynamics, _ = load(robot)
+    assert dynamics._chain is not None  # the one-pass kernel is the one under test here
+    assert_agrees(dynamics, *random_states(np.random.default_rng(1), 300, dynamics.dof))
+
+
+def synthetic_tree(rng, kinds, parents, armature: bool) -> pin.Model:
+    """A model of `kinds` (pin joint model factories), joint i hanging from joint parents[i]
+    (0: the base), with random placements and inertias."""
+    model = pin.Model()
+    for i, (kind, parent) in enumerate(zip(kinds, parents)):
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3) * 0.3)
+        joint = model.addJoint(parent, kind(), placement, f"j{i}")
+        inertia = pin.Inertia(rng.uniform(0.1, 5.0), rng.normal(size=3) * 0.2,
+                              np.diag(rng.uniform(0.01, 0.5, 3)))
+        model.appendBodyToJoint(joint, inertia, pin.SE3.Identity())
+    if armature:
+        model.armature = rng.uniform(0.0, 0.5, model.nv)
+    return model
+
+
+def unit(rng):
+    axis = rng.normal(size=3)
+    return axis / np.linalg.norm(axis)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 8), st.booleans())
+def test_synthetic_trees(seed, count, armature):
+    rng = np.random.default_rng(seed)
+    factories = [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ, pin.JointModelPX,
+                 pin.JointModelPY, pin.JointModelPZ,
+                 lambda: pin.JointModelRevoluteUnaligned(unit(rng)),
+                 lambda: pin.JointModelPrismaticUnaligned(unit(rng))]
+    kinds = [factories[k] for k in rng.integers(0, len(factories), count)]
+    parents = [int(rng.integers(0, i + 1)) for i in range(count)]  # any earlier joint: branches
+    dynamics = RobotDynamics(synthetic_tree(rng, kinds, parents, armature))
+    assert dynamics._chain is not None
+    assert_agrees(dynamics, *random_states(rng, 50, count))
+
+
+def test_other_joint_kinds_fall_back():
+    rng = np.random.default_rng(3)
+    model = synthetic_tree(rng, [pin.JointModelRZ, lambda: pin.JointModelHZ(0.1),
+                                 pin.JointModelRY], [0, 1, 2], armature=True)
+    dynamics = RobotDynamics(model)
+    assert dynamics._chain is None
+    assert_agrees(dynamics, *random_states(rng, 40, 3))
+
+
+def test_zero_and_one_point():
+    dynamics, _ = load("panda")
+    for count in (0, 1):
+        q = np.zeros((count, dynamics.dof))
+        assert all(term.shape == (count, dynamics.dof) for term in dynamics.path_terms(q, q, q))
+    assert_agrees(dynamics, *random_states(np.random.default_rng(4), 1, dynamics.dof))
