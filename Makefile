@@ -3,7 +3,8 @@
 #   make setup   .venv/ + pinned Python deps + interface package + this package (idempotent)
 #   make test    setup if needed, then the whole pytest suite
 #   make demo    setup if needed, then the node on the Franka Panda end to end (totp_ros/demo.py)
-#   make bench   our retimer against toppra in one run (bench/), and the ~/retime round trip
+#   make bench   our retimer against toppra in one run (bench/), the ~/retime round trip, and
+#                issue 12's targets with their figures
 #
 # Every setup step leaves a stamp in .venv/.stamps/, keyed (by make's file dependencies) on
 # the files that define it; a second `make setup` with nothing changed does nothing. Removing
@@ -94,7 +95,6 @@ demo: setup
 
 bench: setup
 	@$(PY) bench/bench.py
-	@$(PY) bench/bench_ros.py
 
 clean:
 	rm -rf $(BUILD) $(VENV)

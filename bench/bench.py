@@ -1,7 +1,10 @@
-"""`make bench`: our retimer against toppra on the same problems, in one run.
+"""`make bench`: our retimer against toppra on the same problems, and every target of issue 12.
 
-Prints one table (medians over repeated runs after a warm-up), the growth of our time with the
-waypoint count, and writes bench/growth.png.
+Prints, in one run: the table against toppra (medians over repeated runs after a warm-up),
+velocity and acceleration only on sparse paths against TOTG's reference figures, speed-dependent
+effort rows against the same path without them, the growth of our time with the waypoint count
+(and bench/growth.png), the ~/retime round trip through DDS with its parts and the node's
+start-up (bench_ros.py), and last the targets with their figures and ratios.
 """
 from __future__ import annotations
 
@@ -11,23 +14,37 @@ import statistics
 import sys
 import time
 import tracemalloc
+from dataclasses import replace
 from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from problems import one_joint_retimer, planner_path, robot_retimer  # noqa: E402
+import bench_ros  # noqa: E402
+from problems import one_joint_retimer, planner_path, random_poses, robot_retimer  # noqa: E402
 from toppra_user import toppra_retime  # noqa: E402
 
 from totp_ros.core.check import check_trajectory  # noqa: E402
+from totp_ros.core.retimer import Retimer  # noqa: E402
 
 PERIOD = 0.01  # s, output sample period of both solvers (100 Hz)
 CHECK_PERIOD = 0.001  # s, the 1 kHz resampling at which both outputs are checked
 REPEATS = int(os.environ.get("BENCH_REPEATS", "15"))
+# MoveIt 2's TOTG (C++, MoveIt's defaults, resampled at 10 ms), Panda, velocity and acceleration
+# limits only, on 4, 6 and 8 random poses: the range of its times (ms) in issue 12, measured on
+# this machine class. Constants from the issue, not measured here: `make bench` cannot run TOTG.
+TOTG_REFERENCE_MS = {4: (0.8, 1.3), 6: (1.9, 2.2), 8: (3.2, 4.1)}
+SPARSE_SEEDS = range(5)  # random paths per pose count
+# Speed-dependent effort rows for the bench: each joint's torque-speed line reaches zero torque
+# at twice its velocity limit (so at full speed half the effort is left), and viscous friction
+# of 2 % of the effort limit per rad/s.
+NO_LOAD_OVER_VELOCITY = 2.0
+VISCOUS_PER_EFFORT = 0.02  # (N*m*s/rad) per N*m
 
 
 def median_time(function, repeats: int = REPEATS) -> tuple[float, object]:
+    """(median wall time in s, last result) of `repeats` calls after one warm-up call."""
     result = function()  # warm-up (and numba's compiled-code load)
     times = []
     for _ in range(repeats):
@@ -41,24 +58,37 @@ def worst_ratio(retimer, t, q, qd, qdd) -> float:
     return check_trajectory(t, q, qd, qdd, retimer.limits, retimer.dynamics).worst
 
 
-def row(label, retimer, waypoints, repeats=REPEATS):
-    ours_time, ours = median_time(lambda: retimer.retime(waypoints, sample_period=PERIOD,
-                                                          efforts=False),
-                                  repeats)
+def ours(retimer, waypoints, repeats=REPEATS) -> dict:
+    """Our median time (s), duration (s) and worst ratio to a limit at 1 kHz."""
+    elapsed, result = median_time(lambda: retimer.retime(waypoints, sample_period=PERIOD,
+                                                         efforts=False), repeats)
     fine = retimer.retime(waypoints, sample_period=CHECK_PERIOD).trajectory
-    ours_worst = worst_ratio(retimer, fine.t, fine.q, fine.qd, fine.qdd)
+    return {"time": elapsed, "duration": result.duration, "result": result,
+            "worst": worst_ratio(retimer, fine.t, fine.q, fine.qd, fine.qdd)}
+
+
+def against_toppra(retimer, waypoints, repeats=REPEATS) -> dict:
+    """Ours and toppra's figures on the same geometric path (None for toppra if it fails)."""
+    mine = ours(retimer, waypoints, repeats)
     model = retimer.dynamics.model if retimer.dynamics is not None else None
-    knots, points = ours.path.knots, ours.path.waypoints  # the same geometric path
-    theirs_time, theirs = median_time(
-        lambda: toppra_retime(knots, points, retimer.limits, model, PERIOD), repeats)
+    path = mine["result"].path
+    elapsed, theirs = median_time(
+        lambda: toppra_retime(path.knots, path.waypoints, retimer.limits, model, PERIOD), repeats)
     if theirs is None:
-        return f"| {label} | {ours_time * 1e3:.2f} | failed | | {ours.duration:.4f} | | " \
-               f"{ours_worst:.4f} | |"
-    dense = toppra_retime(knots, points, retimer.limits, model, CHECK_PERIOD)
-    theirs_worst = worst_ratio(retimer, *dense)
-    return (f"| {label} | {ours_time * 1e3:.2f} | {theirs_time * 1e3:.2f} | "
-            f"{ours_time / theirs_time:.2f} | {ours.duration:.4f} | {theirs[0][-1]:.4f} | "
-            f"{ours_worst:.4f} | {theirs_worst:.4f} |")
+        return {"ours": mine, "toppra": None}
+    dense = toppra_retime(path.knots, path.waypoints, retimer.limits, model, CHECK_PERIOD)
+    return {"ours": mine, "toppra": {"time": elapsed, "duration": theirs[0][-1],
+                                     "worst": worst_ratio(retimer, *dense)}}
+
+
+def toppra_row(label: str, figures: dict) -> str:
+    mine, theirs = figures["ours"], figures["toppra"]
+    if theirs is None:
+        return (f"| {label} | {mine['time'] * 1e3:.2f} | failed | | {mine['duration']:.4f} | | "
+                f"{mine['worst']:.4f} | |")
+    return (f"| {label} | {mine['time'] * 1e3:.2f} | {theirs['time'] * 1e3:.2f} | "
+            f"{mine['time'] / theirs['time']:.2f} | {mine['duration']:.4f} | "
+            f"{theirs['duration']:.4f} | {mine['worst']:.4f} | {theirs['worst']:.4f} |")
 
 
 def header() -> str:
@@ -69,20 +99,72 @@ def header() -> str:
             f"{1 / CHECK_PERIOD:.0f} Hz")
 
 
-def comparison_table() -> list[str]:
+def comparison_table() -> tuple[list[str], dict]:
+    """The table against toppra, and the figures of each problem by (robot, count)."""
     lines = ["| problem | ours (ms) | toppra (ms) | ratio | our duration (s) | toppra duration "
              "(s) | our worst ratio | toppra worst ratio |", "|---|---|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
+    figures = {}
     for name in ("panda", "ur5"):
         retimer = robot_retimer(name)
         for count in (8, 30, 100, 1000):
-            lines.append(row(f"{name}, {count} waypoints", retimer,
-                             planner_path(retimer.limits, count, seed=count),
-                             REPEATS if count < 1000 else max(3, REPEATS // 5)))
+            figures[name, count] = against_toppra(
+                retimer, planner_path(retimer.limits, count, seed=count),
+                REPEATS if count < 1000 else max(3, REPEATS // 5))
+            lines.append(toppra_row(f"{name}, {count} waypoints", figures[name, count]))
             print(lines[-1], flush=True)
-    lines.append(row("one joint, 2 waypoints", one_joint_retimer(), np.array([[0.0], [2.0]])))
+    lines.append(toppra_row("one joint, 2 waypoints",
+                            against_toppra(one_joint_retimer(), np.array([[0.0], [2.0]]))))
     print(lines[-1], flush=True)
-    return lines
+    return lines, figures
+
+
+def sparse_table() -> tuple[list[str], dict]:
+    """Velocity and acceleration only (no dynamics) on 4, 6, 8 random poses, against TOTG's
+    reference figures; ours is the median over SPARSE_SEEDS paths of each path's median."""
+    panda = robot_retimer("panda")
+    retimer = Retimer(panda.limits, None, refine_overshoot=panda.refine_overshoot)
+    lines = ["| poses | ours (ms), median of paths | ours, range over paths (ms) | TOTG "
+             "reference (ms, issue 12) | ours / TOTG's upper figure |", "|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    figures = {}
+    for count, (low, high) in TOTG_REFERENCE_MS.items():
+        times = [median_time(lambda: retimer.retime(random_poses(retimer.limits, count, seed),
+                                                    sample_period=PERIOD, efforts=False))[0]
+                 for seed in SPARSE_SEEDS]
+        figures[count] = statistics.median(times) * 1e3
+        lines.append(f"| {count} | {figures[count]:.2f} | {min(times) * 1e3:.2f} to "
+                     f"{max(times) * 1e3:.2f} | {low} to {high} | {figures[count] / high:.2f} |")
+        print(lines[-1], flush=True)
+    return lines, figures
+
+
+def with_motor_lines(retimer: Retimer) -> Retimer:
+    """The same robot with speed-dependent effort rows (a torque-speed line, viscous friction)."""
+    limits = retimer.limits
+    motor = replace(limits, no_load_velocity=NO_LOAD_OVER_VELOCITY * limits.velocity,
+                    viscous_friction=VISCOUS_PER_EFFORT * limits.effort)
+    return Retimer(motor, retimer.dynamics, refine_overshoot=retimer.refine_overshoot,
+                   grid_points=retimer.grid_points)
+
+
+def speed_dependent_table() -> tuple[list[str], dict]:
+    """The Panda path with and without speed-dependent effort rows."""
+    plain = robot_retimer("panda")
+    motor = with_motor_lines(plain)
+    lines = ["| Panda, waypoints | without (ms) | with motor lines and viscous friction (ms) | "
+             "ratio | durations (s) | worst ratio with |", "|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    figures = {}
+    for count in (8, 30):
+        waypoints = planner_path(plain.limits, count, seed=count)
+        without, with_ = ours(plain, waypoints), ours(motor, waypoints)
+        figures[count] = with_["time"] / without["time"]
+        lines.append(f"| {count} | {without['time'] * 1e3:.2f} | {with_['time'] * 1e3:.2f} | "
+                     f"{figures[count]:.2f} | {without['duration']:.4f}, "
+                     f"{with_['duration']:.4f} | {with_['worst']:.4f} |")
+        print(lines[-1], flush=True)
+    return lines, figures
 
 
 def peak_memory(function) -> float:
@@ -94,18 +176,19 @@ def peak_memory(function) -> float:
     return peak / 1e6
 
 
-def growth_table(output: Path) -> list[str]:
+def growth_table(output: Path) -> tuple[list[str], dict]:
+    """Our time against the waypoint count (Panda, planner-like path); writes the plot."""
     retimer = robot_retimer("panda")
     counts = [8, 30, 100, 300, 1000, 3000, 10000]
     lines = ["| waypoints | grid points | ours (ms) | us per waypoint | peak memory (MB) |",
              "|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
-    timings = []
+    timings = {}
     for count in counts:
         waypoints = planner_path(retimer.limits, count, seed=1)
         run = lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False)  # noqa
         elapsed, result = median_time(run, max(3, REPEATS // 3) if count <= 1000 else 3)
-        timings.append(elapsed)
+        timings[count] = elapsed
         lines.append(f"| {count} | {len(result.profile.s)} | {elapsed * 1e3:.2f} | "
                      f"{elapsed * 1e6 / count:.1f} | {peak_memory(run):.1f} |")
         print(lines[-1], flush=True)
@@ -113,25 +196,80 @@ def growth_table(output: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     figure, axes = plt.subplots(figsize=(5, 3.5))
-    axes.loglog(counts, np.array(timings) * 1e3, "o-", label="totp_ros (Panda)")
-    axes.loglog(counts, timings[-1] * 1e3 * np.array(counts) / counts[-1], ":",
-                label="linear growth")
+    times_ms = np.array([timings[c] for c in counts]) * 1e3
+    axes.loglog(counts, times_ms, "o-", label="totp_ros (Panda)")
+    axes.loglog(counts, times_ms[-1] * np.array(counts) / counts[-1], ":", label="linear growth")
     axes.set_xlabel("waypoints")
     axes.set_ylabel("retime time, end to end (ms)")
     axes.legend()
     axes.grid(True, which="both", alpha=0.3)
     figure.tight_layout()
     figure.savefig(output, dpi=100)
-    return lines
+    return lines, timings
+
+
+def targets(toppra: dict, sparse: dict, speed: dict, growth: dict, ros: dict) -> list[str]:
+    """Issue 12's targets, one line each: what, the figure, the ratio to the target, met."""
+    rows = []
+
+    def target(what: str, figure: str, ratio: float, limit: float) -> None:
+        rows.append(f"| {what} | {figure} | {ratio:.3f} | <= {limit:g} | "
+                    f"{'yes' if ratio <= limit else 'no'} |")
+
+    for count in (8, 30):
+        mine, theirs = toppra["panda", count]["ours"], toppra["panda", count]["toppra"]
+        if theirs is None:
+            rows.append(f"| Panda torque, {count} waypoints | toppra failed | | | |")
+            continue
+        target(f"Panda vel+acc+torque, {count} waypoints: time / toppra's",
+               f"{mine['time'] * 1e3:.2f} ms / {theirs['time'] * 1e3:.2f} ms",
+               mine["time"] / theirs["time"], 0.2)
+        target(f"Panda vel+acc+torque, {count} waypoints: duration / toppra's",
+               f"{mine['duration']:.4f} s / {theirs['duration']:.4f} s",
+               mine["duration"] / theirs["duration"], 1.0)
+        target(f"Panda vel+acc+torque, {count} waypoints: worst ratio at 1 kHz",
+               f"{mine['worst']:.4f}", mine["worst"], 1.001)
+    for count, figure in sparse.items():
+        low, high = TOTG_REFERENCE_MS[count]
+        target(f"Panda vel+acc, {count} random poses: time / TOTG's reference (upper figure)",
+               f"{figure:.2f} ms / {low} to {high} ms (issue 12's constants)", figure / high, 1.0)
+    target("growth 1,000 -> 10,000 waypoints: time ratio / 10 (linear = 1)",
+           f"{growth[1000] * 1e3:.2f} ms -> {growth[10000] * 1e3:.2f} ms",
+           growth[10000] / growth[1000] / 10, 1.0)
+    for count, ratio in speed.items():
+        target(f"Panda {count} waypoints, speed-dependent effort rows: time / without",
+               f"{ratio:.2f}x", ratio, 2.0)
+    trip = bench_ros.summary(ros["trips"]["~/retime round trip"])
+    theirs = bench_ros.summary(ros["toppra"])
+    target("~/retime round trip / toppra in-process, median",
+           f"{trip[0]:.2f} ms / {theirs[0]:.2f} ms", trip[0] / theirs[0], 0.75)
+    target("~/retime round trip / toppra in-process, p95",
+           f"{trip[1]:.2f} ms / {theirs[1]:.2f} ms", trip[1] / theirs[1], 0.75)
+    for label, limit in (("warm", 5.0), ("empty numba cache", 30.0)):
+        seconds = max(ros["start-up"][label])
+        target(f"node start-up until ready, {label} (slowest of "
+               f"{len(ros['start-up'][label])})", f"{seconds:.2f} s", seconds / limit, 1.0)
+    return ["| target | figure | ratio | target | met |", "|---|---|---|---|---|"] + rows
 
 
 def main() -> None:
     print(header())
     print("\nSame problems, same geometric path, both sampled at 100 Hz:")
-    comparison_table()
+    _, toppra = comparison_table()
+    print("\nVelocity and acceleration only, sparse random poses (Panda), against MoveIt 2's "
+          "TOTG's reference figures:")
+    _, sparse = sparse_table()
+    print(f"\nSpeed-dependent effort rows (torque-speed line to zero at "
+          f"{NO_LOAD_OVER_VELOCITY:g}x the velocity limit, viscous friction "
+          f"{VISCOUS_PER_EFFORT:g} x effort limit per rad/s), against the same path without:")
+    _, speed = speed_dependent_table()
     print("\nGrowth with the waypoint count (Panda, planner-like path):")
-    growth_table(Path(__file__).resolve().parent / "growth.png")
+    _, growth = growth_table(Path(__file__).resolve().parent / "growth.png")
     print("\nwrote bench/growth.png")
+    ros = bench_ros.measure()
+    print("\n" + "\n".join(bench_ros.report(ros)))
+    print("\nIssue 12's targets (timings are wall-clock on a shared machine; see the header):")
+    print("\n".join(targets(toppra, sparse, speed, growth, ros)))
 
 
 if __name__ == "__main__":

@@ -22,10 +22,7 @@ def robot_retimer(name: str) -> Retimer:
 def planner_path(limits: JointLimits, count: int, seed: int) -> np.ndarray:
     """`count` waypoints along a smooth curve through 6 random poses (what a planner outputs
     after shortcutting and densifying), in the middle half of each joint's range."""
-    rng = np.random.default_rng(seed)
-    middle = (limits.position_lower + limits.position_upper) / 2
-    span = np.minimum(limits.position_upper - limits.position_lower, 4.0)
-    poses = middle + (rng.random((6, limits.dof)) - 0.5) * span * 0.5
+    poses = random_poses(limits, 6, seed)
     curve = CubicSpline(np.linspace(0, 1, len(poses)), poses, axis=0)
     return curve(np.linspace(0, 1, count))
 
@@ -35,3 +32,12 @@ def one_joint_retimer() -> Retimer:
     limits = JointLimits(("j",), one(-10), one(10), one(1.0), one(2.0), one(2.0), one(inf),
                          one(inf), one(0.0), one(0.0))
     return Retimer(limits, None)
+
+
+def random_poses(limits: JointLimits, count: int, seed: int) -> np.ndarray:
+    """`count` random poses in the middle half of each joint's range, as the waypoints
+    themselves (a sparse path, as a planner's unsmoothed output)."""
+    rng = np.random.default_rng(seed)
+    middle = (limits.position_lower + limits.position_upper) / 2
+    span = np.minimum(limits.position_upper - limits.position_lower, 4.0)
+    return middle + (rng.random((count, limits.dof)) - 0.5) * span * 0.5
