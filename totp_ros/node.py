@@ -15,6 +15,7 @@ start-up with an error line naming the key and exit code 1.
 """
 from __future__ import annotations
 
+import gc
 import math
 import signal
 import sys
@@ -72,6 +73,9 @@ class RetimerNode(Node):
         self.retimer = None
         self.model_problem = NO_MODEL
         self.model_source = ""
+        # Log lines of answered requests, written once the answer is sent (log_answered):
+        # rclpy's logger looks its caller up on the stack, ~0.4 ms a line.
+        self.answered: list[str] = []
 
     # -- start-up ---------------------------------------------------------------------------
 
@@ -136,7 +140,7 @@ class RetimerNode(Node):
 
     def _load_model(self, xml: str, source: str) -> None:
         retimer = config.build_retimer(self.settings, xml)
-        _warm_up(retimer)
+        warm_up(retimer)
         self.retimer, self.model_source, self.model_problem = retimer, source, ""
 
     def _on_model(self, message: String) -> None:
@@ -189,7 +193,7 @@ class RetimerNode(Node):
         response.max_acceleration_ratio = summary.ratios[1]
         response.max_effort_ratio = summary.ratios[2]
         response.message = str(summary)
-        self.get_logger().info(f"~/retime: {summary}")
+        self.answered.append(f"~/retime: {summary}")
         return response
 
     def _on_check(self, request, response):
@@ -209,6 +213,12 @@ class RetimerNode(Node):
         else:
             response.message = "infeasible: " + "; ".join(report.violations())
         return response
+
+    def log_answered(self) -> None:
+        """Write the log lines of the requests answered since the last call."""
+        for line in self.answered:
+            self.get_logger().info(line)
+        del self.answered[:]
 
     # -- the work, with every failure turned into a Refusal ---------------------------------
 
@@ -366,7 +376,7 @@ def _coerced(name: str, value):
     return value
 
 
-def _warm_up(retimer) -> None:
+def warm_up(retimer) -> None:
     """Retime a short path once so that the first request does not pay for compilation."""
     middle = (retimer.limits.position_lower + retimer.limits.position_upper) / 2
     middle = np.where(np.isfinite(middle), middle, 0.0)
@@ -391,10 +401,15 @@ def main(args=None) -> int:
     try:
         node = RetimerNode()
         node.start()
+        # What start-up made (the model, the modules of numba, scipy, rclpy: ~130,000 objects)
+        # lives as long as the node; frozen, the collector no longer walks it in each full
+        # collection, every few dozen requests (140 ms each on the loaded 2-core machine).
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=STOP_LATENCY)
+            node.log_answered()
     except (RetimingError, ParameterException) as error:
         (node.get_logger() if node else rclpy.logging.get_logger(config.NODE_NAME)).error(
             f"cannot start: {error}")
