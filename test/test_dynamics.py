@@ -96,3 +96,11 @@ def test_zero_and_one_point():
         q = np.zeros((count, dynamics.dof))
         assert all(term.shape == (count, dynamics.dof) for term in dynamics.path_terms(q, q, q))
     assert_agrees(dynamics, *random_states(np.random.default_rng(4), 1, dynamics.dof))
+
+
+def test_wrong_shapes_are_refused():
+    dynamics, _ = load("panda")
+    good = np.zeros((3, dynamics.dof))
+    for bad in (np.zeros((3, dynamics.dof - 1)), np.zeros((2, dynamics.dof)), np.zeros(7)):
+        with pytest.raises(ValueError, match="must be K x 7"):
+            dynamics.path_terms(good, good, bad)

@@ -29,7 +29,7 @@ def trajectory_points(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None
     The points are filled slot by slot with what the generated setters would store there
     (array.array('d') fields, a Duration of int sec and nanosec), not through __init__ and the
     setters: those cost ~8 us a point in Python (a 375-point trajectory took 3 ms to build,
-    0.5 ms this way). The values are valid by construction; test_messages checks that the
+    0.5 to 0.8 ms this way). The values are valid by construction; test_messages checks that the
     result equals what the public constructors make.
     """
     count = len(t)

@@ -108,6 +108,10 @@ class RobotDynamics:
             g = self.rnea(q, zero, zero)
             return self.rnea(q, zero, dq) - g, self.rnea(q, dq, ddq) - g, g
         q, dq, ddq = (np.ascontiguousarray(x, dtype=float) for x in (q, dq, ddq))
+        if not (q.ndim == 2 and q.shape[1] == self.dof and q.shape == dq.shape == ddq.shape):
+            # the kernel does not check its indices
+            raise ValueError(f"q, q', q'' must be K x {self.dof} each, got {q.shape}, "
+                             f"{dq.shape}, {ddq.shape}")
         m, c, g = (np.empty_like(q) for _ in range(3))
         _path_terms_kernel(*self._chain.arrays(), q, dq, ddq, m, c, g)
         return m, c, g
