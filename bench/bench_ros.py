@@ -5,7 +5,7 @@ Panda at 8 waypoints, and times toppra on the same path and limits in this proce
 the round trip are timed too: the node's own retime (the response's solve_time), and in this
 process the same work the node and the client do (retime, check, building the response,
 serialising it, deserialising it), and a refused request, which is the DDS and executor cost of
-a call with no work in it. Also the node's start-up until it says ready, with numba's cache as
+a call with no solving in it (and the node's warning line about it). Also the node's start-up until it says ready, with numba's cache as
 it is (warm) and with an empty one (what a fresh clone without `make setup`'s warm-up pays).
 """
 from __future__ import annotations
@@ -109,7 +109,7 @@ def round_trip(retimer, waypoints) -> dict[str, list[float]]:
                 del solve_times[:WARM_UP]
                 return {"~/retime round trip": times,
                         "the node's retime (response.solve_time)": solve_times,
-                        "a refused request (DDS and executors, no work)": timed(refused)}
+                        "a refused request (DDS, executors, the node's warning line)": timed(refused)}
     finally:
         if node is not None:
             stop_node(node)
