@@ -3,7 +3,8 @@
 #   make setup   .venv/ + pinned Python deps + interface package + this package (idempotent)
 #   make test    setup if needed, then the whole pytest suite
 #   make demo    setup if needed, then the node on the Franka Panda end to end (totp_ros/demo.py)
-#   make bench   our retimer against toppra in one run (bench/), and the ~/retime round trip
+#   make bench   our retimer against toppra in one run (bench/), the ~/retime round trip, and
+#                issue 12's targets with their figures
 #
 # Every setup step leaves a stamp in .venv/.stamps/, keyed (by make's file dependencies) on
 # the files that define it; a second `make setup` with nothing changed does nothing. Removing
@@ -30,7 +31,7 @@ IFACE_SOURCES := interfaces/CMakeLists.txt interfaces/package.xml $(wildcard int
 .PHONY: setup test demo bench clean
 .DELETE_ON_ERROR:
 
-setup: $(STAMPS)/package
+setup: $(STAMPS)/package $(STAMPS)/compiled
 
 # 1. the virtual environment
 $(STAMPS)/venv:
@@ -85,6 +86,18 @@ $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/in
 	@touch $@
 	@echo "setup: done"
 
+# 5. compiled ahead: the package's bytecode, and numba's kernels into their cache
+#    (totp_ros/core/__pycache__) by the node's own warm-up retime on the Panda, so that the first
+#    start of the node on a fresh clone is as quick as later ones. numba keys its cache on the
+#    source files, so this is redone when the core changes.
+$(STAMPS)/compiled: $(wildcard totp_ros/*.py totp_ros/core/*.py) $(STAMPS)/package
+	@echo "setup: compiling ahead (bytecode, numba kernels; log: $(BUILD)/compile.log)"
+	@{ $(PY) -m compileall -q totp_ros && $(PY) -c "from totp_ros.config import load_retimer; \
+	   from totp_ros.node import warm_up; warm_up(load_retimer('config/panda.yaml'))" ; } \
+	   > $(BUILD)/compile.log 2>&1 \
+	  || { tail -n 20 $(BUILD)/compile.log; echo "setup: compiling ahead failed, see $(BUILD)/compile.log"; exit 1; }
+	@touch $@
+
 test: setup
 	$(PY) -m pytest test/
 
@@ -94,7 +107,6 @@ demo: setup
 
 bench: setup
 	@$(PY) bench/bench.py
-	@$(PY) bench/bench_ros.py
 
 clean:
 	rm -rf $(BUILD) $(VENV)

@@ -15,6 +15,7 @@ start-up with an error line naming the key and exit code 1.
 """
 from __future__ import annotations
 
+import gc
 import math
 import signal
 import sys
@@ -31,7 +32,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
@@ -39,7 +40,7 @@ from . import config
 from .core.check import KINDS, check_trajectory
 from .core.errors import ConfigurationError, RetimingError
 from .joint_order import column_order
-from .messages import duration, seconds
+from .messages import seconds, trajectory_points
 
 READY = "ready"
 # s: how soon the node notices SIGINT or SIGTERM while it has nothing to do
@@ -48,9 +49,9 @@ STOP_LATENCY = 0.1
 # one (KEEP_LAST drops the oldest beyond it, silently). At ~100 short paths/s, 100 is a second's
 # burst; with depth 10, 50 paths published at once came out as 11 trajectories.
 QUEUE_DEPTH = 100
-# Most points the node puts in one trajectory message. Building a message costs ~30 us a point
+# Most points the node puts in one trajectory message. Building a message cost ~30 us a point
 # in Python (a 1 s path at sample_period 1e-6, 825,000 points, blocked the node for ~30 s and
-# grew it by ~200 MB); 100,000 points is 100 s at 1 kHz, ~3 s to build.
+# grew it by ~200 MB); 100,000 points is 100 s at 1 kHz, ~1.5 s to build (messages.py).
 MAX_OUTPUT_POINTS = 100_000
 # Parameters rclpy declares on every node; not ours to validate.
 RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
@@ -72,6 +73,9 @@ class RetimerNode(Node):
         self.retimer = None
         self.model_problem = NO_MODEL
         self.model_source = ""
+        # Log lines of answered requests, written once the answer is sent (log_answered):
+        # rclpy's logger looks its caller up on the stack, ~0.4 ms a line.
+        self.answered: list[str] = []
 
     # -- start-up ---------------------------------------------------------------------------
 
@@ -136,7 +140,7 @@ class RetimerNode(Node):
 
     def _load_model(self, xml: str, source: str) -> None:
         retimer = config.build_retimer(self.settings, xml)
-        _warm_up(retimer)
+        warm_up(retimer)
         self.retimer, self.model_source, self.model_problem = retimer, source, ""
 
     def _on_model(self, message: String) -> None:
@@ -189,7 +193,7 @@ class RetimerNode(Node):
         response.max_acceleration_ratio = summary.ratios[1]
         response.max_effort_ratio = summary.ratios[2]
         response.message = str(summary)
-        self.get_logger().info(f"~/retime: {summary}")
+        self.answered.append(f"~/retime: {summary}")
         return response
 
     def _on_check(self, request, response):
@@ -209,6 +213,12 @@ class RetimerNode(Node):
         else:
             response.message = "infeasible: " + "; ".join(report.violations())
         return response
+
+    def log_answered(self) -> None:
+        """Write the log lines of the requests answered since the last call."""
+        for line in self.answered:
+            self.get_logger().info(line)
+        del self.answered[:]
 
     # -- the work, with every failure turned into a Refusal ---------------------------------
 
@@ -337,10 +347,7 @@ def _trajectory_message(request: JointTrajectory, t, q, qd, qdd) -> JointTraject
     message = JointTrajectory()
     message.header.frame_id = request.header.frame_id
     message.joint_names = list(request.joint_names)
-    message.points = [
-        JointTrajectoryPoint(positions=p, velocities=v, accelerations=a,
-                             time_from_start=duration(tk))
-        for tk, p, v, a in zip(t.tolist(), q.tolist(), qd.tolist(), qdd.tolist())]
+    message.points = trajectory_points(t, q, qd, qdd)
     return message
 
 
@@ -369,7 +376,7 @@ def _coerced(name: str, value):
     return value
 
 
-def _warm_up(retimer) -> None:
+def warm_up(retimer) -> None:
     """Retime a short path once so that the first request does not pay for compilation."""
     middle = (retimer.limits.position_lower + retimer.limits.position_upper) / 2
     middle = np.where(np.isfinite(middle), middle, 0.0)
@@ -394,10 +401,15 @@ def main(args=None) -> int:
     try:
         node = RetimerNode()
         node.start()
+        # What start-up made (the model, the modules of numba, scipy, rclpy: ~130,000 objects)
+        # lives as long as the node; frozen, the collector no longer walks it in each full
+        # collection, every few dozen requests (140 ms each on the loaded 2-core machine).
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=STOP_LATENCY)
+            node.log_answered()
     except (RetimingError, ParameterException) as error:
         (node.get_logger() if node else rclpy.logging.get_logger(config.NODE_NAME)).error(
             f"cannot start: {error}")
