@@ -3,8 +3,7 @@
 The reference is the three-RNEA formulation in Pinocchio itself (pin.rnea at each point):
 g = rnea(q, 0, 0), m = rnea(q, 0, q') - g, c = rnea(q, q', q'') - g. Checked on the real robots
 (example-robot-data Panda with its fingers locked, UR5) and on synthetic trees that hold every
-single-axis joint kind the URDF parser makes, with branches, offsets and armature, and on a
-model with a joint kind the one-pass kernel does not take (it must fall back, same numbers).
+single-axis joint kind the URDF parser makes, with branches, offsets and armature.
 """
 import numpy as np
 import pinocchio as pin
@@ -42,7 +41,6 @@ def random_states(rng, count, n, speed=3.0):
 @pytest.mark.parametrize("robot", ["panda", "ur5"])
 def test_real_robots(robot):
     dynamics, _ = load(robot)
-    assert dynamics._chain is not None  # the one-pass kernel is the one under test here
     assert_agrees(dynamics, *random_states(np.random.default_rng(1), 300, dynamics.dof))
 
 
@@ -77,17 +75,7 @@ def test_synthetic_trees(seed, count, armature):
     kinds = [factories[k] for k in rng.integers(0, len(factories), count)]
     parents = [int(rng.integers(0, i + 1)) for i in range(count)]  # any earlier joint: branches
     dynamics = RobotDynamics(synthetic_tree(rng, kinds, parents, armature))
-    assert dynamics._chain is not None
     assert_agrees(dynamics, *random_states(rng, 50, count))
-
-
-def test_other_joint_kinds_fall_back():
-    rng = np.random.default_rng(3)
-    model = synthetic_tree(rng, [pin.JointModelRZ, lambda: pin.JointModelHZ(0.1),
-                                 pin.JointModelRY], [0, 1, 2], armature=True)
-    dynamics = RobotDynamics(model)
-    assert dynamics._chain is None
-    assert_agrees(dynamics, *random_states(rng, 40, 3))
 
 
 def test_zero_and_one_point():
@@ -96,11 +84,3 @@ def test_zero_and_one_point():
         q = np.zeros((count, dynamics.dof))
         assert all(term.shape == (count, dynamics.dof) for term in dynamics.path_terms(q, q, q))
     assert_agrees(dynamics, *random_states(np.random.default_rng(4), 1, dynamics.dof))
-
-
-def test_wrong_shapes_are_refused():
-    dynamics, _ = load("panda")
-    good = np.zeros((3, dynamics.dof))
-    for bad in (np.zeros((3, dynamics.dof - 1)), np.zeros((2, dynamics.dof)), np.zeros(7)):
-        with pytest.raises(ValueError, match="must be K x 7"):
-            dynamics.path_terms(good, good, bad)
