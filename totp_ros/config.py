@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -16,7 +16,7 @@ import yaml
 
 from .core.dynamics import RobotDynamics
 from .core.errors import ConfigurationError
-from .core.limits import parse_joint_limits
+from .core.limits import parse_cartesian_limits, parse_joint_limits
 from .core.retimer import Retimer
 
 NODE_NAME = "totp_retimer"
@@ -56,6 +56,12 @@ PARAMETERS = (
 )
 SPECS = {spec.name: spec for spec in PARAMETERS}
 JOINT_LIMITS_PREFIX = "joint_limits."
+CARTESIAN_LIMITS_PREFIX = "cartesian_limits."
+# Parameters in groups of <prefix><name>.<key>, and what an error says the form is.
+GROUPS = {JOINT_LIMITS_PREFIX: "joint_limits.<joint>.<key>",
+          CARTESIAN_LIMITS_PREFIX: "cartesian_limits.<link>.<key> (a limit of MoveIt Pilz's "
+          "cartesian_limits.yaml goes under the link it limits, e.g. "
+          "cartesian_limits.panda_hand.max_trans_vel)"}
 
 
 @dataclass(frozen=True)
@@ -73,6 +79,7 @@ class Settings:
     sample_period: float
     refine_overshoot: bool
     joint_limits: Mapping[str, Mapping[str, Any]]
+    cartesian_limits: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
 
 def check_value(name: str, value: Any) -> str | None:
@@ -97,13 +104,14 @@ def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
     Raises ConfigurationError naming the key for unknown names and bad values.
     """
     plain: dict[str, Any] = {spec.name: spec.default for spec in PARAMETERS}
-    limits: dict[str, dict[str, Any]] = {}
+    grouped: dict[str, dict[str, dict[str, Any]]] = {prefix: {} for prefix in GROUPS}
     for name, value in values.items():
-        if name.startswith(JOINT_LIMITS_PREFIX):
-            parts = name[len(JOINT_LIMITS_PREFIX):].split(".")
+        prefix = next((p for p in GROUPS if name.startswith(p)), None)
+        if prefix is not None:
+            parts = name[len(prefix):].split(".")
             if len(parts) != 2:
-                raise ConfigurationError(f"{name}: expected joint_limits.<joint>.<key>")
-            limits.setdefault(parts[0], {})[parts[1]] = value
+                raise ConfigurationError(f"{name}: expected {GROUPS[prefix]}")
+            grouped[prefix].setdefault(parts[0], {})[parts[1]] = value
         elif name in SPECS:
             problem = check_value(name, value)
             if problem:
@@ -111,7 +119,8 @@ def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
             plain[name] = value
         else:
             raise ConfigurationError(f"{name}: unknown parameter (known: "
-                                     f"{', '.join(SPECS)}, joint_limits.<joint>.<key>)")
+                                     f"{', '.join(SPECS)}, joint_limits.<joint>.<key>, "
+                                     "cartesian_limits.<link>.<key>)")
     return Settings(
         plain["robot_description"], plain["robot_description_file"],
         tuple(j for j in plain["joints"] if j),
@@ -119,7 +128,8 @@ def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
             plain["locked_joint_positions"]) != [0.0] else (),
         float(plain["velocity_scaling_factor"]), float(plain["acceleration_scaling_factor"]),
         float(plain["effort_scaling_factor"]), bool(plain["use_dynamics"]),
-        float(plain["sample_period"]), bool(plain["refine_overshoot"]), limits)
+        float(plain["sample_period"]), bool(plain["refine_overshoot"]),
+        grouped[JOINT_LIMITS_PREFIX], cartesian_limits=grouped[CARTESIAN_LIMITS_PREFIX])
 
 
 def load_params_file(path: str | os.PathLike, node_name: str = NODE_NAME) -> dict[str, Any]:
@@ -189,6 +199,8 @@ def build_retimer(settings: Settings, urdf_xml: str) -> Retimer:
     limits = parse_joint_limits(list(dynamics.names), dynamics.urdf_velocity_limit,
                                 dynamics.urdf_effort_limit, lower, upper, settings.joint_limits,
                                 settings.use_dynamics)
+    limits = replace(limits, cartesian=parse_cartesian_limits(settings.cartesian_limits,
+                                                              dynamics))
     return Retimer(limits, dynamics if settings.use_dynamics else None,
                    refine_overshoot=settings.refine_overshoot)
 

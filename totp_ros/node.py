@@ -110,7 +110,8 @@ class RetimerNode(Node):
                 f"({', '.join(self.retimer.limits.names)}) of {self.model_source}")
 
     def _declare(self, values: dict) -> None:
-        """Re-declare the overrides with descriptors: PARAMETERS and joint_limits.*."""
+        """Re-declare the overrides with descriptors: PARAMETERS, joint_limits.*,
+        cartesian_limits.*."""
         for spec in config.PARAMETERS:
             range_ = []
             if spec.minimum is not None or spec.maximum is not None:
@@ -126,6 +127,12 @@ class RetimerNode(Node):
             if name.startswith(config.JOINT_LIMITS_PREFIX):
                 descriptor = ParameterDescriptor(
                     description="joint limit (joint_limits.yaml convention, read at start-up)",
+                    read_only=True)
+                self._redeclare(name, value, descriptor)
+            elif name.startswith(config.CARTESIAN_LIMITS_PREFIX):
+                descriptor = ParameterDescriptor(
+                    description="limit on a link frame's motion in the world frame (MoveIt "
+                    "Pilz cartesian_limits names; m/s, rad/s, m/s^2; read at start-up)",
                     read_only=True)
                 self._redeclare(name, value, descriptor)
 
@@ -204,6 +211,9 @@ class RetimerNode(Node):
         for kind in KINDS:
             setattr(response, f"max_{kind}_ratio", getattr(report, f"{kind}_ratio")[order].tolist())
             setattr(response, f"max_{kind}_time", getattr(report, f"{kind}_time")[order].tolist())
+        response.cartesian_limits = list(report.cartesian_labels)
+        response.max_cartesian_ratio = report.cartesian_ratio.tolist()
+        response.max_cartesian_time = report.cartesian_time.tolist()
         if report.feasible:
             response.message = f"feasible: worst ratio to a limit {report.worst:.4g}"
         else:

@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
-from .core.constraints import Rows, path_rows
+from .core.constraints import Rows, is_cartesian, path_rows
 from .core.limits import JointLimits
 from .core.phase_plane import max_velocity_curve
 from .core.retimer import RetimeResult, Retimer
@@ -46,7 +46,7 @@ SWITCH_STYLE = {  # kind: (marker, colour, legend text)
     "discontinuous": ("s", "tab:purple", "switch point: MVC discontinuity"),
     "zero_inertia": ("D", "tab:brown", "switch point: zero inertia"),
 }
-VELOCITY_COLOUR, DYNAMIC_COLOUR = "tab:blue", "tab:red"
+VELOCITY_COLOUR, DYNAMIC_COLOUR, CARTESIAN_COLOUR = "tab:blue", "tab:red", "tab:cyan"
 BACKWARD_COLOUR, FORWARD_COLOUR, CONE_COLOUR = "tab:orange", "tab:green", "tab:purple"
 
 
@@ -179,13 +179,21 @@ def _subset(rows: Rows, keep: np.ndarray) -> Rows:
                 labels=tuple(label for label, k in zip(rows.labels, keep) if k))
 
 
+def _part_of_mvc(rows: Rows, keep: np.ndarray) -> np.ndarray:
+    """sd (K,) on the MVC of the rows `keep` (R,) selects alone; inf where they cap nothing."""
+    if not keep.any():
+        return np.full(rows.a.shape[0], np.inf)
+    return np.sqrt(max_velocity_curve(_subset(rows, keep))[0])
+
+
 def _phase_plane(ax, result: RetimeResult, rows: Rows, limits: JointLimits) -> None:
     profile = result.profile
     s, sd = profile.s, profile.sd
-    velocity_row = np.array([label.endswith(" velocity") for label in rows.labels])
-    sd_velocity = np.sqrt(profile.mvc_velocity)
-    sd_dynamic = np.sqrt(max_velocity_curve(_subset(rows, ~velocity_row))[0]) \
-        if (~velocity_row).any() else np.full(len(s), np.inf)
+    velocity_row = np.array([label.endswith(" velocity") for label in rows.labels], dtype=bool)
+    cartesian_row = np.array([is_cartesian(label) for label in rows.labels], dtype=bool)
+    sd_velocity = _part_of_mvc(rows, velocity_row)
+    sd_cartesian = _part_of_mvc(rows, cartesian_row)
+    sd_dynamic = _part_of_mvc(rows, ~velocity_row & ~cartesian_row)
     sd_mvc = np.sqrt(profile.mvc)
     sd_back = np.sqrt(profile.controllable)
 
@@ -204,11 +212,12 @@ def _phase_plane(ax, result: RetimeResult, rows: Rows, limits: JointLimits) -> N
     ax.fill_between(s, np.minimum(sd_back, mvc_clip), mvc_clip, color=BACKWARD_COLOUR,
                     alpha=0.13, lw=0, zorder=1)
 
-    # the two parts of the MVC: solid where each one is the MVC, thin dotted where it is not
-    on_velocity = sd_velocity <= sd_dynamic
-    for curve, binding, colour in ((sd_velocity, on_velocity, VELOCITY_COLOUR),
-                                   (sd_dynamic, ~on_velocity, DYNAMIC_COLOUR)):
-        ax.plot(s, np.where(binding, curve, np.nan), color=colour, lw=2.4, zorder=4)
+    # the parts of the MVC: solid where each one is the MVC, thin dotted where it is not
+    parts = ((sd_velocity, VELOCITY_COLOUR), (sd_cartesian, CARTESIAN_COLOUR),
+             (sd_dynamic, DYNAMIC_COLOUR))
+    lowest = np.min([curve for curve, _ in parts], axis=0)
+    for curve, colour in parts:
+        ax.plot(s, np.where(curve <= lowest, curve, np.nan), color=colour, lw=2.4, zorder=4)
         ax.plot(s, curve, color=colour, lw=1.0, ls=":", zorder=3)
 
     # backward deceleration envelope, forward acceleration curves, the profile
@@ -250,6 +259,9 @@ def _phase_plane(ax, result: RetimeResult, rows: Rows, limits: JointLimits) -> N
         Line2D([], [], color="black", lw=3.2, label="time-optimal profile ṡ(s)"),
         Line2D([], [], color=DYNAMIC_COLOUR, lw=2.4, label="MVC: acceleration / effort limits"),
         Line2D([], [], color=VELOCITY_COLOUR, lw=2.4, label="MVC: joint velocity limits"),
+    ] + ([Line2D([], [], color=CARTESIAN_COLOUR, lw=2.4,
+                 label="MVC: Cartesian limits (link speeds, acceleration)")]
+         if cartesian_row.any() else []) + [
         Line2D([], [], color="0.3", lw=1.0, ls=":", label="same curves where not the MVC"),
         Patch(color="0.55", alpha=0.45, label="inadmissible: L > U (above the MVC)"),
         Patch(color=BACKWARD_COLOUR, alpha=0.25, label="admissible, but the end is out of reach"),
@@ -283,7 +295,8 @@ def _switch_label(point, rows: Rows, profile, limits: JointLimits) -> str:
     velocity limit it is."""
     if point.kind == "velocity_limit":
         i = int(np.argmin(np.abs(profile.s - point.s)))
-        velocity = [k for k, label in enumerate(rows.labels) if label.endswith(" velocity")]
+        # rows of x alone: joint velocity limits and link speed limits
+        velocity = np.flatnonzero(~rows.a.any(axis=0) & ~rows.d.any(axis=0))
         with np.errstate(divide="ignore"):
             caps = np.where(rows.b[i, velocity] > 0, rows.hi[i, velocity] / rows.b[i, velocity],
                             np.inf)

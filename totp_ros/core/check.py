@@ -4,13 +4,13 @@ Independent of the solver: it never looks at the path, the grid or the phase-pla
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .limits import JointLimits
+from .limits import CARTESIAN_KEYS, CartesianLimits, JointLimits
 
 # A trajectory is feasible when no ratio to a limit exceeds 1 + this. 1e-3 is the accuracy the
 # retimer promises for its own output at any sampling period; a controller's limit check at
@@ -32,11 +32,15 @@ class CheckReport:
     effort_ratio: np.ndarray
     effort_time: np.ndarray
     position_violation: list[str]
+    # limits on link frames: '<link> <kind>' (C,), worst ratio (C,), its time (C,) s
+    cartesian_labels: tuple[str, ...] = ()
+    cartesian_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    cartesian_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def worst(self) -> float:
         return float(max(self.velocity_ratio.max(initial=0), self.acceleration_ratio.max(
-            initial=0), self.effort_ratio.max(initial=0)))
+            initial=0), self.effort_ratio.max(initial=0), self.cartesian_ratio.max(initial=0)))
 
     @property
     def feasible(self) -> bool:
@@ -45,7 +49,8 @@ class CheckReport:
     def binding(self, threshold: float = 0.99) -> list[str]:
         """'<joint> <kind>' for each limit the trajectory reaches to within 1 % (by default)."""
         return [f"{self.names[j]} {kind}" for kind in KINDS
-                for j in np.flatnonzero(getattr(self, f"{kind}_ratio") >= threshold)]
+                for j in np.flatnonzero(getattr(self, f"{kind}_ratio") >= threshold)] + [
+            self.cartesian_labels[c] for c in np.flatnonzero(self.cartesian_ratio >= threshold)]
 
     def violations(self) -> list[str]:
         """One line per joint and limit over 1 + tolerance, e.g. 'j2 effort 1.2 at t=0.3 s'."""
@@ -55,12 +60,16 @@ class CheckReport:
             for j in np.flatnonzero(ratio > 1 + FEASIBILITY_TOLERANCE):
                 lines.append(f"{self.names[j]} {kind} at {ratio[j]:.4g} x its limit "
                              f"at t={when[j]:.4g} s")
+        for c in np.flatnonzero(self.cartesian_ratio > 1 + FEASIBILITY_TOLERANCE):
+            lines.append(f"{self.cartesian_labels[c]} at {self.cartesian_ratio[c]:.4g} x its "
+                         f"limit at t={self.cartesian_time[c]:.4g} s")
         return lines
 
 
 def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                      limits: JointLimits, dynamics: RobotDynamics | None) -> CheckReport:
-    """Ratios |qd| / v, |qdd| / a (or / deceleration), |tau + k qd| / max_effort at every sample.
+    """Ratios |qd| / v, |qdd| / a (or / deceleration), |tau + k qd| / max_effort at every sample,
+    and those of the links' speeds and accelerations to their limits (cartesian_ratios).
 
     t (K,) s; q, qd, qdd (K, n). Efforts: rnea(q, qd, qdd) + friction(qd) (limits.py).
     """
@@ -88,5 +97,28 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
             positions.append(f"{limits.names[j]} position {q[off[0], j]:.6g} outside "
                              f"[{limits.position_lower[j]:.6g}, {limits.position_upper[j]:.6g}]"
                              f" at t={t[off[0]]:.4g} s")
+    labels, cartesian = cartesian_ratios(limits.cartesian, q, qd, qdd)
     return CheckReport(limits.names, worst[0][0], worst[0][1], worst[1][0], worst[1][1],
-                       worst[2][0], worst[2][1], positions)
+                       worst[2][0], worst[2][1], positions, labels,
+                       cartesian.max(axis=0, initial=0),
+                       t[np.argmax(cartesian, axis=0)] if len(t) else np.zeros(len(labels)))
+
+
+def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.ndarray,
+                     qdd: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
+    """Labels '<link> <kind>' (C,) and the ratios (K, C) of each link's speed, angular speed
+    and acceleration to its limit at every sample, from Pinocchio's frame velocity and
+    classical acceleration at (q, qd, qdd) (K, n): forward kinematics, no Jacobian, no path."""
+    if cartesian is None:
+        return (), np.zeros((len(q), 0))
+    linear, angular, acceleration = cartesian.kinematics.frame_motion(
+        list(cartesian.frames), q, qd, qdd)
+    labels, ratios = [], []
+    for f, link in enumerate(cartesian.links):
+        for vector, limit, kind in zip((linear[f], angular[f], acceleration[f]),
+                                       (cartesian.trans_vel[f], cartesian.rot_vel[f],
+                                        cartesian.trans_acc[f]), CARTESIAN_KEYS.values()):
+            if np.isfinite(limit):
+                labels.append(f"{link} {kind}")
+                ratios.append(np.linalg.norm(vector, axis=1) / limit)
+    return tuple(labels), np.stack(ratios, axis=1) if ratios else np.zeros((len(q), 0))

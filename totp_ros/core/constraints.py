@@ -8,12 +8,25 @@ produce this data: the phase-plane solver knows nothing of joints or limits.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
 from .dynamics import RobotDynamics
-from .limits import JointLimits
+from .limits import CARTESIAN_KEYS, CartesianLimits, JointLimits
+
+# The translational acceleration bound |a| <= A is a disc in the plane of the two vectors a is
+# made of (a = e sdd + f sd^2), not a linear row. It is replaced by the regular polygon of
+# 2 * CARTESIAN_ACCELERATION_ROWS sides inscribed in that disc (one two-sided row per pair of
+# opposite sides): never above the limit, at most 1 - cos(pi / 32) = 0.48 % below it, and exact
+# for an acceleration along the link's velocity or square to it (where the polygon has vertices).
+CARTESIAN_ACCELERATION_ROWS = 16
+# Link speeds are also enforced inside every grid segment, at these fractions of it: their curve
+# v^2 / |J_v q'|^2 bends faster than the grid (made for the joints) follows. Measured on random
+# Panda paths at 0.25 m/s, 1 kHz samples: at the grid points and the middle the hand reached
+# 1.0013 of its limit; with the quarters too, the excess is a quarter of that.
+SEGMENT_FRACTIONS = (0.25, 0.5, 0.75)
 
 
 @dataclass(frozen=True)
@@ -89,10 +102,96 @@ def effort_rows(limits: JointLimits, dynamics: RobotDynamics, q: np.ndarray, dq:
                 bound.copy(), tuple(f"{limits.names[k]} effort" for k in j))
 
 
+def cartesian_rows(cartesian: CartesianLimits | None, q: np.ndarray, dq: np.ndarray,
+                   ddq: np.ndarray | None) -> Rows:
+    """Rows of the limits on link frames (none for None; the speeds alone when ddq is None),
+    labels '<link> <kind>' with kind one of CARTESIAN_KEYS' values.
+
+    Speeds: |J_v q'| sd <= v as |J_v q'|^2 sd^2 <= v^2, and likewise with J_w for the angular
+    speed. Translational acceleration e sdd + f sd^2 (e = J_v q', f = J_v q'' + dJ_v/ds q'):
+    |e sdd + f x| = |R (sdd, x)| for the 2 x 2 upper-triangular R with R^T R the Gram matrix of
+    (e, f), and the disc |R (sdd, x)| <= A becomes the inscribed polygon of
+    CARTESIAN_ACCELERATION_ROWS.
+    """
+    if cartesian is None:
+        none = np.zeros((len(q), 0))
+        return Rows(none, none, none, none, none, none, ())
+    linear, angular, second = cartesian.kinematics.frame_path_terms(
+        list(cartesian.frames), q, dq, ddq)
+    kinds = list(CARTESIAN_KEYS.values())
+    parts = []
+    for f, link in enumerate(cartesian.links):
+        for vector, limit, kind in ((linear[f], cartesian.trans_vel[f], kinds[0]),
+                                    (angular[f], cartesian.rot_vel[f], kinds[1])):
+            if np.isfinite(limit):
+                parts.append(_speed_row(vector, limit, f"{link} {kind}"))
+        if ddq is not None and np.isfinite(cartesian.trans_acc[f]):
+            parts.append(_disc_rows(linear[f], second[f], cartesian.trans_acc[f],
+                                    f"{link} {kinds[2]}"))
+    return Rows.stack(parts) if parts else cartesian_rows(None, q, dq, ddq)
+
+
+def cartesian_segment_rows(cartesian: CartesianLimits | None, s: np.ndarray,
+                           derivatives: Callable[[np.ndarray], tuple]) -> Rows:
+    """The link speed rows inside each segment of the grid s (N,), at SEGMENT_FRACTIONS of it,
+    as rows at the segments' middles (N-1 points, for phase_plane.solve's midpoint_rows).
+
+    On a segment sdd is constant and x = x_mid + 2 sdd (s - s_mid), so the row g x <= v^2 at
+    fraction tau is g x_mid + (2 tau - 1) ds g sdd <= v^2, exactly. `derivatives(s)` gives the
+    path's (q, q', q'') at s.
+    """
+    if cartesian is None:
+        return cartesian_rows(None, s[:-1], s[:-1], None)
+    ds = np.diff(s)[:, None]
+    parts = []
+    for tau in SEGMENT_FRACTIONS:
+        q, dq, _ = derivatives(s[:-1] + tau * ds[:, 0])
+        rows = cartesian_rows(cartesian, q, dq, None)
+        parts.append(replace(rows, a=(2 * tau - 1) * ds * rows.b))
+    return Rows.stack(parts)
+
+
+def is_cartesian(label: str) -> bool:
+    """Whether a row label is one of cartesian_rows' ('<link> translational speed', ...)."""
+    return label.endswith(tuple(f" {kind}" for kind in CARTESIAN_KEYS.values()))
+
+
+def _speed_row(vector: np.ndarray, limit: float, label: str) -> Rows:
+    """|vector| sd <= limit as |vector|^2 x <= limit^2; vector (K, 3) per unit s."""
+    b = np.sum(vector ** 2, axis=1)[:, None]
+    zero = np.zeros_like(b)
+    return Rows(zero, b, zero, zero, np.full_like(b, -np.inf), np.full_like(b, limit ** 2),
+                (label,))
+
+
+def _disc_rows(e: np.ndarray, f: np.ndarray, limit: float, label: str) -> Rows:
+    """|e sdd + f x| <= limit, e and f (K, 3), as CARTESIAN_ACCELERATION_ROWS two-sided rows.
+
+    R = [[|e|, e.f / |e|], [0, |f - (e.f / |e|) e / |e|]] (first axis along e; where e = 0,
+    [[0, |f|], [0, 0]]). Side normals at angles (k + 1/2) pi / m, k < m, from that axis, each
+    side at distance limit * cos(pi / 2m): the polygon's vertices lie on the disc, at angles
+    j pi / m, so 0 (along e) and pi / 2 (m even) are exact.
+    """
+    m = CARTESIAN_ACCELERATION_ROWS
+    norm_e = np.linalg.norm(e, axis=1)
+    moving = norm_e > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        axis = np.where(moving[:, None], e / norm_e[:, None], 0.0)
+    along = np.where(moving, np.sum(axis * f, axis=1), np.linalg.norm(f, axis=1))
+    across = np.where(moving, np.linalg.norm(f - along[:, None] * axis, axis=1), 0.0)
+    angle = (np.arange(m) + 0.5) * np.pi / m
+    cos, sin = np.cos(angle)[None, :], np.sin(angle)[None, :]
+    a = cos * norm_e[:, None]
+    b = cos * along[:, None] + sin * across[:, None]
+    bound = np.full_like(a, limit * np.cos(np.pi / (2 * m)))
+    return Rows(a, b, np.zeros_like(a), np.zeros_like(a), -bound, bound, (label,) * m)
+
+
 def path_rows(limits: JointLimits, dynamics: RobotDynamics | None, q: np.ndarray,
               dq: np.ndarray, ddq: np.ndarray) -> Rows:
     """Every limit of `limits` on a grid; effort rows need `dynamics` (None: no effort rows)."""
     parts = [velocity_rows(limits, dq), acceleration_rows(limits, dq, ddq)]
     if dynamics is not None:
         parts.append(effort_rows(limits, dynamics, q, dq, ddq))
+    parts.append(cartesian_rows(limits.cartesian, q, dq, ddq))
     return Rows.stack(parts)

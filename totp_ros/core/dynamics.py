@@ -96,3 +96,64 @@ class RobotDynamics:
         m = self.rnea(q, zero, dq) - g
         c = self.rnea(q, dq, ddq) - g
         return m, c, g
+
+    # -- kinematics of link frames (for Cartesian limits) --------------------------------------
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """Names of the model's links (Pinocchio BODY frames), in the model's frame order."""
+        return tuple(frame.name for frame in self.model.frames if frame.type == pin.BODY)
+
+    def link_frame(self, name: str) -> int:
+        """Pinocchio frame id of link `name`; ConfigurationError if there is no such link."""
+        if name not in self.link_names:
+            raise ConfigurationError(f"no link {name} in the model (links: "
+                                     f"{', '.join(self.link_names)})")
+        return self.model.getFrameId(name, pin.BODY)
+
+    def frame_path_terms(self, frames: list[int], q: np.ndarray, dq: np.ndarray,
+                         ddq: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Along a path q(s), per frame origin in world axes (LOCAL_WORLD_ALIGNED), (F, K, 3):
+        J_v q' (m per unit s), J_w q' (rad per unit s) and J_v q'' + (dJ_v/ds) q' (m per unit
+        s^2; zeros when ddq is None), from the frame Jacobian J(q) and its derivative along q'
+        (Pinocchio's Jacobian time variation with qd = q', which is dJ/ds).
+
+        The origin's velocity is then J_v q' sd, its acceleration
+        J_v q' sdd + (J_v q'' + dJ_v/ds q') sd^2.
+        """
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        jacobian = np.zeros((len(frames), len(q), 6, self.dof))
+        change = np.zeros_like(jacobian)
+        for k in range(len(q)):  # Jacobians with frame placements from the joints' (no update)
+            if ddq is None:
+                pin.computeJointJacobians(self.model, self.data, q[k])
+            else:
+                pin.computeJointJacobiansTimeVariation(self.model, self.data, q[k], dq[k])
+            for f, frame in enumerate(frames):
+                # (6, n), or (6,) from Pinocchio's Python bindings when n == 1
+                jacobian[f, k] = pin.getFrameJacobian(self.model, self.data, frame,
+                                                      world).reshape(6, -1)
+                if ddq is not None:
+                    change[f, k] = pin.getFrameJacobianTimeVariation(
+                        self.model, self.data, frame, world).reshape(6, -1)
+        twist = np.einsum("fkij,kj->fki", jacobian, dq)
+        acceleration = np.zeros_like(twist[..., :3]) if ddq is None else np.einsum(
+            "fkij,kj->fki", jacobian[:, :, :3], ddq) + np.einsum("fkij,kj->fki",
+                                                                  change[:, :, :3], dq)
+        return twist[..., :3], twist[..., 3:], acceleration
+
+    def frame_motion(self, frames: list[int], q: np.ndarray, qd: np.ndarray,
+                     qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per frame origin at K joint states (q, qd, qdd), (F, K, 3), world axes: linear
+        velocity (m/s), angular velocity (rad/s), classical linear acceleration (m/s^2); from
+        Pinocchio's forward kinematics (frame velocity and acceleration, no Jacobian)."""
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        twist = np.zeros((len(frames), len(q), 6))
+        acceleration = np.zeros((len(frames), len(q), 3))
+        for k in range(len(q)):
+            pin.forwardKinematics(self.model, self.data, q[k], qd[k], qdd[k])
+            for f, frame in enumerate(frames):
+                twist[f, k] = pin.getFrameVelocity(self.model, self.data, frame, world).vector
+                acceleration[f, k] = pin.getFrameClassicalAcceleration(
+                    self.model, self.data, frame, world).linear
+        return twist[..., :3], twist[..., 3:], acceleration

@@ -9,6 +9,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .dynamics import RobotDynamics
 from .errors import ConfigurationError
 
 # The keys of a MoveIt / ros2_control joint_limits.yaml entry, and our motor-model extensions.
@@ -40,6 +41,7 @@ class JointLimits:
     no_load_velocity: np.ndarray
     viscous_friction: np.ndarray
     coulomb_friction: np.ndarray
+    cartesian: "CartesianLimits | None" = None  # limits on link frames' motion
 
     @property
     def dof(self) -> int:
@@ -56,7 +58,8 @@ class JointLimits:
         return replace(self, velocity=self.velocity * velocity,
                        acceleration=self.acceleration * acceleration,
                        deceleration=self.deceleration * acceleration,
-                       effort=self.effort * effort)
+                       effort=self.effort * effort,
+                       cartesian=self.cartesian and self.cartesian.scaled(velocity, acceleration))
 
     def back_emf_gain(self) -> np.ndarray:
         """k = max_effort / no_load_velocity (N*m*s/rad), 0 where there is no torque-speed line."""
@@ -164,12 +167,69 @@ def _limit_from_entry(name: str, kind: str, entry: Mapping[str, Any]) -> float |
     return _number(name, max_key, entry[max_key], positive=True)
 
 
-def _number(name: str, key: str, value: Any, positive: bool) -> float:
+def _number(name: str, key: str, value: Any, positive: bool,
+            group: str = "joint_limits") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigurationError(f"joint_limits.{name}.{key} must be a number, got {value!r}")
+        raise ConfigurationError(f"{group}.{name}.{key} must be a number, got {value!r}")
     value = float(value)
     if not np.isfinite(value) or value < 0 or (positive and value == 0):
         need = "> 0" if positive else ">= 0"
-        raise ConfigurationError(f"joint_limits.{name}.{key} must be finite and {need}, "
+        raise ConfigurationError(f"{group}.{name}.{key} must be finite and {need}, "
                                  f"got {value}")
     return value
+
+
+# The keys of a `cartesian_limits.<link>` entry (MoveIt Pilz's names) and what each bounds.
+CARTESIAN_KEYS = {"max_trans_vel": "translational speed", "max_rot_vel": "angular speed",
+                  "max_trans_acc": "translational acceleration"}
+
+
+@dataclass(frozen=True)
+class CartesianLimits:
+    """Limits on the motion of link frames of one model, arrays (F,); np.inf: no limit.
+
+    trans_vel (m/s): speed of the link frame's origin in the world frame; rot_vel (rad/s): the
+    frame's angular speed; trans_acc (m/s^2): the magnitude of its origin's acceleration.
+    `frames` are the links' Pinocchio frame ids in `kinematics` (a RobotDynamics), which
+    evaluates them.
+    """
+
+    links: tuple[str, ...]
+    frames: tuple[int, ...]
+    trans_vel: np.ndarray
+    rot_vel: np.ndarray
+    trans_acc: np.ndarray
+    kinematics: RobotDynamics
+
+    def scaled(self, velocity: float, acceleration: float) -> "CartesianLimits":
+        """Speeds times the velocity scaling factor, accelerations times the acceleration one."""
+        return replace(self, trans_vel=self.trans_vel * velocity,
+                       rot_vel=self.rot_vel * velocity, trans_acc=self.trans_acc * acceleration)
+
+
+def parse_cartesian_limits(entries: Mapping[str, Mapping[str, Any]],
+                           kinematics: RobotDynamics) -> CartesianLimits | None:
+    """CartesianLimits from a `cartesian_limits` mapping {link: {key: value}} (None if empty).
+
+    `kinematics` is the RobotDynamics of the model whose links are named. Raises
+    ConfigurationError naming the key: a link the model does not have (listing those it has),
+    an unknown key, a value that is not a positive number.
+    """
+    if not entries:
+        return None
+    links = list(entries)
+    frames = []
+    for link in links:
+        try:
+            frames.append(kinematics.link_frame(link))
+        except ConfigurationError as error:
+            raise ConfigurationError(f"cartesian_limits.{link}: {error}") from None
+        bad = sorted(set(entries[link]) - set(CARTESIAN_KEYS))
+        if bad:
+            raise ConfigurationError(f"cartesian_limits.{link}.{bad[0]}: unknown key "
+                                     f"(known: {', '.join(CARTESIAN_KEYS)})")
+    values = {key: np.array([_number(link, key, entries[link][key], positive=True,
+                                     group="cartesian_limits") if key in entries[link]
+                             else np.inf for link in links]) for key in CARTESIAN_KEYS}
+    return CartesianLimits(tuple(links), tuple(frames), values["max_trans_vel"],
+                           values["max_rot_vel"], values["max_trans_acc"], kinematics)

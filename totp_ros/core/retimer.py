@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .constraints import path_rows, velocity_rows
+from .constraints import Rows, cartesian_segment_rows, path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MIN_GRID_POINTS, solver_grid
@@ -85,7 +85,8 @@ class Retimer:
         s = solver_grid(path, points)
         q, dq, ddq = path.derivatives(s)
         rows = path_rows(limits, self.dynamics, q, dq, ddq)
-        middle = velocity_rows(limits, path.spline((s[:-1] + s[1:]) / 2, 1))
+        middle = Rows.stack([velocity_rows(limits, path.spline((s[:-1] + s[1:]) / 2, 1)),
+                             cartesian_segment_rows(limits.cartesian, s, path.derivatives)])
         return solve(s, rows, sd_start, sd_end, where=lambda value: _where(path, value),
                      midpoint_rows=middle)
 

@@ -1,0 +1,263 @@
+"""Cartesian limits (cartesian_limits.<link>.max_trans_vel, max_rot_vel, max_trans_acc).
+
+The Panda's hand is checked sample by sample at 1 kHz with a Pinocchio model of the test's own
+(the full URDF, fingers held where config/panda.yaml locks them), by frame velocity and classical
+acceleration, nothing of the solver's rows or reduced model; durations against closed forms on
+joint 1 alone, where the hand moves on a circle.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from robots import CONFIG, URDF, random_waypoints
+from scipy.integrate import quad
+
+from totp_ros.config import load_retimer
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.constraints import CARTESIAN_ACCELERATION_ROWS
+from totp_ros.core.errors import ConfigurationError, RetimingError
+
+HAND = "panda_hand"
+SPEED, TURN = 0.25, 1.0  # the issue's case: hand at 0.25 m/s and 1 rad/s
+OVER = 1.001  # every sample within 0.1 % of every limit
+REACHED = 0.99  # time-optimal: the binding limit is reached (to 1 %) somewhere
+REL = 1e-3  # the closed forms' tolerance, as in test_solver_closed_form.py
+# the polygon that stands for |a| <= A (constraints.py) is at most this much inside the disc
+POLYGON = np.cos(np.pi / (2 * CARTESIAN_ACCELERATION_ROWS))
+
+
+def panda_parameters() -> dict:
+    return yaml.safe_load((CONFIG / "panda.yaml").read_text())["totp_retimer"]["ros__parameters"]
+
+
+def params_file(folder, cartesian: dict, **changes):
+    """config/panda.yaml with `cartesian_limits: cartesian` and `changes`, written to `folder`."""
+    parameters = panda_parameters()
+    parameters.update(changes, cartesian_limits=cartesian)
+    path = folder / "params.yaml"
+    path.write_text(yaml.safe_dump({"totp_retimer": {"ros__parameters": parameters}}))
+    return path
+
+
+def retimer_with(tmp_path_factory, cartesian: dict, **changes):
+    """The Retimer the CLI and the node build from such a params file (config.load_retimer)."""
+    return load_retimer(params_file(tmp_path_factory.mktemp("cartesian"), cartesian, **changes))
+
+
+class Hand:
+    """The hand of a full Panda model (all nine joints, fingers at 0): speeds and acceleration
+    from Pinocchio's forward kinematics at given arm states (K, 7)."""
+
+    def __init__(self, link: str = HAND):
+        self.model = pin.buildModelFromUrdf(str(URDF["panda"]))
+        self.data = self.model.createData()
+        self.frame = self.model.getFrameId(link)
+
+    def _full(self, x):
+        return np.concatenate([x, np.zeros(self.model.nq - len(x))])
+
+    def motion(self, q, qd, qdd):
+        """|v| (m/s), |w| (rad/s), |a| (m/s^2) of the hand's origin, world frame, each (K,)."""
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        out = np.zeros((len(q), 3))
+        for k in range(len(q)):
+            pin.forwardKinematics(self.model, self.data, self._full(q[k]), self._full(qd[k]),
+                                  self._full(qdd[k]))
+            twist = pin.getFrameVelocity(self.model, self.data, self.frame, world)
+            acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.frame, world)
+            out[k] = (np.linalg.norm(twist.linear), np.linalg.norm(twist.angular),
+                      np.linalg.norm(acc.linear))
+        return out.T
+
+    def radius(self, q) -> float:
+        """Distance (m) of the hand's origin from joint 1's axis at arm pose q (7,)."""
+        full = self._full(q)
+        pin.framesForwardKinematics(self.model, self.data, full)
+        axis = self.data.oMi[1]  # panda_joint1 turns about its own z axis
+        offset = self.data.oMf[self.frame].translation - axis.translation
+        along = axis.rotation[:, 2]
+        return float(np.linalg.norm(offset - offset.dot(along) * along))
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return Hand()
+
+
+@pytest.fixture(scope="module")
+def speed_limited(tmp_path_factory):
+    return retimer_with(tmp_path_factory, {HAND: {"max_trans_vel": SPEED, "max_rot_vel": TURN}})
+
+
+def hand_ratios(hand, trajectory, speed=SPEED, turn=TURN, acc=np.inf):
+    v, w, a = hand.motion(trajectory.q, trajectory.qd, trajectory.qdd)
+    return v.max() / speed, w.max() / turn, a.max() / acc
+
+
+# -- the issue's case: the hand at 0.25 m/s and 1 rad/s, every 1 kHz sample -------------------
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hand_speeds_within_the_limits_at_every_sample(speed_limited, hand, seed):
+    waypoints = random_waypoints(speed_limited.limits, 8, np.random.default_rng(seed), 0.5)
+    result = speed_limited.retime(waypoints, sample_period=1e-3)
+    trans, rot, _ = hand_ratios(hand, result.trajectory)
+    assert trans <= OVER and rot <= OVER
+    assert max(trans, rot) >= REACHED  # 0.25 m/s is far below what the joints allow
+    trajectory = result.trajectory
+    report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
+                              speed_limited.limits, speed_limited.dynamics)
+    assert report.feasible, report.violations()
+    assert report.cartesian_labels == (f"{HAND} translational speed", f"{HAND} angular speed")
+    assert report.cartesian_ratio == pytest.approx([trans, rot], rel=1e-9)
+    assert set(report.binding()) & set(report.cartesian_labels)
+
+
+@pytest.mark.parametrize("joint, reached", [(0, 0), (6, 1)])
+def test_each_speed_limit_is_reached(speed_limited, hand, joint, reached):
+    """Joint 1 alone sweeps the hand sideways (translation binds); joint 7 alone spins it about
+    its own axis, through the hand's origin (rotation binds)."""
+    pose = np.array([0.0, 0.3, 0.0, -1.8, 0.0, 2.0, 0.0])
+    end = pose.copy()
+    end[joint] += 1.5
+    result = speed_limited.retime(np.array([pose, end]), sample_period=1e-3)
+    ratios = hand_ratios(hand, result.trajectory)[:2]
+    assert max(ratios) <= OVER
+    assert ratios[reached] >= REACHED
+
+
+def test_velocity_scaling_scales_the_link_speeds(speed_limited, hand):
+    waypoints = random_waypoints(speed_limited.limits, 4, np.random.default_rng(11), 0.5)
+    result = speed_limited.retime(waypoints, sample_period=1e-3, velocity_scaling=0.5)
+    trans, rot, _ = hand_ratios(hand, result.trajectory, SPEED / 2, TURN / 2)
+    assert max(trans, rot) <= OVER and max(trans, rot) >= REACHED
+
+
+def test_hand_acceleration_within_its_limit_and_reached(tmp_path_factory, hand):
+    acc = 2.0
+    retimer = retimer_with(tmp_path_factory, {HAND: {"max_trans_vel": 1.0,
+                                                     "max_trans_acc": acc}})
+    for seed in range(3):
+        waypoints = random_waypoints(retimer.limits, 6, np.random.default_rng(seed), 0.5)
+        result = retimer.retime(waypoints, sample_period=1e-3)
+        trans, _, accel = hand_ratios(hand, result.trajectory, 1.0, np.inf, acc)
+        assert trans <= OVER and accel <= OVER
+        assert accel >= REACHED
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2 ** 31), count=st.integers(2, 6),
+       speed=st.floats(0.05, 2.0), turn=st.floats(0.2, 3.0),
+       acc=st.one_of(st.none(), st.floats(0.5, 10.0)))
+def test_any_path_and_limits_stay_within_them(tmp_path_factory, hand, seed, count, speed, turn,
+                                              acc):
+    entry = {"max_trans_vel": speed, "max_rot_vel": turn}
+    if acc is not None:
+        entry["max_trans_acc"] = acc
+    retimer = retimer_with(tmp_path_factory, {HAND: entry})
+    waypoints = random_waypoints(retimer.limits, count, np.random.default_rng(seed), 0.6)
+    try:
+        result = retimer.retime(waypoints, sample_period=1e-3)
+    except RetimingError as error:
+        # the spline may leave the joints' position limits; that refusal is not ours
+        assert "position" in str(error) or "limit" in str(error)
+        return
+    ratios = hand_ratios(hand, result.trajectory, speed, turn, np.inf if acc is None else acc)
+    assert max(ratios) <= OVER, ratios
+
+
+# -- closed forms: joint 1 alone, the hand on a circle of radius r ------------------------------
+
+POSE = [0.4, -1.9, 0.2, 1.7, 0.3]  # joints 2..6 locked here; joint 7 at 0
+
+
+def joint1_retimer(tmp_path_factory, cartesian, acceleration=15.0):
+    """Joint 1 retimed alone (its URDF velocity limit, `acceleration` rad/s^2), joints 2 to 7
+    and the fingers locked, dynamics off: the hand moves on a circle about joint 1's axis."""
+    limit = {"has_acceleration_limits": True, "max_acceleration": acceleration}
+    return retimer_with(tmp_path_factory, {HAND: cartesian}, joints=["panda_joint1"],
+                        locked_joint_positions=POSE + [0.0, 0.0, 0.0], use_dynamics=False,
+                        joint_limits={"panda_joint1": limit})
+
+
+def arm(q1: np.ndarray, locked=POSE) -> np.ndarray:
+    """Arm states (K, 7) with joint 1 at q1 (K,), joints 2 to 6 at `locked`, joint 7 at 0."""
+    out = np.zeros((len(q1), 7))
+    out[:, 0] = q1
+    out[:, 1:6] = locked
+    return out
+
+
+def hand_on_circle(hand, trajectory):
+    """|v|, |w|, |a| of the hand for a trajectory of joint 1 alone (the others at rest)."""
+    still = np.zeros(5)
+    return hand.motion(arm(trajectory.q[:, 0]), arm(trajectory.qd[:, 0], still),
+                       arm(trajectory.qdd[:, 0], still))
+
+
+@pytest.mark.parametrize("binding", ["translational", "angular"])
+def test_speed_cap_on_a_circle_against_the_trapezoid(tmp_path_factory, hand, binding):
+    """|v| = r |qd1| and |w| = |qd1|: the tightest of v1, V / r, W caps qd1, the acceleration
+    limit a1 is joint 1's own: T = D / v + v / a1 (D >= v^2 / a1). (a1 low enough for the
+    speed-up to span many grid segments, as in test_solver_closed_form.py.)"""
+    r = hand.radius(arm(np.zeros(1))[0])
+    v1, a1 = 2.175, 1.0  # the URDF's velocity limit of joint 1; rad/s^2
+    speed, turn = (0.3 * r, 1.0) if binding == "translational" else (2.0 * r, 0.6)
+    retimer = joint1_retimer(tmp_path_factory, {"max_trans_vel": speed, "max_rot_vel": turn},
+                             acceleration=a1)
+    cap = min(v1, speed / r, turn)
+    assert cap < v1
+    distance = 2.0
+    exact = distance / cap + cap / a1
+    result = retimer.retime(np.array([[-1.0], [1.0]]), sample_period=1e-3)
+    assert result.duration == pytest.approx(exact, rel=REL)
+    trajectory = result.trajectory
+    v, w, _ = hand_on_circle(hand, trajectory)
+    assert v == pytest.approx(r * np.abs(trajectory.qd[:, 0]), rel=1e-9, abs=1e-12)
+    assert max(v.max() / speed, w.max() / turn) <= OVER
+
+
+@pytest.mark.parametrize("angle", [0.4, 1.2])
+def test_acceleration_limit_on_a_circle_against_its_closed_form(tmp_path_factory, hand, angle):
+    """|a|^2 = (r qdd)^2 + (r qd^2)^2 <= A^2 with the hand speed u = r qd: du/dt at most
+    sqrt(A^2 - u^4 / r^2) up to the middle, then the mirror image. With w = u^2 the distance
+    to the peak is (r / 2) arcsin(w / (A r)), so the peak has u_m^2 = A r sin(angle) (angle =
+    the whole turn, <= pi / 2), and T = 2 sqrt(r / A) * integral_0^sqrt(sin angle) of
+    dz / sqrt(1 - z^4)."""
+    r = hand.radius(arm(np.zeros(1))[0])
+    acc = 1.0
+    retimer = joint1_retimer(tmp_path_factory, {"max_trans_acc": acc})
+    assert np.sqrt(acc * np.sin(angle) / r) < 2.175 and acc / r < 15.0  # joint limits idle
+    integral, _ = quad(lambda z: 1.0 / np.sqrt(1.0 - z ** 4), 0.0, np.sqrt(np.sin(angle)))
+    exact = 2.0 * np.sqrt(r / acc) * integral
+    result = retimer.retime(np.array([[0.0], [angle]]), sample_period=1e-3)
+    # never faster than the exact optimum; slower by no more than the polygon's worst case
+    # (time goes as 1 / sqrt(A)) and the grid's 0.1 %
+    assert exact * (1 - REL) <= result.duration <= exact / np.sqrt(POLYGON) * (1 + REL)
+    _, _, a = hand_on_circle(hand, result.trajectory)
+    assert a.max() / acc <= OVER and a.max() / acc >= REACHED
+
+
+# -- messages ------------------------------------------------------------------------------------
+
+def test_a_start_too_fast_for_the_hand_names_the_limit(speed_limited):
+    waypoints = random_waypoints(speed_limited.limits, 3, np.random.default_rng(5), 0.5)
+    with pytest.raises(RetimingError, match=f"{HAND} (translational|angular) speed"):
+        speed_limited.retime(waypoints, sd_start=50.0)
+
+
+@pytest.mark.parametrize("cartesian, message", [
+    ({"panda_hnd": {"max_trans_vel": 0.2}},
+     r"cartesian_limits\.panda_hnd: no link panda_hnd .*panda_link0.*panda_hand"),
+    ({HAND: {"max_trans_dec": -1.0}}, r"cartesian_limits\.panda_hand\.max_trans_dec: unknown"),
+    ({HAND: {"max_trans_vel": 0.0}}, r"cartesian_limits\.panda_hand\.max_trans_vel must be .*> 0"),
+    ({HAND: {"max_rot_vel": "fast"}}, r"cartesian_limits\.panda_hand\.max_rot_vel must be a num"),
+    ({"max_trans_vel": 0.2}, r"cartesian_limits\.max_trans_vel: expected cartesian_limits\.<link>"),
+])
+def test_configuration_mistakes_name_the_key(tmp_path_factory, cartesian, message):
+    with pytest.raises(ConfigurationError, match=message):
+        retimer_with(tmp_path_factory, cartesian)
