@@ -7,6 +7,10 @@ joint 1 alone, where the hand moves on a circle.
 """
 from __future__ import annotations
 
+import subprocess
+from types import SimpleNamespace
+
+import node_helpers
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -16,10 +20,13 @@ from hypothesis import strategies as st
 from robots import CONFIG, URDF, random_waypoints
 from scipy.integrate import quad
 
+from totp_ros.client import RetimerClient
 from totp_ros.config import load_retimer
 from totp_ros.core.check import check_trajectory
-from totp_ros.core.constraints import CARTESIAN_ACCELERATION_ROWS
+from totp_ros.core.constraints import CARTESIAN_ACCELERATION_ROWS, is_cartesian, path_rows
 from totp_ros.core.errors import ConfigurationError, RetimingError
+from totp_ros.messages import played_faster
+from totp_ros.plot import _part_of_mvc, plot_result
 
 HAND = "panda_hand"
 SPEED, TURN = 0.25, 1.0  # the issue's case: hand at 0.25 m/s and 1 rad/s
@@ -30,13 +37,9 @@ REL = 1e-3  # the closed forms' tolerance, as in test_solver_closed_form.py
 POLYGON = np.cos(np.pi / (2 * CARTESIAN_ACCELERATION_ROWS))
 
 
-def panda_parameters() -> dict:
-    return yaml.safe_load((CONFIG / "panda.yaml").read_text())["totp_retimer"]["ros__parameters"]
-
-
 def params_file(folder, cartesian: dict, **changes):
     """config/panda.yaml with `cartesian_limits: cartesian` and `changes`, written to `folder`."""
-    parameters = panda_parameters()
+    parameters = node_helpers.panda_parameters()
     parameters.update(changes, cartesian_limits=cartesian)
     path = folder / "params.yaml"
     path.write_text(yaml.safe_dump({"totp_retimer": {"ros__parameters": parameters}}))
@@ -261,3 +264,81 @@ def test_a_start_too_fast_for_the_hand_names_the_limit(speed_limited):
 def test_configuration_mistakes_name_the_key(tmp_path_factory, cartesian, message):
     with pytest.raises(ConfigurationError, match=message):
         retimer_with(tmp_path_factory, cartesian)
+
+
+# -- the picture -----------------------------------------------------------------------------------
+
+def test_the_picture_draws_the_cartesian_part_of_the_mvc(speed_limited, hand, tmp_path):
+    """Its Cartesian part is min(V / |v|, W / |w|) with v, w the hand's speeds per unit s
+    (the frame velocity at qd = q'), and the picture is drawn."""
+    waypoints = random_waypoints(speed_limited.limits, 3, np.random.default_rng(2), 0.5)
+    result = speed_limited.retime(waypoints)
+    q, dq, ddq = result.path.derivatives(result.profile.s)
+    rows = path_rows(speed_limited.limits, speed_limited.dynamics, q, dq, ddq)
+    cartesian = np.array([is_cartesian(label) for label in rows.labels])
+    assert cartesian.sum() == 2
+    v, w, _ = hand.motion(q, dq, np.zeros_like(ddq))
+    assert _part_of_mvc(rows, cartesian) == pytest.approx(np.minimum(SPEED / v, TURN / w),
+                                                          rel=1e-9)
+    out = plot_result(result, speed_limited, tmp_path / "p.png", "panda", dpi=40)
+    assert out.stat().st_size > 10_000
+
+
+# -- the node: a real process with cartesian_limits in its params file ----------------------------
+
+NODE = "totp_retimer_cartesian"
+
+
+@pytest.fixture(scope="module")
+def cartesian_node(ros_env, tmp_path_factory):
+    parameters = node_helpers.panda_parameters()
+    parameters["cartesian_limits"] = {HAND: {"max_trans_vel": SPEED, "max_rot_vel": TURN}}
+    params = node_helpers.params_for_any_node(tmp_path_factory.mktemp("node") / "params.yaml",
+                                              parameters)
+    with ros_env.process(node_helpers.node_args(params, NODE), ready="ready") as proc:
+        output = node_helpers.Output(proc)
+        yield output
+        code = output.stop()
+    assert code == 0 and "Traceback" not in output.text(), output.text()
+
+
+@pytest.fixture(scope="module")
+def cartesian_client(cartesian_node):
+    with RetimerClient(NODE, timeout=30.0) as client:
+        yield client
+
+
+def test_node_retimes_within_the_hand_limits_and_check_reports_them(cartesian_client, hand):
+    waypoints = random_waypoints(load_retimer(CONFIG / "panda.yaml").limits, 5,
+                                 np.random.default_rng(7), 0.5)
+    response = cartesian_client.retime(node_helpers.path_message(waypoints), sample_period=1e-3)
+    assert response.success, response.message
+    assert set(response.binding_limits) & {f"{HAND} translational speed",
+                                           f"{HAND} angular speed"}
+    _, q, qd, qdd = node_helpers.arrays(response.trajectory)
+    trans, rot, _ = hand_ratios(hand, SimpleNamespace(q=q, qd=qd, qdd=qdd))
+    assert max(trans, rot) <= OVER and max(trans, rot) >= REACHED
+
+    check = cartesian_client.check(response.trajectory)
+    assert check.feasible, check.message
+    assert list(check.cartesian_limits) == [f"{HAND} translational speed",
+                                            f"{HAND} angular speed"]
+    assert list(check.max_cartesian_ratio) == pytest.approx([trans, rot], rel=1e-9)
+
+    faster = cartesian_client.check(played_faster(response.trajectory, 1.5))
+    assert not faster.feasible
+    assert f"{HAND} translational speed at" in faster.message or \
+        f"{HAND} angular speed at" in faster.message
+    assert max(faster.max_cartesian_ratio) == pytest.approx(1.5 * max(trans, rot), rel=1e-6)
+
+
+def test_node_with_an_unknown_link_does_not_start(ros_env, tmp_path):
+    parameters = node_helpers.panda_parameters()
+    parameters["cartesian_limits"] = {"panda_hnd": {"max_trans_vel": 0.2}}
+    params = node_helpers.params_for_any_node(tmp_path / "params.yaml", parameters)
+    done = subprocess.run(node_helpers.node_args(params, "totp_retimer_bad_link"),
+                          env=ros_env.env, capture_output=True, text=True, timeout=60,
+                          cwd=str(node_helpers.REPO))
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "cannot start: cartesian_limits.panda_hnd: no link panda_hnd" in done.stderr
+    assert "panda_hand, " in done.stderr and "Traceback" not in done.stderr

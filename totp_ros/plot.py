@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
+from .core.check import cartesian_ratios
 from .core.constraints import Rows, is_cartesian, path_rows
 from .core.limits import JointLimits
 from .core.phase_plane import max_velocity_curve
@@ -39,6 +40,9 @@ BINDING_RATIO = 0.99
 ROW_RELATIVE_TOLERANCE = 1e-9
 # A forward curve within this fraction of the MVC has reached it (and ends there).
 TOUCH_TOLERANCE = 1e-6
+# Switch points of one limit closer than this along s share one label: a profile sliding along
+# a bending link-speed curve touches it at dozens of grid points in a row.
+LABEL_GAP = 0.1
 
 SWITCH_STYLE = {  # kind: (marker, colour, legend text)
     "velocity_limit": ("o", "tab:blue", "switch point: on the velocity-limit curve"),
@@ -47,6 +51,7 @@ SWITCH_STYLE = {  # kind: (marker, colour, legend text)
     "zero_inertia": ("D", "tab:brown", "switch point: zero inertia"),
 }
 VELOCITY_COLOUR, DYNAMIC_COLOUR, CARTESIAN_COLOUR = "tab:blue", "tab:red", "tab:cyan"
+LINK_STYLES = ("-", "--", "-.", ":")  # the Cartesian limits' lines over time, in turn
 BACKWARD_COLOUR, FORWARD_COLOUR, CONE_COLOUR = "tab:orange", "tab:green", "tab:purple"
 
 
@@ -231,12 +236,17 @@ def _phase_plane(ax, result: RetimeResult, rows: Rows, limits: JointLimits) -> N
 
     # switch points, with the limit that binds there
     kinds = []
+    labelled = (None, -np.inf)  # the last label written, and where
     for point in profile.switch_points:
         marker, colour, _ = SWITCH_STYLE.get(point.kind, ("X", "black", point.kind))
         ax.plot(point.s, point.sd, marker=marker, ms=11, mfc=colour, mec="black", mew=1.2,
                 ls="none", zorder=9)
         kinds.append(point.kind)
-        ax.annotate(_switch_label(point, rows, profile, limits), (point.s, point.sd),
+        label = _switch_label(point, rows, profile, limits)
+        if label == labelled[0] and point.s - labelled[1] < LABEL_GAP:
+            continue
+        labelled = (label, point.s)
+        ax.annotate(label, (point.s, point.sd),
                     xytext=(0, 14), textcoords="offset points", ha="center", fontsize=8.5,
                     zorder=10, bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6",
                                          alpha=0.85))
@@ -356,11 +366,22 @@ def _limits_over_time(panels, result: RetimeResult, retimer: Retimer,
         effort = limits.effort_ratio(tau, trajectory.qd)
     switch_times = np.interp([p.s for p in result.profile.switch_points], result.profile.s,
                              result.profile.t)
-    specs = ((velocity, "velocity  |q̇| / max_velocity"),
-             (acceleration, "acceleration  |q̈| / max_acceleration (or max_deceleration)"),
-             (effort, "effort  |τ + k q̇| / max_effort"))
+    # the links' speeds join the joint velocities, their acceleration the joint accelerations
+    links, link_ratio = cartesian_ratios(limits.cartesian, trajectory.q, trajectory.qd,
+                                         trajectory.qdd)
+    speeds = [c for c, label in enumerate(links) if label.endswith(" speed")]
+    accelerations = [c for c in range(len(links)) if c not in speeds]
+    names = list(limits.names)
+    specs = ((np.hstack([velocity, link_ratio[:, speeds]]), names + [links[c] for c in speeds],
+              "velocity  |q̇| / max_velocity" + ("; link speeds" if speeds else "")),
+             (np.hstack([acceleration, link_ratio[:, accelerations]]),
+              names + [links[c] for c in accelerations],
+              "acceleration  |q̈| / max_acceleration (or max_deceleration)"
+              + ("; link |a|" if accelerations else "")),
+             (effort, names, "effort  |τ + k q̇| / max_effort"))
     colours = [f"C{j % 10}" for j in range(limits.dof)]
-    for ax, (ratio, title) in zip(panels, specs):
+    link_styles = {label: LINK_STYLES[c % len(LINK_STYLES)] for c, label in enumerate(links)}
+    for ax, (ratio, labels, title) in zip(panels, specs):
         ax.set_title(title, fontsize=10.5, loc="left")
         ax.axhline(1.0, color="black", lw=1.2, ls="--", zorder=2)
         for when in switch_times:
@@ -375,16 +396,18 @@ def _limits_over_time(panels, result: RetimeResult, retimer: Retimer,
             continue
         ratio = np.where(np.isfinite(ratio), ratio, np.nan)
         worst = np.nanmax(ratio, axis=0, initial=0.0)
-        for j in range(limits.dof):
+        for j in range(ratio.shape[1]):
             binding = worst[j] >= BINDING_RATIO
-            ax.plot(t, ratio[:, j], color=colours[j], lw=1.9 if binding else 0.9,
+            colour, style = ((colours[j], "-") if j < limits.dof
+                             else (CARTESIAN_COLOUR, link_styles[labels[j]]))
+            ax.plot(t, ratio[:, j], color=colour, ls=style, lw=1.9 if binding else 0.9,
                     alpha=1.0 if binding else 0.75, zorder=4 if binding else 3)
         ax.set_ylim(0, 1.15)
         j = int(np.argmax(worst))
         k = int(np.nanargmax(ratio[:, j]))
         ax.plot(t[k], ratio[k, j], marker="o", ms=7, mfc="none", mec="black", mew=1.5, zorder=6)
         state = "binding" if worst[j] >= BINDING_RATIO else "highest"
-        ax.text(0.995, 0.04, f"{state}: {limits.names[j]} {worst[j]:.3f} at t={t[k]:.2f} s",
+        ax.text(0.995, 0.04, f"{state}: {labels[j]} {worst[j]:.3f} at t={t[k]:.2f} s",
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
                 bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.6", alpha=0.9), zorder=7)
     for ax in panels[:-1]:
@@ -392,6 +415,9 @@ def _limits_over_time(panels, result: RetimeResult, retimer: Retimer,
     panels[-1].set_xlabel("time t (s)", fontsize=11)
     handles = [Line2D([], [], color=colours[j], lw=1.9, label=name)
                for j, name in enumerate(limits.names)]
+    handles += [Line2D([], [], color=CARTESIAN_COLOUR, ls=style, lw=1.9,
+                       label=label.replace(" ", "\n"))  # the legend is narrow
+                for label, style in link_styles.items()]
     handles += [Line2D([], [], color="black", lw=1.2, ls="--", label="limit (ratio 1)"),
                 Line2D([], [], color="0.7", lw=0.9, ls=":", label="switch point times"),
                 Line2D([], [], marker="o", mfc="none", mec="black", ls="none",

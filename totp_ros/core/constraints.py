@@ -24,8 +24,8 @@ from .limits import CARTESIAN_KEYS, CartesianLimits, JointLimits
 CARTESIAN_ACCELERATION_ROWS = 16
 # Link speeds are also enforced inside every grid segment, at these fractions of it: their curve
 # v^2 / |J_v q'|^2 bends faster than the grid (made for the joints) follows. Measured on random
-# Panda paths at 0.25 m/s, 1 kHz samples: at the grid points and the middle the hand reached
-# 1.0013 of its limit; with the quarters too, the excess is a quarter of that.
+# Panda paths at 0.25 m/s, 1 kHz samples: with the grid points and the middle alone the hand
+# reached 1.0013 of its limit; with the quarters too, 1.0003.
 SEGMENT_FRACTIONS = (0.25, 0.5, 0.75)
 
 
