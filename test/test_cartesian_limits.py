@@ -151,25 +151,27 @@ def test_hand_acceleration_within_its_limit_and_reached(tmp_path_factory, hand):
         assert accel >= REACHED
 
 
+LINKS = {link: Hand(link) for link in ("panda_link3", "panda_link5", "panda_hand",
+                                        "panda_leftfinger")}
+
+
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
-@given(seed=st.integers(0, 2 ** 31), count=st.integers(2, 6),
+@given(seed=st.integers(0, 2 ** 31), count=st.integers(2, 6), link=st.sampled_from(list(LINKS)),
        speed=st.floats(0.05, 2.0), turn=st.floats(0.2, 3.0),
        acc=st.one_of(st.none(), st.floats(0.5, 10.0)))
-def test_any_path_and_limits_stay_within_them(tmp_path_factory, hand, seed, count, speed, turn,
-                                              acc):
+def test_any_path_link_and_limits_stay_within_them(tmp_path_factory, seed, count, link, speed,
+                                                   turn, acc):
     entry = {"max_trans_vel": speed, "max_rot_vel": turn}
     if acc is not None:
         entry["max_trans_acc"] = acc
-    retimer = retimer_with(tmp_path_factory, {HAND: entry})
+    # (refine_overshoot: where the spline through the waypoints leaves the joints' position
+    # limits, points on the chord, not a refusal)
+    retimer = retimer_with(tmp_path_factory, {link: entry}, refine_overshoot=True)
     waypoints = random_waypoints(retimer.limits, count, np.random.default_rng(seed), 0.6)
-    try:
-        result = retimer.retime(waypoints, sample_period=1e-3)
-    except RetimingError as error:
-        # the spline may leave the joints' position limits; that refusal is not ours
-        assert "position" in str(error) or "limit" in str(error)
-        return
-    ratios = hand_ratios(hand, result.trajectory, speed, turn, np.inf if acc is None else acc)
+    result = retimer.retime(waypoints, sample_period=1e-3)
+    ratios = hand_ratios(LINKS[link], result.trajectory, speed, turn,
+                         np.inf if acc is None else acc)
     assert max(ratios) <= OVER, ratios
 
 

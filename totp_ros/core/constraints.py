@@ -114,8 +114,7 @@ def cartesian_rows(cartesian: CartesianLimits | None, q: np.ndarray, dq: np.ndar
     CARTESIAN_ACCELERATION_ROWS.
     """
     if cartesian is None:
-        none = np.zeros((len(q), 0))
-        return Rows(none, none, none, none, none, none, ())
+        return _no_rows(len(q))
     linear, angular, second = cartesian.kinematics.frame_path_terms(
         list(cartesian.frames), q, dq, ddq)
     kinds = list(CARTESIAN_KEYS.values())
@@ -128,7 +127,12 @@ def cartesian_rows(cartesian: CartesianLimits | None, q: np.ndarray, dq: np.ndar
         if ddq is not None and np.isfinite(cartesian.trans_acc[f]):
             parts.append(_disc_rows(linear[f], second[f], cartesian.trans_acc[f],
                                     f"{link} {kinds[2]}"))
-    return Rows.stack(parts) if parts else cartesian_rows(None, q, dq, ddq)
+    return Rows.stack(parts) if parts else _no_rows(len(q))
+
+
+def _no_rows(points: int) -> Rows:
+    none = np.zeros((points, 0))
+    return Rows(none, none, none, none, none, none, ())
 
 
 def cartesian_segment_rows(cartesian: CartesianLimits | None, s: np.ndarray,
@@ -141,7 +145,7 @@ def cartesian_segment_rows(cartesian: CartesianLimits | None, s: np.ndarray,
     path's (q, q', q'') at s.
     """
     if cartesian is None:
-        return cartesian_rows(None, s[:-1], s[:-1], None)
+        return _no_rows(len(s) - 1)
     ds = np.diff(s)[:, None]
     parts = []
     for tau in SEGMENT_FRACTIONS:

@@ -59,7 +59,8 @@ class JointLimits:
                        acceleration=self.acceleration * acceleration,
                        deceleration=self.deceleration * acceleration,
                        effort=self.effort * effort,
-                       cartesian=self.cartesian and self.cartesian.scaled(velocity, acceleration))
+                       cartesian=None if self.cartesian is None
+                       else self.cartesian.scaled(velocity, acceleration))
 
     def back_emf_gain(self) -> np.ndarray:
         """k = max_effort / no_load_velocity (N*m*s/rad), 0 where there is no torque-speed line."""
