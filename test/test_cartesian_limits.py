@@ -249,10 +249,16 @@ def test_acceleration_limit_on_a_circle_against_its_closed_form(tmp_path_factory
 
 # -- messages ------------------------------------------------------------------------------------
 
-def test_a_start_too_fast_for_the_hand_names_the_limit(speed_limited):
-    waypoints = random_waypoints(speed_limited.limits, 3, np.random.default_rng(5), 0.5)
-    with pytest.raises(RetimingError, match=f"{HAND} (translational|angular) speed"):
-        speed_limited.retime(waypoints, sd_start=50.0)
+@pytest.mark.parametrize("entry, limit", [
+    ({"max_trans_vel": SPEED, "max_rot_vel": TURN}, "(translational|angular) speed"),
+    # the acceleration's polygon rows are one limit, named once
+    ({"max_trans_acc": 0.5}, "translational acceleration"),
+])
+def test_a_start_too_fast_for_the_hand_names_the_limit(tmp_path_factory, entry, limit):
+    retimer = retimer_with(tmp_path_factory, {HAND: entry})
+    waypoints = random_waypoints(retimer.limits, 3, np.random.default_rng(5), 0.5)
+    with pytest.raises(RetimingError, match=rf"bound by the {HAND} {limit} limit\)"):
+        retimer.retime(waypoints, sd_start=50.0)
 
 
 @pytest.mark.parametrize("cartesian, message", [

@@ -201,9 +201,10 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pair_label(rows: Rows, pair: np.ndarray) -> str:
-    """'the <limit> limit' for a row of x alone (k == m), else both rows of the pair."""
+    """'the <limit> limit' for a row of x alone (k == m) or two rows of one limit, else both
+    limits of the pair."""
     k, m = int(pair[0]), int(pair[1])
-    if m == k:
+    if rows.labels[m] == rows.labels[k]:  # one row, or rows of one limit (a link's |a|)
         return f"the {rows.labels[k]} limit"
     return f"the {rows.labels[k]} and {rows.labels[m]} limits"
 
@@ -321,6 +322,7 @@ class _Segments:
         low = self._low0[i] - self._low1[i] * x_i
         upper, lower = self.labels[int(np.argmin(up))], self.labels[int(np.argmax(low))]
         why = (f"the {upper} limit leaves no way forward along the path" if lower == FORWARD
+               else f"the {upper} limit cannot be met" if lower == upper
                else f"the {upper} and {lower} limits cannot be met together")
         return (f"no admissible motion {where(self.s[i])} (s={self.s[i]:.4f}) at path velocity "
                 f"sd={np.sqrt(x_i):.4g} 1/s: {why}{_static_detail(self.rows, i)}")
