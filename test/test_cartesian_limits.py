@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import node_helpers
 import numpy as np
+import test_cli
 import pinocchio as pin
 import pytest
 import yaml
@@ -290,6 +291,21 @@ def test_the_picture_draws_the_cartesian_part_of_the_mvc(speed_limited, hand, tm
                                                           rel=1e-9)
     out = plot_result(result, speed_limited, tmp_path / "p.png", "panda", dpi=40)
     assert out.stat().st_size > 10_000
+
+
+# -- the offline tool: totp_retime with such a params file ------------------------------------------
+
+def test_totp_retime_takes_cartesian_limits_from_the_params_file(tmp_path, hand):
+    params = params_file(tmp_path, {HAND: {"max_trans_vel": SPEED, "max_rot_vel": TURN}})
+    done = test_cli.run("totp_retime", "-p", params, "-o", tmp_path / "out",
+                        test_cli.write_yaml_path(tmp_path / "path.yaml"))  # 100 Hz samples
+    assert done.returncode == 0, done.stderr
+    document, _, fields = test_cli.read_timed_yaml(tmp_path / "out" / "path.timed.yaml")
+    assert set(document["binding_limits"]) & {f"{HAND} translational speed",
+                                              f"{HAND} angular speed"}
+    trans, rot, _ = hand_ratios(hand, SimpleNamespace(
+        q=fields["positions"], qd=fields["velocities"], qdd=fields["accelerations"]))
+    assert max(trans, rot) <= OVER and max(trans, rot) >= REACHED
 
 
 # -- the node: a real process with cartesian_limits in its params file ----------------------------
