@@ -16,7 +16,7 @@ import test_cli
 import pinocchio as pin
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from robots import CONFIG, URDF, random_waypoints
 from scipy.integrate import quad
@@ -24,7 +24,8 @@ from scipy.integrate import quad
 from totp_ros.client import RetimerClient
 from totp_ros.config import load_retimer
 from totp_ros.core.check import check_trajectory
-from totp_ros.core.constraints import CARTESIAN_ACCELERATION_ROWS, is_cartesian, path_rows
+from totp_ros.core.constraints import (CARTESIAN_ACCELERATION_ROWS, _disc_rows, is_cartesian,
+                                      path_rows)
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.messages import played_faster
 from totp_ros.plot import _part_of_mvc, plot_result
@@ -174,6 +175,30 @@ def test_any_path_link_and_limits_stay_within_them(tmp_path_factory, seed, count
     ratios = hand_ratios(LINKS[link], result.trajectory, speed, turn,
                          np.inf if acc is None else acc)
     assert max(ratios) <= OVER, ratios
+
+
+vectors = st.lists(st.floats(-10.0, 10.0), min_size=3, max_size=3).map(np.array)
+
+
+@settings(max_examples=300, deadline=None)
+@given(e=vectors, f=vectors, sdd=st.floats(-1.0, 1.0), x=st.floats(0.0, 1.0),
+       radius=st.floats(0.99, 1.01), limit=st.floats(0.1, 20.0))
+def test_the_acceleration_rows_lie_between_the_disc_and_its_polygon_bound(e, f, sdd, x, radius,
+                                                                          limit):
+    """The rows for |e sdd + f x| <= A hold wherever |e sdd + f x| <= A cos(pi / 2m), and
+    wherever they hold, |e sdd + f x| <= A: the claim of docs/algorithm.md, for any e, f, at
+    points (sdd, x) scaled to |e sdd + f x| = radius * A, near the disc's edge."""
+    size = np.linalg.norm(e * sdd + f * x)
+    assume(size > 1e-6)
+    sdd, x = (radius * limit / size) * np.array([sdd, x])
+    rows = _disc_rows(e[None], f[None], limit, "link translational acceleration")
+    value = rows.a[0] * sdd + rows.b[0] * x
+    size = np.linalg.norm(e * sdd + f * x)
+    slack = 1e-9 * (np.linalg.norm(e) * abs(sdd) + np.linalg.norm(f) * x + limit)  # rounding
+    if size <= limit * POLYGON - slack:
+        assert np.all(np.abs(value) <= rows.hi[0])
+    if np.all(np.abs(value) <= rows.hi[0]):
+        assert size <= limit + slack
 
 
 # -- closed forms: joint 1 alone, the hand on a circle of radius r ------------------------------
