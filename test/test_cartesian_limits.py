@@ -54,11 +54,11 @@ def retimer_with(tmp_path_factory, cartesian: dict, **changes):
 
 
 class Hand:
-    """The hand of a full Panda model (all nine joints, fingers at 0): speeds and acceleration
-    from Pinocchio's forward kinematics at given arm states (K, 7)."""
+    """A link of a full model (the Panda's nine joints, fingers at 0; the UR5's six): speeds
+    and acceleration from Pinocchio's forward kinematics at given arm states (K, n)."""
 
-    def __init__(self, link: str = HAND):
-        self.model = pin.buildModelFromUrdf(str(URDF["panda"]))
+    def __init__(self, link: str = HAND, robot: str = "panda"):
+        self.model = pin.buildModelFromUrdf(str(URDF[robot]))
         self.data = self.model.createData()
         self.frame = self.model.getFrameId(link)
 
@@ -151,6 +151,21 @@ def test_hand_acceleration_within_its_limit_and_reached(tmp_path_factory, hand):
         trans, _, accel = hand_ratios(hand, result.trajectory, 1.0, np.inf, acc)
         assert trans <= OVER and accel <= OVER
         assert accel >= REACHED
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_ur5_tool_within_its_limits_at_every_sample(tmp_path_factory, seed):
+    limits = {"max_trans_vel": 0.3, "max_rot_vel": 1.0, "max_trans_acc": 2.0}
+    parameters = yaml.safe_load((CONFIG / "ur5.yaml").read_text())["totp_retimer"][
+        "ros__parameters"]
+    parameters["cartesian_limits"] = {"tool0": limits}
+    params = node_helpers.params_for_any_node(tmp_path_factory.mktemp("ur5") / "params.yaml",
+                                              parameters)
+    retimer = load_retimer(params)  # (the file is under /**)
+    waypoints = random_waypoints(retimer.limits, 6, np.random.default_rng(seed), 0.5)
+    result = retimer.retime(waypoints, sample_period=1e-3)
+    ratios = hand_ratios(Hand("tool0", "ur5"), result.trajectory, *limits.values())
+    assert max(ratios) <= OVER and max(ratios) >= REACHED
 
 
 LINKS = {link: Hand(link) for link in ("panda_link3", "panda_link5", "panda_hand",
