@@ -2,8 +2,10 @@
 
 The Panda's hand is checked sample by sample at 1 kHz with a Pinocchio model of the test's own
 (the full URDF, fingers held where config/panda.yaml locks them), by frame velocity and classical
-acceleration, nothing of the solver's rows or reduced model; durations against closed forms on
-joint 1 alone, where the hand moves on a circle.
+acceleration, nothing of the solver's rows or reduced model (the UR5's tool0 likewise);
+durations against closed forms on joint 1 alone, where the hand moves on a circle; the
+configuration through config.load_retimer (as the CLI and the node build it), totp_retime, and
+a real node process.
 """
 from __future__ import annotations
 
@@ -12,9 +14,9 @@ from types import SimpleNamespace
 
 import node_helpers
 import numpy as np
-import test_cli
 import pinocchio as pin
 import pytest
+import test_cli
 import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
