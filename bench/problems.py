@@ -13,10 +13,12 @@ CONFIG = {"panda": "config/panda.yaml", "ur5": "config/ur5.yaml"}
 EFFORT_SCALE = {"panda": 0.8, "ur5": 0.5}
 
 
-def robot_retimer(name: str) -> Retimer:
+def robot_retimer(name: str, interpolation: str = "spline") -> Retimer:
+    """The robot of config/<name>.yaml, effort scaled (EFFORT_SCALE); the spline by default:
+    the comparison with toppra needs a path toppra can take as it is (its own spline)."""
     retimer = load_retimer(CONFIG[name])
     return Retimer(retimer.limits.scaled(effort=EFFORT_SCALE[name]), retimer.dynamics,
-                   refine_overshoot=True)
+                   refine_overshoot=True, path_interpolation=interpolation)
 
 
 def planner_path(limits: JointLimits, count: int, seed: int) -> np.ndarray:

@@ -122,7 +122,7 @@ def test_retime_options_scaling_sample_period_format(tmp_path):
     fast = run('totp_retime', '-p', PARAMS, path, '--format', 'csv')
     slow = run('totp_retime', '-p', PARAMS, path, '--format', 'yaml', '--sample-period', '0',
                '--velocity-scaling', '0.5', '--acceleration-scaling', '0.5', '-o',
-               tmp_path / 'slow')
+               tmp_path / 'slow', '--path-interpolation', 'spline')
     assert fast.returncode == 0 and slow.returncode == 0, fast.stderr + slow.stderr
     assert fast.stderr == ''  # one file: no progress line
     # default output folder: beside the path file; --format picks the files

@@ -87,7 +87,8 @@ refines = st.sampled_from([True, True, True, False])
 @given(data=st.data(), scaling=scalings, end_speeds=ends, refine=refines)
 def test_fuzz_kinematic_limits(data, scaling, end_speeds, refine):
     points = data.draw(waypoints(KINEMATIC))
-    retime_and_verify(Retimer(KINEMATIC), points, scaling, end_speeds, refine)
+    retime_and_verify(Retimer(KINEMATIC, path_interpolation="spline"), points, scaling,
+                      end_speeds, refine)
 
 
 @FUZZ
@@ -95,4 +96,5 @@ def test_fuzz_kinematic_limits(data, scaling, end_speeds, refine):
 def test_fuzz_ur5_with_dynamics(data, scaling, end_speeds, refine):
     dynamics, limits = UR5
     points = data.draw(waypoints(limits))
-    retime_and_verify(Retimer(limits, dynamics), points, scaling, end_speeds, refine)
+    retime_and_verify(Retimer(limits, dynamics, path_interpolation="spline"), points, scaling,
+                      end_speeds, refine)

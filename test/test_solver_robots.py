@@ -13,9 +13,14 @@ from totp_ros.core.retimer import Retimer
 CASES = [("panda", 0.8, seed) for seed in range(12)] + [("ur5", 0.5, seed) for seed in range(12)]
 
 
+def spline_retimer(limits, dynamics):
+    """These tests mean the spline through every waypoint (toppra takes it as it is)."""
+    return Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+
+
 def retime_case(name, effort_scale, seed, period=1e-3):
     dynamics, limits = load(name, effort_scale)
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = spline_retimer(limits, dynamics)
     waypoints = random_waypoints(limits, 8, np.random.default_rng(seed), spread=0.5)
     return retimer, waypoints, retimer.retime(waypoints, sample_period=period)
 
@@ -80,7 +85,7 @@ def test_other_sample_periods_stay_within_limits_and_pass_the_waypoints(period):
 
 def test_nonzero_start_and_end_velocity_on_a_robot():
     dynamics, limits = load("ur5", 0.5)
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = spline_retimer(limits, dynamics)
     waypoints = random_waypoints(limits, 6, np.random.default_rng(5), spread=0.5)
     rest = retimer.retime(waypoints, sample_period=1e-3)
     moving = retimer.retime(waypoints, sample_period=1e-3, sd_start=0.05, sd_end=0.05)
@@ -93,7 +98,7 @@ def test_nonzero_start_and_end_velocity_on_a_robot():
 
 def test_gravity_beyond_the_effort_limit_is_refused_where_it_happens():
     dynamics, limits = load("panda", 0.5)
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = spline_retimer(limits, dynamics)
     waypoints = random_waypoints(limits, 8, np.random.default_rng(1), spread=0.5)
     with pytest.raises(RetimingError) as error:
         retimer.retime(waypoints)
@@ -108,7 +113,7 @@ def test_gravity_beyond_the_effort_limit_is_refused_where_it_happens():
 
 def test_start_velocity_above_the_limits_is_refused():
     dynamics, limits = load("ur5", 0.5)
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = spline_retimer(limits, dynamics)
     waypoints = random_waypoints(limits, 4, np.random.default_rng(2), spread=0.5)
     with pytest.raises(RetimingError, match="start path velocity"):
         retimer.retime(waypoints, sd_start=50.0)

@@ -33,8 +33,8 @@ import numpy as np
 import yaml
 
 from .core.check import check_trajectory
-from .config import NODE_NAME, Settings, build_retimer, check_value, load_params_file, \
-    robot_xml, settings_from_parameters
+from .config import NODE_NAME, SPECS, Settings, build_retimer, check_value, \
+    load_params_file, robot_xml, settings_from_parameters
 from .core.errors import RetimingError
 from .joint_order import column_order
 from .core.retimer import RetimeResult, Retimer
@@ -265,6 +265,15 @@ def _add_common_options(parser: argparse.ArgumentParser) -> None:
         parser.add_argument(
             option, type=_parameter_type(name), metavar="F",
             help=f"factor in (0, 1] on {what} (default: {name} of the params file, else 1)")
+    parser.add_argument(
+        "--path-interpolation", choices=SPECS["path_interpolation"].choices,
+        help="blend: straight segments between the waypoints, corners cut within "
+             "--max-deviation; spline: the C2 spline through every waypoint (default: "
+             "path_interpolation of the params file, else blend)")
+    parser.add_argument(
+        "--max-deviation", type=_parameter_type("max_deviation"), metavar="RAD",
+        help="how far (rad, joint space) a blended corner may leave the polyline through the "
+             "waypoints (default: max_deviation of the params file, else 0.1)")
 
 
 def _load(args) -> tuple[Settings, Retimer]:
@@ -301,6 +310,12 @@ def _scaling(args, settings: Settings) -> dict[str, float]:
                 acceleration_scaling=pick(args.acceleration_scaling,
                                           settings.acceleration_scaling_factor),
                 effort_scaling=pick(args.effort_scaling, settings.effort_scaling_factor))
+
+
+def _path_shape(args, settings: Settings) -> dict:
+    """The retime call's path_interpolation and max_deviation: options, else the params file."""
+    return dict(path_interpolation=args.path_interpolation or settings.path_interpolation,
+                max_deviation=args.max_deviation or settings.max_deviation)
 
 
 def _fail(prog: str, message: str) -> int:
@@ -378,7 +393,8 @@ def retime_main(argv: Sequence[str] | None = None) -> int:
         try:
             waypoints = read_path_file(name, limits.names)
             try:
-                result = retimer.retime(waypoints, sample_period=period, **scaling)
+                result = retimer.retime(waypoints, sample_period=period, **scaling,
+                                        **_path_shape(args, settings))
             except RetimingError as error:
                 raise RetimingError(f"{name}: {error}") from None
             tr = result.trajectory
@@ -518,7 +534,8 @@ def plot_main(argv: Sequence[str] | None = None) -> int:
         limits = retimer.limits.scaled(*scaling.values())
         waypoints = read_path_file(args.path, limits.names)
         try:
-            result = retimer.retime(waypoints, sample_period=settings.sample_period, **scaling)
+            result = retimer.retime(waypoints, sample_period=settings.sample_period, **scaling,
+                                    **_path_shape(args, settings))
         except RetimingError as error:
             raise RetimingError(f"{args.path}: {error}") from None
         from .plot import plot_result  # matplotlib only for this command

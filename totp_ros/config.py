@@ -17,7 +17,7 @@ import yaml
 from .core.dynamics import RobotDynamics
 from .core.errors import ConfigurationError
 from .core.limits import parse_joint_limits
-from .core.retimer import Retimer
+from .core.retimer import DEFAULT_MAX_DEVIATION, INTERPOLATIONS, Retimer
 
 NODE_NAME = "totp_retimer"
 
@@ -31,6 +31,7 @@ class ParameterSpec:
     maximum: float | None = None
     exclusive_minimum: bool = False
     read_only: bool = False
+    choices: tuple[str, ...] = ()  # the allowed values of a string parameter
 
 
 PARAMETERS = (
@@ -53,6 +54,13 @@ PARAMETERS = (
                   "input waypoint", 0.0, 10.0),
     ParameterSpec("refine_overshoot", False, "where the spline through the waypoints leaves "
                   "the position limits, insert points on the chord instead of refusing"),
+    ParameterSpec("path_interpolation", "blend", "blend: straight segments between the "
+                  "waypoints, corners cut by curvature-continuous blends within max_deviation; "
+                  "spline: the C2 cubic spline through every waypoint",
+                  choices=INTERPOLATIONS),
+    ParameterSpec("max_deviation", DEFAULT_MAX_DEVIATION, "rad, joint-space distance a blended "
+                  "corner may leave the polyline through the waypoints (path_interpolation "
+                  "blend)", 0.0, 10.0, True),
 )
 SPECS = {spec.name: spec for spec in PARAMETERS}
 JOINT_LIMITS_PREFIX = "joint_limits."
@@ -73,6 +81,8 @@ class Settings:
     sample_period: float
     refine_overshoot: bool
     joint_limits: Mapping[str, Mapping[str, Any]]
+    path_interpolation: str = "blend"
+    max_deviation: float = DEFAULT_MAX_DEVIATION
 
 
 def check_value(name: str, value: Any) -> str | None:
@@ -80,6 +90,8 @@ def check_value(name: str, value: Any) -> str | None:
     spec = SPECS[name]
     if isinstance(spec.default, bool):
         return None if isinstance(value, bool) else f"{name} must be true or false"
+    if spec.choices and value not in spec.choices:
+        return f"{name} must be one of {', '.join(spec.choices)}, got {value!r}"
     if isinstance(spec.default, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return f"{name} must be a number, got {value!r}"
@@ -119,7 +131,9 @@ def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
             plain["locked_joint_positions"]) != [0.0] else (),
         float(plain["velocity_scaling_factor"]), float(plain["acceleration_scaling_factor"]),
         float(plain["effort_scaling_factor"]), bool(plain["use_dynamics"]),
-        float(plain["sample_period"]), bool(plain["refine_overshoot"]), limits)
+        float(plain["sample_period"]), bool(plain["refine_overshoot"]), limits,
+        path_interpolation=plain["path_interpolation"],
+        max_deviation=float(plain["max_deviation"]))
 
 
 def load_params_file(path: str | os.PathLike, node_name: str = NODE_NAME) -> dict[str, Any]:
@@ -190,7 +204,9 @@ def build_retimer(settings: Settings, urdf_xml: str) -> Retimer:
                                 dynamics.urdf_effort_limit, lower, upper, settings.joint_limits,
                                 settings.use_dynamics)
     return Retimer(limits, dynamics if settings.use_dynamics else None,
-                   refine_overshoot=settings.refine_overshoot)
+                   refine_overshoot=settings.refine_overshoot,
+                   path_interpolation=settings.path_interpolation,
+                   max_deviation=settings.max_deviation)
 
 
 def load_retimer(params_file: str | os.PathLike, node_name: str = NODE_NAME) -> Retimer:

@@ -117,6 +117,8 @@ class RetimerNode(Node):
                 range_ = [FloatingPointRange(from_value=float(spec.minimum), step=0.0,
                                              to_value=float(spec.maximum))]
             text = spec.description
+            if spec.choices:
+                text += f" (one of: {', '.join(spec.choices)})"
             if spec.exclusive_minimum:
                 text += f" (range ({spec.minimum:g}, {spec.maximum:g}]: {spec.minimum:g} excluded)"
             descriptor = ParameterDescriptor(description=text, read_only=spec.read_only,
@@ -229,12 +231,13 @@ class RetimerNode(Node):
                 raise Refusal(f"{field} must be a finite ds/dt >= 0 (1/s), got {value}")
             sd[key] = value
         retimer.refine_overshoot = self.get_parameter("refine_overshoot").value
+        shape = self._path_shape(request)
         try:
             result = retimer.retime(
                 waypoints, velocity_scaling=factors["velocity_scaling_factor"],
                 acceleration_scaling=factors["acceleration_scaling_factor"],
                 effort_scaling=factors["effort_scaling_factor"], sample_period=period,
-                efforts=False, **sd)
+                efforts=False, **shape, **sd)
             trajectory = result.trajectory
             if len(trajectory.t) > MAX_OUTPUT_POINTS:
                 raise Refusal(
@@ -285,6 +288,20 @@ class RetimerNode(Node):
         if self.retimer is None:
             raise Refusal(self.model_problem or NO_MODEL)
         return self.retimer
+
+    def _path_shape(self, request) -> dict:
+        """path_interpolation and max_deviation of the request, else the node parameters."""
+        kind = request.path_interpolation or self.get_parameter("path_interpolation").value
+        deviation = float(request.max_deviation)
+        if not math.isfinite(deviation) or deviation < 0:
+            raise Refusal(f"max_deviation must be a finite number > 0 rad (0: the node "
+                          f"parameter), got {deviation}")
+        deviation = deviation or self.get_parameter("max_deviation").value
+        for name, value in (("path_interpolation", kind), ("max_deviation", deviation)):
+            problem = config.check_value(name, value)
+            if problem:
+                raise Refusal(problem)
+        return dict(path_interpolation=kind, max_deviation=deviation)
 
     def _factor(self, name: str, requested: float) -> float:
         if requested == 0:

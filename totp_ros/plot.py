@@ -48,6 +48,7 @@ SWITCH_STYLE = {  # kind: (marker, colour, legend text)
 }
 VELOCITY_COLOUR, DYNAMIC_COLOUR = "tab:blue", "tab:red"
 BACKWARD_COLOUR, FORWARD_COLOUR, CONE_COLOUR = "tab:orange", "tab:green", "tab:purple"
+BLEND_COLOUR = "gold"  # where the path runs on a corner blend
 
 
 def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name: str, *,
@@ -242,6 +243,9 @@ def _phase_plane(ax, result: RetimeResult, rows: Rows, limits: JointLimits) -> N
     given = source >= 0
     waypoint_axis.set_xticks(knots[given], [str(k) for k in source[given]], fontsize=8)
     waypoint_axis.set_xlabel("waypoint", fontsize=9, labelpad=2)
+    blends = result.path.blend_intervals  # corners cut by blends (path_interpolation blend)
+    for start, end in blends:
+        ax.axvspan(start, end, color=BLEND_COLOUR, alpha=0.18, lw=0, zorder=0)
 
     ax.set_xlabel("path position s (1: the whole path)", fontsize=11)
     ax.set_ylabel("path velocity ṡ = ds/dt (1/s)", fontsize=11)
@@ -260,6 +264,8 @@ def _phase_plane(ax, result: RetimeResult, rows: Rows, limits: JointLimits) -> N
         Patch(fc=CONE_COLOUR, alpha=0.45, ec=CONE_COLOUR, label="motion cones: directions "
               "(ṡ, s̈), L ≤ s̈ ≤ U"),
     ]
+    if len(blends):
+        handles.append(Patch(color=BLEND_COLOUR, alpha=0.3, label="blended corners"))
     for kind in dict.fromkeys(kinds):
         marker, colour, text = SWITCH_STYLE.get(kind, ("X", "black", kind))
         handles.append(Line2D([], [], marker=marker, ms=9, mfc=colour, mec="black", ls="none",

@@ -8,7 +8,7 @@ from .path import Path
 
 # Limits hold exactly at every grid point. In between, a joint acceleration q'' x + q' u (u
 # constant on a segment, x linear in s) is quadratic in s and can exceed its limit by about
-# 5/8 ds^2 |q'''| |u|, with q''' constant on each spline interval and |u| <= limit / |q'|. The
+# 5/8 ds^2 |q'''| |u|, with q''' bounded on each piece of the path and |u| <= limit / |q'|. The
 # spacing keeps that below GRID_EXCESS of the limit, |q'| taken as the slowest path speed on the
 # interval. 2.5e-4 leaves a factor 4 to the 1e-3 the output promises, for the effort rows,
 # whose curvature this only tracks. (The velocity rows are also enforced at each segment's
@@ -17,6 +17,11 @@ GRID_EXCESS = 2.5e-4
 # At least this many points along the whole path: the duration's discretisation error falls as
 # ds^2 (see the tests against the closed forms).
 MIN_GRID_POINTS = 400
+# And at least this many per rad of joint-space path length: along a straight stretch q''' is
+# zero and says nothing, while the effort rows still bend with the dynamics along q (a 146 rad
+# UR5 path on 400 points overshot an effort limit by 0.5 % between grid points, on 2000 by
+# 0.05 %). 25 per rad gives the 400 above to any path shorter than 16 rad.
+MIN_POINTS_PER_RADIAN = 25
 # Path speed below this fraction of the path length counts as this fraction: where a path
 # reverses the speed passes through zero, and the knot there is kept in the grid instead.
 SLOW_FRACTION = 1e-2
@@ -32,26 +37,27 @@ MAX_GRID_POINTS = 200_000
 def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
     """Grid in s (G,), denser where the path bends (see GRID_EXCESS); independent of how many
     waypoints there are, but for the waypoints where the path turns (TURN_COSINE)."""
-    h = np.diff(path.knots)
+    breaks, jerk = path.third_derivative_bounds()  # max_j |q_j'''| on each piece
+    h = np.diff(breaks)
     length = np.linalg.norm(np.diff(path.waypoints, axis=0), axis=1).sum()
-    jerk = 6 * np.abs(path.spline.c[0]).max(axis=1)  # max_j |q_j'''| on each interval
-    inside = path.knots[:-1, None] + h[:, None] * np.linspace(0, 1, 5)
+    inside = breaks[:-1, None] + h[:, None] * np.linspace(0, 1, 5)
     speed = np.linalg.norm(path.spline(inside.ravel(), 1), axis=1).reshape(inside.shape)
     slowest = np.maximum(speed.min(axis=1), SLOW_FRACTION * length)
-    density = np.maximum(min_points, np.sqrt(5 * jerk / (8 * GRID_EXCESS * slowest)))
+    least = max(min_points, MIN_POINTS_PER_RADIAN * length)
+    density = np.maximum(least, np.sqrt(5 * jerk / (8 * GRID_EXCESS * slowest)))
     # a segment may reach into the neighbouring intervals: take their density too
     density = np.max([density, np.r_[density[1:], 0.0], np.r_[0.0, density[:-1]]], axis=0)
     cumulative = np.concatenate(([0.0], np.cumsum(density * h)))
     count = int(np.ceil(cumulative[-1]))
     if count > MAX_GRID_POINTS:
-        k = int(np.argmax(density))
+        k = int(np.searchsorted(path.knots, breaks[np.argmax(density)], side="right")) - 1
         given = path.source_index
         before = given[: k + 1][given[: k + 1] >= 0][-1]
         raise RetimingError(
             f"the path bends too sharply near waypoint {before} (third derivative up to "
             f"{jerk.max():.3g} rad per unit s^3) to be retimed on at most {MAX_GRID_POINTS} "
             "grid points: smooth or thin out the waypoints there")
-    grid = np.interp(np.linspace(0.0, cumulative[-1], count + 1), cumulative, path.knots)
+    grid = np.interp(np.linspace(0.0, cumulative[-1], count + 1), cumulative, breaks)
     chords = np.diff(path.waypoints, axis=0)
     norms = np.linalg.norm(chords, axis=1)
     turn = np.sum(chords[1:] * chords[:-1], axis=1) / (norms[1:] * norms[:-1])

@@ -41,6 +41,16 @@ class Path:
         """theta, theta', theta'' at s (K,), each (K, n); units rad, rad, rad."""
         return self.spline(s), self.spline(s, 1), self.spline(s, 2)
 
+    def third_derivative_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Breakpoints (P+1,) of the pieces and max_j |theta_j'''| on each (P,), rad per unit
+        s^3: the knots, and the constant third derivative of each cubic."""
+        return self.knots, 6 * np.abs(self.spline.c[0]).max(axis=1)
+
+    @property
+    def blend_intervals(self) -> np.ndarray:
+        """(0, 2): a spline has no blends (see blend.BlendedPath)."""
+        return np.zeros((0, 2))
+
 
 def build_path(
     waypoints: np.ndarray,
@@ -57,7 +67,7 @@ def build_path(
     inserting points on the straight chord between the two offending waypoints (the path still
     passes through every given waypoint, and hugs the chord more tightly there).
     """
-    points = _validated(waypoints, joint_names, position_lower, position_upper)
+    points = validated_waypoints(waypoints, joint_names, position_lower, position_upper)
     keep = _distinct(points)
     points, source = points[keep], np.flatnonzero(keep)
     if len(points) < 2:
@@ -76,7 +86,8 @@ def build_path(
     raise RetimingError(breach[1] + f" even after {MAX_REFINE_ROUNDS} refinements")
 
 
-def _validated(waypoints, joint_names, lower, upper) -> np.ndarray:
+def validated_waypoints(waypoints, joint_names, lower, upper) -> np.ndarray:
+    """Waypoints (N, n) as floats; RetimingError naming the waypoint and joint if not valid."""
     rows = list(waypoints)
     n = len(joint_names)
     if len(rows) < 2:

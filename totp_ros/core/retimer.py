@@ -6,6 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .blend import BlendedPath, build_blended_path
 from .constraints import path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
@@ -20,11 +21,15 @@ from .sampling import Trajectory, evaluate, times_at, uniform_times
 # (measured on the motor-line closed form: 0.35 % at 800 points, 0.1 % at 3200). 16 times
 # MIN_GRID_POINTS keeps it under 0.05 % there.
 SPEED_DEPENDENT_GRID_FACTOR = 16
+# How the path runs through the waypoints: straight segments with C2 corner blends within
+# max_deviation (blend.py), or the C2 cubic spline through every waypoint (path.py).
+INTERPOLATIONS = ("blend", "spline")
+DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
 
 
 @dataclass(frozen=True)
 class RetimeResult:
-    path: Path
+    path: Path | BlendedPath
     profile: Profile
     trajectory: Trajectory
     solve_time: float  # s, wall time from waypoints to samples
@@ -38,24 +43,30 @@ class Retimer:
     """Retimes paths of one robot under one set of limits (scaled per call)."""
 
     def __init__(self, limits: JointLimits, dynamics: RobotDynamics | None = None,
-                 refine_overshoot: bool = False, grid_points: int = MIN_GRID_POINTS):
+                 refine_overshoot: bool = False, grid_points: int = MIN_GRID_POINTS,
+                 path_interpolation: str = "blend",
+                 max_deviation: float = DEFAULT_MAX_DEVIATION):
         if dynamics is not None and tuple(dynamics.names) != tuple(limits.names):
             raise ValueError("limits and dynamics must name the same joints in the same order")
         self.limits = limits
         self.dynamics = dynamics
         self.refine_overshoot = refine_overshoot
         self.grid_points = grid_points
+        self.path_interpolation = path_interpolation
+        self.max_deviation = max_deviation
 
     def retime(self, waypoints: np.ndarray, *, velocity_scaling: float = 1.0,
                acceleration_scaling: float = 1.0, effort_scaling: float = 1.0,
                sample_period: float = 0.01, sd_start: float = 0.0, sd_end: float = 0.0,
-               efforts: bool = True) -> RetimeResult:
+               efforts: bool = True, path_interpolation: str | None = None,
+               max_deviation: float | None = None) -> RetimeResult:
         """Retime waypoints (N, n) in the limits' joint order.
 
         sample_period (s): > 0 gives uniform samples ending exactly at the duration; 0 gives one
         sample per distinct input waypoint. sd_start, sd_end: path velocity ds/dt (1/s) at the
         ends, s in [0, 1]. efforts: also predict the joint efforts at the samples (one RNEA
-        per sample). Raises RetimingError with a message naming the problem.
+        per sample). path_interpolation ('blend' or 'spline') and max_deviation (rad, > 0, for
+        'blend'): None takes the Retimer's own. Raises RetimingError naming the problem.
         """
         started = time.perf_counter()
         for name, value in (("sd_start", sd_start), ("sd_end", sd_end),
@@ -63,8 +74,7 @@ class Retimer:
             if not np.isfinite(value) or value < 0:
                 raise RetimingError(f"{name} must be a finite number >= 0, got {value}")
         limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling)
-        path = build_path(waypoints, list(limits.names), limits.position_lower,
-                          limits.position_upper, self.refine_overshoot)
+        path = self.build(waypoints, limits, path_interpolation, max_deviation)
         profile = self.solve(path, limits, sd_start, sd_end)
         if sample_period > 0:
             t = uniform_times(profile.duration, sample_period)
@@ -76,7 +86,23 @@ class Retimer:
             trajectory = replace(trajectory, effort=effort + limits.friction(trajectory.qd))
         return RetimeResult(path, profile, trajectory, time.perf_counter() - started)
 
-    def solve(self, path: Path, limits: JointLimits, sd_start: float = 0.0,
+    def build(self, waypoints: np.ndarray, limits: JointLimits,
+              path_interpolation: str | None = None,
+              max_deviation: float | None = None) -> Path | BlendedPath:
+        """The geometric path through waypoints (N, n), validated against the position limits."""
+        kind = self.path_interpolation if path_interpolation is None else path_interpolation
+        names = list(limits.names)
+        if kind == "spline":
+            return build_path(waypoints, names, limits.position_lower, limits.position_upper,
+                              self.refine_overshoot)
+        if kind == "blend":
+            deviation = self.max_deviation if max_deviation is None else max_deviation
+            return build_blended_path(waypoints, names, deviation, limits.position_lower,
+                                      limits.position_upper)
+        raise RetimingError(f"path_interpolation must be one of {', '.join(INTERPOLATIONS)}, "
+                            f"got {kind!r}")
+
+    def solve(self, path: Path | BlendedPath, limits: JointLimits, sd_start: float = 0.0,
               sd_end: float = 0.0) -> Profile:
         """The phase-plane profile of `path` under `limits` (already scaled)."""
         speed_dependent = np.isfinite(limits.effort) & (
@@ -90,7 +116,7 @@ class Retimer:
                      midpoint_rows=middle)
 
 
-def _where(path: Path, s: float) -> str:
+def _where(path: Path | BlendedPath, s: float) -> str:
     """'between waypoints 2 and 3' (the caller's indices) for a path position s."""
     k = int(np.clip(np.searchsorted(path.knots, s, side="right") - 1, 0, len(path.knots) - 2))
     given = path.source_index

@@ -1,0 +1,243 @@
+"""The blended path (path_interpolation 'blend'): its geometry checked independently of its
+formulas (distances to the polyline, finite differences of sampled positions), and retiming on
+it checked by the independent limit check on real robots, with degenerate waypoints."""
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from robots import load, random_waypoints
+from totp_ros.core.blend import MIN_SEGMENT, build_blended_path
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.errors import RetimingError
+from totp_ros.core.retimer import Retimer
+
+PANDA = load("panda", 0.8)
+UR5 = load("ur5", 0.5)
+
+
+def polyline_distance(points: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
+    """(K,) distance of each point (K, n) to the polyline through waypoints (M, n)."""
+    a, b = waypoints[:-1], waypoints[1:]
+    ab = b - a
+    length2 = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
+    rel = points[:, None, :] - a[None]
+    t = np.clip(np.sum(rel * ab[None], axis=2) / length2, 0.0, 1.0)
+    nearest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
+
+
+def sampled(path, count=20001):
+    s = np.union1d(np.linspace(0, 1, count), path.breakpoints())
+    return s, path.derivatives(s)[0]
+
+
+def corner_waypoints(rng, count, n=7, spread=1.0):
+    return rng.uniform(-spread, spread, (count, n))
+
+
+NAMES7 = [f"j{k}" for k in range(7)]
+
+
+@pytest.mark.parametrize("deviation", [0.1, 0.01])
+@pytest.mark.parametrize("seed", range(4))
+def test_samples_stay_within_max_deviation_and_straight_parts_lie_on_the_segments(seed,
+                                                                                   deviation):
+    waypoints = corner_waypoints(np.random.default_rng(seed), 6)
+    path = build_blended_path(waypoints, NAMES7, deviation)
+    s, q = sampled(path)
+    distance = polyline_distance(q, waypoints)
+    assert distance.max() <= deviation * 1.001
+    blends = path.blend_intervals
+    straight = ~np.any((s[:, None] > blends[:, 0]) & (s[:, None] < blends[:, 1]), axis=1)
+    assert straight.sum() > len(s) / 4
+    assert distance[straight].max() <= 1e-9
+    # no blend reaches past the middle of a segment (middles from the waypoints alone)
+    chord = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    middles = (np.cumsum(chord) - chord / 2) / chord.sum()
+    for k, (start, end) in enumerate(blends):
+        assert middles[k] - 1e-12 <= start and end <= middles[k + 1] + 1e-12
+    # the deviation at each corner, computed in closed form, is the sampled one
+    for k in range(1, len(waypoints) - 1):
+        nearest = np.linalg.norm(q - waypoints[k], axis=1).min()
+        assert nearest == pytest.approx(path.deviation[k], abs=1e-6)
+        assert nearest <= deviation * 1.001
+
+
+def test_corner_deviation_reaches_the_tolerance_where_the_segments_are_long():
+    waypoints = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])  # a right angle, long arms
+    path = build_blended_path(waypoints, ["a", "b"], 0.05)
+    q = sampled(path)[1]
+    assert np.linalg.norm(q - waypoints[1], axis=1).min() == pytest.approx(0.05, rel=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_second_derivative_is_continuous_across_every_junction(seed):
+    waypoints = corner_waypoints(np.random.default_rng(10 + seed), 5)
+    waypoints[3] = waypoints[2] + (waypoints[2] - waypoints[1]) * -0.5  # a reversal at 2
+    path = build_blended_path(waypoints, NAMES7, 0.1)
+    junctions = path.blend_intervals.ravel()
+    assert len(junctions) == 2 * 3
+    h = 1e-5 * np.diff(path.blend_intervals, axis=1).min()
+    scale = np.abs(path.derivatives(np.linspace(0, 1, 20001))[2]).max()
+    for s0 in np.concatenate([junctions, path.knots[1:-1]]):
+        side = s0 + h * np.arange(-3, 4)
+        q = path.derivatives(side)[0]
+        left = (q[3] - 2 * q[2] + q[1]) / h ** 2  # one-sided second differences
+        right = (q[5] - 2 * q[4] + q[3]) / h ** 2
+        assert np.abs(left - right).max() <= 1e-3 * scale, s0
+
+
+def test_derivatives_are_those_of_the_positions():
+    waypoints = corner_waypoints(np.random.default_rng(3), 7)
+    waypoints[4] = waypoints[3] - 0.3 * (waypoints[3] - waypoints[2])  # a reversal at 3
+    path = build_blended_path(waypoints, NAMES7, 0.1)
+    s = np.linspace(0.001, 0.999, 5001)
+    # central differences: error h^2 / 6 |q'''| (~1e-9 here) plus rounding 1e-16 / h
+    h = 1e-6
+    q, dq, ddq = path.derivatives(s)
+    plus, minus = path.derivatives(s + h)[0], path.derivatives(s - h)[0]
+    assert np.abs((plus - minus) / (2 * h) - dq).max() <= 1e-6 * np.abs(dq).max()
+    h = 1e-5
+    plus, minus = path.derivatives(s + h)[0], path.derivatives(s - h)[0]
+    assert np.abs((plus - 2 * q + minus) / h ** 2 - ddq).max() <= 1e-3 * np.abs(ddq).max()
+    dq_plus, dq_minus = path.derivatives(s + h)[1], path.derivatives(s - h)[1]
+    jerk = path.spline(s, 3)
+    assert np.abs((dq_plus - dq_minus) / (2 * h) - ddq).max() <= 1e-5 * np.abs(ddq).max()
+    ddq_diff = (path.derivatives(s + h)[2] - path.derivatives(s - h)[2]) / (2 * h)
+    assert np.abs(ddq_diff - jerk).max() <= 1e-3 * np.abs(jerk).max()
+    breaks, bound = path.third_derivative_bounds()
+    fine = np.linspace(0, 1, 200001)
+    piece = np.clip(np.searchsorted(breaks, fine, side="right") - 1, 0, len(bound) - 1)
+    assert np.all(np.abs(path.spline(fine, 3)).max(axis=1) <= bound[piece] * (1 + 1e-9))
+
+
+def test_collinear_waypoints_get_no_blend_and_are_passed_exactly():
+    a, b = np.zeros(7), np.linspace(0.1, 0.7, 7)
+    waypoints = np.array([a, a + 0.3 * b, a + 0.5 * b, a + b])
+    path = build_blended_path(waypoints, NAMES7, 0.1)
+    assert len(path.blend_intervals) == 0
+    q = path.derivatives(path.knots)[0]
+    assert np.abs(q - waypoints).max() <= 1e-12
+
+
+def test_duplicates_and_near_duplicates_are_dropped():
+    rng = np.random.default_rng(4)
+    base = corner_waypoints(rng, 4)
+    noisy = np.array([base[0], base[0], base[1], base[1] + 1e-4, base[2],
+                      base[2] + 0.3 * MIN_SEGMENT, base[3] - 1e-5, base[3]])
+    path = build_blended_path(noisy, NAMES7, 0.1)
+    assert list(path.source_index) == [0, 2, 4, 7]
+    assert np.array_equal(path.waypoints[-1], base[3])  # the end is the given end
+    with pytest.raises(RetimingError, match="no motion"):
+        build_blended_path(np.array([base[0], base[0] + 1e-4, base[0]]), NAMES7, 0.1)
+    with pytest.raises(RetimingError, match="max_deviation"):
+        build_blended_path(base, NAMES7, 0.0)
+
+
+@pytest.mark.parametrize("twist", [0.0, 1e-9])
+def test_a_reversal_stops_at_the_turn_point(twist):
+    dynamics, limits = PANDA
+    start = (limits.position_lower + limits.position_upper) / 2
+    turn = start + np.linspace(0.4, -0.3, 7)
+    back = start + 0.5 * (start - turn) * -1
+    back = turn + (turn - start) * -0.6 + twist * np.arange(7)
+    waypoints = np.array([start, turn, back])
+    retimer = Retimer(limits, dynamics)
+    result = retimer.retime(waypoints, sample_period=0.0)
+    # one point per waypoint; the middle one at the turn, standing still
+    assert np.abs(result.trajectory.q[1] - turn).max() <= 1e-9
+    assert np.abs(result.trajectory.qd[1]).max() <= 1e-9
+    fine = retimer.retime(waypoints, sample_period=1e-3).trajectory
+    report = check_trajectory(fine.t, fine.q, fine.qd, fine.qdd, limits, dynamics)
+    assert report.worst <= 1.001 and not report.position_violation
+    # the turn is where the motion reverses: the robot passes it at rest
+    k = np.argmin(np.linalg.norm(fine.q - turn, axis=1))
+    assert np.linalg.norm(fine.q[k] - turn) <= 1e-3
+    assert np.linalg.norm(fine.qd[k]) <= 0.05 * np.abs(fine.qd).max()
+
+
+def test_corners_at_the_position_limits_stay_inside():
+    dynamics, limits = UR5
+    lo, hi = limits.position_lower, limits.position_upper
+    middle = (lo + hi) / 2
+    at_limit = middle.copy()
+    at_limit[[1, 2]] = hi[[1, 2]]
+    waypoints = np.array([middle - 0.5, at_limit, middle + np.r_[0.3, -0.4, -0.6, 0, 0, 0]])
+    waypoints[1] = np.clip(waypoints[1], lo, hi)
+    retimer = Retimer(limits, dynamics)
+    result = retimer.retime(waypoints, sample_period=1e-3, max_deviation=0.5)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert not report.position_violation and report.worst <= 1.001
+
+
+# ----------------------------------------------------------------------------------------------
+# Property test: degenerate waypoint sequences on both robots
+
+
+@st.composite
+def awkward_waypoints(draw, limits):
+    """2 to 50 waypoints mixing random corners with reversals, collinear runs, duplicates,
+    near-duplicates and corners on the position limits."""
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    count = draw(st.integers(2, 50))
+    points = [random_waypoints(limits, 1, rng, spread=0.8)[0]]
+    lo, hi = limits.position_lower, limits.position_upper
+    while len(points) < count:
+        move = draw(st.sampled_from(["corner", "reverse", "collinear", "duplicate", "near",
+                                     "limit"]))
+        last = points[-1]
+        if move == "corner":
+            points.append(random_waypoints(limits, 1, rng, spread=0.8)[0])
+        elif move == "reverse" and len(points) >= 2:
+            points.append(last - rng.uniform(0.2, 1.5) * (last - points[-2]))
+        elif move == "collinear" and len(points) >= 2:
+            points.append(last + rng.uniform(0.2, 1.0) * (last - points[-2]))
+        elif move == "duplicate":
+            points.append(last.copy())
+        elif move == "near":
+            points.append(last + rng.normal(0, 1e-4, len(last)))
+        else:
+            target = random_waypoints(limits, 1, rng, spread=0.8)[0]
+            j = rng.integers(len(last))
+            target[j] = hi[j] if rng.random() < 0.5 else lo[j]
+            points.append(target)
+        points[-1] = np.clip(points[-1], lo, hi)
+    return np.array(points)
+
+
+def assert_blended_retiming_holds(robot, waypoints, deviation):
+    dynamics, limits = robot
+    retimer = Retimer(limits, dynamics)
+    try:
+        result = retimer.retime(waypoints, sample_period=1e-3, max_deviation=deviation)
+    except RetimingError as error:
+        # the one refusal a random path may earn: no motion at all
+        assert "no motion" in str(error)
+        return
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= 1.001, report.violations()
+    assert not report.position_violation
+    assert polyline_distance(tr.q, waypoints).max() <= deviation * 1.001
+    assert np.abs(tr.q[-1] - waypoints[-1]).max() <= 1e-9
+    assert np.abs(tr.q[0] - waypoints[0]).max() <= 1e-9
+
+
+# no shrinking: a failing example is printed as drawn (shrinking these took minutes)
+SLOW = settings(max_examples=12, deadline=None, derandomize=True,
+                phases=[Phase.explicit, Phase.reuse, Phase.generate],
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+@SLOW
+@given(data=st.data(), deviation=st.sampled_from([0.1, 0.01]))
+def test_property_panda(data, deviation):
+    assert_blended_retiming_holds(PANDA, data.draw(awkward_waypoints(PANDA[1])), deviation)
+
+
+@SLOW
+@given(data=st.data(), deviation=st.sampled_from([0.1, 0.01]))
+def test_property_ur5(data, deviation):
+    assert_blended_retiming_holds(UR5, data.draw(awkward_waypoints(UR5[1])), deviation)

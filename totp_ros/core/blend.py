@@ -1,0 +1,310 @@
+"""The blended path: straight segments between the waypoints, each corner cut by a C2 blend.
+
+A planner collision-checks the straight segments between its waypoints; this path follows them
+and leaves them only within `max_deviation` of each corner (the joint-space distance from the
+corner waypoint to the path, as MoveIt's TOTG measures it).
+
+The blend curve. At a corner P, with unit directions u1 in and u2 out, the blend runs from
+A = P - d u1 to B = P + d u2 and its tangent turns from u1 to u2 as a convex combination:
+
+    dp/dsigma = (1 - w(tau)) u1 + w(tau) u2,   tau = (sigma - sigma_A) / 2d in [0, 1],
+
+with w the quintic smoothstep 10 tau^3 - 15 tau^4 + 6 tau^5 (p is a polynomial of degree 6).
+Why this curve:
+- it is curvature-continuous and more: w' and w'' vanish at both ends, so p'' and p''' are
+  zero where the blend meets the straight lines (C3 junctions), and the phase-plane bounds,
+  which depend on p' and p'', have no jumps from the geometry. A circular arc (TOTG) jumps in
+  curvature there; TOTG's output exceeds its acceleration limits by 5 % to 46 % at the
+  junctions (issue 11).
+- everything is closed form: positions, three derivatives and the deviation from the corner,
+  (5/16) d sin(theta/2) at the blend's middle (theta the turn angle), with no quadrature, which
+  a clothoid pair (Fresnel integrals) would need;
+- it lies in the box spanned by A, P and B joint by joint: each joint's velocity changes sign
+  at most once in the blend (a convex combination of two numbers), so a joint that reverses
+  at the corner peaks short of P, and one that does not stays between A and B. A blend cannot
+  leave position limits that hold the waypoints; `_within_limits` still checks each blend in
+  closed form and shrinks it if rounding says otherwise.
+- near a reversal (theta -> 180 degrees) the tangent passes near zero in the middle: the path
+  slows almost to a stop there, as the physics of a sharp turn demands, while p'' stays
+  bounded (|p''| <= 1.875 |u2 - u1| / 2d). A clothoid of bounded curvature cannot turn by 180
+  degrees within the segments at all.
+The parameter sigma is arc length on the straight parts and on each blend runs over 2d, the
+length of polyline the blend replaces; the blend's own speed |dp/dsigma| is between
+cos(theta/2) and 1. The path's s is sigma over the polyline length, so that the knots (the s
+of each kept waypoint) are the same chord-length knots as the spline's.
+
+A reversal (u2 = -u1 within REVERSAL_TOLERANCE) is not blended: the path runs to the turn
+waypoint and back, its speed falling smoothly to zero there, P + d r(z) v with z in [-1, 1],
+v = -u1 before and u2 after, r(z) = 15/8 z^2 - 5/4 z^4 + 3/8 z^6 (r(0) = r'(0) = 0,
+r(+-1) = 1, r'(+-1) = +-1, r''(+-1) = 0: C2 junctions).
+
+Where the knots are: the s of the path point that represents each kept waypoint, the point of
+the path closest to it: the blend's middle (the curve is symmetric about the corner's
+bisector), the turn point of a reversal, the waypoint itself at the ends and where the path is
+straight.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import RetimingError
+from .path import MERGE_TOLERANCE, validated_waypoints
+
+# Waypoints closer than this (joint-space distance, rad) to the previous kept one are dropped,
+# as MoveIt's TOTG drops them: a segment this short would force a blend far tighter than any
+# deviation tolerance asks for (1e-4 rad apart cost the spline 11 % to 40 % of the duration).
+MIN_SEGMENT = 1e-3
+# |u2 - u1| below this is a straight line through the waypoint (no blend): unit directions of
+# segments >= MIN_SEGMENT long carry rounding of ~1e-13, and a 1e-9 rad kink changes a joint
+# velocity by 1e-9 of itself, far below any limit's resolution.
+COLLINEAR_TOLERANCE = 1e-9
+# |u2 + u1| below this is a reversal: the path stops at the waypoint. Within it the turn's two
+# halves meet at the turn point with second derivatives that differ by <= 1e-6 of their size.
+REVERSAL_TOLERANCE = 1e-6
+# Halvings of a blend that `_within_limits` refuses, before the corner is left sharp (a corner
+# with no blend at all, d = 0, stays within limits that hold the waypoints).
+MAX_SHRINK_ROUNDS = 60
+
+# w(tau) = 10 t^3 - 15 t^4 + 6 t^5 and W = integral of w: W(1/2) = 5/64
+_W_HALF = 5.0 / 64.0
+# max |w''(tau)| on [0, 1], at tau = (3 - sqrt 3) / 6: 10 / sqrt(3)
+_W2_MAX = 10.0 / np.sqrt(3.0)
+# max |r'''(z)| on [-1, 1], at z = +-1
+_R3_MAX = 15.0
+
+CORNER, TURN = 1, 2  # kinds of corner treatment (0: none)
+
+
+@dataclass(frozen=True)
+class BlendedPath:
+    """theta(s), s in [0, 1], positions in rad (or m); see the module docstring.
+
+    Corner arrays are (M,), one entry per kept waypoint (the ends have none: kind 0, d 0).
+    """
+
+    knots: np.ndarray  # (M,) s of the path point representing each kept waypoint
+    waypoints: np.ndarray  # (M, n) the kept waypoints
+    source_index: np.ndarray  # (M,) caller's index of each kept waypoint
+    directions: np.ndarray  # (M-1, n) unit direction of each segment
+    half_length: np.ndarray  # (M,) d of each corner (sigma units = rad), 0: no blend
+    kind: np.ndarray  # (M,) 0 straight, CORNER blended, TURN reversal
+    length: float  # polyline length (rad): s = sigma / length
+    max_deviation: float  # the tolerance the blends were built for (rad)
+
+    @property
+    def dof(self) -> int:
+        return self.waypoints.shape[1]
+
+    @property
+    def deviation(self) -> np.ndarray:
+        """(M,) distance (rad) from each kept waypoint to the path, in closed form."""
+        turn = np.zeros(len(self.knots))
+        turn[1:-1] = np.linalg.norm(self.directions[1:] - self.directions[:-1], axis=1)
+        return np.where(self.kind == CORNER, 2 * _W_HALF * self.half_length * turn, 0.0)
+
+    @property
+    def blend_intervals(self) -> np.ndarray:
+        """(B, 2) s from and to of each blend and reversal (for the picture)."""
+        k = np.flatnonzero(self.half_length > 0)
+        half = self.half_length[k] / self.length
+        return np.stack([self.knots[k] - half, self.knots[k] + half], axis=1)
+
+    def breakpoints(self) -> np.ndarray:
+        """s (P+1,) of the pieces: knots, both ends of every blend, and a point d beyond each
+        end on the straight part (within the segment's half), so that the piece beside a blend
+        is no longer than the blend's half: the solver grid spreads each piece's density into
+        its neighbours (grid.py), and a whole straight segment should not get a blend's."""
+        k = np.flatnonzero(self.half_length > 0)
+        d = self.half_length[k] / self.length
+        middles = (self.knots[1:] + self.knots[:-1]) / 2
+        margin = np.concatenate([np.maximum(self.knots[k] - 2 * d, middles[k - 1]),
+                                 np.minimum(self.knots[k] + 2 * d, middles[k])])
+        return np.union1d(np.union1d(self.knots, self.blend_intervals.ravel()), margin)
+
+    def third_derivative_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Breakpoints (P+1,) and max_j |theta_j'''| (rad per unit s^3) on each piece (P,)."""
+        s = self.breakpoints()
+        middle = (s[:-1] + s[1:]) / 2
+        k = self._nearest_knot(middle)
+        d = np.where(self.half_length[k] > 0, self.half_length[k], 1.0)
+        inside = np.abs(middle - self.knots[k]) * self.length < self.half_length[k]
+        turn = self.kind[k] == TURN
+        before = middle < self.knots[k]
+        # the turn's direction on each half; a corner's |u2 - u1|
+        index = np.clip(np.where(before, k - 1, k), 0, len(self.directions) - 1)
+        v = np.abs(self.directions[index]).max(axis=1)
+        change = np.abs(self.directions[np.clip(k, 1, len(self.directions) - 1)]
+                        - self.directions[np.clip(k - 1, 0, len(self.directions) - 1)]).max(axis=1)
+        bound = np.where(turn, _R3_MAX * v / d ** 2, _W2_MAX * change / (4 * d ** 2))
+        return s, np.where(inside, bound * self.length ** 3, 0.0)
+
+    def spline(self, s: np.ndarray, nu: int = 0) -> np.ndarray:
+        """theta (nu = 0) or its nu-th derivative in s (nu <= 3) at s (K,), (K, n)."""
+        return self._evaluate(np.atleast_1d(np.asarray(s, dtype=float)))[nu]
+
+    def derivatives(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """theta, theta', theta'' at s (K,), each (K, n)."""
+        return self._evaluate(np.asarray(s, dtype=float))[:3]
+
+    def _nearest_knot(self, s: np.ndarray) -> np.ndarray:
+        k = np.clip(np.searchsorted(self.knots, s), 1, len(self.knots) - 1)
+        return np.where(np.abs(s - self.knots[k - 1]) <= np.abs(self.knots[k] - s), k - 1, k)
+
+    def _evaluate(self, s: np.ndarray) -> list[np.ndarray]:
+        """[theta, theta', theta'', theta'''] at s (K,), each (K, n), in s units."""
+        sigma = np.clip(s, 0.0, 1.0) * self.length
+        k = self._nearest_knot(np.clip(s, 0.0, 1.0))
+        offset = sigma - self.knots[k] * self.length  # signed, from the nearest waypoint
+        d = self.half_length[k]
+        segment = np.clip(np.where(offset < 0, k - 1, k), 0, len(self.directions) - 1)
+        u = self.directions[segment]
+        out = [self.waypoints[k] + offset[:, None] * u, u, np.zeros_like(u), np.zeros_like(u)]
+        corner = (self.kind[k] == CORNER) & (np.abs(offset) < d)
+        if corner.any():
+            self._corner(out, corner, k[corner], offset[corner], d[corner])
+        turn = (self.kind[k] == TURN) & (np.abs(offset) < d)
+        if turn.any():
+            self._turn(out, turn, k[turn], offset[turn], d[turn])
+        scale = self.length ** np.arange(4)
+        return [value * factor for value, factor in zip(out, scale)]
+
+    def _corner(self, out, where, k, offset, d) -> None:
+        u1, u2 = self.directions[k - 1], self.directions[k]
+        tau = ((offset + d) / (2 * d))[:, None]
+        w = tau ** 3 * (10 + tau * (-15 + 6 * tau))
+        W = tau ** 4 * (2.5 + tau * (-3 + tau))
+        w1 = 30 * tau ** 2 * (1 - tau) ** 2
+        w2 = 60 * tau * (1 - tau) * (1 - 2 * tau)
+        two_d = (2 * d)[:, None]
+        out[0][where] = self.waypoints[k] - d[:, None] * u1 + two_d * ((tau - W) * u1 + W * u2)
+        out[1][where] = (1 - w) * u1 + w * u2
+        out[2][where] = w1 / two_d * (u2 - u1)
+        out[3][where] = w2 / two_d ** 2 * (u2 - u1)
+
+    def _turn(self, out, where, k, offset, d) -> None:
+        z = (offset / d)[:, None]
+        v = np.where(z < 0, -self.directions[k - 1], self.directions[k])  # away from the turn
+        y = z * z
+        r = y * (1.875 + y * (-1.25 + 0.375 * y))
+        r1 = z * (3.75 + y * (-5 + 2.25 * y))
+        r2 = 3.75 + y * (-15 + 11.25 * y)
+        r3 = z * (-30 + 45 * y)
+        dd = d[:, None]
+        out[0][where] = self.waypoints[k] + dd * r * v
+        out[1][where] = r1 * v
+        out[2][where] = r2 * v / dd
+        out[3][where] = r3 * v / dd ** 2
+
+
+def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviation: float,
+                       position_lower: np.ndarray | None = None,
+                       position_upper: np.ndarray | None = None) -> BlendedPath:
+    """The blended path through `waypoints` (N, n) within `max_deviation` (rad, > 0).
+
+    Waypoints closer than MIN_SEGMENT to the previous kept one are dropped (the last waypoint is
+    kept, the one before it dropped instead). Raises RetimingError naming the waypoint and joint
+    for non-finite values, wrong lengths, waypoints outside the limits, and a path with no
+    motion.
+    """
+    if not np.isfinite(max_deviation) or max_deviation <= 0:
+        raise RetimingError(f"max_deviation must be a finite number > 0 rad, got {max_deviation}")
+    points = validated_waypoints(waypoints, joint_names, position_lower, position_upper)
+    source = _kept(points)
+    points = points[source]
+    if len(points) < 2:
+        raise RetimingError(
+            f"all {len(waypoints)} waypoints are equal within {MERGE_TOLERANCE:g} rad: "
+            "there is no motion to retime")
+    chords = np.diff(points, axis=0)
+    lengths = np.linalg.norm(chords, axis=1)
+    directions = chords / lengths[:, None]
+    sigma = np.concatenate(([0.0], np.cumsum(lengths)))
+    total = float(sigma[-1])
+    knots = sigma / total
+    knots[-1] = 1.0
+    kind = np.zeros(len(points), dtype=int)
+    half = np.zeros(len(points))
+    for k in range(1, len(points) - 1):
+        kind[k], half[k] = _corner_size(directions[k - 1], directions[k], lengths[k - 1],
+                                        lengths[k], max_deviation)
+    path = BlendedPath(knots, points, source, directions, half, kind, total, max_deviation)
+    return _within_limits(path, position_lower, position_upper)
+
+
+def _kept(points: np.ndarray) -> np.ndarray:
+    """Indices of the waypoints kept: each more than MIN_SEGMENT from the previous kept one;
+    the last is always kept (it replaces a kept one too close to it, but never the first)."""
+    keep = [0]
+    for k in range(1, len(points)):
+        if np.linalg.norm(points[k] - points[keep[-1]]) > MIN_SEGMENT:
+            keep.append(k)
+    last = len(points) - 1
+    if keep[-1] != last:
+        if len(keep) > 1:
+            keep[-1] = last
+        elif np.max(np.abs(points[last] - points[0])) > MERGE_TOLERANCE:
+            keep.append(last)  # a whole motion shorter than MIN_SEGMENT: a straight line
+    return np.array(keep)
+
+
+def _corner_size(u1: np.ndarray, u2: np.ndarray, before: float, after: float,
+                 max_deviation: float) -> tuple[int, float]:
+    """(kind, d) of the corner between unit directions u1 and u2 with segments of lengths
+    `before` and `after` (rad): the largest d with deviation (5/32) d |u2 - u1| <= max_deviation
+    that reaches at most the middle of either segment."""
+    change = float(np.linalg.norm(u2 - u1))
+    if change <= COLLINEAR_TOLERANCE:
+        return 0, 0.0
+    reach = 0.5 * min(before, after)
+    if np.linalg.norm(u2 + u1) <= REVERSAL_TOLERANCE:
+        # no deviation at all: the longest turn, whose parametrisation bends least (the time
+        # along the same geometric line does not depend on it)
+        return TURN, reach
+    return CORNER, min(reach, max_deviation / (2 * _W_HALF * change))
+
+
+def _within_limits(path: BlendedPath, lower, upper) -> BlendedPath:
+    """`path`, with each blend that leaves the position limits halved until it does not."""
+    if lower is None and upper is None:
+        return path
+    lo = np.full(path.dof, -np.inf) if lower is None else lower
+    hi = np.full(path.dof, np.inf) if upper is None else upper
+    half = path.half_length.copy()
+    for k in np.flatnonzero(path.kind == CORNER):
+        for _ in range(MAX_SHRINK_ROUNDS):
+            low, high = _corner_range(path.waypoints[k], path.directions[k - 1],
+                                      path.directions[k], half[k])
+            if np.all(low >= lo) and np.all(high <= hi):
+                break
+            half[k] /= 2
+        else:
+            half[k] = 0.0
+    kind = np.where((path.kind == CORNER) & (half == 0), 0, path.kind)
+    return BlendedPath(path.knots, path.waypoints, path.source_index, path.directions, half,
+                       kind, path.length, path.max_deviation)
+
+
+def _corner_range(p: np.ndarray, u1: np.ndarray, u2: np.ndarray,
+                  d: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint (n,), the least and greatest position on the corner blend at p, closed form:
+    the ends, and where the joint's velocity (1 - w) u1 + w u2 is zero (w = u1 / (u1 - u2))."""
+    a, b = p - d * u1, p + d * u2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w_stop = np.where(u1 * u2 < 0, u1 / (u1 - u2), np.nan)
+    tau = _smoothstep_inverse(np.nan_to_num(w_stop, nan=0.0))
+    W = tau ** 4 * (2.5 + tau * (-3 + tau))
+    stop = np.where(np.isfinite(w_stop), a + 2 * d * ((tau - W) * u1 + W * u2), a)
+    return np.minimum.reduce([a, b, stop]), np.maximum.reduce([a, b, stop])
+
+
+def _smoothstep_inverse(w: np.ndarray) -> np.ndarray:
+    """tau in [0, 1] with 10 tau^3 - 15 tau^4 + 6 tau^5 = w (increasing), by bisection to
+    float64 resolution (53 halvings)."""
+    lo, hi = np.zeros_like(w), np.ones_like(w)
+    for _ in range(53):
+        mid = (lo + hi) / 2
+        below = mid ** 3 * (10 + mid * (-15 + 6 * mid)) < w
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return (lo + hi) / 2
