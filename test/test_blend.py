@@ -6,7 +6,9 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
+from polyline import polyline_distance
 from robots import load, random_waypoints
+from toppra_reference import toppra_duration_through
 from totp_ros.core.blend import MIN_SEGMENT, build_blended_path
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
@@ -14,17 +16,6 @@ from totp_ros.core.retimer import Retimer
 
 PANDA = load("panda", 0.8)
 UR5 = load("ur5", 0.5)
-
-
-def polyline_distance(points: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
-    """(K,) distance of each point (K, n) to the polyline through waypoints (M, n)."""
-    a, b = waypoints[:-1], waypoints[1:]
-    ab = b - a
-    length2 = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
-    rel = points[:, None, :] - a[None]
-    t = np.clip(np.sum(rel * ab[None], axis=2) / length2, 0.0, 1.0)
-    nearest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
 
 
 def sampled(path, count=20001):
@@ -241,3 +232,50 @@ def test_property_panda(data, deviation):
 @given(data=st.data(), deviation=st.sampled_from([0.1, 0.01]))
 def test_property_ur5(data, deviation):
     assert_blended_retiming_holds(UR5, data.draw(awkward_waypoints(UR5[1])), deviation)
+
+
+# ----------------------------------------------------------------------------------------------
+# Against toppra on the same geometry, densely sampled into toppra's own spline
+
+
+@pytest.mark.parametrize("robot,deviation", [("panda", 0.1), ("panda", 0.01), ("ur5", 0.1),
+                                             ("ur5", 0.01)])
+def test_duration_matches_toppra_on_the_blended_geometry(robot, deviation):
+    dynamics, limits = PANDA if robot == "panda" else UR5
+    waypoints = random_waypoints(limits, 5, np.random.default_rng(7), spread=0.5)
+    # both solvers on grids fine enough that their discretisation errors are < 0.05 %
+    # (measured: ours at the default grid is 0.04 % to 0.1 % above toppra on 8000 points)
+    ours = Retimer(limits, dynamics, grid_points=1600).retime(
+        waypoints, max_deviation=deviation)
+    s = np.union1d(np.linspace(0, 1, 6001), ours.path.breakpoints())
+    reference, _ = toppra_duration_through(s, ours.path.derivatives(s)[0], limits, dynamics,
+                                           gridpoints=8000)
+    assert reference is not None
+    assert ours.duration == pytest.approx(reference, rel=1e-3)
+
+
+@pytest.mark.parametrize("twist", [0.0, 1e-9])
+def test_a_reversal_takes_two_rest_to_rest_lines_closed_form(twist):
+    """Out and back along one line under velocity and acceleration limits: the motion must
+    stop at the turn, so it takes two rest-to-rest motions, each bang-coast-bang along the line
+    with speed V = min v_j / |u_j| and acceleration A = min a_j / |u_j|. (toppra is no
+    reference here: on the sampled turn it comes out 9 % slower, its own output 2.5 times over
+    the limits at 1 kHz.)"""
+    _, limits = PANDA
+    u = np.linspace(1.0, -0.6, 7)
+    u /= np.linalg.norm(u)
+    start = (limits.position_lower + limits.position_upper) / 2
+    out, back = 0.9, 0.4  # rad along the line: a trapezoid out, a triangle back
+    turn = start + out * u
+    waypoints = np.array([start, turn, turn - back * u + twist * np.arange(7)])
+    result = Retimer(limits, None).retime(waypoints, sample_period=1e-3)
+    V = np.min(limits.velocity / np.abs(u))
+    A = np.min(np.minimum(limits.acceleration, limits.deceleration) / np.abs(u))
+
+    def line(length):
+        return length / V + V / A if length >= V * V / A else 2 * np.sqrt(length / A)
+    assert out >= V * V / A > back  # one of each kind
+    assert result.duration == pytest.approx(line(out) + line(back), rel=1e-3)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, None)
+    assert report.worst <= 1.001 and not report.position_violation

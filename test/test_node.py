@@ -16,6 +16,7 @@ import yaml
 from node_helpers import (JOINTS, REPO, TOLERANCE, Output, arrays,
                           assert_controller_ready, node_args, panda_parameters,
                           params_for_any_node, path_message, random_path, readme_params)
+from polyline import polyline_distance
 from robots import URDF
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -180,6 +181,38 @@ def test_scaling_factor_changed_at_run_time(panda, client, limits):
     assert client.retime(path).duration == pytest.approx(before, rel=1e-9)
 
 
+def test_path_interpolation_and_max_deviation_parameters_and_request_fields(panda, client,
+                                                                            limits):
+    waypoints = random_path(limits, 21)
+    path = path_message(waypoints)
+    answers = {"blend": client.retime(path), "spline": client.retime(
+        path, path_interpolation="spline"), "tight": client.retime(path, max_deviation=0.01)}
+    deviation = {}
+    for name, answer in answers.items():
+        assert answer.success, answer.message
+        assert_controller_ready(answer.trajectory, JOINTS, answer.duration, waypoints)
+        assert client.check(answer.trajectory).feasible
+        deviation[name] = polyline_distance(arrays(answer.trajectory)[1], waypoints).max()
+    # the default is blend within 0.1 rad; the spline through these sparse waypoints bulges
+    assert deviation["blend"] <= 0.1 * 1.001 and deviation["tight"] <= 0.01 * 1.001
+    assert deviation["spline"] > 0.1
+    try:
+        results = client.set_parameters(path_interpolation="spline", max_deviation=0.01)
+        assert all(result.successful for result in results)
+        assert client.retime(path).duration == pytest.approx(answers["spline"].duration,
+                                                             rel=1e-9)
+        blended = client.retime(path, path_interpolation="blend")  # the request wins
+        assert blended.duration == pytest.approx(answers["tight"].duration, rel=1e-9)
+        for name, bad in (("path_interpolation", "circle"), ("max_deviation", 0.0),
+                          ("max_deviation", -1.0)):
+            [result] = client.set_parameters(**{name: bad})
+            assert not result.successful and name in result.reason
+    finally:
+        results = client.set_parameters(path_interpolation="blend", max_deviation=0.1)
+        assert all(result.successful for result in results)
+    assert client.retime(path).duration == pytest.approx(answers["blend"].duration, rel=1e-9)
+
+
 # -- refusals ---------------------------------------------------------------------------------
 
 def _good(limits):
@@ -215,6 +248,9 @@ MALFORMED = {
     "negative sample period": (path_message, {"sample_period": -0.01}, ["sample_period", ">= 0"]),
     "nan path velocity": (path_message, {"start_path_velocity": float("nan")},
                           ["start_path_velocity"]),
+    "unknown path_interpolation": (path_message, {"path_interpolation": "circle"},
+                                   ["path_interpolation", "blend, spline", "circle"]),
+    "negative max_deviation": (path_message, {"max_deviation": -0.1}, ["max_deviation", "> 0"]),
 }
 
 

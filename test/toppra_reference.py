@@ -17,12 +17,19 @@ logging.getLogger("toppra").setLevel(logging.ERROR)
 
 def toppra_duration(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
                     gridpoints: int = 1500):
-    """Duration (s) and the toppra trajectory on a fine uniform grid, interpolation scheme.
+    """Duration (s) and the toppra trajectory on a fine uniform grid, interpolation scheme,
+    on toppra's own spline through the path's knots and waypoints (the spline path's own)."""
+    return toppra_duration_through(path.knots, path.waypoints, limits, dynamics, gridpoints)
+
+
+def toppra_duration_through(s: np.ndarray, points: np.ndarray, limits: JointLimits,
+                            dynamics: RobotDynamics | None, gridpoints: int = 1500):
+    """toppra on its SplineInterpolator through points (K, n) at s (K,) in [0, 1].
 
     The interpolation scheme with ParametrizeConstAccel stays within the limits between grid
     points (solver-notes.md), so its duration approaches the true optimum from above.
     """
-    spline = toppra.SplineInterpolator(path.knots, path.waypoints)
+    spline = toppra.SplineInterpolator(s, points)
     constraints = [tc.JointVelocityConstraint(np.c_[-limits.velocity, limits.velocity]),
                    tc.JointAccelerationConstraint(np.c_[-limits.acceleration,
                                                         limits.acceleration])]
