@@ -17,14 +17,21 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from problems import one_joint_retimer, planner_path, robot_retimer  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from polyline import polyline_distance  # noqa: E402
+from problems import (CONFIG, circular_blend_geometry, one_joint_retimer, planner_path,  # noqa: E402
+                      robot_retimer, sparse_poses)
 from toppra_user import toppra_retime  # noqa: E402
 
+from totp_ros.config import load_retimer  # noqa: E402
 from totp_ros.core.check import check_trajectory  # noqa: E402
+from totp_ros.core.retimer import Retimer  # noqa: E402
 
 PERIOD = 0.01  # s, output sample period of both solvers (100 Hz)
 CHECK_PERIOD = 0.001  # s, the 1 kHz resampling at which both outputs are checked
 REPEATS = int(os.environ.get("BENCH_REPEATS", "15"))
+SPARSE_SEEDS = range(5)  # random pose sets per waypoint count
+TOTG_SPACING = 1e-3  # rad between the dense samples of TOTG's geometry
 
 
 def median_time(function, repeats: int = REPEATS) -> tuple[float, object]:
@@ -85,6 +92,48 @@ def comparison_table() -> list[str]:
     return lines
 
 
+def sparse_table() -> list[str]:
+    """Sparse random Panda poses (4, 6, 8), velocity and acceleration limits only (what TOTG
+    takes): blend at two tolerances against the spline through the same waypoints, and the
+    optimum on TOTG's geometry (circular blends at the same tolerance, densely sampled, solved
+    by us: an estimate of TOTG's duration, not TOTG's output, which exceeds the limits)."""
+    retimer = Retimer(load_retimer(CONFIG["panda"]).limits, None)
+    lines = ["| waypoints | max_deviation (rad) | blend duration (s) | blend solve (ms) | "
+             "worst limit ratio | worst deviation (rad) | optimum on TOTG's geometry (s) | "
+             "blend / TOTG geometry | spline duration (s) | spline deviation (rad) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    for count in (4, 6, 8):
+        poses = [sparse_poses(retimer.limits, count, seed) for seed in SPARSE_SEEDS]
+        spline = [_sparse_run(retimer, w, path_interpolation="spline") for w in poses]
+        for deviation in (0.1, 0.01):
+            blend = [_sparse_run(retimer, w, max_deviation=deviation) for w in poses]
+            totg = [retimer.retime(circular_blend_geometry(w, deviation, TOTG_SPACING),
+                                   path_interpolation="spline", efforts=False).duration
+                    for w in poses]
+            ratio = [b[0] / d for b, d in zip(blend, totg)]
+            median = lambda runs, k: statistics.median(r[k] for r in runs)  # noqa: E731
+            lines.append(
+                f"| {count} | {deviation} | {median(blend, 0):.4f} | "
+                f"{median(blend, 1) * 1e3:.1f} | {max(r[2] for r in blend):.4f} | "
+                f"{max(r[3] for r in blend):.4f} | {statistics.median(totg):.4f} | "
+                f"{min(ratio):.3f} to {max(ratio):.3f} | {median(spline, 0):.4f} | "
+                f"{max(r[3] for r in spline):.3f} |")
+            print(lines[-1], flush=True)
+    return lines
+
+
+def _sparse_run(retimer, waypoints, **shape) -> tuple[float, float, float, float]:
+    """(duration s, median solve time s, worst limit ratio at 1 kHz, worst distance of the
+    1 kHz samples from the polyline through the waypoints, rad)."""
+    elapsed, result = median_time(lambda: retimer.retime(
+        waypoints, sample_period=PERIOD, efforts=False, **shape), max(3, REPEATS // 3))
+    fine = retimer.retime(waypoints, sample_period=CHECK_PERIOD, efforts=False, **shape)
+    tr = fine.trajectory
+    return (result.duration, elapsed, worst_ratio(retimer, tr.t, tr.q, tr.qd, tr.qdd),
+            float(polyline_distance(tr.q, waypoints).max()))
+
+
 def peak_memory(function) -> float:
     """Peak memory (MB) that `function` allocates, traced (numpy's buffers included)."""
     tracemalloc.start()
@@ -127,8 +176,11 @@ def growth_table(output: Path) -> list[str]:
 
 def main() -> None:
     print(header())
-    print("\nSame problems, same geometric path, both sampled at 100 Hz:")
+    print("\nSame problems, same geometric path (the spline), both sampled at 100 Hz:")
     comparison_table()
+    print(f"\nSparse Panda poses, velocity and acceleration limits; medians (worst: maxima) "
+          f"over {len(SPARSE_SEEDS)} pose sets; limits and deviations at 1 kHz:")
+    sparse_table()
     print("\nGrowth with the waypoint count (Panda, planner-like path):")
     growth_table(Path(__file__).resolve().parent / "growth.png")
     print("\nwrote bench/growth.png")

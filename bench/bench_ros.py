@@ -60,7 +60,7 @@ def main() -> int:
 
                 def call():
                     response = client.retime(message, effort_scaling_factor=EFFORT_SCALE["panda"],
-                                             sample_period=PERIOD)
+                                             sample_period=PERIOD, path_interpolation="spline")
                     assert response.success, response.message
                 ours = summary(timed(call, CALLS))
     finally:
