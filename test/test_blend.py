@@ -279,3 +279,30 @@ def test_a_reversal_takes_two_rest_to_rest_lines_closed_form(twist):
     tr = result.trajectory
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, None)
     assert report.worst <= 1.001 and not report.position_violation
+
+
+def test_motor_lines_friction_and_moving_ends_on_a_blended_path():
+    """The speed-dependent effort rows and nonzero end velocities on blends, by the
+    independent check (efforts by RNEA plus friction, the motor line on the effort bound)."""
+    from dataclasses import replace
+    dynamics, limits = UR5
+    motor = replace(limits, no_load_velocity=limits.velocity * 1.6,
+                    viscous_friction=np.full(limits.dof, 2.0),
+                    coulomb_friction=np.full(limits.dof, 1.0))
+    waypoints = random_waypoints(limits, 6, np.random.default_rng(11), spread=0.5)
+    retimer = Retimer(motor, dynamics)
+    rest = retimer.retime(waypoints, sample_period=1e-3)
+    moving = retimer.retime(waypoints, sample_period=1e-3, sd_start=0.05, sd_end=0.05)
+    for result in (rest, moving):
+        tr = result.trajectory
+        report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, motor, dynamics)
+        assert report.worst <= 1.001, report.violations()
+        assert polyline_distance(tr.q, waypoints).max() <= 0.1 * 1.001
+    assert max(check_trajectory(rest.trajectory.t, rest.trajectory.q, rest.trajectory.qd,
+                                rest.trajectory.qdd, motor, dynamics).effort_ratio) >= 0.99
+    assert moving.duration < rest.duration
+    # the ends move along the first and last segments at ds/dt = 0.05
+    first, last = waypoints[1] - waypoints[0], waypoints[-1] - waypoints[-2]
+    length = np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum()
+    assert np.allclose(moving.trajectory.qd[0], 0.05 * length * first / np.linalg.norm(first))
+    assert np.allclose(moving.trajectory.qd[-1], 0.05 * length * last / np.linalg.norm(last))

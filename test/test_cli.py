@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import yaml
 
+from polyline import polyline_distance
 from totp_ros.cli import PathFileError, plot_parser, read_path_file, retime_parser
 
 REPO = Path(__file__).resolve().parents[1]
@@ -135,6 +136,23 @@ def test_retime_options_scaling_sample_period_format(tmp_path):
     assert document['duration'] > 1.3 * reported_durations(fast.stdout)['p.yaml']
 
 
+def test_retime_path_interpolation_and_max_deviation_options(tmp_path):
+    path = write_yaml_path(tmp_path / 'p.yaml')
+    durations, deviations = {}, {}
+    for name, options in (('blend', []), ('tight', ['--max-deviation', '0.01']),
+                          ('spline', ['--path-interpolation', 'spline'])):
+        done = run('totp_retime', '-p', PARAMS, path, '-f', 'yaml', '-o', tmp_path / name,
+                   '--sample-period', '0.001', *options)
+        assert done.returncode == 0, done.stderr
+        document, t, fields = read_timed_yaml(tmp_path / name / 'p.timed.yaml')
+        check_timed(t, fields['positions'], document['duration'], WAYPOINTS)
+        durations[name] = document['duration']
+        deviations[name] = polyline_distance(np.array(fields['positions']), WAYPOINTS).max()
+    assert deviations['blend'] <= 0.1 * 1.001 and deviations['tight'] <= 0.01 * 1.001
+    assert deviations['spline'] > 0.1  # the spline through these 4 waypoints bulges
+    assert durations['tight'] > durations['blend']  # tighter corners: slower
+
+
 def test_retime_bad_files_each_get_one_message_and_the_good_one_is_still_done(tmp_path):
     good = write_csv_path(tmp_path / 'good.csv')
     missing = tmp_path / 'missing_key.yaml'
@@ -170,6 +188,9 @@ def test_retime_bad_files_each_get_one_message_and_the_good_one_is_still_done(tm
     (['--sample-period', 'fast'], "argument --sample-period: not a number: 'fast'"),
     (['--format', 'xml'], "argument -f/--format: invalid choice: 'xml'"),
     (['--no-such-option'], 'unrecognized arguments: --no-such-option'),
+    (['--path-interpolation', 'circle'], "argument --path-interpolation: invalid choice: "
+                                         "'circle'"),
+    (['--max-deviation', '0'], 'argument --max-deviation: the value must be in (0.0, 10.0]'),
 ])
 def test_retime_bad_options_are_usage_errors(tmp_path, args, complaint):
     done = run('totp_retime', '-p', PARAMS, write_yaml_path(tmp_path / 'p.yaml'), *args)
@@ -243,6 +264,9 @@ def test_plot_with_options_and_errors(tmp_path):
                'Panda', '--effort-scaling', '0.5')
     assert done.returncode == 0, done.stderr
     assert png_size(out) == (750, 400)
+    for options in (['--path-interpolation', 'spline'], ['--max-deviation', '0.02']):
+        done = run('totp_plot', '-p', PARAMS, path, '-o', tmp_path / 'other.png', *options)
+        assert done.returncode == 0, done.stderr
 
     bad = tmp_path / 'bad.yaml'
     bad.write_text(f'joint_names: [{", ".join(JOINTS)}]\npoints:\n  - [0, 0, 0, -1, 0, 1, 0]\n'

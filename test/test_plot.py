@@ -52,3 +52,19 @@ def test_plot_result_draws_with_scaled_limits_and_refuses_the_wrong_ones(panda, 
     with pytest.raises(ValueError, match='not retimed under these limits'):
         plot_result(result, panda, tmp_path / 'q.png', 'panda')
     assert not (tmp_path / 'q.png').exists()
+
+
+def test_blends_are_shaded_where_the_path_runs_on_them(panda, tmp_path):
+    import matplotlib.colors
+    import matplotlib.image
+    from totp_ros.plot import BLEND_COLOUR
+    gold = np.array(matplotlib.colors.to_rgb(BLEND_COLOUR))
+    shade = 1 - 0.18 * (1 - gold)  # the blend's span, alpha 0.18, over the white axes
+    counts = {}
+    for kind in ('blend', 'spline'):
+        result = panda.retime(WAYPOINTS, path_interpolation=kind)
+        out = plot_result(result, panda, tmp_path / f'{kind}.png', 'panda', dpi=40)
+        pixels = matplotlib.image.imread(out)[..., :3]
+        counts[kind] = int(np.sum(np.all(np.abs(pixels - shade) < 0.01, axis=2)))
+        assert len(result.path.blend_intervals) == (2 if kind == 'blend' else 0)
+    assert counts['blend'] > 100 and counts['spline'] == 0
