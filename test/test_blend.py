@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from polyline import polyline_distance
 from robots import load, random_waypoints
 from toppra_reference import toppra_duration_through
-from totp_ros.core.blend import MIN_SEGMENT, build_blended_path
+from totp_ros.core.blend import MIN_SEGMENT, _corner_range, build_blended_path
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
@@ -146,6 +146,21 @@ def test_a_reversal_stops_at_the_turn_point(twist):
     k = np.argmin(np.linalg.norm(fine.q - turn, axis=1))
     assert np.linalg.norm(fine.q[k] - turn) <= 1e-3
     assert np.linalg.norm(fine.qd[k]) <= 0.05 * np.abs(fine.qd).max()
+
+
+def test_each_blend_stays_in_the_box_of_its_corner_and_segment_points():
+    """The closed-form per-joint range of a blend (the position-limit guard) against dense
+    samples, and the box argument of blend.py: within [min(A, P, B), max(A, P, B)]."""
+    waypoints = corner_waypoints(np.random.default_rng(8), 8)
+    path = build_blended_path(waypoints, NAMES7, 0.3)
+    for k, (start, end) in enumerate(path.blend_intervals, start=1):
+        q = path.derivatives(np.linspace(start, end, 20001))[0]
+        low, high = _corner_range(waypoints[k], path.directions[k - 1], path.directions[k],
+                                  path.half_length[k])
+        assert np.allclose(q.min(axis=0), low, atol=1e-9)
+        assert np.allclose(q.max(axis=0), high, atol=1e-9)
+        box = np.array([q[0], waypoints[k], q[-1]])
+        assert np.all(q >= box.min(axis=0) - 1e-12) and np.all(q <= box.max(axis=0) + 1e-12)
 
 
 def test_corners_at_the_position_limits_stay_inside():

@@ -63,8 +63,9 @@ COLLINEAR_TOLERANCE = 1e-9
 # |u2 + u1| below this is a reversal: the path stops at the waypoint. Within it the turn's two
 # halves meet at the turn point with second derivatives that differ by <= 1e-6 of their size.
 REVERSAL_TOLERANCE = 1e-6
-# Halvings of a blend that `_within_limits` refuses, before the corner is left sharp (a corner
-# with no blend at all, d = 0, stays within limits that hold the waypoints).
+# Halvings of a blend that `_within_limits` tries before refusing the corner: a blend lies in
+# the box of its corner's waypoint and two points on the segments (module docstring), so only
+# rounding can put it outside, and one halving cures that; 60 take d to 1e-18 of itself.
 MAX_SHRINK_ROUNDS = 60
 
 # w(tau) = 10 t^3 - 15 t^4 + 6 t^5 and W = integral of w: W(1/2) = 5/64
@@ -112,15 +113,16 @@ class BlendedPath:
         return np.stack([self.knots[k] - half, self.knots[k] + half], axis=1)
 
     def breakpoints(self) -> np.ndarray:
-        """s (P+1,) of the pieces: knots, both ends of every blend, and a point d beyond each
-        end on the straight part (within the segment's half), so that the piece beside a blend
-        is no longer than the blend's half: the solver grid spreads each piece's density into
-        its neighbours (grid.py), and a whole straight segment should not get a blend's."""
+        """s (P+1,) of the pieces: knots, both ends of every blend, and a point d/4 beyond each
+        end on the straight part (within the segment's half): the solver grid spreads each
+        piece's density into its neighbours (grid.py), and a whole straight segment should not
+        get a blend's. (A margin of d cost 30 % more grid points than d/4 on sparse Panda
+        paths, for durations within 5e-5 of each other and the same worst limit ratio.)"""
         k = np.flatnonzero(self.half_length > 0)
         d = self.half_length[k] / self.length
         middles = (self.knots[1:] + self.knots[:-1]) / 2
-        margin = np.concatenate([np.maximum(self.knots[k] - 2 * d, middles[k - 1]),
-                                 np.minimum(self.knots[k] + 2 * d, middles[k])])
+        margin = np.concatenate([np.maximum(self.knots[k] - 1.25 * d, middles[k - 1]),
+                                 np.minimum(self.knots[k] + 1.25 * d, middles[k])])
         return np.union1d(np.union1d(self.knots, self.blend_intervals.ravel()), margin)
 
     def third_derivative_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -230,7 +232,7 @@ def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviat
         kind[k], half[k] = _corner_size(directions[k - 1], directions[k], lengths[k - 1],
                                         lengths[k], max_deviation)
     path = BlendedPath(knots, points, source, directions, half, kind, total, max_deviation)
-    return _within_limits(path, position_lower, position_upper)
+    return _within_limits(path, joint_names, position_lower, position_upper)
 
 
 def _kept(points: np.ndarray) -> np.ndarray:
@@ -265,7 +267,7 @@ def _corner_size(u1: np.ndarray, u2: np.ndarray, before: float, after: float,
     return CORNER, min(reach, max_deviation / (2 * _W_HALF * change))
 
 
-def _within_limits(path: BlendedPath, lower, upper) -> BlendedPath:
+def _within_limits(path: BlendedPath, names: list[str], lower, upper) -> BlendedPath:
     """`path`, with each blend that leaves the position limits halved until it does not."""
     if lower is None and upper is None:
         return path
@@ -280,10 +282,13 @@ def _within_limits(path: BlendedPath, lower, upper) -> BlendedPath:
                 break
             half[k] /= 2
         else:
-            half[k] = 0.0
-    kind = np.where((path.kind == CORNER) & (half == 0), 0, path.kind)
+            j = int(np.argmax((low < lo) | (high > hi)))
+            raise RetimingError(
+                f"the corner blend at waypoint {path.source_index[k]} leaves the position "
+                f"limits of joint {names[j]} however small it is made: move the waypoint off "
+                "the limit")
     return BlendedPath(path.knots, path.waypoints, path.source_index, path.directions, half,
-                       kind, path.length, path.max_deviation)
+                       path.kind, path.length, path.max_deviation)
 
 
 def _corner_range(p: np.ndarray, u1: np.ndarray, u2: np.ndarray,
