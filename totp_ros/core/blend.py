@@ -217,8 +217,9 @@ def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviat
     points = points[source]
     if len(points) < 2:
         raise RetimingError(
-            f"all {len(waypoints)} waypoints are equal within {MERGE_TOLERANCE:g} rad: "
-            "there is no motion to retime")
+            f"there is no motion to retime: all {len(waypoints)} waypoints are within "
+            f"{MIN_SEGMENT:g} rad of the first, and the last is the first (within "
+            f"{MERGE_TOLERANCE:g} rad)")
     chords = np.diff(points, axis=0)
     lengths = np.linalg.norm(chords, axis=1)
     directions = chords / lengths[:, None]
@@ -226,11 +227,7 @@ def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviat
     total = float(sigma[-1])
     knots = sigma / total
     knots[-1] = 1.0
-    kind = np.zeros(len(points), dtype=int)
-    half = np.zeros(len(points))
-    for k in range(1, len(points) - 1):
-        kind[k], half[k] = _corner_size(directions[k - 1], directions[k], lengths[k - 1],
-                                        lengths[k], max_deviation)
+    kind, half = _corner_sizes(directions, lengths, max_deviation)
     path = BlendedPath(knots, points, source, directions, half, kind, total, max_deviation)
     return _within_limits(path, joint_names, position_lower, position_upper)
 
@@ -251,20 +248,23 @@ def _kept(points: np.ndarray) -> np.ndarray:
     return np.array(keep)
 
 
-def _corner_size(u1: np.ndarray, u2: np.ndarray, before: float, after: float,
-                 max_deviation: float) -> tuple[int, float]:
-    """(kind, d) of the corner between unit directions u1 and u2 with segments of lengths
-    `before` and `after` (rad): the largest d with deviation (5/32) d |u2 - u1| <= max_deviation
-    that reaches at most the middle of either segment."""
-    change = float(np.linalg.norm(u2 - u1))
-    if change <= COLLINEAR_TOLERANCE:
-        return 0, 0.0
-    reach = 0.5 * min(before, after)
-    if np.linalg.norm(u2 + u1) <= REVERSAL_TOLERANCE:
-        # no deviation at all: the longest turn, whose parametrisation bends least (the time
-        # along the same geometric line does not depend on it)
-        return TURN, reach
-    return CORNER, min(reach, max_deviation / (2 * _W_HALF * change))
+def _corner_sizes(directions: np.ndarray, lengths: np.ndarray,
+                  max_deviation: float) -> tuple[np.ndarray, np.ndarray]:
+    """(kind, d), each (M,), of every waypoint between segments of unit directions (M-1, n)
+    and lengths (M-1,) rad: at a corner the largest d with deviation (5/32) d |u2 - u1| <=
+    max_deviation that reaches at most the middle of either segment; none at the ends."""
+    u1, u2 = directions[:-1], directions[1:]
+    change = np.linalg.norm(u2 - u1, axis=1)
+    reach = 0.5 * np.minimum(lengths[:-1], lengths[1:])
+    turn = np.linalg.norm(u2 + u1, axis=1) <= REVERSAL_TOLERANCE
+    corner = (change > COLLINEAR_TOLERANCE) & ~turn
+    with np.errstate(divide="ignore"):
+        fits = max_deviation / (2 * _W_HALF * change)
+    inner_kind = np.where(turn, TURN, np.where(corner, CORNER, 0))
+    # a turn has no deviation at all: the longest, whose parametrisation bends least (the time
+    # along the same geometric line does not depend on it)
+    inner_half = np.where(turn, reach, np.where(corner, np.minimum(reach, fits), 0.0))
+    return np.r_[0, inner_kind, 0], np.r_[0.0, inner_half, 0.0]
 
 
 def _within_limits(path: BlendedPath, names: list[str], lower, upper) -> BlendedPath:
@@ -274,27 +274,30 @@ def _within_limits(path: BlendedPath, names: list[str], lower, upper) -> Blended
     lo = np.full(path.dof, -np.inf) if lower is None else lower
     hi = np.full(path.dof, np.inf) if upper is None else upper
     half = path.half_length.copy()
-    for k in np.flatnonzero(path.kind == CORNER):
-        for _ in range(MAX_SHRINK_ROUNDS):
-            low, high = _corner_range(path.waypoints[k], path.directions[k - 1],
-                                      path.directions[k], half[k])
-            if np.all(low >= lo) and np.all(high <= hi):
-                break
-            half[k] /= 2
-        else:
-            j = int(np.argmax((low < lo) | (high > hi)))
-            raise RetimingError(
-                f"the corner blend at waypoint {path.source_index[k]} leaves the position "
-                f"limits of joint {names[j]} however small it is made: move the waypoint off "
-                "the limit")
+    k = np.flatnonzero(path.kind == CORNER)
+    for _ in range(MAX_SHRINK_ROUNDS):
+        low, high = _corner_range(path.waypoints[k], path.directions[k - 1],
+                                  path.directions[k], half[k, None])
+        outside = np.any((low < lo) | (high > hi), axis=1)
+        if not outside.any():
+            break
+        k = k[outside]
+        half[k] /= 2
+    else:
+        j = int(np.argmax((low[outside][0] < lo) | (high[outside][0] > hi)))
+        raise RetimingError(
+            f"the corner blend at waypoint {path.source_index[k[0]]} leaves the position "
+            f"limits of joint {names[j]} however small it is made: move the waypoint off "
+            "the limit")
     return BlendedPath(path.knots, path.waypoints, path.source_index, path.directions, half,
                        path.kind, path.length, path.max_deviation)
 
 
 def _corner_range(p: np.ndarray, u1: np.ndarray, u2: np.ndarray,
-                  d: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per joint (n,), the least and greatest position on the corner blend at p, closed form:
-    the ends, and where the joint's velocity (1 - w) u1 + w u2 is zero (w = u1 / (u1 - u2))."""
+                  d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per corner and joint (C, n), the least and greatest position on the corner blends at
+    p (C, n) with half-lengths d (C, 1), in closed form: the ends, and where the joint's
+    velocity (1 - w) u1 + w u2 is zero (w = u1 / (u1 - u2))."""
     a, b = p - d * u1, p + d * u2
     with np.errstate(divide="ignore", invalid="ignore"):
         w_stop = np.where(u1 * u2 < 0, u1 / (u1 - u2), np.nan)
