@@ -103,6 +103,20 @@ def test_derivatives_are_those_of_the_positions():
     assert np.all(np.abs(path.spline(fine, 3)).max(axis=1) <= bound[piece] * (1 + 1e-9))
 
 
+def test_sample_period_zero_gives_the_path_point_closest_to_each_kept_waypoint():
+    dynamics, limits = PANDA
+    waypoints = random_waypoints(limits, 6, np.random.default_rng(12), spread=0.5)
+    waypoints = np.insert(waypoints, 3, waypoints[2] + 2e-4, axis=0)  # a near-duplicate
+    result = Retimer(limits, dynamics).retime(waypoints, sample_period=0.0)
+    q = result.trajectory.q
+    assert len(q) == 6  # one per kept waypoint
+    dense = sampled(result.path, 100001)[1]
+    kept = np.delete(waypoints, 3, axis=0)
+    for k in range(6):
+        closest = np.linalg.norm(dense - kept[k], axis=1).min()
+        assert np.linalg.norm(q[k] - kept[k]) == pytest.approx(closest, abs=1e-6)
+
+
 def test_collinear_waypoints_get_no_blend_and_are_passed_exactly():
     a, b = np.zeros(7), np.linspace(0.1, 0.7, 7)
     waypoints = np.array([a, a + 0.3 * b, a + 0.5 * b, a + b])
