@@ -281,6 +281,9 @@ def test_duration_matches_toppra_on_the_blended_geometry(robot, deviation):
                                            gridpoints=8000)
     assert reference is not None
     assert ours.duration == pytest.approx(reference, rel=1e-3)
+    # at the default grid ours errs on the slow side, by at most 0.1 % measured
+    default = Retimer(limits, dynamics).retime(waypoints, max_deviation=deviation).duration
+    assert reference * (1 - 1e-3) <= default <= reference * 1.0015
 
 
 @pytest.mark.parametrize("twist", [0.0, 1e-9])
