@@ -22,9 +22,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_ros  # noqa: E402
-from problems import one_joint_retimer, planner_path, random_poses, robot_retimer  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from polyline import polyline_distance  # noqa: E402
+from problems import (CONFIG, circular_blend_geometry, one_joint_retimer, planner_path,  # noqa: E402
+                      robot_retimer, sparse_poses)
 from toppra_user import toppra_retime  # noqa: E402
 
+from totp_ros.config import load_retimer  # noqa: E402
 from totp_ros.core.check import check_trajectory  # noqa: E402
 from totp_ros.core.retimer import Retimer  # noqa: E402
 
@@ -35,7 +39,8 @@ REPEATS = int(os.environ.get("BENCH_REPEATS", "15"))
 # limits only, on 4, 6 and 8 random poses: the range of its times (ms) in issue 12, measured on
 # this machine class. Constants from the issue, not measured here: `make bench` cannot run TOTG.
 TOTG_REFERENCE_MS = {4: (0.8, 1.3), 6: (1.9, 2.2), 8: (3.2, 4.1)}
-SPARSE_SEEDS = range(5)  # random paths per pose count
+SPARSE_SEEDS = range(5)  # random pose sets per waypoint count
+TOTG_SPACING = 1e-3  # rad between the dense samples of TOTG's geometry
 # Speed-dependent effort rows for the bench: each joint's torque-speed line reaches zero torque
 # at twice its velocity limit (so at full speed half the effort is left), and viscous friction
 # of 2 % of the effort limit per rad/s.
@@ -119,7 +124,7 @@ def comparison_table() -> tuple[list[str], dict]:
     return lines, figures
 
 
-def sparse_table() -> tuple[list[str], dict]:
+def totg_time_table() -> tuple[list[str], dict]:
     """Velocity and acceleration only (no dynamics) on 4, 6, 8 random poses, against TOTG's
     reference figures; ours is the median over SPARSE_SEEDS paths of each path's median."""
     panda = robot_retimer("panda")
@@ -129,7 +134,7 @@ def sparse_table() -> tuple[list[str], dict]:
     print("\n".join(lines), flush=True)
     figures = {}
     for count, (low, high) in TOTG_REFERENCE_MS.items():
-        times = [median_time(lambda: retimer.retime(random_poses(retimer.limits, count, seed),
+        times = [median_time(lambda: retimer.retime(sparse_poses(retimer.limits, count, seed),
                                                     sample_period=PERIOD, efforts=False))[0]
                  for seed in SPARSE_SEEDS]
         figures[count] = statistics.median(times) * 1e3
@@ -145,7 +150,8 @@ def with_motor_lines(retimer: Retimer) -> Retimer:
     motor = replace(limits, no_load_velocity=NO_LOAD_OVER_VELOCITY * limits.velocity,
                     viscous_friction=VISCOUS_PER_EFFORT * limits.effort)
     return Retimer(motor, retimer.dynamics, refine_overshoot=retimer.refine_overshoot,
-                   grid_points=retimer.grid_points)
+                   grid_points=retimer.grid_points,
+                   path_interpolation=retimer.path_interpolation)
 
 
 def speed_dependent_table() -> tuple[list[str], dict]:
@@ -165,6 +171,48 @@ def speed_dependent_table() -> tuple[list[str], dict]:
                      f"{with_['duration']:.4f} | {with_['worst']:.4f} |")
         print(lines[-1], flush=True)
     return lines, figures
+
+
+def blend_table() -> list[str]:
+    """Sparse random Panda poses (4, 6, 8), velocity and acceleration limits only (what TOTG
+    takes): blend at two tolerances against the spline through the same waypoints, and the
+    optimum on TOTG's geometry (circular blends at the same tolerance, densely sampled, solved
+    by us: an estimate of TOTG's duration, not TOTG's output, which exceeds the limits)."""
+    retimer = Retimer(load_retimer(CONFIG["panda"]).limits, None)
+    lines = ["| waypoints | max_deviation (rad) | blend duration (s) | blend solve (ms) | "
+             "worst limit ratio | worst deviation (rad) | optimum on TOTG's geometry (s) | "
+             "blend / TOTG geometry | spline duration (s) | spline deviation (rad) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    for count in (4, 6, 8):
+        poses = [sparse_poses(retimer.limits, count, seed) for seed in SPARSE_SEEDS]
+        spline = [_sparse_run(retimer, w, path_interpolation="spline") for w in poses]
+        for deviation in (0.1, 0.01):
+            blend = [_sparse_run(retimer, w, max_deviation=deviation) for w in poses]
+            totg = [retimer.retime(circular_blend_geometry(w, deviation, TOTG_SPACING),
+                                   path_interpolation="spline", efforts=False).duration
+                    for w in poses]
+            ratio = [b[0] / d for b, d in zip(blend, totg)]
+            median = lambda runs, k: statistics.median(r[k] for r in runs)  # noqa: E731
+            lines.append(
+                f"| {count} | {deviation} | {median(blend, 0):.4f} | "
+                f"{median(blend, 1) * 1e3:.1f} | {max(r[2] for r in blend):.4f} | "
+                f"{max(r[3] for r in blend):.4f} | {statistics.median(totg):.4f} | "
+                f"{min(ratio):.3f} to {max(ratio):.3f} | {median(spline, 0):.4f} | "
+                f"{max(r[3] for r in spline):.3f} |")
+            print(lines[-1], flush=True)
+    return lines
+
+
+def _sparse_run(retimer, waypoints, **shape) -> tuple[float, float, float, float]:
+    """(duration s, median solve time s, worst limit ratio at 1 kHz, worst distance of the
+    1 kHz samples from the polyline through the waypoints, rad)."""
+    elapsed, result = median_time(lambda: retimer.retime(
+        waypoints, sample_period=PERIOD, efforts=False, **shape), max(3, REPEATS // 3))
+    fine = retimer.retime(waypoints, sample_period=CHECK_PERIOD, efforts=False, **shape)
+    tr = fine.trajectory
+    return (result.duration, elapsed, worst_ratio(retimer, tr.t, tr.q, tr.qd, tr.qdd),
+            float(polyline_distance(tr.q, waypoints).max()))
 
 
 def peak_memory(function) -> float:
@@ -254,11 +302,15 @@ def targets(toppra: dict, sparse: dict, speed: dict, growth: dict, ros: dict) ->
 
 def main() -> None:
     print(header())
-    print("\nSame problems, same geometric path, both sampled at 100 Hz:")
+    print("\nSame problems, same geometric path (the spline), both sampled at 100 Hz:")
     _, toppra = comparison_table()
-    print("\nVelocity and acceleration only, sparse random poses (Panda), against MoveIt 2's "
-          "TOTG's reference figures:")
-    _, sparse = sparse_table()
+    print("\nVelocity and acceleration only, sparse random poses (Panda, blend at the default "
+          "max_deviation 0.1 as TOTG's default tolerance), against MoveIt 2's TOTG's reference "
+          "figures:")
+    _, sparse = totg_time_table()
+    print(f"\nSparse Panda poses, velocity and acceleration limits; medians (worst: maxima) "
+          f"over {len(SPARSE_SEEDS)} pose sets; limits and deviations at 1 kHz:")
+    blend_table()
     print(f"\nSpeed-dependent effort rows (torque-speed line to zero at "
           f"{NO_LOAD_OVER_VELOCITY:g}x the velocity limit, viscous friction "
           f"{VISCOUS_PER_EFFORT:g} x effort limit per rad/s), against the same path without:")

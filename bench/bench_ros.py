@@ -98,7 +98,7 @@ def round_trip(retimer, waypoints) -> dict[str, list[float]]:
             with RetimerClient() as client:
                 def call():
                     response = client.retime(message, effort_scaling_factor=EFFORT_SCALE["panda"],
-                                             sample_period=PERIOD)
+                                             sample_period=PERIOD, path_interpolation="spline")
                     assert response.success, response.message
                     solve_times.append(response.solve_time)
 
