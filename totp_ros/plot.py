@@ -338,8 +338,8 @@ def _limits_over_time(panels, result: RetimeResult, retimer: Retimer,
     acceleration = limits.acceleration_ratio(trajectory.qd, trajectory.qdd)
     effort = None
     if retimer.dynamics is not None and np.isfinite(limits.effort).any():
-        tau = retimer.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd) \
-            + limits.friction(trajectory.qd)
+        rigid = retimer.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
+        tau = rigid + limits.friction(trajectory.qd, rigid)
         effort = limits.effort_ratio(tau, trajectory.qd)
     switch_times = np.interp([p.s for p in result.profile.switch_points], result.profile.s,
                              result.profile.t)

@@ -10,7 +10,7 @@ import numpy as np
 
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .limits import JointLimits
+from .limits import POSITION_ROUNDING, JointLimits
 
 # A trajectory is feasible when no ratio to a limit exceeds 1 + this. 1e-3 is the accuracy the
 # retimer promises for its own output at any sampling period; a controller's limit check at
@@ -62,7 +62,8 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
                      limits: JointLimits, dynamics: RobotDynamics | None) -> CheckReport:
     """Ratios |qd| / v, |qdd| / a (or / deceleration), |tau + k qd| / max_effort at every sample.
 
-    t (K,) s; q, qd, qdd (K, n). Efforts: rnea(q, qd, qdd) + friction(qd) (limits.py).
+    t (K,) s; q, qd, qdd (K, n). Efforts: rnea(q, qd, qdd) + friction (limits.py; static at
+    rest).
     """
     t, q, qd, qdd = (np.asarray(v, dtype=float) for v in (t, q, qd, qdd))
     n = limits.dof
@@ -76,14 +77,15 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
     if dynamics is None:
         effort = np.zeros_like(q)
     else:
-        tau = dynamics.rnea(q, qd, qdd) + limits.friction(qd)
+        rigid = dynamics.rnea(q, qd, qdd)
+        tau = rigid + limits.friction(qd, rigid)
         effort = limits.effort_ratio(tau, qd)
     worst = [(r.max(axis=0, initial=0), t[np.argmax(r, axis=0)] if len(t) else np.zeros(n))
              for r in (velocity, acceleration, effort)]
     positions = []
     for j in range(n):
-        off = np.flatnonzero((q[:, j] < limits.position_lower[j])
-                             | (q[:, j] > limits.position_upper[j]))
+        off = np.flatnonzero((q[:, j] < limits.position_lower[j] - POSITION_ROUNDING)
+                             | (q[:, j] > limits.position_upper[j] + POSITION_ROUNDING))
         if len(off):
             positions.append(f"{limits.names[j]} position {q[off[0], j]:.6g} outside "
                              f"[{limits.position_lower[j]:.6g}, {limits.position_upper[j]:.6g}]"

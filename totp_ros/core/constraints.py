@@ -77,16 +77,35 @@ def effort_rows(limits: JointLimits, dynamics: RobotDynamics, q: np.ndarray, dq:
                 ddq: np.ndarray) -> Rows:
     """|tau_j + k_j qd_j| <= max_effort_j, tau = m sdd + c sd^2 + g + friction (limits.py).
 
-    Coulomb friction enters as coulomb * sign(q'_j) (qd has the sign of q' when sd > 0); viscous
-    friction and the back-EMF gain k enter the row's sd term.
+    Viscous friction and the back-EMF gain k enter the row's sd term. Coulomb friction is
+    kinetic, coulomb * sign(q'_j), on the motion on both sides of a grid point (qd has the sign
+    of q' when sd > 0; at sd = 0 that is the limit from the motion side, which the static band
+    of the rest state contains). Where q'_j changes sign at or next to the point (a reversal),
+    both signs hold nearby and a second row takes the other one. Where the joint does not move
+    at all (q'_j = 0 there and at both neighbours) the friction is static, any value in
+    [-coulomb, coulomb]: |shrunk effort| <= max_effort, i.e. |tau| <= max_effort + coulomb.
     """
     j = np.flatnonzero(np.isfinite(limits.effort))
-    m, c, g = dynamics.path_terms(dq, ddq, q)
-    speed_gain = limits.viscous_friction + limits.back_emf_gain()
-    const = g + limits.coulomb_friction * np.sign(dq)
-    bound = np.broadcast_to(limits.effort[j], (len(q), len(j)))
-    return Rows(m[:, j], c[:, j], (speed_gain * dq)[:, j], const[:, j], -bound.copy(),
-                bound.copy(), tuple(f"{limits.names[k]} effort" for k in j))
+    m, c, g = (term[:, j] for term in dynamics.path_terms(dq, ddq, q))
+    speed_gain = (limits.viscous_friction + limits.back_emf_gain())[j]
+    coulomb = limits.coulomb_friction[j]
+    sign = np.sign(dq[:, j])
+    reversing = _reversing(sign)
+    still = sign == 0  # ... here and at both neighbours
+    still[1:] &= sign[:-1] == 0
+    still[:-1] &= sign[1:] == 0
+    both = reversing & ~still
+    bound = np.broadcast_to(limits.effort[j] + np.where(still, coulomb, 0.0), m.shape).copy()
+    labels = tuple(f"{limits.names[k]} effort" for k in j)
+    speed = speed_gain * dq[:, j]
+    parts = [Rows(m, c, speed, g + coulomb * np.where(both, 1.0, sign), -bound, bound, labels)]
+    second = np.flatnonzero(both.any(axis=0) & (coulomb > 0))
+    if len(second):
+        other = np.where(both, -1.0, sign)[:, second]
+        parts.append(Rows(m[:, second], c[:, second], speed[:, second],
+                          g[:, second] + coulomb[second] * other, -bound[:, second],
+                          bound[:, second], tuple(labels[k] for k in second)))
+    return Rows.stack(parts)
 
 
 def path_rows(limits: JointLimits, dynamics: RobotDynamics | None, q: np.ndarray,

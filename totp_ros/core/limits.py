@@ -11,6 +11,11 @@ import numpy as np
 
 from .errors import ConfigurationError
 
+# A position beyond its limit by no more than this (rad or m) is on it: the float64 rounding of a
+# cubic evaluated next to a waypoint that lies on the limit (~1e-16 relative), far below any
+# encoder's resolution.
+POSITION_ROUNDING = 1e-12
+
 # The keys of a MoveIt / ros2_control joint_limits.yaml entry, and our motor-model extensions.
 LIMIT_KINDS = ("velocity", "acceleration", "deceleration", "effort")
 EXTENSION_KEYS = ("no_load_velocity", "viscous_friction", "coulomb_friction")
@@ -27,7 +32,8 @@ class JointLimits:
     Effort bounds follow the contract's motor model: with k = max_effort / no_load_velocity,
     the applied effort tau = rnea + viscous_friction * qd + coulomb_friction * sign(qd) must keep
     |tau + k * qd| <= max_effort (upper bound max_effort * (1 - qd / no_load_velocity), lower
-    bound -max_effort * (1 + qd / no_load_velocity)).
+    bound -max_effort * (1 + qd / no_load_velocity)). At rest the Coulomb term is static
+    friction (`friction`).
     """
 
     names: tuple[str, ...]
@@ -64,9 +70,17 @@ class JointLimits:
             k = self.effort / self.no_load_velocity
         return np.where(np.isfinite(k), k, 0.0)
 
-    def friction(self, qd: np.ndarray) -> np.ndarray:
-        """Joint friction effort (..., n) at joint velocity qd (..., n)."""
-        return self.viscous_friction * qd + self.coulomb_friction * np.sign(qd)
+    def friction(self, qd: np.ndarray, rigid: np.ndarray) -> np.ndarray:
+        """Joint friction effort (..., n) at joint velocity qd (..., n), given the rigid-body
+        effort `rigid` (..., n) it adds to.
+
+        Moving, Coulomb friction is kinetic, coulomb * sign(qd). At rest (qd == 0) it is static:
+        any value in [-coulomb, coulomb], and the one taken is the one that leaves the smallest
+        effort to apply, -clip(rigid, -coulomb, coulomb) (contract.md).
+        """
+        kinetic = self.viscous_friction * qd + self.coulomb_friction * np.sign(qd)
+        static = -np.clip(rigid, -self.coulomb_friction, self.coulomb_friction)
+        return np.where(qd == 0, static, kinetic)
 
     def effort_ratio(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """|tau + k qd| / max_effort (..., n): 1 on the speed-dependent effort bound."""

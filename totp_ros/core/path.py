@@ -4,9 +4,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PPoly
 
 from .errors import RetimingError
+from .limits import POSITION_ROUNDING
 
 # Waypoints closer than this (max over joints, rad or m) are one waypoint: far below any joint
 # encoder's resolution, far above the rounding noise of a waypoint that was copied or converted.
@@ -31,7 +32,8 @@ class Path:
     knots: np.ndarray  # (M,) s of each kept waypoint, 0 ... 1
     waypoints: np.ndarray  # (M, n) the kept waypoints
     source_index: np.ndarray  # (M,) caller's index of each knot's waypoint; -1 if inserted
-    spline: CubicSpline
+    spline: PPoly  # a CubicSpline but where a joint stops (_stopping_path)
+    stops: np.ndarray | None = None  # (M, n) True where a joint stops at a knot (theta'_j = 0)
 
     @property
     def dof(self) -> int:
@@ -70,10 +72,32 @@ def build_path(
         if breach is None:
             return path
         if not refine_overshoot:
-            raise RetimingError(breach[1] + ": move those waypoints away from the limit, add a "
+            raise RetimingError(breach[2] + ": move those waypoints away from the limit, add a "
                                 "waypoint between them, or enable refine_overshoot")
         points, source = _insert_midpoint(points, source, breach[0])
-    raise RetimingError(breach[1] + f" even after {MAX_REFINE_ROUNDS} refinements")
+    return _stopping_path(points, source, joint_names, position_lower, position_upper)
+
+
+def _stopping_path(points, source, names, lower, upper) -> Path:
+    """Where midpoint insertion has not cured an overshoot of joint j: that joint stops
+    (theta'_j = 0) at both ends of the offending interval, which makes its motion there the
+    chord itself, A_j + (B_j - A_j)(3 r^2 - 2 r^3), r in [0, 1]: between two admissible
+    positions, so inside the joint's limits. Each round stops joint j at one more waypoint at
+    least, and a joint stopped at every waypoint moves on chords only, so this ends, inside the
+    limits, after fewer rounds than waypoints times joints. The other joints keep moving: the
+    path pauses only where every joint is stopped at once. A stopped joint's motion is C1 (C2
+    but at its stops, where its velocity is zero).
+    """
+    stops = np.zeros(points.shape, dtype=bool)
+    while True:
+        path = _spline(points, source, stops)
+        breach = _overshoot(path, names, lower, upper)
+        if breach is None:
+            return path
+        k, j, message = breach
+        if stops[k, j] and stops[k + 1, j]:  # a chord: outside only by float rounding
+            raise RetimingError(message + " on the straight chord between them (internal)")
+        stops[k, j] = stops[k + 1, j] = True
 
 
 def _validated(waypoints, joint_names, lower, upper) -> np.ndarray:
@@ -115,15 +139,30 @@ def _distinct(points: np.ndarray) -> np.ndarray:
     return keep
 
 
-def _spline(points: np.ndarray, source: np.ndarray) -> Path:
+def _spline(points: np.ndarray, source: np.ndarray, stops: np.ndarray | None = None) -> Path:
+    """The not-a-knot spline through `points` (M, n); with `stops` (M, n) True where a joint
+    stops at a knot, that joint's column is one spline per stretch between its stops, clamped
+    to theta'_j = 0 at them."""
     chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
     knots = np.concatenate(([0.0], np.cumsum(chord))) / chord.sum()
     knots[-1] = 1.0
-    return Path(knots, points, source, CubicSpline(knots, points, axis=0, bc_type="not-a-knot"))
+    spline = CubicSpline(knots, points, axis=0, bc_type="not-a-knot")
+    if stops is None or not stops.any():
+        return Path(knots, points, source, spline)
+    c = spline.c.copy()
+    for j in np.flatnonzero(stops.any(axis=0)):
+        ends = np.union1d(np.flatnonzero(stops[:, j]), [0, len(points) - 1])
+        for first, last in zip(ends[:-1], ends[1:]):
+            free = "not-a-knot" if last - first >= 3 else (2, 0.0)  # natural if too short
+            bc = ((1, 0.0) if stops[first, j] else free, (1, 0.0) if stops[last, j] else free)
+            c[:, first:last, j] = CubicSpline(knots[first:last + 1], points[first:last + 1, j],
+                                           bc_type=bc).c
+    return Path(knots, points, source, PPoly(c, knots), stops.copy())
 
 
-def _overshoot(path: Path, names, lower, upper) -> tuple[int, str] | None:
-    """The first knot interval where the spline leaves the limits, with a message; else None.
+def _overshoot(path: Path, names, lower, upper) -> tuple[int, int, str] | None:
+    """The first knot interval where the spline leaves the limits, its joint and a message;
+    else None.
 
     Checks each cubic piece at its interior extrema (roots of its derivative), in closed form.
     """
@@ -133,19 +172,19 @@ def _overshoot(path: Path, names, lower, upper) -> tuple[int, str] | None:
     hi = np.full(path.dof, np.inf) if upper is None else upper
     a3, a2, a1, a0 = path.spline.c  # each (M-1, n): cubic coefficients of each interval
     h = np.diff(path.knots)[:, None]
-    # extrema where 3 a3 t^2 + 2 a2 t + a1 = 0; t = (-a2 -+ sqrt(a2^2 - 3 a3 a1)) / (3 a3)
+    # extrema where 3 a3 t^2 + 2 a2 t + a1 = 0, by the cancellation-free pair of formulas
+    # t = w / (3 a3) and t = a1 / w, w = -(a2 + sign(a2) sqrt(a2^2 - 3 a3 a1)): the textbook
+    # one loses every digit where a3 is rounding-size (a parabola through three waypoints)
     disc = a2 * a2 - 3 * a3 * a1
-    root = np.sqrt(np.maximum(disc, 0.0))
+    w = -(a2 + np.copysign(np.sqrt(np.maximum(disc, 0.0)), a2))
     with np.errstate(divide="ignore", invalid="ignore"):
-        linear_t = -a1 / (2 * a2)  # where a3 == 0 the derivative is linear
-        candidates = [np.where(a3 != 0, (-a2 - root) / (3 * a3), linear_t),
-                      np.where(a3 != 0, (-a2 + root) / (3 * a3), linear_t)]
+        candidates = [w / (3 * a3), a1 / w]
     worst = None
     for t in candidates:
         inside = (disc >= 0) & np.isfinite(t) & (t > 0) & (t < h)
         t = np.where(inside, t, 0.0)
         value = ((a3 * t + a2) * t + a1) * t + a0
-        bad = inside & ((value < lo) | (value > hi))
+        bad = inside & ((value < lo - POSITION_ROUNDING) | (value > hi + POSITION_ROUNDING))
         for k, j in np.argwhere(bad):
             if worst is None or k < worst[0]:
                 worst = (k, j, float(t[k, j]), float(value[k, j]))
@@ -154,7 +193,7 @@ def _overshoot(path: Path, names, lower, upper) -> tuple[int, str] | None:
     k, j, t, value = worst
     side, bound = ("lower", lo[j]) if value < lo[j] else ("upper", hi[j])
     before, after = _given_neighbours(path.source_index, k)
-    return k, (f"the interpolated path leaves the {side} position limit of joint {names[j]} "
+    return k, j, (f"the interpolated path leaves the {side} position limit of joint {names[j]} "
                f"between waypoints {before} and {after} (reaches {value:.6g}, limit "
                f"{bound:.6g}, at s={path.knots[k] + t:.4f})")
 

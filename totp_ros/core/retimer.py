@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .constraints import path_rows, velocity_rows
+from .constraints import Rows, path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MIN_GRID_POINTS, solver_grid
@@ -14,6 +14,7 @@ from .limits import JointLimits
 from .path import Path, build_path
 from .phase_plane import Profile, solve
 from .sampling import Trajectory, evaluate, times_at, uniform_times
+from .verify import verified_profile
 
 # With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
 # bound changes within a segment while sdd cannot, and the duration error falls only as ds
@@ -72,8 +73,9 @@ class Retimer:
             t = times_at(profile, path.knots[path.source_index >= 0])
         trajectory = evaluate(path, profile, t)
         if efforts and self.dynamics is not None:
-            effort = self.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
-            trajectory = replace(trajectory, effort=effort + limits.friction(trajectory.qd))
+            rigid = self.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
+            trajectory = replace(trajectory,
+                                 effort=rigid + limits.friction(trajectory.qd, rigid))
         return RetimeResult(path, profile, trajectory, time.perf_counter() - started)
 
     def solve(self, path: Path, limits: JointLimits, sd_start: float = 0.0,
@@ -82,12 +84,20 @@ class Retimer:
         speed_dependent = np.isfinite(limits.effort) & (
             (limits.viscous_friction > 0) | np.isfinite(limits.no_load_velocity))
         points = self.grid_points * (SPEED_DEPENDENT_GRID_FACTOR if speed_dependent.any() else 1)
+        where = lambda value: _where(path, value)  # noqa: E731
+
+        def solve_on(s: np.ndarray) -> Profile:
+            rows = path_rows(limits, self.dynamics, *path.derivatives(s))
+            if path.stops is not None:  # theta'' jumps there: the rows of both sides
+                before = path.derivatives(np.maximum(np.nextafter(s, -np.inf), 0.0))
+                rows = Rows.stack([rows, path_rows(limits, self.dynamics, *before)])
+            middle = velocity_rows(limits, path.spline((s[:-1] + s[1:]) / 2, 1))
+            return solve(s, rows, sd_start, sd_end, where=where, midpoint_rows=middle)
+
         s = solver_grid(path, points)
-        q, dq, ddq = path.derivatives(s)
-        rows = path_rows(limits, self.dynamics, q, dq, ddq)
-        middle = velocity_rows(limits, path.spline((s[:-1] + s[1:]) / 2, 1))
-        return solve(s, rows, sd_start, sd_end, where=lambda value: _where(path, value),
-                     midpoint_rows=middle)
+        if path.stops is not None:
+            s = np.union1d(s, path.knots[path.stops.any(axis=1)])
+        return verified_profile(path, s, solve_on, limits, self.dynamics, where)
 
 
 def _where(path: Path, s: float) -> str:

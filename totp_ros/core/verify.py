@@ -1,0 +1,157 @@
+"""A posteriori verification of a profile between grid points, and refinement where it fails.
+
+The phase-plane rows hold at the grid points; in between, a joint quantity can bulge over its
+limit by the row's curvature over a segment, which the a-priori grid (grid.py) only estimates.
+Here every segment is bounded after the solve, with the same limit model as check.py, and the
+grid is refined where a bound exceeds 1 + VERIFY_TOLERANCE. Each segment is cut at the spline's
+knots into pieces on which the path is one cubic, and each piece is bounded from samples at its
+ends and middle: a function f sampled at spacing h stays within max(samples) + h^2 |f''| / 8,
+with f'' taken from the samples' second difference.
+- Acceleration, qdd = theta'' sd^2 + theta' sdd, is a quadratic in s on a piece (theta'' and
+  sd^2 are linear, theta' quadratic, sdd constant): sampled in s, the bound is exact.
+- Velocity and effort (one RNEA per sample) are sampled in time, in which sd is linear and every
+  quantity smooth even where sd = 0: the bound is exact up to the samples' third differences.
+- The limit that applies follows the joint's direction on the piece, from the exact range of
+  theta' there: acceleration or deceleration, kinetic Coulomb friction of that sign, both where
+  the joint reverses on the piece, static friction where it does not move.
+
+Bounded work: at most MAX_VERIFY_ROUNDS re-solves, each on at most grid.MAX_GRID_POINTS points;
+a segment is cut into at most MAX_SPLIT per round. When the bound is reached the path is refused,
+naming the place, the joint and the limit; a trajectory over a limit is never returned.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .check import FEASIBILITY_TOLERANCE, KINDS
+from .dynamics import RobotDynamics
+from .errors import RetimingError
+from .grid import MAX_GRID_POINTS
+from .limits import JointLimits
+from .path import Path
+from .phase_plane import Profile
+
+# Bounds must stay under 1 + this: half the promise (check.FEASIBILITY_TOLERANCE), the other
+# half left for what the effort and velocity bounds' sampling cannot see (their third
+# differences) and for float64 rounding.
+VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
+# Samples per piece: its two ends and its middle (one second difference, exact for quadratics).
+SAMPLES_PER_PIECE = 3
+# Re-solves after the first; a bulge falls as ds^2, and one round cuts a segment to a target of
+# VERIFY_TOLERANCE / 4 (measured: one round suffices on every test path, two at most).
+MAX_VERIFY_ROUNDS = 4
+MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge falls 256-fold)
+
+
+def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray], Profile],
+                     limits: JointLimits, dynamics: RobotDynamics | None,
+                     where: Callable[[float], str]) -> Profile:
+    """The profile `solve_on(grid)` on `s` (G,), refined until every segment verifies.
+
+    Raises RetimingError naming the place, joint and limit when MAX_VERIFY_ROUNDS or
+    MAX_GRID_POINTS is reached first.
+    """
+    for round_ in range(MAX_VERIFY_ROUNDS + 1):
+        profile = solve_on(s)
+        ratio, joint, kind = segment_bounds(path, profile, limits, dynamics)
+        bad = np.flatnonzero(ratio > 1 + VERIFY_TOLERANCE)
+        if not len(bad):
+            return profile
+        split = np.clip(np.ceil(np.sqrt((ratio[bad] - 1) / (VERIFY_TOLERANCE / 4))), 2,
+                        MAX_SPLIT).astype(int)
+        if round_ == MAX_VERIFY_ROUNDS or len(s) + np.sum(split - 1) > MAX_GRID_POINTS:
+            i = bad[np.argmax(ratio[bad])]
+            raise RetimingError(
+                f"the {limits.names[joint[i]]} {KINDS[kind[i]]} limit would be exceeded "
+                f"{where(s[i])} (s={s[i]:.4f}): {ratio[i]:.5g} x the limit between grid points "
+                f"even on a grid of {len(s)} points refined {round_} times there; smooth the "
+                "waypoints there")
+        inserted = [s[i] + (s[i + 1] - s[i]) * np.arange(1, k) / k for i, k in zip(bad, split)]
+        s = np.union1d(s, np.concatenate(inserted))
+    raise AssertionError("unreachable")
+
+
+def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
+                   dynamics: RobotDynamics | None) -> tuple[np.ndarray, ...]:
+    """Upper bounds on every ratio to a limit within each grid segment (N-1,), with the joint
+    and the KINDS index of the worst."""
+    breaks = np.union1d(profile.s, path.knots)
+    segment = np.clip(np.searchsorted(profile.s, breaks[:-1], side="right") - 1, 0,
+                      len(profile.s) - 2)
+    fraction = np.linspace(0.0, 1.0, SAMPLES_PER_PIECE)
+    direction = _direction(path, breaks)
+    start, end = breaks[:-1, None], breaks[1:, None]
+    # acceleration, sampled evenly in s
+    q, qd, qdd = _state(path, profile, segment, start + (end - start) * fraction, start, end)
+    low, high = _range(qdd)
+    acc, dec = limits.acceleration, limits.deceleration
+    ratios = [None, np.select(
+        [direction == 1, direction == -1, direction == 2],
+        [np.maximum(high / acc, -low / dec), np.maximum(high / dec, -low / acc),
+         np.maximum(high, -low) / np.minimum(acc, dec)],
+        np.maximum(high, -low) / np.maximum(acc, dec)), np.zeros(direction.shape)]
+    # velocity and effort, sampled evenly in time: s(tau) = s_i + sd_i tau + sdd tau^2 / 2
+    i = segment[:, None]
+    sd, u = profile.sd[i], profile.sdd[i]
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 at a piece of length 0
+        tau = [np.nan_to_num(2 * (b - profile.s[i]) / (sd + np.sqrt(np.maximum(
+            profile.x[i] + 2 * u * (b - profile.s[i]), 0)))) for b in (start, end)]
+    tau = tau[0] + (tau[1] - tau[0]) * fraction
+    q, qd, qdd = _state(path, profile, segment, profile.s[i] + sd * tau + u * tau ** 2 / 2,
+                       start, end)
+    low, high = _range(qd)
+    ratios[0] = np.maximum(high, -low) / limits.velocity
+    if dynamics is not None and np.isfinite(limits.effort).any():
+        flat = (-1, path.dof)
+        rigid = dynamics.rnea(q.reshape(flat), qd.reshape(flat), qdd.reshape(flat)).reshape(
+            q.shape)
+        low, high = _range(rigid + (limits.viscous_friction + limits.back_emf_gain()) * qd)
+        c = limits.coulomb_friction
+        # Coulomb friction by direction; at rest (0) static: the effort shrinks towards zero
+        up = np.select([direction == 1, direction == -1, direction == 2], [c, -c, c], -c)
+        down = np.select([direction == 1, direction == -1, direction == 2], [c, -c, -c], c)
+        ratios[2] = np.maximum(np.maximum(high + up, -(low + down)), 0) / limits.effort
+    stacked = np.stack(ratios)  # (kind, piece, joint)
+    piece_worst = stacked.max(axis=(0, 2))
+    order = np.lexsort((piece_worst, segment))  # by segment, the worst piece of each last
+    last = order[np.r_[segment[order][1:] != segment[order][:-1], True]]
+    kind, joint = np.unravel_index(np.argmax(stacked[:, last].transpose(1, 0, 2).reshape(
+        len(last), -1), axis=1), (len(KINDS), path.dof))
+    worst = piece_worst[last]
+    return worst, joint, kind
+
+
+def _state(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
+           start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd (P, S, n) at path positions s (P, S) of pieces [start, end] (P, 1), with
+    the sdd of each piece's `segment` (P,). A piece's end is taken just before it, where the
+    spline is still the piece's own cubic (theta'' jumps at a knot where a joint stops)."""
+    s = np.clip(s, start, np.maximum(start, np.nextafter(end, -np.inf)))
+    i = segment[:, None]
+    x = np.maximum(profile.x[i] + 2 * profile.sdd[i] * (s - profile.s[i]), 0.0)
+    q, dq, ddq = (v.reshape(s.shape + (-1,)) for v in path.derivatives(s.ravel()))
+    return q, dq * np.sqrt(x)[..., None], ddq * x[..., None] + dq * profile.sdd[i][..., None]
+
+
+def _range(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bound (P, n) of a quantity sampled evenly over each piece (P, S, n)."""
+    second = np.abs(np.diff(samples, 2, axis=1)).max(axis=1) / 8
+    return samples.min(axis=1) - second, samples.max(axis=1) + second
+
+
+def _direction(path: Path, breaks: np.ndarray) -> np.ndarray:
+    """Each joint's direction on each piece (P, n): 1 or -1 where theta' keeps its sign (zero at
+    a point at most: qd has that sign everywhere else), 2 where it changes (a reversal), 0 where
+    it is zero throughout. theta' is quadratic on a piece; its
+    extremum is where theta'' (linear there) is zero."""
+    _, dq, ddq = path.derivatives(breaks)
+    a, b = dq[:-1], dq[1:]
+    ca, cb = ddq[:-1], ddq[1:]
+    h = np.diff(breaks)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.where((ca * cb < 0) & (h > 0), a - ca * ca * h / (2 * (cb - ca)), a)
+    low = np.minimum(np.minimum(a, b), vertex)
+    high = np.maximum(np.maximum(a, b), vertex)
+    return np.select([(low == 0) & (high == 0), low >= 0, high <= 0], [0, 1, -1], 2)
