@@ -13,8 +13,9 @@ from .limits import POSITION_ROUNDING
 # encoder's resolution, far above the rounding noise of a waypoint that was copied or converted.
 MERGE_TOLERANCE = 1e-9
 
-# Rounds of midpoint insertion tried by `refine_overshoot` before giving up; each round halves the
-# chord between the offending waypoints, so 12 rounds bring the spline within 2^-12 of the chord.
+# Rounds of midpoint insertion tried by `refine_overshoot` before it stops the offending joints
+# instead (_stopping_path); each round halves the chord between the offending waypoints, so 12
+# rounds bring the spline within 2^-12 of the chord.
 MAX_REFINE_ROUNDS = 12
 
 
@@ -66,6 +67,7 @@ def build_path(
         raise RetimingError(
             f"all {len(keep)} waypoints are equal within {MERGE_TOLERANCE:g} rad: "
             "there is no motion to retime")
+    given = points, source
     for _ in range(MAX_REFINE_ROUNDS + 1):
         path = _spline(points, source)
         breach = _overshoot(path, joint_names, position_lower, position_upper)
@@ -75,7 +77,8 @@ def build_path(
             raise RetimingError(breach[2] + ": move those waypoints away from the limit, add a "
                                 "waypoint between them, or enable refine_overshoot")
         points, source = _insert_midpoint(points, source, breach[0])
-    return _stopping_path(points, source, joint_names, position_lower, position_upper)
+    # the rounds' ever shorter intervals would make stops there needlessly abrupt
+    return _stopping_path(*given, joint_names, position_lower, position_upper)
 
 
 def _stopping_path(points, source, names, lower, upper) -> Path:

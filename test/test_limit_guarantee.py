@@ -1,0 +1,230 @@
+"""The promise of issue 10: every sample of our output, at any sampling rate, within 1.001 of
+every limit by the independent check, for every input; and the path repair that always works.
+
+Coulomb friction at rest (static, contract.md), paths whose bulges between grid points an
+a-priori grid misses (dense noisy paths, 50-waypoint paths at several scalings, checked at 1 kHz
+and 10 kHz), and waypoints on and near the position limits with refine_overshoot.
+"""
+import ast
+import inspect
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from scipy.interpolate import CubicSpline
+
+import totp_ros.core.check as check_module
+from robots import load, random_waypoints
+from test_solver_closed_form import PENDULUM, one_joint
+from totp_ros.core import verify
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.errors import RetimingError
+from totp_ros.core.limits import JointLimits
+from totp_ros.core.path import build_path
+from totp_ros.core.retimer import Retimer
+from totp_ros.core.sampling import evaluate, uniform_times
+
+PROMISE = 1.001
+FEW = settings(max_examples=4, deadline=None, derandomize=True,
+               suppress_health_check=[HealthCheck.too_slow])
+PANDA, UR5 = load("panda"), load("ur5")
+
+
+def worst_at(retimer: Retimer, result, limits: JointLimits, period: float):
+    """The independent check of the result sampled every `period` s."""
+    tr = evaluate(result.path, result.profile, uniform_times(result.duration, period))
+    return check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, retimer.dynamics)
+
+
+def assert_within_limits(retimer, result, limits, periods=(1e-3, 1e-4)):
+    for period in periods:
+        report = worst_at(retimer, result, limits, period)
+        assert report.worst <= PROMISE and report.feasible, (period, report.violations())
+
+
+# -- Coulomb friction at rest -------------------------------------------------------------------
+
+M, L, IYY = 1.0, 0.4, 0.02
+INERTIA = IYY + M * L * L
+
+
+def pendulum(effort: float, coulomb: float, gravity: bool):
+    """One joint, a point-like mass M at L: about y gravity acts, about z it does not."""
+    dynamics = RobotDynamics.from_urdf(PENDULUM.format(l=L, m=M, iyy=IYY, e=effort,
+                                                       axis_y=int(gravity),
+                                                       axis_z=int(not gravity)))
+    return dynamics, replace(one_joint(effort=effort), coulomb_friction=np.array([coulomb]))
+
+
+def test_braking_to_rest_under_coulomb_friction_is_within_the_effort_limit():
+    # issue 10, defect 3: c = 0.6, E = 4 gave 1.15 at the last sample (qd = 0, braking)
+    E, c = 4.0, 0.6
+    dynamics, limits = pendulum(E, c, gravity=False)
+    retimer = Retimer(limits, dynamics)
+    result = retimer.retime(np.array([[0.0], [2.0]]), sample_period=1e-3)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= PROMISE, report.violations()
+    # the closed form: braking at the limit is I qdd = -E - c; at rest (the last sample) the
+    # static friction takes up c of it, so the motor gives -E, no more
+    assert tr.qd[-1, 0] == 0.0
+    assert INERTIA * tr.qdd[-1, 0] == pytest.approx(-E - c, rel=2e-3)
+    assert tr.effort[-1, 0] == pytest.approx(-E, rel=2e-3)
+    # moving, the friction is kinetic: tau = I qdd + c sign(qd), by hand
+    moving = tr.qd[:, 0] != 0
+    by_hand = INERTIA * tr.qdd[moving, 0] + c * np.sign(tr.qd[moving, 0])
+    assert np.allclose(tr.effort[moving, 0], by_hand, atol=1e-9)
+
+
+def test_a_joint_that_does_not_move_holds_with_static_friction():
+    # two pendulums; the second holds still (q' = 0 throughout) where gravity needs 3.9 of it
+    # with 4 = 3.9 - 0.3 + ... : static friction covers what the motor cannot, as at rest
+    dynamics, limits = PANDA
+    held = limits.scaled(effort=1.0)
+    q = np.array([[0.0, 0.3, 0.0, -1.5, 0.0, 1.5, 0.7], [0.5, 0.3, 0.0, -1.5, 0.0, 1.5, 0.7]])
+    g = dynamics.rnea(q[:1], np.zeros((1, 7)), np.zeros((1, 7)))[0, 1]
+    # joint 2's effort limit between |g| - c and |g|: only static friction makes holding possible
+    tight = replace(held, effort=np.where(np.arange(7) == 1, abs(g) - 0.5, held.effort),
+                    coulomb_friction=np.where(np.arange(7) == 1, 1.0, 0.0))
+    retimer = Retimer(tight, dynamics)
+    result = retimer.retime(q, sample_period=1e-3)
+    assert_within_limits(retimer, result, tight)
+
+
+@FEW
+@given(coulomb=st.floats(0.0, 2.0), margin=st.floats(1.02, 1.5), ends=st.tuples(
+    st.floats(-1.2, 1.2), st.floats(-1.2, 1.2)), end_speeds=st.sampled_from(
+    [(0.0, 0.0), (0.02, 0.0), (0.0, 0.02), (0.02, 0.02)]))
+def test_effort_barely_above_gravity_and_friction_is_retimed_within_it(coulomb, margin, ends,
+                                                                         end_speeds):
+    # E a little above the most gravity and friction ever need (M g L + c): always feasible
+    q0, q1 = ends
+    if abs(q1 - q0) < 0.2:
+        q1 = q0 + 0.5
+    E = margin * (M * 9.81 * L + coulomb)
+    dynamics, limits = pendulum(E, coulomb, gravity=True)
+    retimer = Retimer(limits, dynamics)
+    distance = abs(q1 - q0)  # qd = distance * sd on a line
+    result = retimer.retime(np.array([[q0], [q1]]), sample_period=1e-3,
+                            sd_start=end_speeds[0] / distance, sd_end=end_speeds[1] / distance)
+    assert_within_limits(retimer, result, limits)
+    assert result.trajectory.qd[-1, 0] == pytest.approx(np.sign(q1 - q0) * end_speeds[1],
+                                                        abs=1e-9)
+
+
+# -- between grid points: dense noisy paths and 50-waypoint paths --------------------------------
+
+def smooth_curve(limits: JointLimits, count: int, seed: int, jitter: float = 0.0):
+    """`count` waypoints on a smooth curve through 6 random poses, plus uniform noise of
+    +-`jitter` rad (what IK of a densely sampled Cartesian path gives)."""
+    rng = np.random.default_rng(seed)
+    poses = random_waypoints(limits, 6, rng, spread=0.5)
+    points = CubicSpline(np.linspace(0, 1, 6), poses, axis=0)(np.linspace(0, 1, count))
+    return points + rng.uniform(-jitter, jitter, points.shape)
+
+
+def test_the_issues_50_waypoint_panda_path_stays_within_limits():
+    # issue 10, defect 4: 1.0017 of panda_joint2's acceleration limit at acc 0.7, effort 0.8
+    dynamics, limits = PANDA
+    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    for seed in range(3):
+        points = smooth_curve(limits.scaled(effort=0.8), 50, seed)
+        result = retimer.retime(points, acceleration_scaling=0.7, effort_scaling=0.8,
+                                sample_period=1e-3)
+        assert_within_limits(retimer, result, limits.scaled(1.0, 0.7, 0.8))
+
+
+@FEW
+@given(robot=st.sampled_from(["panda", "ur5"]), seed=st.integers(0, 10_000),
+       jitter=st.sampled_from([1e-3, 1e-4]))
+def test_dense_noisy_paths_stay_within_limits_at_1_and_10_khz(robot, seed, jitter):
+    dynamics, limits = PANDA if robot == "panda" else UR5
+    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    result = retimer.retime(smooth_curve(limits, 200, seed, jitter), sample_period=1e-3)
+    assert_within_limits(retimer, result, limits)
+
+
+# effort scaled no lower than gravity allows on these paths (bench/problems.py: the scales at
+# which effort limits bind on such paths without gravity alone exceeding them)
+LOWEST_EFFORT = {"panda": 0.8, "ur5": 0.5}
+
+
+@FEW
+@given(robot=st.sampled_from(["panda", "ur5"]), seed=st.integers(0, 10_000),
+       kinematic=st.tuples(*[st.sampled_from([1.0, 0.7, 0.3]) for _ in range(2)]),
+       effort_low=st.booleans())
+def test_50_waypoint_paths_at_several_scalings_stay_within_limits(robot, seed, kinematic,
+                                                                   effort_low):
+    dynamics, limits = PANDA if robot == "panda" else UR5
+    scaling = (*kinematic, LOWEST_EFFORT[robot] if effort_low else 1.0)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    result = retimer.retime(smooth_curve(limits, 50, seed), velocity_scaling=scaling[0],
+                            acceleration_scaling=scaling[1], effort_scaling=scaling[2],
+                            sample_period=1e-3)
+    assert_within_limits(retimer, result, limits.scaled(*scaling))
+
+
+def test_when_refinement_is_not_allowed_to_finish_the_path_is_refused(monkeypatch):
+    # the bounded work: with no refinement round left, a path that needs one is refused with
+    # the place, joint and limit, never returned over the limit
+    dynamics, limits = PANDA
+    monkeypatch.setattr(verify, "MAX_VERIFY_ROUNDS", 0)
+    with pytest.raises(RetimingError) as error:
+        Retimer(limits, dynamics).retime(smooth_curve(limits, 200, 3, 1e-3))
+    message = str(error.value)
+    assert "between waypoints" in message and "limit would be exceeded" in message
+    assert any(f"{name} " in message for name in limits.names)
+
+
+def test_the_check_is_independent_of_the_solver():
+    # check.py imports nothing of the solver (rows, grid, phase plane, verification) ...
+    tree = ast.parse(inspect.getsource(check_module))
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    assert imported <= {"__future__", "dataclasses", "dynamics", "errors", "limits"}
+    # ... and its efforts are pinocchio's RNEA of each sample, recomputed here by hand
+    dynamics, limits = PANDA
+    rng = np.random.default_rng(0)
+    q, qd, qdd = rng.uniform(-1, 1, (3, 20, 7))
+    report = check_trajectory(np.arange(20.0), q, qd, qdd, limits, dynamics)
+    data = dynamics.model.createData()
+    tau = np.array([pin.rnea(dynamics.model, data, *state) for state in zip(q, qd, qdd)])
+    assert np.allclose(report.effort_ratio, np.max(np.abs(tau) / limits.effort, axis=0))
+
+
+# -- refine_overshoot next to the position limits ------------------------------------------------
+
+@settings(max_examples=40, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(data=st.data(), count=st.integers(3, 12), joints=st.integers(1, 3))
+def test_refine_overshoot_always_succeeds_on_admissible_waypoints(data, count, joints):
+    # waypoints on, within 1e-6 of, and near the limits: before, 274 of 300 such sets were
+    # refused after 12 rounds of midpoint insertion
+    lower, upper = np.full(joints, -1.0), np.full(joints, 1.0)
+    unit = np.array(data.draw(st.lists(st.lists(st.floats(-1, 1), min_size=joints,
+                                                 max_size=joints), min_size=count,
+                                        max_size=count)))
+    gap = np.array(data.draw(st.lists(st.sampled_from([0.0, 1e-6, 1e-3, 0.02, None]),
+                                      min_size=unit.size, max_size=unit.size)), dtype=object)
+    near = gap != None  # noqa: E711
+    points = unit.ravel().copy()
+    points[near] = np.where(points[near] >= 0, 1.0, -1.0) * (1 - gap[near].astype(float))
+    points = points.reshape(unit.shape)
+    # waypoints a tiny step apart make a path no grid can follow (grid.MAX_GRID_POINTS): not
+    # what this test is about
+    assume(np.linalg.norm(np.diff(points, axis=0), axis=1).min() > 0.05)
+    names = ["a", "b", "c"][:joints]
+    path = build_path(points, names, lower, upper, refine_overshoot=True)
+    q = path.derivatives(np.linspace(0, 1, 20001))[0]
+    assert q.min() >= -1 - 1e-12 and q.max() <= 1 + 1e-12
+    given_ = path.source_index >= 0
+    assert np.allclose(path.waypoints[given_], points[path.source_index[given_]])
+    kinematic = JointLimits(tuple(names), lower, upper, np.full(joints, 1.0),
+                            np.full(joints, 2.0), np.full(joints, 3.0), np.full(joints, np.inf),
+                            np.full(joints, np.inf), np.zeros(joints), np.zeros(joints))
+    retimer = Retimer(kinematic, refine_overshoot=True)
+    result = retimer.retime(points, sample_period=1e-3)
+    assert_within_limits(retimer, result, kinematic, periods=(1e-3,))
