@@ -106,6 +106,11 @@ class BlendedPath:
         return np.where(self.kind == CORNER, 2 * _W_HALF * self.half_length * turn, 0.0)
 
     @property
+    def stops(self) -> None:
+        """No joint stops on its own at a knot (path.Path.stops); a reversal stops them all."""
+        return None
+
+    @property
     def blend_intervals(self) -> np.ndarray:
         """(B, 2) s from and to of each blend and reversal (for the picture)."""
         k = np.flatnonzero(self.half_length > 0)
