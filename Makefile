@@ -4,6 +4,7 @@
 #   make test    setup if needed, then the whole pytest suite
 #   make demo    setup if needed, then the node on the Franka Panda end to end (totp_ros/demo.py)
 #   make bench   our retimer against toppra in one run (bench/), and the ~/retime round trip
+#   make colcon-test  the ROS user's way: colcon build, the node from install/, colcon test
 #
 # Every setup step leaves a stamp in .venv/.stamps/, keyed (by make's file dependencies) on
 # the files that define it; a second `make setup` with nothing changed does nothing. Removing
@@ -27,10 +28,14 @@ REPO    := $(abspath .)
 IFACE_SOURCES := interfaces/CMakeLists.txt interfaces/package.xml $(wildcard interfaces/srv/*.srv) \
                  cmake/venv_foreign_python_include.cmake
 
-.PHONY: setup test demo bench clean
+# The venv as a shell that ran `source .venv/bin/activate` has it: its bin/ first on PATH, which
+# is where the tests and the demo find the executables (totp_ros/executables.py).
+ACTIVE  := PATH="$(REPO)/$(VENV)/bin:$$PATH" VIRTUAL_ENV="$(REPO)/$(VENV)"
+
+.PHONY: setup test demo bench clean colcon-test
 .DELETE_ON_ERROR:
 
-setup: $(STAMPS)/package
+setup: $(STAMPS)/package $(STAMPS)/colcon
 
 # 1. the virtual environment
 $(STAMPS)/venv:
@@ -85,12 +90,45 @@ $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/in
 	@touch $@
 	@echo "setup: done"
 
+# 5. colcon and its ROS extensions from PyPI, for `make colcon-test`
+$(STAMPS)/colcon: requirements-colcon.txt $(STAMPS)/requirements
+	@echo "setup: installing requirements-colcon.txt into $(VENV)/ (log: $(BUILD)/pip-colcon.log)"
+	@$(PY) -m pip install --disable-pip-version-check -r requirements-colcon.txt > $(BUILD)/pip-colcon.log 2>&1 \
+	  || { tail -n 20 $(BUILD)/pip-colcon.log; echo "setup: installing requirements-colcon.txt failed, see $(BUILD)/pip-colcon.log"; exit 1; }
+	@touch $@
+
 test: setup
-	$(PY) -m pytest test/
+	$(ACTIVE) $(PY) -m pytest test/
 
 # the node on the Panda, end to end (totp_ros/demo.py): topic, services, summary, picture
 demo: setup
-	@$(PY) -m totp_ros.demo
+	@$(ACTIVE) $(PY) -m totp_ros.demo
+
+# What a ROS user does (README.md, "Using it from a ROS 2 Jazzy install (colcon)"), in a scratch
+# workspace: the repository linked into build/ws/src, colcon build with --base-paths, the
+# installed node until it says ready, colcon test (the whole suite), colcon test-result. The
+# venv is the underlay (AMENT_PREFIX_PATH and CMAKE_PREFIX_PATH, as sourcing
+# /opt/ros/jazzy/setup.bash makes them); the one PyPI-specific step is the cmake include that
+# maps the wheels' foreign Python include folders (cmake/venv_foreign_python_include.cmake).
+COLCON_WS := $(BUILD)/ws
+COLCON_PATHS := --base-paths src/totp_ros src/totp_ros/interfaces
+colcon-test: setup
+	@rm -rf $(COLCON_WS) && mkdir -p $(COLCON_WS)/src && ln -s $(REPO) $(COLCON_WS)/src/totp_ros
+	@echo "colcon-test: colcon build in $(COLCON_WS) (log: $(COLCON_WS)/build.log)"
+	@cd $(COLCON_WS) && export $(ACTIVE) AMENT_PREFIX_PATH=$(REPO)/$(VENV) CMAKE_PREFIX_PATH=$(REPO)/$(VENV) \
+	  && colcon build $(COLCON_PATHS) \
+	       --cmake-args -DCMAKE_PROJECT_INCLUDE=$(REPO)/cmake/venv_foreign_python_include.cmake \
+	       > build.log 2>&1 \
+	  || { tail -n 30 build.log; echo "colcon-test: colcon build failed, see $(COLCON_WS)/build.log"; exit 1; }
+	@echo "colcon-test: the installed node, until it says ready (log: $(COLCON_WS)/node.log)"
+	@cd $(COLCON_WS) && export $(ACTIVE) AMENT_PREFIX_PATH=$(REPO)/$(VENV) CMAKE_PREFIX_PATH=$(REPO)/$(VENV) \
+	  && source install/setup.bash && bash $(REPO)/.ci/node_says_ready \
+	       install/totp_ros/lib/totp_ros/totp_retimer install/totp_ros/share/totp_ros/config/panda.yaml node.log
+	@echo "colcon-test: colcon test (log: $(COLCON_WS)/test.log)"
+	@cd $(COLCON_WS) && export $(ACTIVE) AMENT_PREFIX_PATH=$(REPO)/$(VENV) CMAKE_PREFIX_PATH=$(REPO)/$(VENV) \
+	  && source install/setup.bash \
+	  && { colcon test $(COLCON_PATHS) --event-handlers console_direct+ > test.log 2>&1; \
+	       tail -n 5 test.log; colcon test-result --verbose; }
 
 bench: setup
 	@$(PY) bench/bench.py

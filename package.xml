@@ -13,6 +13,7 @@
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
+  <depend>rcl_interfaces</depend>
   <depend>trajectory_msgs</depend>
   <depend>std_msgs</depend>
   <depend>builtin_interfaces</depend>
@@ -22,8 +23,14 @@
   <depend>python3-yaml</depend>
   <depend>pinocchio</depend>
   <depend>python3-numba</depend>
+  <!-- totp_plot and the demo -->
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- the reference solver of the tests; its rosdep key installs it with pip. The tests' robot
+       models (example-robot-data) have no rosdep key: see README.md, "colcon". -->
+  <test_depend>python3-toppra-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

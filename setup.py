@@ -15,6 +15,10 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
+    # colcon runs pytest for `colcon test` only when setup.py declares it (package.xml's
+    # test_depend is for rosdep); both spellings, for old and new colcon-core
+    tests_require=['pytest'],
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='totp_ros maintainers',
     maintainer_email='totp_ros@example.com',

@@ -1,6 +1,7 @@
 # Loaded by `make setup` (through -DCMAKE_PROJECT_INCLUDE=...) when the interface package is
-# built with plain cmake against the PyPI ROS 2 wheels in .venv/. A colcon build against an
-# apt-installed ROS 2 does not use this file.
+# built with plain cmake against the PyPI ROS 2 wheels in .venv/, and by `make colcon-test`
+# (colcon build --cmake-args -DCMAKE_PROJECT_INCLUDE=...) with that venv as the underlay. A
+# colcon build against an apt-installed ROS 2 does not use this file.
 #
 # Why: the message wheels (std_msgs, trajectory_msgs, builtin_interfaces, ...) were built in a
 # manylinux container whose Python lived under /opt/python/cp311-cp311. Their exported targets
@@ -19,7 +20,14 @@ include_guard(GLOBAL)
 set(TOTP_FOREIGN_PYTHON_PREFIX "/opt/python/cp311-cp311")
 
 if(NOT Python3_EXECUTABLE)
-  message(FATAL_ERROR "venv_foreign_python_include.cmake: pass -DPython3_EXECUTABLE=<venv python>")
+  # Not given (a colcon build from an active venv): the venv's interpreter (VIRTUAL_ENV comes
+  # first for FindPython3), kept in the cache so that rosidl's own find_package(Python3) agrees.
+  find_package(Python3 COMPONENTS Interpreter)
+  if(NOT Python3_Interpreter_FOUND)
+    message(FATAL_ERROR "venv_foreign_python_include.cmake: no Python 3 found; activate the "
+                        "venv or pass -DPython3_EXECUTABLE=<venv python>")
+  endif()
+  set(Python3_EXECUTABLE "${Python3_EXECUTABLE}" CACHE FILEPATH "the venv's Python" FORCE)
 endif()
 
 execute_process(

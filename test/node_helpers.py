@@ -17,10 +17,12 @@ from robots import random_waypoints
 from trajectory_msgs.msg import JointTrajectory
 
 from totp_ros import messages
+from totp_ros.executables import executable
+from totp_ros.core.sampling import REST_TAIL, uniform_times
 from totp_ros.messages import seconds
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLE = str(REPO / ".venv" / "bin" / "totp_retimer")
+EXECUTABLE = str(executable("totp_retimer"))
 PANDA_YAML = REPO / "config" / "panda.yaml"
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 TOLERANCE = 1e-3  # the check's feasibility tolerance (check.py)
@@ -126,7 +128,8 @@ def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoi
                             start_at_rest=True, end_at_rest=True, sample_period=None):
     """The contract of the output (contract.md, 'The output trajectory').
 
-    sample_period: if > 0, the number of points it implies is checked too.
+    sample_period: if > 0, the uniform samples it implies must all be there (besides those
+    added for the controller's interpolation and the last one at rest, sampling.py).
     """
     assert list(trajectory.joint_names) == list(names)
     assert trajectory.header.stamp.sec == 0 and trajectory.header.stamp.nanosec == 0
@@ -140,9 +143,18 @@ def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoi
     assert np.all(np.diff(t) > 0)
     assert abs(t[-1] - duration) < 1e-9
     if sample_period:
-        assert len(t) == int(np.ceil(duration / sample_period - 1e-9)) + 1
+        assert_includes_uniform_times(t, sample_period)
     assert np.allclose(q[0], waypoints[0]) and np.allclose(q[-1], waypoints[-1])
     if start_at_rest:
         assert np.allclose(qd[0], 0, atol=1e-9)
     if end_at_rest:
-        assert np.allclose(qd[-1], 0, atol=1e-9)
+        assert np.all(qd[-1] == 0) and np.all(qdd[-1] == 0)  # what the controller then holds
+
+
+def assert_includes_uniform_times(t, sample_period):
+    """Every time of the uniform grid of `sample_period` up to the motion's end is among t (to
+    the nanosecond), and no gap is longer than that grid's."""
+    end = t[-1] - REST_TAIL if len(t) > 2 and t[-1] - t[-2] <= REST_TAIL + 1e-9 else t[-1]
+    uniform = uniform_times(end, sample_period)
+    assert np.abs(t[np.searchsorted(t, uniform - 1e-9)] - uniform).max() <= 1e-9
+    assert np.diff(t).max() <= np.diff(uniform).max() + 1e-9

@@ -8,7 +8,6 @@ import csv
 import re
 import struct
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,10 +15,10 @@ import pytest
 import yaml
 
 from totp_ros.cli import PathFileError, plot_parser, read_path_file, retime_parser
+from totp_ros.executables import executable
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / 'config' / 'panda.yaml'
-BIN = Path(sys.executable).parent  # .venv/bin under `make test`
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 # Waypoints in the retimer's (URDF) joint order, well inside the Panda's position limits.
 WAYPOINTS = np.array([[0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.8],
@@ -30,9 +29,7 @@ SHUFFLED = [3, 0, 6, 1, 5, 2, 4]  # file column k holds joint SHUFFLED[k]
 
 
 def run(tool, *args, cwd=None):
-    script = BIN / tool
-    assert script.exists(), f'{script} is missing: run make setup'
-    return subprocess.run([str(script), *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([str(executable(tool)), *map(str, args)], capture_output=True, text=True,
                           timeout=120, cwd=cwd)
 
 
@@ -117,6 +114,17 @@ def test_retime_many_files_writes_yaml_and_csv_that_parse_back(tmp_path):
     assert durations['one.yaml'] == durations['two.csv']
 
 
+def test_retime_no_effort_leaves_efforts_out_of_both_formats(tmp_path):
+    path = write_yaml_path(tmp_path / 'p.yaml')
+    done = run('totp_retime', '-p', PARAMS, path, '--no-effort', '-q')
+    assert done.returncode == 0, done.stderr
+    document = yaml.safe_load((tmp_path / 'p.timed.yaml').read_text())
+    assert document['points'] and all('effort' not in p for p in document['points'])
+    assert all({'positions', 'velocities', 'accelerations'} <= set(p) for p in document['points'])
+    header = (tmp_path / 'p.timed.csv').read_text().splitlines()[0]
+    assert 'panda_joint1/acceleration' in header and 'effort' not in header
+
+
 def test_retime_options_scaling_sample_period_format(tmp_path):
     path = write_yaml_path(tmp_path / 'p.yaml')
     fast = run('totp_retime', '-p', PARAMS, path, '--format', 'csv')
@@ -129,9 +137,9 @@ def test_retime_options_scaling_sample_period_format(tmp_path):
     assert (tmp_path / 'p.timed.csv').exists() and not (tmp_path / 'p.timed.yaml').exists()
     assert sorted(p.name for p in (tmp_path / 'slow').iterdir()) == ['p.timed.yaml']
     document, t, fields = read_timed_yaml(tmp_path / 'slow' / 'p.timed.yaml')
-    assert len(t) == len(WAYPOINTS)  # sample period 0: one sample per waypoint
     check_timed(t, fields['positions'], document['duration'], WAYPOINTS)
-    np.testing.assert_allclose(fields['positions'], WAYPOINTS, atol=1e-9)
+    for waypoint in WAYPOINTS:  # sample period 0: a sample at every waypoint (and more)
+        assert np.abs(fields['positions'] - waypoint).max(axis=1).min() < 1e-8  # whole ns
     assert document['duration'] > 1.3 * reported_durations(fast.stdout)['p.yaml']
 
 

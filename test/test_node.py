@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 from node_helpers import (JOINTS, REPO, TOLERANCE, Output, arrays,
-                          assert_controller_ready, node_args, panda_parameters,
+                          assert_controller_ready, assert_includes_uniform_times, node_args, panda_parameters,
                           params_for_any_node, path_message, random_path, readme_params)
 from robots import URDF
 from std_msgs.msg import String
@@ -53,7 +53,7 @@ def test_retime_service(panda, client, limits):
     assert response.success, response.message
     assert response.duration > 0 and response.solve_time > 0
     assert_controller_ready(response.trajectory, JOINTS, response.duration, waypoints)
-    assert len(response.trajectory.points) == int(np.ceil(response.duration / 0.01 - 1e-9)) + 1
+    assert_includes_uniform_times(arrays(response.trajectory)[0], 0.01)
     for ratios in (response.max_velocity_ratio, response.max_acceleration_ratio,
                    response.max_effort_ratio):
         assert len(ratios) == 7 and max(ratios) <= 1 + TOLERANCE
@@ -108,7 +108,7 @@ def test_service_overrides_and_sample_period(panda, client, limits):
     assert slower.success and slower.duration > 1.5 * base.duration
     coarse = client.retime(path, sample_period=0.1)
     assert coarse.duration == pytest.approx(base.duration, rel=1e-9)
-    assert len(coarse.trajectory.points) == int(np.ceil(coarse.duration / 0.1 - 1e-9)) + 1
+    assert_includes_uniform_times(arrays(coarse.trajectory)[0], 0.1)
     moving = client.retime(path, end_path_velocity=0.05)
     assert moving.success, moving.message
     assert np.abs(arrays(moving.trajectory)[2][-1]).max() > 1e-3  # arrives moving, as asked
@@ -171,9 +171,11 @@ def test_scaling_factor_changed_at_run_time(panda, client, limits):
         assert client.retime(path).duration == pytest.approx(after.duration, rel=1e-9)
         [result] = client.set_parameters(robot_description_file="/elsewhere.urdf")
         assert not result.successful  # read-only
-        [result] = client.set_parameters(sample_period=0.0)  # one point per waypoint
+        [result] = client.set_parameters(sample_period=0.0)  # a point at every waypoint
         assert result.successful, result.reason
-        assert len(client.retime(path).trajectory.points) == 5
+        positions = arrays(client.retime(path).trajectory)[1]
+        for waypoint in random_path(limits, 12):
+            assert np.abs(positions - waypoint).max(axis=1).min() < 1e-8  # times on whole ns
     finally:
         results = client.set_parameters(velocity_scaling_factor=1.0, sample_period=0.01)
         assert all(result.successful for result in results)

@@ -325,7 +325,8 @@ def retime_parser() -> argparse.ArgumentParser:
 
 outputs, for a path file NAME.yaml or NAME.csv, in --output-dir:
   NAME.timed.yaml  joint_names, duration (s), solve_time (s), binding_limits, and points with
-                   time_from_start, positions, velocities, accelerations, effort
+                   time_from_start, positions, velocities, accelerations, effort (not with
+                   --no-effort)
   NAME.timed.csv   columns time, then <joint>/position, <joint>/velocity,
                    <joint>/acceleration, <joint>/effort; one row per sample
 stdout gets one line per retimed file: its duration, points and outputs.
@@ -348,8 +349,13 @@ example:
         help="what to write for each path file (default: both)")
     parser.add_argument(
         "--sample-period", type=_parameter_type("sample_period"), metavar="SECONDS",
-        help="output sample period in s; 0: one sample per input waypoint (default: "
-             "sample_period of the params file, else 0.01)")
+        help="output sample period in s; 0: a sample at every input waypoint (either way "
+             "with the samples joint_trajectory_controller's interpolation needs in between; "
+             "default: sample_period of the params file, else 0.01)")
+    parser.add_argument(
+        "--no-effort", action="store_true",
+        help="leave the predicted efforts out (joint_trajectory_controller refuses a "
+             "trajectory with efforts unless it commands effort)")
     parser.add_argument(
         "-q", "--quiet", action="store_true",
         help="no progress line on stderr (it is shown when more than one file is given)")
@@ -378,7 +384,8 @@ def retime_main(argv: Sequence[str] | None = None) -> int:
         try:
             waypoints = read_path_file(name, limits.names)
             try:
-                result = retimer.retime(waypoints, sample_period=period, **scaling)
+                result = retimer.retime(waypoints, sample_period=period,
+                                        efforts=not args.no_effort, **scaling)
             except RetimingError as error:
                 raise RetimingError(f"{name}: {error}") from None
             tr = result.trajectory

@@ -7,6 +7,7 @@ parameters from it, the tools read params files against it.
 from __future__ import annotations
 
 import os
+import site
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,23 +154,33 @@ def _flatten(tree: Mapping[str, Any], prefix: str, out: dict[str, Any]) -> None:
 
 def resolve_resource(location: str) -> Path:
     """A file path, or package://<package>/<path> looked up in share/<package> of the ROS
-    prefixes (AMENT_PREFIX_PATH) and of this Python (sys.prefix, and the cmeel prefix where
-    pip-installed example-robot-data lives)."""
+    prefixes (AMENT_PREFIX_PATH), of this Python (sys.prefix), and of the cmeel prefix in each
+    of its site-packages folders (site-packages, dist-packages and the user site: where pip puts
+    example-robot-data, in a venv, with --user or with --break-system-packages)."""
     if not location.startswith("package://"):
         path = Path(location).expanduser()
         if not path.is_file():
             raise ConfigurationError(f"robot_description_file: no file at {location}")
         return path
     package, _, relative = location[len("package://"):].partition("/")
-    site = Path(sys.prefix) / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}"
     prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    prefixes += [Path(sys.prefix), site / "site-packages" / "cmeel.prefix"]
+    prefixes += [Path(sys.prefix)] + [Path(folder) / "cmeel.prefix"
+                                      for folder in _site_packages()]
     for prefix in prefixes:
         candidate = prefix / "share" / package / relative
         if candidate.is_file():
             return candidate
     raise ConfigurationError(f"robot_description_file: {location} not found under share/"
                              f"{package} of {', '.join(str(p) for p in prefixes)}")
+
+
+def _site_packages() -> list[str]:
+    """Every site-packages folder of this interpreter: its sys.path entries that are one, the
+    site module's global ones and the user site (the last two even when not on sys.path)."""
+    folders = [p for p in sys.path if Path(p).name in ("site-packages", "dist-packages")]
+    folders += site.getsitepackages() if hasattr(site, "getsitepackages") else []
+    folders.append(site.getusersitepackages())
+    return list(dict.fromkeys(folders))
 
 
 def robot_xml(settings: Settings) -> str | None:

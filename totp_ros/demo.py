@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .core.check import KINDS
+from .executables import executable
 from .ros_domain import reserve_domain_id
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,8 +53,8 @@ def isolate() -> socket.socket | None:
 
 def start_node(log, log_path: Path = NODE_LOG, params: Path = PARAMS) -> subprocess.Popen:
     """The node as its own process, logging to `log` (open on `log_path`), once it is ready."""
-    executable = Path(sys.prefix) / "bin" / "totp_retimer"
-    node = subprocess.Popen([str(executable), "--ros-args", "--params-file", str(params)],
+    node = subprocess.Popen([str(executable("totp_retimer")), "--ros-args", "--params-file",
+                             str(params)],
                             stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                             cwd=str(REPO), start_new_session=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))

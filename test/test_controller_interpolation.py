@@ -1,0 +1,174 @@
+"""What joint_trajectory_controller makes of our output, by a model of it (jtc_model.py).
+
+JTC interpolates a quintic between consecutive points and holds the last point after the end.
+These tests run the retimer on the Panda and the UR5 (torque limits scaled so that they bind),
+send its samples through the node's Duration conversion into the model, look at the setpoints
+densely (16 per segment and a 1 kHz controller's ticks) and compare them with our trajectory
+(the profile evaluated at the same times) and with the limits.
+"""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import jtc_model
+from robots import load, random_waypoints
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.retimer import Retimer
+from totp_ros.core.sampling import (REST_TAIL, controller_times, evaluate, times_at,
+                                    uniform_times)
+
+POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
+RATIO = 1.01  # the controller's setpoints may reach this ratio to a velocity limit
+ROBOTS = {"panda": 0.8, "ur5": 0.5}  # effort scaling: velocity, acceleration and effort bind
+
+
+@pytest.fixture(scope="module")
+def retimers():
+    out = {}
+    for name, scale in ROBOTS.items():
+        dynamics, limits = load(name, scale)
+        out[name] = Retimer(limits, dynamics, refine_overshoot=True)
+    return out
+
+
+def commanded(result):
+    """(times, q, qd, qdd) the model of JTC commands for a result, and the model's Points."""
+    tr = result.trajectory
+    points = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+    t = jtc_model.dense_times(points)
+    return (t, *jtc_model.sample(points, t)), points
+
+
+def ours(result, t):
+    """Our trajectory at times t: the profile, at rest at the end after its duration."""
+    return evaluate(result.path, result.profile, np.minimum(t, result.profile.duration))
+
+
+def assert_followed(result, limits, dynamics):
+    (t, q, qd, qdd), points = commanded(result)
+    assert jtc_model.validate(points) == []
+    off = np.abs(q - ours(result, t).q).max()
+    assert off <= POSITION_TOLERANCE, off
+    report = check_trajectory(t, q, qd, qdd, limits, dynamics)
+    assert report.velocity_ratio.max() <= RATIO, report.violations()
+    assert not report.position_violation
+    return report
+
+
+# -- the model itself ----------------------------------------------------------------------------
+
+def test_model_follows_a_quintic_exactly_and_holds_the_last_point():
+    rng = np.random.default_rng(3)
+    c = rng.normal(size=(6, 2))  # a quintic per joint, coefficients of t^0..t^5
+    t_points = np.array([0.0, 0.37, 1.0])
+    value = lambda t, d: sum(np.prod(range(p - d + 1, p + 1)) * c[p] * t[:, None] ** (p - d)
+                             for p in range(d, 6))
+    points = jtc_model.from_samples(t_points, *(value(t_points, d) for d in range(3)))
+    t = np.sort(rng.uniform(0, 1, 50))
+    q, qd, qdd = jtc_model.sample(points, t)
+    for got, d in ((q, 0), (qd, 1), (qdd, 2)):
+        np.testing.assert_allclose(got, value(t, d), atol=1e-9)
+    after = jtc_model.sample(points, np.array([1.0, 2.5]))
+    for got, d in zip(after, range(3)):
+        np.testing.assert_allclose(got, np.repeat(value(t_points[-1:], d), 2, axis=0))
+
+
+def test_model_refuses_what_the_controller_refuses():
+    q = np.zeros((3, 2))
+    same_ns = jtc_model.from_samples([0.0, 1e-9, 1.2e-9], q, q, q)  # 1 ns, then 1 ns again
+    assert any("strictly increasing" in r for r in jtc_model.validate(same_ns))
+    moving = jtc_model.from_samples([0.0, 0.5, 1.0], q, np.ones((3, 2)), q)
+    assert any("not zero" in r for r in jtc_model.validate(moving))
+    assert jtc_model.validate(moving, allow_nonzero_velocity_at_trajectory_end=True) == []
+    with_effort = jtc_model.Points(moving.t_ns, q, q, q, np.ones((3, 2)))
+    assert any("effort" in r for r in jtc_model.validate(with_effort))
+
+
+def test_waypoint_samples_alone_leave_the_path(retimers):
+    """What the issue saw: one point per waypoint, and JTC's quintic is far off the path."""
+    retimer = retimers["panda"]
+    waypoints = random_waypoints(retimer.limits, 6, np.random.default_rng(0), spread=0.5)
+    result = retimer.retime(waypoints, sample_period=0.0)
+    t = times_at(result.profile, result.path.knots)
+    sparse = evaluate(result.path, result.profile, t)
+    points = jtc_model.from_samples(t, sparse.q, sparse.qd, sparse.qdd)
+    dense = jtc_model.dense_times(points)
+    q = jtc_model.sample(points, dense)[0]
+    assert np.abs(q - ours(result, dense).q).max() > 100 * POSITION_TOLERANCE
+
+
+# -- our output through the model ----------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("seed", range(3))
+def test_default_period_is_followed(retimers, name, seed):
+    retimer = retimers[name]
+    waypoints = random_waypoints(retimer.limits, 8, np.random.default_rng(seed), spread=0.5)
+    result = retimer.retime(waypoints, sample_period=0.01)
+    assert_followed(result, retimer.limits, retimer.dynamics)
+    t = result.trajectory.t
+    uniform = uniform_times(result.profile.duration, 0.01)
+    assert np.abs(t[np.searchsorted(t, uniform - 1e-9)] - uniform).max() <= 1e-9
+
+
+@settings(max_examples=12, deadline=None)
+@given(count=st.integers(2, 30), seed=st.integers(0, 2 ** 16), name=st.sampled_from(list(ROBOTS)))
+def test_waypoint_mode_is_followed(retimers, count, seed, name):
+    """sample_period 0: a point at every waypoint, and as many between as JTC's quintic needs."""
+    retimer = retimers[name]
+    waypoints = random_waypoints(retimer.limits, count, np.random.default_rng(seed), spread=0.5)
+    result = retimer.retime(waypoints, sample_period=0.0)
+    assert_followed(result, retimer.limits, retimer.dynamics)
+    q = result.trajectory.q
+    for waypoint in waypoints:
+        assert np.abs(q - waypoint).max(axis=1).min() < 1e-8  # times on whole ns
+
+
+def test_times_a_nanosecond_apart_become_strictly_increasing_durations(retimers):
+    """Waypoints 1.5e-9 rad apart pass within ~1e-9 s of each other: whatever times the path
+    mode asks for, the samples come out strictly increasing in whole nanoseconds."""
+    retimer = retimers["panda"]
+    waypoints = random_waypoints(retimer.limits, 4, np.random.default_rng(5), spread=0.5)
+    result = retimer.retime(waypoints, sample_period=0.0)
+    asked = times_at(result.profile, result.path.knots)
+    crowded = np.sort(np.concatenate([asked, asked[1:-1] + 0.7e-9, asked[1:-1] + 1.4e-9,
+                                      [asked[-1] - 0.3e-9]]))
+    t = controller_times(result.path, result.profile, crowded, retimer.limits)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(asked[-1], abs=1e-9)
+    samples = evaluate(result.path, result.profile, t)
+    points = jtc_model.from_samples(t, samples.q, samples.qd, samples.qdd)
+    assert np.all(np.diff(points.t_ns) > 0)
+    assert not [r for r in jtc_model.validate(points) if "strictly" in r]
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_held_last_point_is_at_rest_and_the_way_there_within_limits(retimers, name):
+    retimer = retimers[name]
+    waypoints = random_waypoints(retimer.limits, 4, np.random.default_rng(9), spread=0.5)
+    result = retimer.retime(waypoints, sample_period=0.01)
+    tr = result.trajectory
+    assert np.all(tr.qd[-1] == 0) and np.all(tr.qdd[-1] == 0)
+    assert tr.t[-1] == pytest.approx(result.profile.duration + REST_TAIL, abs=1e-9)
+    points = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+    tail = np.linspace(result.profile.duration, tr.t[-1] + 0.5, 400)
+    q, qd, qdd = jtc_model.sample(points, tail)
+    assert np.abs(q - waypoints[-1]).max() < 1e-9
+    report = check_trajectory(tail, q, qd, qdd, retimer.limits, retimer.dynamics)
+    assert report.worst <= RATIO, report.violations()
+    np.testing.assert_array_equal(qdd[tail > tr.t[-1]], 0.0)  # what JTC holds: at rest
+
+
+@pytest.mark.xfail(strict=True, reason="issue 14 item 6, open: a C2 quintic through our exact "
+                   "states overshoots across a jump of the acceleration (bang-bang switch) by a "
+                   "share of the jump however close the samples; measured 1.1-1.7x")
+def test_acceleration_and_effort_within_limits_across_switches(retimers):
+    worst = 0.0
+    for name in ROBOTS:
+        retimer = retimers[name]
+        waypoints = random_waypoints(retimer.limits, 8, np.random.default_rng(0), spread=0.5)
+        result = retimer.retime(waypoints, sample_period=0.01)
+        (t, q, qd, qdd), _ = commanded(result)
+        worst = max(worst, check_trajectory(t, q, qd, qdd, retimer.limits,
+                                            retimer.dynamics).worst)
+    assert worst <= RATIO
