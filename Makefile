@@ -77,8 +77,9 @@ $(STAMPS)/interfaces: $(IFACE_SOURCES) $(STAMPS)/requirements
 
 # 4. this package, editable (the code runs from the tree). pip's editable install does not
 #    place data_files, so the ament index marker, package.xml and config/ (a link to the tree)
-#    go into $(VENV)/share by hand: ament_index finds `totp_ros` in the venv prefix as colcon's
-#    --symlink-install would have it.
+#    go into $(VENV)/share by hand, and links to the console scripts into $(VENV)/lib/totp_ros:
+#    ament_index finds `totp_ros` in the venv prefix, and its executables where `ros2 run`
+#    looks, as colcon's --symlink-install would have them.
 $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/interfaces
 	@echo "setup: installing totp_ros into $(VENV)/ (editable; log: $(BUILD)/pip-package.log)"
 	@$(PY) -m pip install --disable-pip-version-check --no-deps --no-build-isolation -e . > $(BUILD)/pip-package.log 2>&1 \
@@ -86,6 +87,8 @@ $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/in
 	@install -D -m 644 resource/totp_ros $(VENV)/share/ament_index/resource_index/packages/totp_ros
 	@install -D -m 644 package.xml $(VENV)/share/totp_ros/package.xml
 	@ln -sfn $(REPO)/config $(VENV)/share/totp_ros/config
+	@mkdir -p $(VENV)/lib/totp_ros && for script in totp_retimer totp_retime totp_plot; do \
+	  ln -sfn ../../bin/$$script $(VENV)/lib/totp_ros/$$script; done
 	@test -x $(VENV)/bin/totp_retimer || { echo "setup: $(VENV)/bin/totp_retimer is missing after installing totp_ros"; exit 1; }
 	@touch $@
 	@echo "setup: done"

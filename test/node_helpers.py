@@ -22,7 +22,6 @@ from totp_ros.core.sampling import REST_TAIL, uniform_times
 from totp_ros.messages import seconds
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLE = str(executable("totp_retimer"))
 PANDA_YAML = REPO / "config" / "panda.yaml"
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 TOLERANCE = 1e-3  # the check's feasibility tolerance (check.py)
@@ -95,7 +94,7 @@ def params_for_any_node(path: Path, parameters: dict) -> Path:
 def node_args(params: Path, name: str | None = None) -> list[str]:
     """The command line of the node with a params file, renamed to `name` if given."""
     rename = ["-r", f"__node:={name}"] if name else []
-    return [EXECUTABLE, "--ros-args", *rename, "--params-file", str(params)]
+    return [str(executable("totp_retimer")), "--ros-args", *rename, "--params-file", str(params)]
 
 
 def rss_kib(pid: int) -> int:
@@ -153,7 +152,8 @@ def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoi
 
 def assert_includes_uniform_times(t, sample_period):
     """Every time of the uniform grid of `sample_period` up to the motion's end is among t (to
-    the nanosecond), and no gap is longer than that grid's."""
+    the nanosecond; the others are added for the controller, sampling.py), so no gap is longer
+    than that grid's."""
     end = t[-1] - REST_TAIL if len(t) > 2 and t[-1] - t[-2] <= REST_TAIL + 1e-9 else t[-1]
     uniform = uniform_times(end, sample_period)
     assert np.abs(t[np.searchsorted(t, uniform - 1e-9)] - uniform).max() <= 1e-9

@@ -139,7 +139,7 @@ def test_retime_options_scaling_sample_period_format(tmp_path):
     document, t, fields = read_timed_yaml(tmp_path / 'slow' / 'p.timed.yaml')
     check_timed(t, fields['positions'], document['duration'], WAYPOINTS)
     for waypoint in WAYPOINTS:  # sample period 0: a sample at every waypoint (and more)
-        assert np.abs(fields['positions'] - waypoint).max(axis=1).min() < 1e-8  # whole ns
+        assert np.abs(fields['positions'] - waypoint).max(axis=1).min() < 1e-5  # ramp offsets
     assert document['duration'] > 1.3 * reported_durations(fast.stdout)['p.yaml']
 
 

@@ -4,7 +4,8 @@ JTC interpolates a quintic between consecutive points and holds the last point a
 These tests run the retimer on the Panda and the UR5 (torque limits scaled so that they bind),
 send its samples through the node's Duration conversion into the model, look at the setpoints
 densely (16 per segment and a 1 kHz controller's ticks) and compare them with our trajectory
-(the profile evaluated at the same times) and with the limits.
+(the profile evaluated at the same times: within 1e-4 rad) and with every limit (velocity,
+acceleration, effort by Pinocchio's RNEA through check.py: within 1.01).
 """
 import numpy as np
 import pytest
@@ -12,14 +13,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jtc_model
+from node_helpers import assert_includes_uniform_times
 from robots import load, random_waypoints
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.retimer import Retimer
-from totp_ros.core.sampling import (REST_TAIL, controller_times, evaluate, times_at,
+from totp_ros.core.sampling import (REST_TAIL, controller_trajectory, evaluate, times_at,
                                     uniform_times)
 
 POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
-RATIO = 1.01  # the controller's setpoints may reach this ratio to a velocity limit
+RATIO = 1.01  # the controller's setpoints may reach this ratio to any limit (issue 14)
 ROBOTS = {"panda": 0.8, "ur5": 0.5}  # effort scaling: velocity, acceleration and effort bind
 
 
@@ -51,7 +53,7 @@ def assert_followed(result, limits, dynamics):
     off = np.abs(q - ours(result, t).q).max()
     assert off <= POSITION_TOLERANCE, off
     report = check_trajectory(t, q, qd, qdd, limits, dynamics)
-    assert report.velocity_ratio.max() <= RATIO, report.violations()
+    assert report.worst <= RATIO, report.violations()
     assert not report.position_violation
     return report
 
@@ -85,6 +87,20 @@ def test_model_refuses_what_the_controller_refuses():
     assert any("effort" in r for r in jtc_model.validate(with_effort))
 
 
+def test_uniform_samples_alone_overshoot_at_switches(retimers):
+    """What the issue saw at 0.01 s: JTC's quintic across the profile's acceleration jumps."""
+    retimer = retimers["panda"]
+    waypoints = random_waypoints(retimer.limits, 8, np.random.default_rng(0), spread=0.5)
+    result = retimer.retime(waypoints, sample_period=0.01)
+    t = uniform_times(result.profile.duration, 0.01)
+    plain = evaluate(result.path, result.profile, t)
+    points = jtc_model.from_samples(t, plain.q, plain.qd, plain.qdd)
+    dense = jtc_model.dense_times(points)
+    report = check_trajectory(dense, *jtc_model.sample(points, dense), retimer.limits,
+                              retimer.dynamics)
+    assert report.acceleration_ratio.max() > 1.05
+
+
 def test_waypoint_samples_alone_leave_the_path(retimers):
     """What the issue saw: one point per waypoint, and JTC's quintic is far off the path."""
     retimer = retimers["panda"]
@@ -107,9 +123,7 @@ def test_default_period_is_followed(retimers, name, seed):
     waypoints = random_waypoints(retimer.limits, 8, np.random.default_rng(seed), spread=0.5)
     result = retimer.retime(waypoints, sample_period=0.01)
     assert_followed(result, retimer.limits, retimer.dynamics)
-    t = result.trajectory.t
-    uniform = uniform_times(result.profile.duration, 0.01)
-    assert np.abs(t[np.searchsorted(t, uniform - 1e-9)] - uniform).max() <= 1e-9
+    assert_includes_uniform_times(result.trajectory.t, 0.01)
 
 
 @settings(max_examples=12, deadline=None)
@@ -122,7 +136,7 @@ def test_waypoint_mode_is_followed(retimers, count, seed, name):
     assert_followed(result, retimer.limits, retimer.dynamics)
     q = result.trajectory.q
     for waypoint in waypoints:
-        assert np.abs(q - waypoint).max(axis=1).min() < 1e-8  # times on whole ns
+        assert np.abs(q - waypoint).max(axis=1).min() < 1e-5  # ramp offsets, sampling.py
 
 
 def test_times_a_nanosecond_apart_become_strictly_increasing_durations(retimers):
@@ -134,10 +148,9 @@ def test_times_a_nanosecond_apart_become_strictly_increasing_durations(retimers)
     asked = times_at(result.profile, result.path.knots)
     crowded = np.sort(np.concatenate([asked, asked[1:-1] + 0.7e-9, asked[1:-1] + 1.4e-9,
                                       [asked[-1] - 0.3e-9]]))
-    t = controller_times(result.path, result.profile, crowded, retimer.limits)
-    assert t[0] == 0.0 and t[-1] == pytest.approx(asked[-1], abs=1e-9)
-    samples = evaluate(result.path, result.profile, t)
-    points = jtc_model.from_samples(t, samples.q, samples.qd, samples.qdd)
+    samples = controller_trajectory(result.path, result.profile, crowded, retimer.limits)
+    assert samples.t[0] == 0.0 and samples.t[-1] == pytest.approx(asked[-1], abs=1e-9)
+    points = jtc_model.from_samples(samples.t, samples.q, samples.qd, samples.qdd)
     assert np.all(np.diff(points.t_ns) > 0)
     assert not [r for r in jtc_model.validate(points) if "strictly" in r]
 
@@ -157,18 +170,3 @@ def test_the_held_last_point_is_at_rest_and_the_way_there_within_limits(retimers
     report = check_trajectory(tail, q, qd, qdd, retimer.limits, retimer.dynamics)
     assert report.worst <= RATIO, report.violations()
     np.testing.assert_array_equal(qdd[tail > tr.t[-1]], 0.0)  # what JTC holds: at rest
-
-
-@pytest.mark.xfail(strict=True, reason="issue 14 item 6, open: a C2 quintic through our exact "
-                   "states overshoots across a jump of the acceleration (bang-bang switch) by a "
-                   "share of the jump however close the samples; measured 1.1-1.7x")
-def test_acceleration_and_effort_within_limits_across_switches(retimers):
-    worst = 0.0
-    for name in ROBOTS:
-        retimer = retimers[name]
-        waypoints = random_waypoints(retimer.limits, 8, np.random.default_rng(0), spread=0.5)
-        result = retimer.retime(waypoints, sample_period=0.01)
-        (t, q, qd, qdd), _ = commanded(result)
-        worst = max(worst, check_trajectory(t, q, qd, qdd, retimer.limits,
-                                            retimer.dynamics).worst)
-    assert worst <= RATIO

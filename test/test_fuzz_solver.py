@@ -62,11 +62,11 @@ def retime_and_verify(retimer: Retimer, points, scaling, ends, refine):
     trajectory = result.trajectory
     for array in (trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd):
         assert np.all(np.isfinite(array))
-    # through every waypoint (duplicates merged; to the whole ns of its time), at strictly
+    # through every waypoint (duplicates merged; within the ramp offsets of sampling.py), at strictly
     # increasing times
     kept = result.path.source_index[result.path.source_index >= 0]
     for waypoint in np.asarray(points)[kept]:
-        assert np.abs(trajectory.q - waypoint).max(axis=1).min() < 1e-8
+        assert np.abs(trajectory.q - waypoint).max(axis=1).min() < 1e-5
     assert trajectory.t[0] == 0 and np.all(np.diff(trajectory.t) > 0)
     # within every limit at 2000 instants spread over the motion, off the grid
     t = np.sort(np.random.default_rng(0).uniform(0, result.duration, 2000))

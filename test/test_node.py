@@ -175,7 +175,7 @@ def test_scaling_factor_changed_at_run_time(panda, client, limits):
         assert result.successful, result.reason
         positions = arrays(client.retime(path).trajectory)[1]
         for waypoint in random_path(limits, 12):
-            assert np.abs(positions - waypoint).max(axis=1).min() < 1e-8  # times on whole ns
+            assert np.abs(positions - waypoint).max(axis=1).min() < 1e-5  # ramp offsets, sampling.py
     finally:
         results = client.set_parameters(velocity_scaling_factor=1.0, sample_period=0.01)
         assert all(result.successful for result in results)

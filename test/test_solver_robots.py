@@ -72,9 +72,9 @@ def test_other_sample_periods_stay_within_limits_and_pass_the_waypoints(period):
     assert trajectory.t[0] == 0 and np.all(np.diff(trajectory.t) > 0)
     assert trajectory.t[-1] == pytest.approx(result.duration, abs=1e-12)
     assert np.allclose(trajectory.qd[-1], 0) and np.allclose(trajectory.qd[0], 0)
-    if period == 0:  # a sample at every waypoint (to the whole ns of its time), and more
+    if period == 0:  # a sample at every waypoint (within the ramp offsets of sampling.py), and more
         for waypoint in waypoints:
-            assert np.abs(trajectory.q - waypoint).max(axis=1).min() < 1e-8
+            assert np.abs(trajectory.q - waypoint).max(axis=1).min() < 1e-5
     else:
         assert np.diff(trajectory.t).max() <= period + 1e-12
 

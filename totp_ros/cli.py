@@ -193,8 +193,7 @@ def trajectory_yaml(result: RetimeResult, names: Sequence[str], source: str,
                     binding: Sequence[str]) -> str:
     """A timed trajectory as YAML, laid out like trajectory_msgs/JointTrajectory.
 
-    `duration` is the last point's time_from_start: the profile's duration for uniform samples,
-    within ~1e-9 s of it with one sample per waypoint (the core recomputes that last time).
+    `duration` is the last point's time_from_start (RetimeResult.duration).
     """
     tr = result.trajectory
     lines = [f"# timed by totp_retime from {source}",

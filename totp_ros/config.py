@@ -50,8 +50,9 @@ PARAMETERS = (
     ParameterSpec("effort_scaling_factor", 1.0, "scales every effort limit", 0.0, 1.0, True),
     ParameterSpec("use_dynamics", True, "apply effort limits through the rigid-body dynamics",
                   read_only=True),
-    ParameterSpec("sample_period", 0.01, "output sample period in s; 0: one output point per "
-                  "input waypoint", 0.0, 10.0),
+    ParameterSpec("sample_period", 0.01, "output sample period in s; 0: an output point at "
+                  "every input waypoint (either way with the points joint_trajectory_controller's "
+                  "interpolation needs in between)", 0.0, 10.0),
     ParameterSpec("refine_overshoot", False, "where the spline through the waypoints leaves "
                   "the position limits, insert points on the chord instead of refusing"),
 )

@@ -13,7 +13,7 @@ from .grid import MIN_GRID_POINTS, solver_grid
 from .limits import JointLimits
 from .path import Path, build_path
 from .phase_plane import Profile, solve
-from .sampling import (Trajectory, at_rest_end, controller_times, evaluate, times_at,
+from .sampling import (Trajectory, at_rest_end, controller_trajectory, times_at,
                        uniform_times)
 
 # With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
@@ -57,8 +57,9 @@ class Retimer:
         sample_period (s): > 0 gives uniform samples ending exactly at the duration; 0 gives one
         sample per distinct input waypoint. Either way, samples are added where
         joint_trajectory_controller's quintic between them would leave the trajectory or the
-        limits (sampling.controller_times), and a trajectory that ends at rest gets a last point
-        with acceleration 0 (sampling.at_rest_end). sd_start, sd_end: path velocity ds/dt (1/s) at the
+        limits, and acceleration jumps become short ramps (sampling.controller_trajectory); a
+        trajectory that ends at rest gets a last point with acceleration 0
+        (sampling.at_rest_end). sd_start, sd_end: path velocity ds/dt (1/s) at the
         ends, s in [0, 1]. efforts: also predict the joint efforts at the samples (one RNEA
         per sample). Raises RetimingError with a message naming the problem.
         """
@@ -75,8 +76,7 @@ class Retimer:
             t = uniform_times(profile.duration, sample_period)
         else:
             t = times_at(profile, path.knots[path.source_index >= 0])
-        t = controller_times(path, profile, t, limits)
-        trajectory = evaluate(path, profile, t)
+        trajectory = controller_trajectory(path, profile, t, limits)
         if sd_end == 0:
             trajectory = at_rest_end(trajectory)
         if efforts and self.dynamics is not None:

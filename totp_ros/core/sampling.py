@@ -86,9 +86,6 @@ TEST_FRACTIONS = np.arange(1, 8) / 8
 # Closest two samples may come, in s: a thousand nanoseconds, so that the integer nanoseconds of
 # builtin_interfaces/Duration keep them strictly increasing, and far below any controller period.
 MIN_SAMPLE_SPACING = 1e-6
-# An acceleration jump inside an interval larger than this fraction of the interval's largest
-# |sdd| is a switch, and the new sample goes exactly there; otherwise at the interval's middle.
-SWITCH_JUMP_FRACTION = 0.1
 # Each round at least halves every interval that is off; 40 rounds split 1e3 s into 1e-9 s.
 MAX_INTERPOLATION_ROUNDS = 40
 # The last point at rest comes this long after the motion ends (s). JTC holds the last point
@@ -101,56 +98,55 @@ MAX_INTERPOLATION_ROUNDS = 40
 REST_TAIL = 1e-6
 
 
+# The quintic Hermite basis in tau = (t - t0) / h: rows are the weights of q0, h qd0, h^2 qdd0,
+# q1, h qd1, h^2 qdd1; columns the coefficients of tau^0 .. tau^5.
+_BASIS = np.array([[1, 0, 0, -10, 15, -6], [0, 1, 0, -6, 8, -3], [0, 0, .5, -1.5, 1.5, -.5],
+                   [0, 0, 0, 10, -15, 6], [0, 0, 0, -4, 7, -3], [0, 0, 0, .5, -1, .5]])
+_BASIS_1 = np.hstack([_BASIS[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d/dtau
+_BASIS_2 = np.hstack([_BASIS_1[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d^2/dtau^2
+
+
 def quintic(h: np.ndarray, start: tuple[np.ndarray, ...], end: tuple[np.ndarray, ...],
             fractions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The quintic through (q, qd, qdd) at both ends of K intervals of h (K,) s, at `fractions`.
 
     start, end: (q, qd, qdd), each (K, n). Returns q, qd, qdd at t0 + f h, each (K, m, n).
-    Quintic Hermite basis in tau = (t - t0) / h, the acceleration terms scaled by h^2.
     """
-    tau = np.asarray(fractions, dtype=float)
-    powers = [tau ** p for p in range(6)]
-    value = np.array([[1, 0, 0, -10, 15, -6], [0, 1, 0, -6, 8, -3], [0, 0, .5, -1.5, 1.5, -.5],
-                      [0, 0, 0, 10, -15, 6], [0, 0, 0, -4, 7, -3], [0, 0, 0, .5, -1, .5]])
-    first = value[:, 1:] * np.arange(1, 6)
-    second = first[:, 1:] * np.arange(1, 5)
-    basis = [sum(c[:, p, None] * powers[p] for p in range(c.shape[1])) for c in
-             (value, first, second)]  # each (6, m)
-    h = np.asarray(h, dtype=float)[:, None, None]
-    terms = (start[0], h[:, 0] * start[1], h[:, 0] ** 2 * start[2],
-             end[0], h[:, 0] * end[1], h[:, 0] ** 2 * end[2])  # (K, n) each
-    out = [sum(b[i][None, :, None] * terms[i][:, None, :] for i in range(6)) for b in basis]
-    return out[0], out[1] / h, out[2] / h ** 2
+    powers = np.asarray(fractions, dtype=float)[:, None] ** np.arange(6)  # (m, 6)
+    h = np.asarray(h, dtype=float)[:, None]
+    terms = np.stack([start[0], h * start[1], h ** 2 * start[2],
+                      end[0], h * end[1], h ** 2 * end[2]], axis=1)  # (K, 6, n)
+    q, qd, qdd = (np.einsum("mb,kbn->kmn", powers @ basis.T, terms)
+                  for basis in (_BASIS, _BASIS_1, _BASIS_2))
+    h = h[:, :, None]
+    return q, qd / h, qdd / h ** 2
 
 
-def controller_times(path: Path, profile: Profile, t: np.ndarray,
-                     limits: JointLimits) -> np.ndarray:
-    """Sample times (K',) s: `t` and as many more as JTC's quintic needs to follow us.
+def controller_trajectory(path: Path, profile: Profile, t: np.ndarray,
+                          limits: JointLimits) -> Trajectory:
+    """The samples to send: at times `t` (s), at the acceleration ramps (controller_samples),
+    and as many more as JTC's quintic needs to follow us.
 
     The quintic between consecutive samples is tested at TEST_FRACTIONS: it must stay within
     INTERPOLATION_POSITION_TOLERANCE of the trajectory and within INTERPOLATION_LIMIT_RATIO of
-    the (already scaled) velocity limits. An interval that does not gets a sample at its
-    largest acceleration jump, or at its middle. (Across a jump of the acceleration itself the
-    quintic, which is C2, overshoots by a share of the jump however short the interval: more
-    samples cannot mend that, so it is not tested here.) Times closer than
-    MIN_SAMPLE_SPACING to the one before are dropped first (the last one is kept).
+    the (already scaled) velocity limits. An interval that does not gets a sample at its middle.
+    Times closer than MIN_SAMPLE_SPACING to the one before are dropped first (the last one is
+    kept).
     """
     t = spaced(t)
-    todo = np.ones(len(t) - 1, dtype=bool)
+    ramps = _ramps(path, profile)
     for _ in range(MAX_INTERPOLATION_ROUNDS):
-        off = np.zeros(len(t) - 1, dtype=bool)
-        off[todo] = _interpolation_off(path, profile, t, np.flatnonzero(todo), limits)
-        off &= np.diff(t) >= 2 * MIN_SAMPLE_SPACING  # shorter ones cannot be split
+        samples = controller_samples(path, profile, t, ramps)
+        times = samples.t
+        off = _interpolation_off(path, profile, samples, limits)
+        off &= np.diff(times) >= 2 * RAMP_CLEARANCE  # shorter ones are not split
         if not off.any():
-            return t
-        new = np.round(np.array([_split_time(profile, t[k], t[k + 1])
-                                 for k in np.flatnonzero(off)]) * 1e9) * 1e-9
-        t = np.sort(np.concatenate([t, new]))
+            return samples
+        middle = 0.5 * (times[:-1] + times[1:])[off]
+        t = spaced(np.concatenate([t, middle]))
         if len(t) > MAX_SAMPLES:
             raise RetimingError(f"the controller's interpolation would need more than "
                                 f"{MAX_SAMPLES} points to follow this trajectory")
-        fresh = np.isin(t, new)
-        todo = fresh[:-1] | fresh[1:]
     raise RetimingError(f"the controller's interpolation does not follow the trajectory after "
                         f"{MAX_INTERPOLATION_ROUNDS} rounds of added samples")
 
@@ -175,32 +171,18 @@ def spaced(t: np.ndarray) -> np.ndarray:
     return np.array(keep)
 
 
-def _interpolation_off(path: Path, profile: Profile, t: np.ndarray, k: np.ndarray,
+def _interpolation_off(path: Path, profile: Profile, samples: Trajectory,
                        limits: JointLimits) -> np.ndarray:
-    """For intervals k (K,) of sample times t: does the quintic leave our positions or the
-    velocity limits at TEST_FRACTIONS?"""
-    ends = evaluate(path, profile, t)
-    h = t[k + 1] - t[k]
-    q, qd, _ = quintic(h, (ends.q[k], ends.qd[k], ends.qdd[k]),
-                       (ends.q[k + 1], ends.qd[k + 1], ends.qdd[k + 1]), TEST_FRACTIONS)
-    ours = evaluate(path, profile, (t[k, None] + h[:, None] * TEST_FRACTIONS).ravel())
+    """For each interval between samples: does the quintic leave our positions or the velocity
+    limits at TEST_FRACTIONS?"""
+    t = samples.t
+    h = np.diff(t)
+    q, qd, _ = quintic(h, (samples.q[:-1], samples.qd[:-1], samples.qdd[:-1]),
+                       (samples.q[1:], samples.qd[1:], samples.qdd[1:]), TEST_FRACTIONS)
+    ours = evaluate(path, profile, (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel())
     off_path = np.abs(q - ours.q.reshape(q.shape)).max(axis=(1, 2))
     too_fast = (np.abs(qd) / limits.velocity).max(axis=(1, 2))
     return (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
-
-
-def _split_time(profile: Profile, a: float, b: float) -> float:
-    """Where to add a sample in (a, b) s: the profile's largest sdd jump there if it is a
-    switch (SWITCH_JUMP_FRACTION), else the middle."""
-    lo, hi = np.searchsorted(profile.t, [a + MIN_SAMPLE_SPACING, b - MIN_SAMPLE_SPACING])
-    inside = np.arange(max(lo, 1), min(hi, len(profile.t) - 1))  # grid points with two segments
-    if len(inside):
-        jumps = np.abs(profile.sdd[inside] - profile.sdd[inside - 1])
-        segments = profile.sdd[max(lo - 1, 0):min(hi, len(profile.sdd))]
-        best = int(np.argmax(jumps))
-        if jumps[best] > SWITCH_JUMP_FRACTION * np.abs(segments).max():
-            return float(profile.t[inside[best]])
-    return 0.5 * (a + b)
 
 
 def at_rest_end(trajectory: Trajectory) -> Trajectory:
@@ -212,3 +194,116 @@ def at_rest_end(trajectory: Trajectory) -> Trajectory:
                       np.vstack([trajectory.q, trajectory.q[-1]]),
                       np.vstack([qd, np.zeros(trajectory.q.shape[1])]),
                       np.vstack([trajectory.qdd, np.zeros(trajectory.q.shape[1])]))
+
+
+# -- acceleration jumps ---------------------------------------------------------------------------
+# The profile's sdd is constant on each grid segment, so our joint accelerations jump at grid
+# points (a lot at a bang-bang switch, a little elsewhere). JTC's piecewise quintic is C2: across
+# a jump it overshoots by up to ~0.4 of the jump, however close the samples (two samples
+# straddling a jump of +a to -a make it reach 1.16 a). So at each marked jump the samples make
+# the acceleration ramp linearly instead, over RAMP_HALF_WIDTH either side: two samples, with
+# the state of a cubic from the first to the second (which the quintic between them then is,
+# exactly: acceleration between the two sides' values, so within the limits). The cubic ends a
+# few micro-radians from our trajectory; later samples carry that offset and let it fade over
+# CATCH_UP_TIME (a quintic from the offset to 0), which needs about 6 * offset / CATCH_UP_TIME^2
+# of extra acceleration. Near the end of the motion the cubic ends on our trajectory instead, and
+# the offset fades in before it. Samples that fall inside a ramp take the cubic's state.
+
+# Half the width of an acceleration ramp (s). A jump of J rad/s^2 leaves the cubic J w^2 / 24
+# (w = 2 RAMP_HALF_WIDTH) from our positions at its end: 1.7e-6 rad for a 40 rad/s^2 switch.
+RAMP_HALF_WIDTH = 5e-4
+# A jump of a joint's acceleration larger than this fraction of the largest acceleration that
+# joint reaches gets a ramp. Unramped, the quintic's overshoot stays below ~0.4 of that: 0.4 %.
+RAMP_JUMP_FRACTION = 0.01
+# s, see above: 6 * 1.7e-6 rad / 0.1^2 = 1e-3 rad/s^2, a 1e-4 share of a 10 rad/s^2 limit
+CATCH_UP_TIME = 0.1
+RAMP_CLEARANCE = 1e-5  # s, see controller_samples
+
+
+def controller_samples(path: Path, profile: Profile, t: np.ndarray,
+                       ramps: np.ndarray) -> Trajectory:
+    """The samples at times t (s) and at the acceleration `ramps` (R, 2) s: on a ramp, on its
+    cubic; from the end of a ramp on (before its start, near the end of the motion), with its
+    fading offset (the offsets of ramps close together add up)."""
+    if not len(ramps):
+        return evaluate(path, profile, t)
+    # A ramp's end within RAMP_CLEARANCE of a sample moves onto it: intervals that short would
+    # turn the rounding of positions (1e-15 rad) into acceleration (6 e / h^2).
+    bounds = ramps.ravel().copy()
+    j = np.clip(np.searchsorted(t, bounds), 1, len(t) - 1)
+    nearest = np.where(np.abs(t[j - 1] - bounds) < np.abs(t[j] - bounds), t[j - 1], t[j])
+    snap = np.abs(nearest - bounds) < RAMP_CLEARANCE
+    bounds[snap] = nearest[snap]
+    ramps = bounds.reshape(-1, 2)
+    ramps = ramps[ramps[:, 1] - ramps[:, 0] >= 2 * MIN_SAMPLE_SPACING]
+    times = np.unique(np.concatenate([t, ramps.ravel()]))
+    base = evaluate(path, profile, times)
+    q, qd, qdd = base.q.copy(), base.qd.copy(), base.qdd.copy()
+    k0, k1 = np.searchsorted(times, ramps[:, 0]), np.searchsorted(times, ramps[:, 1])
+    w = (ramps[:, 1] - ramps[:, 0])[:, None]
+    # Each ramp's offset fades where there is more room: after it (the cubic starts on our
+    # state, with our acceleration at the ramp's end), or before it, near the end of the motion
+    # (the cubic ends on our state, with our acceleration at the ramp's start).
+    after = profile.duration - ramps[:, 1] >= np.minimum(CATCH_UP_TIME, ramps[:, 0])
+    a0, a1 = qdd[k0], qdd[k1]
+    forward_q = q[k0] + qd[k0] * w + (2 * a0 + a1) * w ** 2 / 6 - q[k1]
+    forward_qd = qd[k0] + (a0 + a1) * w / 2 - qd[k1]
+    backward_q = q[k1] - qd[k1] * w + (a0 + 2 * a1) * w ** 2 / 6 - q[k0]
+    backward_qd = qd[k1] - (a0 + a1) * w / 2 - qd[k0]
+    offset_q = np.where(after[:, None], forward_q, backward_q)
+    offset_qd = np.where(after[:, None], forward_qd, backward_qd)
+    # samples inside a ramp (a waypoint's, a period's) are on its cubic, from its start state
+    r = np.searchsorted(ramps[:, 0], times, side="right") - 1
+    within = (r >= 0) & (times < ramps[np.maximum(r, 0), 1]) & (times > ramps[np.maximum(r, 0), 0])
+    if within.any():
+        r = r[within]
+        start_q = q[k0[r]] + np.where(after[r, None], 0.0, offset_q[r])
+        start_qd = qd[k0[r]] + np.where(after[r, None], 0.0, offset_qd[r])
+        tau = (times[within] - ramps[r, 0])[:, None]
+        jerk = (a1[r] - a0[r]) / w[r]
+        q[within] = start_q + start_qd * tau + a0[r] * tau ** 2 / 2 + jerk * tau ** 3 / 6
+        qd[within] = start_qd + a0[r] * tau + jerk * tau ** 2 / 2
+        qdd[within] = a0[r] + jerk * tau
+    # the offset fades over [end, end + fade) or (start - fade, start]: a quintic from
+    # (offset, its velocity, 0) at the ramp to 0 at the far end of the window
+    anchor = np.where(after, ramps[:, 1], ramps[:, 0])
+    fade = np.where(after, np.minimum(CATCH_UP_TIME, profile.duration - ramps[:, 1]),
+                    np.minimum(CATCH_UP_TIME, ramps[:, 0]))
+    i0 = np.where(after, k1, np.searchsorted(times, anchor - fade, side="right"))
+    i1 = np.where(after, np.searchsorted(times, anchor + fade, side="left"), k0 + 1)
+    count = np.maximum(i1 - i0, 0)
+    ramp = np.repeat(np.arange(len(ramps)), count)
+    sample = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count) + \
+        np.repeat(i0, count)
+    length = fade[ramp][:, None]
+    sign = np.where(after[ramp], 1.0, -1.0)[:, None]  # d tau / d t, times length
+    tau = sign * (times[sample][:, None] - anchor[ramp][:, None]) / length
+    powers = tau ** np.arange(6)  # (P, 6)
+    for target, basis, scale in ((q, _BASIS, 1.0), (qd, _BASIS_1, sign / length),
+                                 (qdd, _BASIS_2, 1 / length ** 2)):
+        weights = powers @ basis[:2].T  # weights of the offset and of fade * its velocity
+        np.add.at(target, sample, scale * (weights[:, :1] * offset_q[ramp]
+                                           + weights[:, 1:] * sign * length * offset_qd[ramp]))
+    return Trajectory(times, q, qd, qdd)
+
+
+def _ramps(path: Path, profile: Profile) -> np.ndarray:
+    """(R, 2) start and end times (s, on whole ns) of the acceleration ramps, in time order:
+    one centred on each marked jump, RAMP_HALF_WIDTH either side or less, so that it stays
+    clear of the neighbouring jumps and of the ends (centred, its cubic keeps our velocity)."""
+    s, t = profile.s, profile.t
+    if len(s) < 3:
+        return np.zeros((0, 2))
+    dq = path.spline(s[1:-1], 1)
+    jump = np.abs(dq * np.diff(profile.sdd)[:, None])  # (N-2, n) rad/s^2 at inner grid points
+    middles = evaluate(path, profile, t[:-1] + 0.5 * np.diff(t))
+    scale = np.abs(middles.qdd).max(axis=0)
+    marked = t[1:-1][np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)]
+    if not len(marked):
+        return np.zeros((0, 2))
+    # half the distance to the neighbouring jump or end, less the closest two samples may come
+    room = np.diff(np.concatenate([[0.0], marked, [profile.duration]]))
+    half = np.minimum(RAMP_HALF_WIDTH,
+                      np.minimum(room[:-1], room[1:]) / 2 - MIN_SAMPLE_SPACING)
+    ramps = np.round(np.stack([marked - half, marked + half], axis=1) * 1e9) * 1e-9
+    return ramps[half >= MIN_SAMPLE_SPACING]
