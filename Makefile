@@ -5,6 +5,7 @@
 #   make demo    setup if needed, then the node on the Franka Panda end to end (totp_ros/demo.py)
 #   make bench   our retimer against toppra in one run (bench/), the ~/retime round trip, and
 #                issue 12's targets with their figures
+#   make colcon-test  the ROS user's way: colcon build, the node from install/, colcon test
 #
 # Every setup step leaves a stamp in .venv/.stamps/, keyed (by make's file dependencies) on
 # the files that define it; a second `make setup` with nothing changed does nothing. Removing
@@ -28,10 +29,14 @@ REPO    := $(abspath .)
 IFACE_SOURCES := interfaces/CMakeLists.txt interfaces/package.xml $(wildcard interfaces/srv/*.srv) \
                  cmake/venv_foreign_python_include.cmake
 
-.PHONY: setup test demo bench clean
+# The venv as a shell that ran `source .venv/bin/activate` has it: its bin/ first on PATH, which
+# is where the tests and the demo find the executables (totp_ros/executables.py).
+ACTIVE  := PATH="$(REPO)/$(VENV)/bin:$$PATH" VIRTUAL_ENV="$(REPO)/$(VENV)"
+
+.PHONY: setup test demo bench clean colcon-test
 .DELETE_ON_ERROR:
 
-setup: $(STAMPS)/package $(STAMPS)/compiled
+setup: $(STAMPS)/package $(STAMPS)/compiled $(STAMPS)/colcon
 
 # 1. the virtual environment
 $(STAMPS)/venv:
@@ -73,8 +78,9 @@ $(STAMPS)/interfaces: $(IFACE_SOURCES) $(STAMPS)/requirements
 
 # 4. this package, editable (the code runs from the tree). pip's editable install does not
 #    place data_files, so the ament index marker, package.xml and config/ (a link to the tree)
-#    go into $(VENV)/share by hand: ament_index finds `totp_ros` in the venv prefix as colcon's
-#    --symlink-install would have it.
+#    go into $(VENV)/share by hand, and links to the console scripts into $(VENV)/lib/totp_ros:
+#    ament_index finds `totp_ros` in the venv prefix, and its executables where `ros2 run`
+#    looks, as colcon's --symlink-install would have them.
 $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/interfaces
 	@echo "setup: installing totp_ros into $(VENV)/ (editable; log: $(BUILD)/pip-package.log)"
 	@$(PY) -m pip install --disable-pip-version-check --no-deps --no-build-isolation -e . > $(BUILD)/pip-package.log 2>&1 \
@@ -82,6 +88,8 @@ $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/in
 	@install -D -m 644 resource/totp_ros $(VENV)/share/ament_index/resource_index/packages/totp_ros
 	@install -D -m 644 package.xml $(VENV)/share/totp_ros/package.xml
 	@ln -sfn $(REPO)/config $(VENV)/share/totp_ros/config
+	@mkdir -p $(VENV)/lib/totp_ros && for script in totp_retimer totp_retime totp_plot; do \
+	  ln -sfn ../../bin/$$script $(VENV)/lib/totp_ros/$$script; done
 	@test -x $(VENV)/bin/totp_retimer || { echo "setup: $(VENV)/bin/totp_retimer is missing after installing totp_ros"; exit 1; }
 	@touch $@
 	@echo "setup: done"
@@ -98,12 +106,45 @@ $(STAMPS)/compiled: $(wildcard totp_ros/*.py totp_ros/core/*.py) $(STAMPS)/packa
 	  || { tail -n 20 $(BUILD)/compile.log; echo "setup: compiling ahead failed, see $(BUILD)/compile.log"; exit 1; }
 	@touch $@
 
+# 6. colcon and its ROS extensions from PyPI, for `make colcon-test`
+$(STAMPS)/colcon: requirements-colcon.txt $(STAMPS)/requirements
+	@echo "setup: installing requirements-colcon.txt into $(VENV)/ (log: $(BUILD)/pip-colcon.log)"
+	@$(PY) -m pip install --disable-pip-version-check -r requirements-colcon.txt > $(BUILD)/pip-colcon.log 2>&1 \
+	  || { tail -n 20 $(BUILD)/pip-colcon.log; echo "setup: installing requirements-colcon.txt failed, see $(BUILD)/pip-colcon.log"; exit 1; }
+	@touch $@
+
 test: setup
-	$(PY) -m pytest test/
+	$(ACTIVE) $(PY) -m pytest test/
 
 # the node on the Panda, end to end (totp_ros/demo.py): topic, services, summary, picture
 demo: setup
-	@$(PY) -m totp_ros.demo
+	@$(ACTIVE) $(PY) -m totp_ros.demo
+
+# What a ROS user does (README.md, "Using it from a ROS 2 Jazzy install (colcon)"), in a scratch
+# workspace: the repository linked into build/ws/src, colcon build with --base-paths, the
+# installed node until it says ready, colcon test (the whole suite), colcon test-result. The
+# venv is the underlay (AMENT_PREFIX_PATH and CMAKE_PREFIX_PATH, as sourcing
+# /opt/ros/jazzy/setup.bash makes them); the one PyPI-specific step is the cmake include that
+# maps the wheels' foreign Python include folders (cmake/venv_foreign_python_include.cmake).
+COLCON_WS := $(BUILD)/ws
+COLCON_PATHS := --base-paths src/totp_ros src/totp_ros/interfaces
+colcon-test: setup
+	@rm -rf $(COLCON_WS) && mkdir -p $(COLCON_WS)/src && ln -s $(REPO) $(COLCON_WS)/src/totp_ros
+	@echo "colcon-test: colcon build in $(COLCON_WS) (log: $(COLCON_WS)/build.log)"
+	@cd $(COLCON_WS) && export $(ACTIVE) AMENT_PREFIX_PATH=$(REPO)/$(VENV) CMAKE_PREFIX_PATH=$(REPO)/$(VENV) \
+	  && colcon build $(COLCON_PATHS) \
+	       --cmake-args -DCMAKE_PROJECT_INCLUDE=$(REPO)/cmake/venv_foreign_python_include.cmake \
+	       > build.log 2>&1 \
+	  || { tail -n 30 build.log; echo "colcon-test: colcon build failed, see $(COLCON_WS)/build.log"; exit 1; }
+	@echo "colcon-test: the installed node, until it says ready (log: $(COLCON_WS)/node.log)"
+	@cd $(COLCON_WS) && export $(ACTIVE) AMENT_PREFIX_PATH=$(REPO)/$(VENV) CMAKE_PREFIX_PATH=$(REPO)/$(VENV) \
+	  && source install/setup.bash && bash $(REPO)/.ci/node_says_ready \
+	       install/totp_ros/lib/totp_ros/totp_retimer install/totp_ros/share/totp_ros/config/panda.yaml node.log
+	@echo "colcon-test: colcon test (log: $(COLCON_WS)/test.log)"
+	@cd $(COLCON_WS) && export $(ACTIVE) AMENT_PREFIX_PATH=$(REPO)/$(VENV) CMAKE_PREFIX_PATH=$(REPO)/$(VENV) \
+	  && source install/setup.bash \
+	  && { colcon test $(COLCON_PATHS) --event-handlers console_direct+ > test.log 2>&1; \
+	       tail -n 5 test.log; colcon test-result --verbose; }
 
 bench: setup
 	@$(PY) bench/bench.py

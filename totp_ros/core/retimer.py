@@ -14,7 +14,8 @@ from .grid import MIN_GRID_POINTS, solver_grid
 from .limits import JointLimits
 from .path import Path, build_path
 from .phase_plane import Profile, solve
-from .sampling import Trajectory, evaluate, times_at, uniform_times
+from .sampling import (Trajectory, at_rest_end, controller_trajectory, times_at,
+                       uniform_times)
 from .verify import verified_profile
 
 # With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
@@ -37,7 +38,8 @@ class RetimeResult:
 
     @property
     def duration(self) -> float:
-        return self.profile.duration
+        """s: the last point's time (the profile's duration, plus sampling.REST_TAIL at rest)."""
+        return float(self.trajectory.t[-1])
 
 
 class Retimer:
@@ -64,7 +66,11 @@ class Retimer:
         """Retime waypoints (N, n) in the limits' joint order.
 
         sample_period (s): > 0 gives uniform samples ending exactly at the duration; 0 gives one
-        sample per distinct input waypoint. sd_start, sd_end: path velocity ds/dt (1/s) at the
+        sample per distinct input waypoint. Either way, samples are added where
+        joint_trajectory_controller's quintic between them would leave the trajectory or the
+        limits, and acceleration jumps become short ramps (sampling.controller_trajectory); a
+        trajectory that ends at rest gets a last point with acceleration 0
+        (sampling.at_rest_end). sd_start, sd_end: path velocity ds/dt (1/s) at the
         ends, s in [0, 1]. efforts: also predict the joint efforts at the samples (one RNEA
         per sample). path_interpolation ('blend' or 'spline') and max_deviation (rad, > 0, for
         'blend'): None takes the Retimer's own. Raises RetimingError naming the problem.
@@ -81,7 +87,9 @@ class Retimer:
             t = uniform_times(profile.duration, sample_period)
         else:
             t = times_at(profile, path.knots[path.source_index >= 0])
-        trajectory = evaluate(path, profile, t)
+        trajectory = controller_trajectory(path, profile, t, limits)
+        if sd_end == 0:
+            trajectory = at_rest_end(trajectory)
         if efforts and self.dynamics is not None:
             rigid = self.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
             trajectory = replace(trajectory,
