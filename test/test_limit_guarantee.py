@@ -69,11 +69,13 @@ def test_braking_to_rest_under_coulomb_friction_is_within_the_effort_limit():
     tr = result.trajectory
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
     assert report.worst <= PROMISE, report.violations()
-    # the closed form: braking at the limit is I qdd = -E - c; at rest (the last sample) the
-    # static friction takes up c of it, so the motor gives -E, no more
-    assert tr.qd[-1, 0] == 0.0
-    assert INERTIA * tr.qdd[-1, 0] == pytest.approx(-E - c, rel=2e-3)
-    assert tr.effort[-1, 0] == pytest.approx(-E, rel=2e-3)
+    # the closed form: braking at the limit is I qdd = -E - c; at rest at the end of the motion
+    # (the sample at the duration; the one after it is the held end, acceleration 0, issue 14)
+    # the static friction takes up c of it, so the motor gives -E, no more
+    end = -2
+    assert tr.qd[end, 0] == 0.0 and tr.qd[-1, 0] == 0.0 and tr.qdd[-1, 0] == 0.0
+    assert INERTIA * tr.qdd[end, 0] == pytest.approx(-E - c, rel=2e-3)
+    assert tr.effort[end, 0] == pytest.approx(-E, rel=2e-3)
     # moving, the friction is kinetic: tau = I qdd + c sign(qd), by hand
     moving = tr.qd[:, 0] != 0
     by_hand = INERTIA * tr.qdd[moving, 0] + c * np.sign(tr.qd[moving, 0])
