@@ -109,12 +109,17 @@ def test_sample_period_zero_gives_the_path_point_closest_to_each_kept_waypoint()
     waypoints = np.insert(waypoints, 3, waypoints[2] + 2e-4, axis=0)  # a near-duplicate
     result = Retimer(limits, dynamics).retime(waypoints, sample_period=0.0)
     q = result.trajectory.q
-    assert len(q) == 6  # one per kept waypoint
+    # a sample at each of the 6 kept waypoints (more in between where joint_trajectory_
+    # controller's interpolation needs them, issue 14), in order along the path
     dense = sampled(result.path, 100001)[1]
     kept = np.delete(waypoints, 3, axis=0)
+    at = []
     for k in range(6):
         closest = np.linalg.norm(dense - kept[k], axis=1).min()
-        assert np.linalg.norm(q[k] - kept[k]) == pytest.approx(closest, abs=1e-6)
+        distance = np.linalg.norm(q - kept[k], axis=1)
+        at.append(int(np.argmin(distance)))
+        assert distance[at[-1]] == pytest.approx(closest, abs=1e-6)
+    assert at[0] == 0 and at == sorted(at) and len(set(at)) == 6
 
 
 def test_collinear_waypoints_get_no_blend_and_are_passed_exactly():
