@@ -81,8 +81,9 @@ def test_braking_to_rest_under_coulomb_friction_is_within_the_effort_limit():
 
 
 def test_a_joint_that_does_not_move_holds_with_static_friction():
-    # two pendulums; the second holds still (q' = 0 throughout) where gravity needs 3.9 of it
-    # with 4 = 3.9 - 0.3 + ... : static friction covers what the motor cannot, as at rest
+    # panda_joint2 holds still (q' = 0 throughout) while panda_joint1 moves, with an effort
+    # limit 0.5 below what gravity needs there and a Coulomb friction of 1: static friction
+    # takes up what the motor cannot
     dynamics, limits = PANDA
     held = limits.scaled(effort=1.0)
     q = np.array([[0.0, 0.3, 0.0, -1.5, 0.0, 1.5, 0.7], [0.5, 0.3, 0.0, -1.5, 0.0, 1.5, 0.7]])

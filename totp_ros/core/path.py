@@ -1,4 +1,5 @@
-"""The geometric path theta(s), s in [0, 1]: a C2 cubic spline through the waypoints."""
+"""The geometric path theta(s), s in [0, 1]: a C2 cubic spline through the waypoints (C1 where
+refine_overshoot has to stop a joint, _stopping_path)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
