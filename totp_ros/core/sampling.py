@@ -54,15 +54,9 @@ def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
     return np.where(s >= profile.s[-1], profile.t[-1], profile.t[i] + dt)  # the end exactly
 
 
-def evaluate(path: Path, profile: Profile, t: np.ndarray,
-             segment: np.ndarray | None = None) -> Trajectory:
-    """q, qd = theta' sd, qdd = theta'' sd^2 + theta' sdd at times t (K,), sdd of each segment.
-
-    `segment` (K,) names the grid segment of each time (default: the one t falls in, the later
-    one at a grid point's time), for a caller that needs a segment's own sdd at its end.
-    """
-    i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2) \
-        if segment is None else segment
+def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
+    """q, qd = theta' sd, qdd = theta'' sd^2 + theta' sdd at times t (K,), sdd of each segment."""
+    i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
     tau = t - profile.t[i]
     u = profile.sdd[i]
     sd = np.maximum(profile.sd[i] + u * tau, 0.0)
