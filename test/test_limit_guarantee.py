@@ -169,6 +169,16 @@ def test_50_waypoint_paths_at_several_scalings_stay_within_limits(robot, seed, k
     assert_within_limits(retimer, result, limits.scaled(*scaling))
 
 
+def test_a_bulge_at_a_knot_inside_a_segment_is_refined_away():
+    # this path's worst bulge (1.0005 of panda_joint2's acceleration) was a kink at a spline
+    # knot inside a segment: cutting the segment evenly did not shrink it fast enough, and it
+    # was refused after 4 rounds; cut at the knot too, it needs two
+    dynamics, limits = PANDA
+    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    result = retimer.retime(smooth_curve(limits, 200, 2, 1e-3), sample_period=1e-3)
+    assert_within_limits(retimer, result, limits)
+
+
 def test_when_refinement_is_not_allowed_to_finish_the_path_is_refused(monkeypatch):
     # the bounded work: with no refinement round left, a path that needs one is refused with
     # the place, joint and limit, never returned over the limit

@@ -6,7 +6,8 @@ Here every segment is bounded after the solve, with the same limit model as chec
 grid is refined where a bound exceeds 1 + VERIFY_TOLERANCE. Each segment is cut at the spline's
 knots into pieces on which the path is one cubic, and each piece is bounded from samples at its
 ends and middle: a function f sampled at spacing h stays within max(samples) + h^2 |f''| / 8,
-with f'' taken from the samples' second difference.
+with f'' taken from the samples' second difference. A failing segment is cut evenly, and at the
+knots inside it.
 - Acceleration, qdd = theta'' sd^2 + theta' sdd, is a quadratic in s on a piece (theta'' and
   sd^2 are linear, theta' quadratic, sdd constant): sampled in s, the bound is exact.
 - Velocity and effort (one RNEA per sample) are sampled in time, in which sd is linear and every
@@ -40,7 +41,7 @@ VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
 # Samples per piece: its two ends and its middle (one second difference, exact for quadratics).
 SAMPLES_PER_PIECE = 3
 # Re-solves after the first; a bulge falls as ds^2, and one round cuts a segment to a target of
-# VERIFY_TOLERANCE / 4 (measured: one round suffices on every test path, two at most).
+# VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds).
 MAX_VERIFY_ROUNDS = 4
 MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge falls 256-fold)
 
@@ -69,6 +70,10 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
                 f"even on a grid of {len(s)} points refined {round_} times there; smooth the "
                 "waypoints there")
         inserted = [s[i] + (s[i + 1] - s[i]) * np.arange(1, k) / k for i, k in zip(bad, split)]
+        # and the knots inside: the third derivative jumps there, and a bulge of the rows is a
+        # kink that cutting would shrink only as ds, not ds^2; at a grid point the rows hold
+        cell = np.searchsorted(s, path.knots, side="right") - 1
+        inserted.append(path.knots[np.isin(cell, bad) & ~np.isin(path.knots, s)])
         s = np.union1d(s, np.concatenate(inserted))
     raise AssertionError("unreachable")
 
