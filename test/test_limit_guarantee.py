@@ -83,8 +83,9 @@ def test_braking_to_rest_under_coulomb_friction_is_within_the_effort_limit():
 
 
 def test_a_joint_that_does_not_move_holds_with_static_friction():
-    # two pendulums; the second holds still (q' = 0 throughout) where gravity needs 3.9 of it
-    # with 4 = 3.9 - 0.3 + ... : static friction covers what the motor cannot, as at rest
+    # panda_joint2 holds still (q' = 0 throughout) while panda_joint1 moves, with an effort
+    # limit 0.5 below what gravity needs there and a Coulomb friction of 1: static friction
+    # takes up what the motor cannot
     dynamics, limits = PANDA
     held = limits.scaled(effort=1.0)
     q = np.array([[0.0, 0.3, 0.0, -1.5, 0.0, 1.5, 0.7], [0.5, 0.3, 0.0, -1.5, 0.0, 1.5, 0.7]])
@@ -168,6 +169,16 @@ def test_50_waypoint_paths_at_several_scalings_stay_within_limits(robot, seed, k
                             acceleration_scaling=scaling[1], effort_scaling=scaling[2],
                             sample_period=1e-3)
     assert_within_limits(retimer, result, limits.scaled(*scaling))
+
+
+def test_a_bulge_at_a_knot_inside_a_segment_is_refined_away():
+    # this path's worst bulge (1.0005 of panda_joint2's acceleration) was a kink at a spline
+    # knot inside a segment: cutting the segment evenly did not shrink it fast enough, and it
+    # was refused after 4 rounds; cut at the knot too, it needs two
+    dynamics, limits = PANDA
+    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    result = retimer.retime(smooth_curve(limits, 200, 2, 1e-3), sample_period=1e-3)
+    assert_within_limits(retimer, result, limits)
 
 
 def test_when_refinement_is_not_allowed_to_finish_the_path_is_refused(monkeypatch):
