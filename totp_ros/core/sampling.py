@@ -215,8 +215,8 @@ RAMP_HALF_WIDTH = 5e-4
 # A jump of a joint's acceleration larger than this fraction of the largest acceleration that
 # joint reaches gets a ramp. Unramped, the quintic's overshoot stays below ~0.4 of that: 0.4 %.
 RAMP_JUMP_FRACTION = 0.01
-# s, see above: 6 * 1.7e-6 rad / 0.1^2 = 1e-3 rad/s^2, a 1e-4 share of a 10 rad/s^2 limit
-CATCH_UP_TIME = 0.1
+# s, see above: 6 * 1.7e-6 rad / 0.05^2 = 4e-3 rad/s^2, a 4e-4 share of a 10 rad/s^2 limit
+CATCH_UP_TIME = 0.05
 RAMP_CLEARANCE = 1e-5  # s, see controller_samples
 
 
@@ -282,8 +282,10 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
     for target, basis, scale in ((q, _BASIS, 1.0), (qd, _BASIS_1, sign / length),
                                  (qdd, _BASIS_2, 1 / length ** 2)):
         weights = powers @ basis[:2].T  # weights of the offset and of fade * its velocity
-        np.add.at(target, sample, scale * (weights[:, :1] * offset_q[ramp]
-                                           + weights[:, 1:] * sign * length * offset_qd[ramp]))
+        change = scale * (weights[:, :1] * offset_q[ramp]
+                          + weights[:, 1:] * sign * length * offset_qd[ramp])
+        for j in range(target.shape[1]):  # the fades of ramps close together add up
+            target[:, j] += np.bincount(sample, weights=change[:, j], minlength=len(times))
     return Trajectory(times, q, qd, qdd)
 
 
