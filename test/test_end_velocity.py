@@ -38,7 +38,7 @@ def test_velocity_on_the_curve_is_accepted(seed, end):
     points = random_waypoints(LIMITS, 2 + seed % 4, rng)
     path = build_path(points, list(LIMITS.names), LIMITS.position_lower, LIMITS.position_upper)
     sd = curve_at(path, 0.0 if end == "sd_start" else 1.0, LIMITS)
-    retimer = Retimer(LIMITS)
+    retimer = Retimer(LIMITS, path_interpolation="spline")  # the path of curve_at
     try:
         result = retimer.retime(points, sample_period=1e-3, efforts=False, **{end: sd})
     except RetimingError:

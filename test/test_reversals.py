@@ -5,7 +5,8 @@ or its effort counterpart) can cancel to rounding, and a bound divided by it was
 properties search random reversals on one joint and on the Panda and UR5 (with and without their
 effort limits); each result must solve and pass the independent check (check.py, RNEA at every
 1 kHz sample), with a finite duration no shorter than a lower bound that holds for any
-trajectory.
+trajectory. They retime the spline through the waypoints, where a reversal's turn falls
+anywhere between grid points (a blended path stops at the turn waypoint: test_blend.py).
 """
 import numpy as np
 import pytest
@@ -46,7 +47,8 @@ def travel_bound(points: np.ndarray, velocity: np.ndarray, acceleration: np.ndar
 def test_one_joint_out_and_back(turn):
     """The case of the issue: 2.0999999999999996 was refused at s = 0.4925; out to w and back
     under v = a = 1 takes twice the trapezoid of w (qdd = -1 through the turn)."""
-    duration = retime_checked(Retimer(one_joint(1.0, 1.0)), np.array([[0.0], [turn], [0.0]]))
+    duration = retime_checked(Retimer(one_joint(1.0, 1.0), path_interpolation="spline"),
+                              np.array([[0.0], [turn], [0.0]]))
     assert duration == pytest.approx(2 * (turn + 1.0), rel=2e-3)
 
 
@@ -57,7 +59,8 @@ def test_panda_there_and_back_at_every_grid_size(grid_points):
     rng = np.random.default_rng(0)
     for _ in range(5):
         a, b = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-1, 1, (2, 7))
-        retime_checked(Retimer(limits, dynamics, grid_points=grid_points), np.array([a, b, a]))
+        retimer = Retimer(limits, dynamics, grid_points=grid_points, path_interpolation="spline")
+        retime_checked(retimer, np.array([a, b, a]))
 
 
 @PROPERTY
@@ -67,7 +70,8 @@ def test_one_joint_reversals_are_never_refused(out, back, v, a, grid):
     """0 -> out -> back * out on one joint, grids from the default up: solved, within limits, no faster
     than the largest excursion allows."""
     points = np.array([[0.0], [out], [back * out]])
-    duration = retime_checked(Retimer(one_joint(v, a), grid_points=grid), points)
+    duration = retime_checked(Retimer(one_joint(v, a), grid_points=grid, path_interpolation="spline"),
+                              points)
     assert duration >= travel_bound(points, np.array([v]), np.array([a])) * (1 - 1e-3)
 
 
@@ -95,6 +99,7 @@ def test_robot_reversals_are_never_refused(data, robot, efforts, grid):
     """Reversals and zero-inertia points on the Panda and UR5, with and without effort limits."""
     dynamics, limits = ROBOTS[robot]
     points = data.draw(reversing_path(limits))
-    duration = retime_checked(Retimer(limits, dynamics if efforts else None, grid_points=grid),
+    duration = retime_checked(Retimer(limits, dynamics if efforts else None, grid_points=grid,
+                                  path_interpolation="spline"),
                               points)
     assert duration >= travel_bound(points, limits.velocity, limits.acceleration) * (1 - 1e-3)
