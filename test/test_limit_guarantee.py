@@ -115,11 +115,15 @@ def test_effort_barely_above_gravity_and_friction_is_retimed_within_it(coulomb, 
     result = retimer.retime(np.array([[q0], [q1]]), sample_period=1e-3,
                             sd_start=end_speeds[0] / distance, sd_end=end_speeds[1] / distance)
     assert_within_limits(retimer, result, limits)
+    # output times are whole nanoseconds (issue 14), so the last sample may sit up to 1 ns off
+    # the exact end: the velocity there is off by |qdd| * 1 ns, under 1e-7 at these efforts
     assert result.trajectory.qd[-1, 0] == pytest.approx(np.sign(q1 - q0) * end_speeds[1],
-                                                        abs=1e-9)
+                                                        abs=1e-7)
 
 
 # -- between grid points: dense noisy paths and 50-waypoint paths --------------------------------
+# On the spline through every waypoint, the path for dense paths (README "The input path"); the
+# blended path's own limit tests are in test_blend.py.
 
 def smooth_curve(limits: JointLimits, count: int, seed: int, jitter: float = 0.0):
     """`count` waypoints on a smooth curve through 6 random poses, plus uniform noise of
@@ -133,7 +137,7 @@ def smooth_curve(limits: JointLimits, count: int, seed: int, jitter: float = 0.0
 def test_the_issues_50_waypoint_panda_path_stays_within_limits():
     # issue 10, defect 4: 1.0017 of panda_joint2's acceleration limit at acc 0.7, effort 0.8
     dynamics, limits = PANDA
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
     for seed in range(3):
         points = smooth_curve(limits.scaled(effort=0.8), 50, seed)
         result = retimer.retime(points, acceleration_scaling=0.7, effort_scaling=0.8,
@@ -146,7 +150,7 @@ def test_the_issues_50_waypoint_panda_path_stays_within_limits():
        jitter=st.sampled_from([1e-3, 1e-4]))
 def test_dense_noisy_paths_stay_within_limits_at_1_and_10_khz(robot, seed, jitter):
     dynamics, limits = PANDA if robot == "panda" else UR5
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
     result = retimer.retime(smooth_curve(limits, 200, seed, jitter), sample_period=1e-3)
     assert_within_limits(retimer, result, limits)
 
@@ -164,7 +168,7 @@ def test_50_waypoint_paths_at_several_scalings_stay_within_limits(robot, seed, k
                                                                    effort_low):
     dynamics, limits = PANDA if robot == "panda" else UR5
     scaling = (*kinematic, LOWEST_EFFORT[robot] if effort_low else 1.0)
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
     result = retimer.retime(smooth_curve(limits, 50, seed), velocity_scaling=scaling[0],
                             acceleration_scaling=scaling[1], effort_scaling=scaling[2],
                             sample_period=1e-3)
@@ -176,7 +180,7 @@ def test_a_bulge_at_a_knot_inside_a_segment_is_refined_away():
     # knot inside a segment: cutting the segment evenly did not shrink it fast enough, and it
     # was refused after 4 rounds; cut at the knot too, it needs two
     dynamics, limits = PANDA
-    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
     result = retimer.retime(smooth_curve(limits, 200, 2, 1e-3), sample_period=1e-3)
     assert_within_limits(retimer, result, limits)
 
@@ -187,7 +191,8 @@ def test_when_refinement_is_not_allowed_to_finish_the_path_is_refused(monkeypatc
     dynamics, limits = PANDA
     monkeypatch.setattr(verify, "MAX_VERIFY_ROUNDS", 0)
     with pytest.raises(RetimingError) as error:
-        Retimer(limits, dynamics).retime(smooth_curve(limits, 200, 3, 1e-3))
+        Retimer(limits, dynamics, path_interpolation="spline").retime(
+            smooth_curve(limits, 200, 3, 1e-3))
     message = str(error.value)
     assert "between waypoints" in message and "limit would be exceeded" in message
     assert any(f"{name} " in message for name in limits.names)
@@ -238,6 +243,6 @@ def test_refine_overshoot_always_succeeds_on_admissible_waypoints(data, count, j
     kinematic = JointLimits(tuple(names), lower, upper, np.full(joints, 1.0),
                             np.full(joints, 2.0), np.full(joints, 3.0), np.full(joints, np.inf),
                             np.full(joints, np.inf), np.zeros(joints), np.zeros(joints))
-    retimer = Retimer(kinematic, refine_overshoot=True)
+    retimer = Retimer(kinematic, refine_overshoot=True, path_interpolation="spline")
     result = retimer.retime(points, sample_period=1e-3)
     assert_within_limits(retimer, result, kinematic, periods=(1e-3,))
