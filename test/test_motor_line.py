@@ -84,13 +84,19 @@ def test_motor_lines_match_the_closed_form(distance, ratio, viscous):
 
 
 def test_a_refusal_quotes_the_torque_rnea_gives():
-    """Gravity above the effort limit at the start: the message quotes the gravity torque
-    m g l cos(q0) (RNEA's, not a linearisation artefact), and no torque where none is needed."""
-    g, q0, effort = 9.81, 0.2, 3.0
+    """Lifting the arm 1 rad against gravity that exceeds the effort limit below q = 0.69 (and
+    the motor line takes torque away at speed): refused where the motion stalls, and the
+    message quotes RNEA's gravity torque there, m g l cos(q), not a linearisation artefact.
+    (Starting where gravity exceeds the limit and falling away from there is feasible.)"""
+    g, top, effort = 9.81, 1.2, 3.0
     dynamics = RobotDynamics.from_urdf(PENDULUM.format(l=ARM, m=MASS, iyy=IYY, e=effort,
                                                        axis_y=1, axis_z=0))
     limits = one_joint(effort=effort, no_load_velocity=NO_LOAD)
     with pytest.raises(RetimingError, match="gravity and friction alone need") as refused:
-        Retimer(limits, dynamics).retime(np.array([[q0], [q0 + 1.0]]))
-    quoted = float(re.search(r"need ([0-9.]+)", str(refused.value)).group(1))
-    assert quoted == pytest.approx(MASS * g * ARM * np.cos(q0), rel=1e-3)
+        Retimer(limits, dynamics).retime(np.array([[top], [top - 1.0]]))
+    message = str(refused.value)
+    assert "nan" not in message
+    quoted = float(re.search(r"need ([0-9.]+)", message).group(1))
+    q = top - float(re.search(r"\(s=([0-9.]+)\)", message).group(1))  # the path is 1 rad long
+    assert quoted == pytest.approx(MASS * g * ARM * np.cos(q), rel=2e-3)
+    assert quoted > effort

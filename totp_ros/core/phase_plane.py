@@ -344,7 +344,7 @@ class _Segments:
         why = (f"the {upper} limit leaves no way forward along the path" if lower == FORWARD
                else f"the {upper} and {lower} limits cannot be met together")
         return (f"no admissible motion {where(self.s[i])} (s={self.s[i]:.4f}) at path velocity "
-                f"sd={np.sqrt(x_i):.4g} 1/s: {why}{_static_detail(self.rows, i)}")
+                f"sd={np.sqrt(max(x_i, 0.0)):.4g} 1/s: {why}{_static_detail(self.rows, i)}")
 
 
 def _cancelled(parts: list[tuple[np.ndarray, np.ndarray | float]]) -> np.ndarray:
@@ -487,18 +487,20 @@ class _Lines:
 
 
 def _upper_bracket(phi, unbounded: np.ndarray) -> np.ndarray:
-    """For points with no finite cap: the first x = 2^j with phi(x) > 0, or inf if none."""
-    x = np.where(unbounded, 1.0, np.inf)
-    out = np.full(len(x), np.inf)
-    searching = unbounded.copy()
+    """For points with no finite cap: the first x = 2^j with phi(x) > 0, or inf if none.
+
+    Only the points still searching are evaluated (most find theirs at once)."""
+    out = np.full(len(unbounded), np.inf)
+    at = np.flatnonzero(unbounded)
+    x = 1.0
     for _ in range(MAX_BRACKET_DOUBLINGS):
-        gap, _, _, size = phi(np.where(searching, x, 0.0))
-        found = searching & (gap > 1e-12 * size)
-        out = np.where(found, x, out)
-        searching &= ~found
-        if not searching.any():
+        if not len(at):
             break
-        x = x * 2
+        gap, _, _, size = phi(np.full(len(at), x), at)
+        found = gap > 1e-12 * size
+        out[at[found]] = x
+        at = at[~found]
+        x *= 2
     return out
 
 
