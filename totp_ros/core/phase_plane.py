@@ -307,7 +307,7 @@ class _Segments:
         self._low0, self._low1 = lines.low_icpt, -lines.slope
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
         self.hi, _, _ = lines.largest_feasible(point_mvc[:-1])
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # tiny beta: inf
             # backward: lower rows against x_{i+1} <= K give beta x_i <= gamma - alpha K
             back = (self.alpha < 0) & (self.beta > 0)
             self._back0 = np.where(back, self.gamma / self.beta, np.inf)
