@@ -64,8 +64,8 @@ def test_panda_there_and_back_at_every_grid_size(grid_points):
 @given(out=st.floats(1e-3, 5.0), back=st.floats(0.0, 1.0), v=st.floats(0.2, 3.0),
        a=st.floats(0.2, 3.0), grid=st.integers(400, 900))
 def test_one_joint_reversals_are_never_refused(out, back, v, a, grid):
-    """0 -> out -> back * out on one joint, grids from the default up: solved, within limits, no faster
-    than the largest excursion allows."""
+    """0 -> out -> back * out on one joint, grids from the default up: solved, within limits,
+    no faster than the largest excursion allows."""
     points = np.array([[0.0], [out], [back * out]])
     duration = retime_checked(Retimer(one_joint(v, a), grid_points=grid), points)
     assert duration >= travel_bound(points, np.array([v]), np.array([a])) * (1 - 1e-3)
@@ -84,7 +84,8 @@ def reversing_path(draw, limits):
     if draw(st.booleans()):
         reverse[:] = True  # A -> B -> A
     points[2, reverse] = points[0, reverse]
-    assume(np.abs(points[1] - points[0]).max() > 1e-3 and np.abs(points[2] - points[1]).max() > 1e-3)
+    assume(np.abs(points[1] - points[0]).max() > 1e-3
+           and np.abs(points[2] - points[1]).max() > 1e-3)
     return points
 
 
