@@ -16,11 +16,14 @@ URDF = {"panda": resolve_resource(
             "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")}
 
 
-def load(name: str, effort_scale: float = 1.0) -> tuple[RobotDynamics, JointLimits]:
+def load(name: str, effort_scale: float = 1.0,
+         jerk: bool = False) -> tuple[RobotDynamics, JointLimits]:
     """Dynamics and limits of config/<name>.yaml (Panda: Franka's datasheet accelerations,
-    fingers locked; UR5: 8 rad/s^2), effort limits scaled by `effort_scale`."""
+    fingers locked; UR5: 8 rad/s^2), effort limits scaled by `effort_scale`; the jerk limits
+    of the file only with `jerk` (the jerk-free solver's tests compare with toppra)."""
     retimer = load_retimer(CONFIG / f"{name}.yaml")
-    return retimer.dynamics, retimer.limits.scaled(effort=effort_scale)
+    limits = retimer.limits.scaled(effort=effort_scale)
+    return retimer.dynamics, limits if jerk else limits.without_jerk()
 
 
 def random_waypoints(limits: JointLimits, count: int, rng: np.random.Generator,

@@ -261,7 +261,8 @@ def _add_common_options(parser: argparse.ArgumentParser) -> None:
             ("--velocity-scaling", "velocity_scaling_factor", "every velocity limit"),
             ("--acceleration-scaling", "acceleration_scaling_factor",
              "every acceleration and deceleration limit"),
-            ("--effort-scaling", "effort_scaling_factor", "every effort limit")):
+            ("--effort-scaling", "effort_scaling_factor", "every effort limit"),
+            ("--jerk-scaling", "jerk_scaling_factor", "every jerk limit")):
         parser.add_argument(
             option, type=_parameter_type(name), metavar="F",
             help=f"factor in (0, 1] on {what} (default: {name} of the params file, else 1)")
@@ -300,7 +301,8 @@ def _scaling(args, settings: Settings) -> dict[str, float]:
     return dict(velocity_scaling=pick(args.velocity_scaling, settings.velocity_scaling_factor),
                 acceleration_scaling=pick(args.acceleration_scaling,
                                           settings.acceleration_scaling_factor),
-                effort_scaling=pick(args.effort_scaling, settings.effort_scaling_factor))
+                effort_scaling=pick(args.effort_scaling, settings.effort_scaling_factor),
+                jerk_scaling=pick(args.jerk_scaling, settings.jerk_scaling_factor))
 
 
 def _fail(prog: str, message: str) -> int:

@@ -47,6 +47,7 @@ PARAMETERS = (
     ParameterSpec("acceleration_scaling_factor", 1.0, "scales every acceleration and "
                   "deceleration limit", 0.0, 1.0, True),
     ParameterSpec("effort_scaling_factor", 1.0, "scales every effort limit", 0.0, 1.0, True),
+    ParameterSpec("jerk_scaling_factor", 1.0, "scales every jerk limit", 0.0, 1.0, True),
     ParameterSpec("use_dynamics", True, "apply effort limits through the rigid-body dynamics",
                   read_only=True),
     ParameterSpec("sample_period", 0.01, "output sample period in s; 0: one output point per "
@@ -73,6 +74,7 @@ class Settings:
     sample_period: float
     refine_overshoot: bool
     joint_limits: Mapping[str, Mapping[str, Any]]
+    jerk_scaling_factor: float = 1.0
 
 
 def check_value(name: str, value: Any) -> str | None:
@@ -119,7 +121,8 @@ def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
             plain["locked_joint_positions"]) != [0.0] else (),
         float(plain["velocity_scaling_factor"]), float(plain["acceleration_scaling_factor"]),
         float(plain["effort_scaling_factor"]), bool(plain["use_dynamics"]),
-        float(plain["sample_period"]), bool(plain["refine_overshoot"]), limits)
+        float(plain["sample_period"]), bool(plain["refine_overshoot"]), limits,
+        jerk_scaling_factor=float(plain["jerk_scaling_factor"]))
 
 
 def load_params_file(path: str | os.PathLike, node_name: str = NODE_NAME) -> dict[str, Any]:

@@ -55,7 +55,8 @@ MAX_OUTPUT_POINTS = 100_000
 # Parameters rclpy declares on every node; not ours to validate.
 RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
 # Parameters that may change at run time (the others are declared read-only).
-SCALING = ("velocity_scaling_factor", "acceleration_scaling_factor", "effort_scaling_factor")
+SCALING = ("velocity_scaling_factor", "acceleration_scaling_factor", "effort_scaling_factor",
+           "jerk_scaling_factor")
 NO_MODEL = ("no robot model yet: the node waits for a URDF on /robot_description "
             "(std_msgs/String, transient local, as robot_state_publisher publishes it), or set "
             "robot_description / robot_description_file")
@@ -188,6 +189,7 @@ class RetimerNode(Node):
         response.max_velocity_ratio = summary.ratios[0]
         response.max_acceleration_ratio = summary.ratios[1]
         response.max_effort_ratio = summary.ratios[2]
+        response.max_jerk_ratio = summary.ratios[3]
         response.message = str(summary)
         self.get_logger().info(f"~/retime: {summary}")
         return response
@@ -233,7 +235,8 @@ class RetimerNode(Node):
             result = retimer.retime(
                 waypoints, velocity_scaling=factors["velocity_scaling_factor"],
                 acceleration_scaling=factors["acceleration_scaling_factor"],
-                effort_scaling=factors["effort_scaling_factor"], sample_period=period,
+                effort_scaling=factors["effort_scaling_factor"],
+                jerk_scaling=factors["jerk_scaling_factor"], sample_period=period,
                 efforts=False, **sd)
             trajectory = result.trajectory
             if len(trajectory.t) > MAX_OUTPUT_POINTS:

@@ -17,7 +17,7 @@ from .limits import JointLimits
 # 0.1 % is far below its own tracking error.
 FEASIBILITY_TOLERANCE = 1e-3
 # The kinds of limit a report holds a ratio for: CheckReport.<kind>_ratio, <kind>_time.
-KINDS = ("velocity", "acceleration", "effort")
+KINDS = ("velocity", "acceleration", "effort", "jerk")
 
 
 @dataclass(frozen=True)
@@ -32,11 +32,17 @@ class CheckReport:
     effort_ratio: np.ndarray
     effort_time: np.ndarray
     position_violation: list[str]
+    jerk_ratio: np.ndarray | None = None  # finite differences of consecutive accelerations
+    jerk_time: np.ndarray | None = None  # the middle of those two samples
+
+    def __post_init__(self):
+        for name in ("jerk_ratio", "jerk_time"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(len(self.names)))
 
     @property
     def worst(self) -> float:
-        return float(max(self.velocity_ratio.max(initial=0), self.acceleration_ratio.max(
-            initial=0), self.effort_ratio.max(initial=0)))
+        return float(max(getattr(self, f"{kind}_ratio").max(initial=0) for kind in KINDS))
 
     @property
     def feasible(self) -> bool:
@@ -60,7 +66,8 @@ class CheckReport:
 
 def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                      limits: JointLimits, dynamics: RobotDynamics | None) -> CheckReport:
-    """Ratios |qd| / v, |qdd| / a (or / deceleration), |tau + k qd| / max_effort at every sample.
+    """Ratios |qd| / v, |qdd| / a (or / deceleration), |tau + k qd| / max_effort at every sample,
+    and |qdd_{k+1} - qdd_k| / (t_{k+1} - t_k) / max_jerk between consecutive samples.
 
     t (K,) s; q, qd, qdd (K, n). Efforts: rnea(q, qd, qdd) + friction(qd) (limits.py).
     """
@@ -88,5 +95,22 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
             positions.append(f"{limits.names[j]} position {q[off[0], j]:.6g} outside "
                              f"[{limits.position_lower[j]:.6g}, {limits.position_upper[j]:.6g}]"
                              f" at t={t[off[0]]:.4g} s")
+    jerk_ratio, jerk_time = _jerk(t, qdd, limits.jerk)
     return CheckReport(limits.names, worst[0][0], worst[0][1], worst[1][0], worst[1][1],
-                       worst[2][0], worst[2][1], positions)
+                       worst[2][0], worst[2][1], positions, jerk_ratio, jerk_time)
+
+
+def _jerk(t: np.ndarray, qdd: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Worst |finite-difference jerk| / limit per joint (n,), and the time (s) between the two
+    samples where it occurs; zeros for fewer than two samples. Two samples at the same time
+    with different accelerations are an infinite jerk."""
+    n = qdd.shape[1]
+    if len(t) < 2:
+        return np.zeros(n), np.zeros(n)
+    dt = np.diff(t)[:, None]
+    step = np.abs(np.diff(qdd, axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(dt > 0, step / np.where(dt > 0, dt, 1.0), np.where(step > 0, np.inf, 0.0))
+        ratio = np.where(np.isfinite(limit), ratio / limit, 0.0)
+    k = np.argmax(ratio, axis=0)
+    return ratio.max(axis=0), (t[k] + t[k + 1]) / 2

@@ -40,23 +40,36 @@ class JointLimits:
     no_load_velocity: np.ndarray
     viscous_friction: np.ndarray
     coulomb_friction: np.ndarray
+    jerk: np.ndarray | None = None  # rad/s^3 (m/s^3); None: no jerk limit on any joint
+
+    def __post_init__(self):
+        if self.jerk is None:
+            object.__setattr__(self, "jerk", np.full(len(self.names), np.inf))
+
+    @property
+    def has_jerk_limits(self) -> bool:
+        return bool(np.isfinite(self.jerk).any())
+
+    def without_jerk(self) -> "JointLimits":
+        """These limits with no jerk limit on any joint (the jerk-free problem)."""
+        return replace(self, jerk=np.full(self.dof, np.inf))
 
     @property
     def dof(self) -> int:
         return len(self.names)
 
     def scaled(self, velocity: float = 1.0, acceleration: float = 1.0,
-               effort: float = 1.0) -> "JointLimits":
+               effort: float = 1.0, jerk: float = 1.0) -> "JointLimits":
         """These limits with each kind multiplied by its factor in (0, 1]."""
         for name, factor in (("velocity", velocity), ("acceleration", acceleration),
-                             ("effort", effort)):
+                             ("effort", effort), ("jerk", jerk)):
             if not 0.0 < factor <= 1.0:
                 raise ConfigurationError(
                     f"{name}_scaling_factor must be in (0, 1], got {factor}")
         return replace(self, velocity=self.velocity * velocity,
                        acceleration=self.acceleration * acceleration,
                        deceleration=self.deceleration * acceleration,
-                       effort=self.effort * effort)
+                       effort=self.effort * effort, jerk=self.jerk * jerk)
 
     def back_emf_gain(self) -> np.ndarray:
         """k = max_effort / no_load_velocity (N*m*s/rad), 0 where there is no torque-speed line."""
@@ -129,6 +142,8 @@ def parse_joint_limits(
                                             positive=key == "no_load_velocity")
     values["deceleration"] = np.where(has_deceleration, values["deceleration"],
                                       values["acceleration"])
+    jerk = np.array([_limit_from_entry(name, "jerk", overrides.get(name, {})) or np.inf
+                     for name in names])
     if not use_dynamics:
         values["effort"] = np.full(n, np.inf)
     unbounded = np.flatnonzero(~np.isfinite(values["acceleration"]) & ~np.isfinite(values["effort"]))
@@ -141,7 +156,7 @@ def parse_joint_limits(
     return JointLimits(tuple(names), np.asarray(position_lower, float),
                        np.asarray(position_upper, float), values["velocity"],
                        values["acceleration"], values["deceleration"], values["effort"],
-                       **extension)
+                       **extension, jerk=jerk)
 
 
 def _limit_from_entry(name: str, kind: str, entry: Mapping[str, Any]) -> float | None:

@@ -12,6 +12,7 @@ from .errors import RetimingError
 from .grid import MIN_GRID_POINTS, solver_grid
 from .limits import JointLimits
 from .path import Path, build_path
+from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
 from .sampling import Trajectory, evaluate, times_at, uniform_times
 
@@ -25,7 +26,7 @@ SPEED_DEPENDENT_GRID_FACTOR = 16
 @dataclass(frozen=True)
 class RetimeResult:
     path: Path
-    profile: Profile
+    profile: Profile | JerkProfile  # JerkProfile where the limits bound jerk
     trajectory: Trajectory
     solve_time: float  # s, wall time from waypoints to samples
 
@@ -48,7 +49,7 @@ class Retimer:
 
     def retime(self, waypoints: np.ndarray, *, velocity_scaling: float = 1.0,
                acceleration_scaling: float = 1.0, effort_scaling: float = 1.0,
-               sample_period: float = 0.01, sd_start: float = 0.0, sd_end: float = 0.0,
+               jerk_scaling: float = 1.0, sample_period: float = 0.01, sd_start: float = 0.0, sd_end: float = 0.0,
                efforts: bool = True) -> RetimeResult:
         """Retime waypoints (N, n) in the limits' joint order.
 
@@ -62,10 +63,13 @@ class Retimer:
                             ("sample_period", sample_period)):
             if not np.isfinite(value) or value < 0:
                 raise RetimingError(f"{name} must be a finite number >= 0, got {value}")
-        limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling)
+        limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling,
+                                    jerk_scaling)
         path = build_path(waypoints, list(limits.names), limits.position_lower,
                           limits.position_upper, self.refine_overshoot)
         profile = self.solve(path, limits, sd_start, sd_end)
+        if limits.has_jerk_limits:  # the jerk-free optimum is where the jerk-limited one starts
+            profile = solve_jerk(path, limits, self.dynamics, profile, sd_start, sd_end)
         if sample_period > 0:
             t = uniform_times(profile.duration, sample_period)
         else:

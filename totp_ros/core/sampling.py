@@ -7,6 +7,7 @@ import numpy as np
 
 from .errors import RetimingError
 from .path import Path
+from .jerk import JerkProfile
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -45,6 +46,8 @@ def uniform_times(duration: float, period: float) -> np.ndarray:
 
 def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
     """Time (s) at which the profile passes path positions s (K,)."""
+    if isinstance(profile, JerkProfile):
+        return profile.time_at(s)
     i = np.clip(np.searchsorted(profile.s, s, side="right") - 1, 0, len(profile.s) - 2)
     delta = s - profile.s[i]
     x_here = profile.x[i] + 2 * profile.sdd[i] * delta
@@ -56,11 +59,14 @@ def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
 
 def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
     """q, qd = theta' sd, qdd = theta'' sd^2 + theta' sdd at times t (K,), sdd of each segment."""
-    i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
-    tau = t - profile.t[i]
-    u = profile.sdd[i]
-    sd = np.maximum(profile.sd[i] + u * tau, 0.0)
-    s = np.clip(profile.s[i] + profile.sd[i] * tau + 0.5 * u * tau ** 2,
-                profile.s[i], profile.s[i + 1])
+    if isinstance(profile, JerkProfile):
+        s, sd, u = profile.state(t)
+    else:
+        i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
+        tau = t - profile.t[i]
+        u = profile.sdd[i]
+        sd = np.maximum(profile.sd[i] + u * tau, 0.0)
+        s = np.clip(profile.s[i] + profile.sd[i] * tau + 0.5 * u * tau ** 2,
+                    profile.s[i], profile.s[i + 1])
     q, dq, ddq = path.derivatives(s)
     return Trajectory(t, q, dq * sd[:, None], ddq * (sd ** 2)[:, None] + dq * u[:, None])

@@ -1,0 +1,673 @@
+"""Jerk-limited time scaling along a fixed path, by sequential linear programming.
+
+The jerk-free optimum (phase_plane.Profile) is bang-bang: sdd jumps at every switch, and so does
+every joint acceleration. Here the time scaling also keeps each joint jerk within its limit.
+
+Representation. On a grid s_0 < ... < s_{N-1}, x = sd^2 is a C1 piecewise cubic in s: the
+unknowns are x_i and p_i = x'(s_i) = 2 sdd at the grid points, and x'' at both ends of each
+segment (m0_i, m1_i; x'' is linear on a segment and may jump at a grid point, as joint jerk
+may). Continuity of x and x' across grid points are the LP's equalities; sdd and every joint
+acceleration are continuous. A segment that starts (or ends) at rest is x = x_in (sigma /
+h)^(4/3) instead, i.e. s = c t^3: constant sddd from zero acceleration, the only way to leave rest
+with a finite jerk in finite time (a polynomial x from x = 0 would take forever).
+
+Joint jerk along the path is sd (q''' x + 3/2 q'' x' + 1/2 q' x''). Limits:
+- velocity, acceleration and effort rows of constraints.Rows at every grid point (sdd = p / 2)
+  and at every segment's middle;
+- jerk at both ends and the middle of every segment. The rows |sd lin(x, p, m)| <= J are not
+  linear; with sd = sqrt(x) they read |lin| <= J / sqrt(x), whose right side is convex in x, so
+  its tangent at the previous iterate is below it everywhere: the LP's jerk rows are an inner
+  approximation, exact at the previous iterate (the convex-concave treatment of Debrouwere et
+  al., T-RO 2013). Every iterate is feasible, and a round is kept only if it is faster.
+
+The first LP needs no previous iterate: the jerk-limited profile lies below the jerk-free
+optimum x_free (every jerk-limited motion also meets the second-order limits, whose optimum is
+the largest x at every s), so |lin| <= J / sqrt(x_free) with x <= x_free is an inner
+approximation too. Each LP minimises the first-order change of the duration (Simpson's rule on
+each segment) within a trust region around the previous iterate.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
+
+from .constraints import Rows, path_rows
+from .dynamics import RobotDynamics
+from .errors import RetimingError
+from .limits import JointLimits
+from .path import Path
+from .phase_plane import Profile
+
+# Grid refinement towards an end at rest: the first segment (s ~ t^3, constant sddd) is this
+# fraction of the distance the jerk-limited start covers before it reaches the jerk-free start
+# acceleration, and the segments grow by END_GROWTH up to the grid's spacing.
+END_FIRST_FRACTION = 0.3
+END_GROWTH = 1.15
+# Grid points at equal steps of the free profile's time: the jerk-limited motion needs
+# resolution in time (a jerk phase lasts milliseconds), where a grid uniform in s is coarse
+# wherever the motion is slow.
+TIME_SEGMENTS = 400
+# Trust region of the LPs, as a fraction of the previous x: the tangent of 1 / sqrt(x) stays
+# positive (the jerk rows satisfiable) up to 3 x_prev; 0.5 keeps well inside that.
+TRUST_START = 0.5
+TRUST_MIN = 1e-3
+# Sequential LP ends when a round shortens the duration by less than this fraction, or after
+# MAX_ROUNDS.
+CONVERGED = 1e-5
+MAX_ROUNDS = 40
+# Each LP takes only the rows that are near binding at a reference point (NEAR of their size);
+# rows it left out and its solution violates (by more than ROW_TOLERANCE, relative: rounding)
+# are added and the LP solved again, at most MAX_ROW_ROUNDS times.
+NEAR = 0.3
+ROW_TOLERANCE = 1e-6  # HiGHS meets the rows it has to ~1e-7; a dropped row is looser
+MAX_ROW_ROUNDS = 6
+# Below this many rows the selection costs more LP solves than it saves: all rows, at once.
+ALL_ROWS_BELOW = 20000
+# Gauss-Legendre nodes for the time of a segment, the integral of 1 / sqrt(x) over it: x is a
+# cubic bounded away from 0 on every segment but the rest ones (which have a closed form), so
+# 8 nodes are exact to rounding.
+GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)
+# Newton steps for s(t) inside a segment (quadratic convergence from a second-order guess).
+NEWTON_STEPS = 8
+
+
+@dataclass(frozen=True)
+class JerkProfile:
+    """A jerk-limited time scaling on grid s (N,): x = sd^2 (1/s^2) and p = dx/ds = 2 sdd
+    (1/s^2) at the grid points, m0, m1 (N-1,) d2x/ds2 at both ends of each segment, t (N,) s.
+    rest_start / rest_end: the first / last segment is s ~ t^3 (from / to rest).
+    `free` is the jerk-free optimum it started from; `rounds` the LPs solved."""
+
+    s: np.ndarray
+    x: np.ndarray
+    p: np.ndarray
+    m0: np.ndarray
+    m1: np.ndarray
+    t: np.ndarray
+    rest_start: bool
+    rest_end: bool
+    free: Profile
+    rounds: int
+
+    @property
+    def sd(self) -> np.ndarray:
+        return np.sqrt(self.x)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    def _segment(self, i: np.ndarray) -> tuple[np.ndarray, ...]:
+        return self.x[i], self.p[i], self.m0[i], self.m1[i], np.diff(self.s)[i]
+
+    def state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """s, sd (1/s), sdd (1/s^2) at times t (K,) s."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.s) - 2)
+        seg = self._segment(i)
+        tau = t - self.t[i]
+        sigma = _position_after(seg, tau)
+        x, dx, _ = _cubic(seg, sigma)
+        sd, sdd = np.sqrt(np.maximum(x, 0.0)), dx / 2
+        h = seg[-1]
+        for flag, edge in ((self.rest_start, 0), (self.rest_end, len(self.s) - 2)):
+            here = i == edge
+            if not flag or not here.any():
+                continue
+            x_in = self.x[1] if edge == 0 else self.x[-2]
+            c = x_in ** 1.5 / (27 * h[here] ** 2)  # s = c t^3 from the rest end
+            if edge == 0:
+                sigma[here], sign, left = c * tau[here] ** 3, 1.0, tau[here]
+            else:
+                left = self.t[-1] - t[here]
+                sigma[here], sign = h[here] - c * left ** 3, -1.0
+            sd[here], sdd[here] = 3 * c * left ** 2, sign * 6 * c * left
+        s = np.where(t >= self.duration, self.s[-1], self.s[i] + np.clip(sigma, 0.0, h))
+        return s, sd, sdd
+
+    def time_at(self, s: np.ndarray) -> np.ndarray:
+        """Time (s) at which the profile passes path positions s (K,)."""
+        s = np.asarray(s, dtype=float)
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.s) - 2)
+        seg = self._segment(i)
+        sigma = np.clip(s - self.s[i], 0.0, seg[-1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = _elapsed(seg, sigma)
+            h = seg[-1]
+            if self.rest_start:
+                first = i == 0
+                tau[first] = 3 * h[first] ** (2 / 3) * sigma[first] ** (1 / 3) / np.sqrt(self.x[1])
+            if self.rest_end:
+                last = i == len(self.s) - 2
+                left = h[last] - sigma[last]
+                tau[last] = (self.t[-1] - self.t[-2]
+                             - 3 * h[last] ** (2 / 3) * left ** (1 / 3) / np.sqrt(self.x[-2]))
+        return np.where(s >= self.s[-1], self.t[-1], self.t[i] + tau)
+
+
+# ----------------------------------------------------------------------------------------------
+# Motion on one segment: x(sigma) = x0 + p sigma + m0 sigma^2 / 2 + (m1 - m0) sigma^3 / (6 h)
+
+
+def _cubic(seg, sigma):
+    """x, x', x'' at sigma (K,) on segments seg = (x0, p, m0, m1, h), each (K,)."""
+    x0, p, m0, m1, h = seg
+    slope = (m1 - m0) / h
+    x = x0 + sigma * (p + sigma * (m0 / 2 + sigma * slope / 6))
+    return x, p + sigma * (m0 + sigma * slope / 2), m0 + sigma * slope
+
+
+def _elapsed(seg, sigma):
+    """Time (s) to cover sigma (K,) from each segment's start: Gauss-Legendre of 1 / sqrt(x)."""
+    nodes = sigma[:, None] * (1 + GAUSS_X) / 2
+    x, _, _ = _cubic(tuple(v[:, None] for v in seg), nodes)
+    return sigma / 2 * (GAUSS_W / np.sqrt(np.maximum(x, 1e-300))).sum(axis=1)
+
+
+def _position_after(seg, tau):
+    """sigma (K,) reached after time tau (K,) on each segment, by Newton on `_elapsed`."""
+    x0, p, _, _, h = seg
+    sigma = np.clip(np.sqrt(np.maximum(x0, 0.0)) * tau + p * tau ** 2 / 4, 0.0, h)
+    for _ in range(NEWTON_STEPS):
+        x, _, _ = _cubic(seg, sigma)
+        with np.errstate(invalid="ignore"):
+            sigma = np.clip(sigma - (_elapsed(seg, sigma) - tau) * np.sqrt(np.maximum(x, 0.0)),
+                            0.0, h)
+    return sigma
+
+
+def grid_times(s: np.ndarray, x: np.ndarray, p: np.ndarray, m0: np.ndarray, m1: np.ndarray,
+               rest_start: bool, rest_end: bool) -> np.ndarray:
+    """Time (s) at each grid point (N,) of the representation (module docstring)."""
+    h = np.diff(s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = _elapsed((x[:-1], p[:-1], m0, m1, h), h)
+        if rest_start:
+            dt[0] = 3 * h[0] / np.sqrt(x[1])
+        if rest_end:
+            dt[-1] = 3 * h[-1] / np.sqrt(x[-2])
+    if not np.all(np.isfinite(dt)) or np.any(dt <= 0):
+        raise RetimingError("internal: a jerk-limited segment has no finite positive duration")
+    return np.concatenate(([0.0], np.cumsum(dt)))
+
+
+# ----------------------------------------------------------------------------------------------
+# The grid
+
+
+def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
+              limits: JointLimits, time_segments: int) -> np.ndarray:
+    """The free profile's grid, the path's knots (where q''' jumps), the places the free
+    profile passes at `time_segments` equal steps of its time, and geometric refinement
+    towards each end at rest (END_FIRST_FRACTION, END_GROWTH)."""
+    base = _merged(path.knots, free.s)
+    in_time = np.interp(np.linspace(0, free.duration, time_segments + 1), free.t, free.s)
+    s = _merged(base, in_time)
+    parts = [s]
+    for at_start in (True, False):
+        if not (rest_start if at_start else rest_end):
+            continue
+        edge = 0.0 if at_start else 1.0
+        dq = np.abs(path.spline(edge, 1))
+        with np.errstate(divide="ignore"):
+            path_jerk = np.min(np.where(dq > 0, limits.jerk / dq, np.inf))
+        sdd = abs(free.sdd[0] if at_start else free.sdd[-1])
+        spacing = s[1] - s[0] if at_start else s[-1] - s[-2]
+        reach = spacing
+        if np.isfinite(path_jerk) and sdd > 0:
+            reach = min(spacing, (sdd / path_jerk) ** 3 * path_jerk / 6)  # s at constant sddd
+        first = max(END_FIRST_FRACTION * reach, 1e-12)
+        count = max(0, int(np.ceil(np.log(spacing / first) / np.log(END_GROWTH))))
+        offsets = first * END_GROWTH ** np.arange(count)
+        offsets = offsets[offsets < 0.75 * spacing]
+        parts.append(offsets if at_start else 1.0 - offsets)
+    return np.unique(np.concatenate(parts))
+
+
+def _merged(kept: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """kept with the points of extra (sorted) that are farther from every kept point than a
+    quarter of extra's own spacing there: a sliver of a segment only makes the LP stiff."""
+    kept = np.unique(kept)
+    gap = np.diff(extra)
+    local = np.minimum(np.r_[gap, np.inf], np.r_[np.inf, gap])
+    i = np.clip(np.searchsorted(kept, extra), 1, len(kept) - 1)
+    nearest = np.minimum(np.abs(extra - kept[i - 1]), np.abs(kept[i] - extra))
+    return np.union1d(kept, extra[nearest > 0.25 * local])
+
+
+# ----------------------------------------------------------------------------------------------
+# The sequential LP over z = [x (N), p (N), m0 (N-1), m1 (N-1)]
+
+
+@dataclass
+class _Problem:
+    """The fixed data of the LPs on one grid: N points, n joints."""
+
+    s: np.ndarray
+    h: np.ndarray
+    regular: np.ndarray  # (N-1,) segments that are cubic (not a rest segment)
+    node: tuple  # (dq, ddq) (N, n) at the grid points
+    middle: tuple  # (dq, ddq) (N-1, n) at the segments' middles
+    dddq: np.ndarray  # (N-1, n) q''' on each segment (constant inside a spline interval)
+    rows: Rows  # at the grid points
+    mid_rows: Rows  # at the segments' middles
+    jerk: np.ndarray  # (n,) rad/s^3, inf where none
+    x_start: float
+    x_end: float
+    rest_start: bool
+    rest_end: bool
+    x_cap: np.ndarray  # (N,) upper bound on x: the jerk-free optimum (with margin)
+    p_free: np.ndarray  # (N,) dx/ds of the jerk-free optimum (its sdd, times 2)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.s)
+
+
+def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, free: Profile,
+               sd_start: float = 0.0, sd_end: float = 0.0,
+               time_segments: int | None = None) -> JerkProfile:
+    """The jerk-limited time scaling of `path` under `limits` (scaled), from the jerk-free
+    optimum `free` of the same path and limits; `time_segments`: see jerk_grid.
+
+    Raises RetimingError when no jerk-limited motion joins the requested end velocities.
+    """
+    rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
+    s = jerk_grid(free, path, rest_start, rest_end, limits, time_segments or TIME_SEGMENTS)
+    q, dq, ddq = path.derivatives(s)
+    mid = (s[:-1] + s[1:]) / 2
+    qm, dqm, ddqm = path.derivatives(mid)
+    regular = np.ones(len(s) - 1, dtype=bool)
+    regular[0] &= not rest_start
+    regular[-1] &= not rest_end
+    problem = _Problem(
+        s, np.diff(s), regular, (dq, ddq), (dqm, ddqm), path.spline(mid, 3),
+        path_rows(limits, dynamics, q, dq, ddq), path_rows(limits, dynamics, qm, dqm, ddqm),
+        limits.jerk, sd_start ** 2, sd_end ** 2, rest_start, rest_end,
+        # 1e-3: the free optimum is itself a discretisation (piecewise-linear x, limits at the
+        # grid points); the rows bound x, this cap only makes the first LP's jerk rows valid
+        np.interp(s, free.s, free.x) * (1 + 1e-3),
+        2 * free.sdd[np.clip(np.searchsorted(free.s, s, side="right") - 1, 0,
+                             len(free.sdd) - 1)])
+    z = _lp(problem, None, 0.0)
+    duration = _duration(problem, z)
+    trust, rounds = TRUST_START, 1
+    while rounds < MAX_ROUNDS and trust > TRUST_MIN:
+        candidate = _lp(problem, z, trust)
+        rounds += 1
+        new_duration = np.inf if candidate is None else _duration(problem, candidate)
+        if new_duration < duration:
+            gain = (duration - new_duration) / duration
+            z, duration = candidate, new_duration
+            if gain < CONVERGED:
+                break
+            trust = min(trust * 1.5, TRUST_START)
+        else:
+            trust *= 0.3
+    parts = _split(problem, z)
+    t = grid_times(s, *parts, rest_start, rest_end)
+    return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds)
+
+
+def _split(problem: _Problem, z: np.ndarray) -> tuple[np.ndarray, ...]:
+    N = problem.n_points
+    return np.maximum(z[:N], 0.0), z[N:2 * N], z[2 * N:3 * N - 1], z[3 * N - 1:4 * N - 2]
+
+
+def _duration(problem: _Problem, z: np.ndarray) -> float:
+    try:
+        return float(grid_times(problem.s, *_split(problem, z), problem.rest_start,
+                                problem.rest_end)[-1])
+    except RetimingError:
+        return np.inf
+
+
+class _Builder:
+    """Sparse LP rows over z: A_ub z <= b_ub and A_eq z = b_eq, added as broadcast terms."""
+
+    def __init__(self, width: int):
+        self.width = width
+        self.parts = {"ub": [], "eq": []}
+        self.count = {"ub": 0, "eq": 0}
+        self.tag = {"ub": [], "eq": []}
+
+    def add(self, kind: str, terms: list[tuple[np.ndarray, np.ndarray]], rhs: np.ndarray,
+            tag: str = ""):
+        """Rows sum over (columns, values) terms of values * z[columns] (<= or ==) rhs; every
+        array broadcast to rhs's shape; rows with an infinite rhs are left out."""
+        rhs = np.asarray(rhs, dtype=float)
+        keep = np.isfinite(rhs)
+        count = int(keep.sum())
+        if count == 0:
+            return
+        self.tag[kind].append(np.full(count, tag, dtype=object))
+        index = self.count[kind] + np.arange(count)
+        for columns, values in terms:
+            self.parts[kind].append((index, np.broadcast_to(columns, rhs.shape)[keep],
+                                     np.broadcast_to(values, rhs.shape)[keep], None))
+        self.parts[kind].append((index, None, None, rhs[keep]))
+        self.count[kind] += count
+
+    def matrices(self, kind: str):
+        parts = [p for p in self.parts[kind] if p[1] is not None]
+        if not parts:
+            return None, None
+        matrix = sparse.csr_matrix(
+            (np.concatenate([p[2] for p in parts]),
+             (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))),
+            shape=(self.count[kind], self.width))
+        rhs = np.zeros(self.count[kind])
+        for index, _, _, value in self.parts[kind]:
+            if value is not None:
+                rhs[index] = value
+        return matrix, rhs
+
+    def two_sided(self, terms, lo, hi, tag: str = "") -> None:
+        """lo <= sum of terms <= hi."""
+        self.add("ub", terms, hi, tag)
+        self.add("ub", [(c, -v) for c, v in terms], -np.asarray(lo), tag)
+
+    def tags(self, kind: str) -> np.ndarray:
+        """The tag of each row, in the matrices' order."""
+        return np.concatenate(self.tag[kind]) if self.tag[kind] else np.zeros(0, dtype=object)
+
+
+class _Columns:
+    """Column indices of z's parts, and the linear forms of x, x', x'' inside segments."""
+
+    def __init__(self, N: int):
+        self.X, self.P = np.arange(N), N + np.arange(N)
+        self.M0, self.M1 = 2 * N + np.arange(N - 1), 3 * N - 1 + np.arange(N - 1)
+        self.W = 4 * N - 2 + np.arange(N - 1)  # >= |m1 - m0| of each segment
+        self.width = 5 * N - 3
+
+    def forms(self, i: np.ndarray, h: np.ndarray, where: str):
+        """(x, x', x'') at the start ('start'), middle or end of segments i as term lists
+        [(columns (K,), values (K,))]."""
+        one = np.ones(len(i))
+        if where == "start":
+            return [(self.X[i], one)], [(self.P[i], one)], [(self.M0[i], one)]
+        if where == "end":
+            return [(self.X[i + 1], one)], [(self.P[i + 1], one)], [(self.M1[i], one)]
+        x = [(self.X[i], one), (self.P[i], h / 2), (self.M0[i], 5 * h ** 2 / 48),
+             (self.M1[i], h ** 2 / 48)]
+        return x, [(self.P[i], one), (self.M0[i], 3 * h / 8), (self.M1[i], h / 8)], \
+            [(self.M0[i], one / 2), (self.M1[i], one / 2)]
+
+
+def _value(terms, z: np.ndarray) -> np.ndarray:
+    return sum(v * z[c] for c, v in terms)
+
+
+def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarray | None:
+    """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap).
+
+    Returns z, or None when the LP has no solution within the trust region.
+    """
+    N = problem.n_points
+    cols = _Columns(N)
+    build = _Builder(cols.width)
+    _add_continuity(build, problem, cols)
+    x_upper = problem.x_cap.copy()
+    _add_rest_caps(problem, x_upper)
+    x_ref = None if z_prev is None else np.maximum(z_prev[:N], 0.0)
+    seg = np.flatnonzero(problem.regular)
+    h = problem.h[seg]
+    for where in ("start", "middle", "end"):
+        x, dx, ddx = cols.forms(seg, h, where)
+        ref = _reference(x, x_upper, seg, where, z_prev)
+        if where == "middle":
+            _add_limit_rows(build, problem.mid_rows, [(c[:, None], v[:, None]) for c, v in x],
+                            [(c[:, None], v[:, None] / 2) for c, v in dx], seg, ref,
+                            [(cols.W[seg][:, None], h[:, None] / 64)])
+            if z_prev is None:  # the first LP's jerk rows hold where x <= the cap
+                build.add("ub", x, ref, "shape")
+            # x inside a segment stays above half its ends' (a dip would only be slower, and
+            # the rows hold at three places of the segment)
+            for end in (cols.X[seg], cols.X[seg + 1]):
+                build.add("ub", [(c, -v) for c, v in x] + [(end, np.full(len(seg), 0.5))],
+                          np.zeros(len(seg)), "shape")
+        _add_jerk_rows(build, problem, seg, where, x, dx, ddx, ref, z_prev is None)
+    _add_limit_rows(build, problem.rows, [(cols.X[:, None], 1.0)], [(cols.P[:, None], 0.5)],
+                    np.arange(N), x_upper if x_ref is None else x_ref, _node_margins(problem, cols))
+    _add_spread_rows(build, cols, seg)
+    lower, upper = np.zeros(cols.width), np.full(cols.width, np.inf)
+    lower[N:], upper[N:] = -np.inf, np.inf
+    if z_prev is None:
+        upper[:N] = x_upper
+    else:
+        lower[:N] = x_ref * (1 - trust)
+        upper[:N] = np.minimum(x_ref * (1 + trust), x_upper)
+        lower[:N] = np.minimum(lower[:N], upper[:N])
+    lower[0] = upper[0] = problem.x_start
+    lower[N - 1] = upper[N - 1] = problem.x_end
+    lower[N] = upper[N] = lower[2 * N - 1] = upper[2 * N - 1] = 0.0  # sdd = 0 at both ends
+    lower[cols.W] = 0.0
+    for edge in np.flatnonzero(~problem.regular):  # rest segments carry no x''
+        lower[cols.M0[edge]] = upper[cols.M0[edge]] = 0.0
+        lower[cols.M1[edge]] = upper[cols.M1[edge]] = 0.0
+    weights = _duration_gradient(problem, cols, problem.x_cap if z_prev is None else None,
+                                 z_prev)
+    A_ub, b_ub = build.matrices("ub")
+    A_eq, b_eq = build.matrices("eq")
+    reference = z_prev if z_prev is not None else _free_reference(problem)
+    tags = build.tags("ub")
+    keep = _near(A_ub, b_ub, reference) | (tags == "shape")
+    if z_prev is None:
+        keep |= tags == "jerk"
+    if len(keep) < ALL_ROWS_BELOW:
+        keep[:] = True
+    guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
+    for attempt in range(MAX_ROW_ROUNDS + 1):
+        if attempt == MAX_ROW_ROUNDS:  # still finding rows: take them all
+            keep[:] = True
+        box = np.stack([np.maximum(lower, -guard), np.minimum(upper, guard)], axis=1)
+        result = _scaled_linprog(problem, weights, A_ub[keep], b_ub[keep], A_eq, b_eq, box)
+        if result.status != 0:
+            if z_prev is None:
+                raise RetimingError("no jerk-limited motion from the requested start to the "
+                                    f"requested end path velocity was found ({result.message})")
+            return None
+        z = result.x
+        missing = ~keep & (A_ub @ z - b_ub > ROW_TOLERANCE * _size(A_ub, b_ub, z))
+        at_guard = np.abs(z) >= guard * (1 - 1e-9)
+        if (not missing.any() and not at_guard.any()) or keep.all():
+            return z
+        keep |= missing | _near(A_ub, b_ub, z)
+        guard = np.where(at_guard, 4 * guard, guard)
+    raise RetimingError("internal: the jerk-limited LP kept finding rows it had left out")
+
+
+def _guard(problem: _Problem, reference: np.ndarray) -> np.ndarray:
+    """Boxes on p (4 times the largest |p| of the reference) and on x'' (that over h), so
+    that an LP with rows left out stays bounded; x itself is not boxed here (inf)."""
+    N = problem.n_points
+    p_size = 4 * max(float(np.abs(reference[N:2 * N]).max()), float(np.abs(problem.p_free).max()),
+                     1e-9 * float(problem.x_cap.max()))
+    m_size = p_size / problem.h
+    box = np.concatenate([np.full(N, np.inf), np.full(N, p_size), m_size, m_size, 2 * m_size])
+    return np.maximum(box, 2 * np.abs(reference))  # the reference itself is always inside
+
+
+def _scaled_linprog(problem: _Problem, weights, A_ub, b_ub, A_eq, b_eq, box):
+    """linprog in variables of size ~1: x / x_cap, p h / x_cap, x'' h^2 / x_cap (near a rest
+    end h ~ 1e-9 and x ~ 1e-10, and HiGHS drops matrix entries below 1e-9), each row divided
+    by its largest entry (the jerk rows near a rest end carry J / x^1.5). Returns the
+    OptimizeResult with .x in the original variables."""
+    N, h = problem.n_points, problem.h
+    spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
+    level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
+    seg_level = np.maximum(level[:-1], level[1:])
+    scale = np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 3)
+    columns = sparse.diags(scale)
+    parts = []
+    for A, b in ((A_ub, b_ub), (A_eq, b_eq)):
+        A = (A @ columns).tocsr()
+        size = np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
+        parts.append((sparse.diags(1 / size) @ A, b / size))
+    result = linprog(weights * scale, A_ub=parts[0][0], b_ub=parts[0][1], A_eq=parts[1][0],
+                     b_eq=parts[1][1], bounds=box / scale[:, None], method="highs")
+    if result.status == 0:
+        result.x = result.x * scale
+    return result
+
+
+def _size(A, b, z) -> np.ndarray:
+    """The magnitude of each row's terms at z, for relative comparisons."""
+    return abs(A) @ np.abs(z) + np.abs(b)
+
+
+def _near(A, b, z) -> np.ndarray:
+    """Rows whose slack at z is less than NEAR of their size: the ones that can bind soon."""
+    return A @ z - b >= -NEAR * _size(A, b, z)
+
+
+def _free_reference(problem: _Problem) -> np.ndarray:
+    """z of the jerk-free optimum (x, and 2 sdd at the grid points), x'' = 0: where the first
+    LP's rows other than the jerk rows are close to binding."""
+    N = problem.n_points
+    z = np.zeros(5 * N - 3)
+    z[:N] = problem.x_cap / (1 + 1e-3)
+    z[N:2 * N] = problem.p_free
+    return z
+
+
+def _reference(x_terms, x_upper, seg, where, z_prev) -> np.ndarray:
+    """x at the rows' points: the previous iterate's, or (first LP) the cap there."""
+    if z_prev is not None:
+        return np.maximum(_value(x_terms, z_prev), 0.0)
+    if where == "start":
+        return x_upper[seg]
+    if where == "end":
+        return x_upper[seg + 1]
+    return np.maximum(x_upper[seg], x_upper[seg + 1])
+
+
+def _add_continuity(build: _Builder, problem: _Problem, cols: _Columns) -> None:
+    """x and x' continuous across grid points; on a rest segment p = -+(4/3) x / h at its
+    inner point (x = x_in (sigma / h)^(4/3))."""
+    h = problem.h
+    i = np.flatnonzero(problem.regular)
+    one = np.ones(len(i))
+    hi = h[i]
+    build.add("eq", [(cols.X[i + 1], one), (cols.X[i], -one), (cols.P[i], -hi),
+                     (cols.M0[i], -hi ** 2 / 3), (cols.M1[i], -hi ** 2 / 6)], np.zeros(len(i)))
+    build.add("eq", [(cols.P[i + 1], one), (cols.P[i], -one), (cols.M0[i], -hi / 2),
+                     (cols.M1[i], -hi / 2)], np.zeros(len(i)))
+    for flag, edge, inner, sign in ((problem.rest_start, 0, 1, -1.0),
+                                    (problem.rest_end, len(h) - 1, -2, 1.0)):
+        if flag:
+            build.add("eq", [(cols.P[inner:inner + 1], np.ones(1)),
+                             (cols.X[inner:inner + 1], np.full(1, sign * 4 / (3 * h[edge])))],
+                      np.zeros(1))
+
+
+def _add_rest_caps(problem: _Problem, x_upper: np.ndarray) -> None:
+    """On a rest segment jerk = x_in^1.5 (q''' r^2 + 2 q'' r / h + 2/9 q' / h^2), r in [0, 1]
+    from the rest end: bound it by the sum of magnitudes, a cap on x_in."""
+    joints = np.flatnonzero(np.isfinite(problem.jerk))
+    dq, ddq = problem.node
+    for flag, edge, inner in ((problem.rest_start, 0, 1), (problem.rest_end, -1, -2)):
+        if not flag or len(joints) == 0:
+            continue
+        h = problem.h[edge]
+        gain = (np.abs(problem.dddq[edge, joints]) + 2 * np.abs(ddq[inner, joints]) / h
+                + 2 / 9 * np.abs(dq[inner, joints]) / h ** 2)
+        with np.errstate(divide="ignore"):
+            x_upper[inner] = min(x_upper[inner], np.min((problem.jerk[joints] / gain) ** (2 / 3)))
+
+
+def _node_margins(problem: _Problem, cols: _Columns) -> list:
+    """The bulge terms w h / 64 of the regular segments on either side of each grid point."""
+    N, h = problem.n_points, problem.h
+    node = np.arange(N)
+    left, right = np.clip(node - 1, 0, N - 2), np.clip(node, 0, N - 2)
+    use_left = (node >= 1) & problem.regular[left]
+    use_right = (node <= N - 2) & problem.regular[right]
+    return [(cols.W[left][:, None], np.where(use_left, h[left] / 64, 0.0)[:, None]),
+            (cols.W[right][:, None], np.where(use_right, h[right] / 64, 0.0)[:, None])]
+
+
+def _add_spread_rows(build: _Builder, cols: _Columns, seg: np.ndarray) -> None:
+    """w >= |m1 - m0| on each regular segment."""
+    one = np.ones(len(seg))
+    for sign in (1.0, -1.0):
+        build.add("ub", [(cols.W[seg], -one), (cols.M1[seg], sign * one),
+                         (cols.M0[seg], -sign * one)], np.zeros(len(seg)), "shape")
+
+
+def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins) -> None:
+    """Every row of `rows` at points `at`: a sdd + b x + d sd + c within [lo, hi], x and sdd
+    as term lists; the sd term (speed-dependent effort) by its tangent at x_ref (K,).
+
+    x' is quadratic on a segment, so between the places the rows are taken at (both ends and
+    the middle) a sdd can bulge past them by |a| |m1 - m0| h / 64 (a quadratic over half the
+    segment exceeds its end values by at most its curvature (m1 - m0) / h times (h / 2)^2 / 8,
+    halved for sdd = x' / 2): `margins` are those w h / 64 terms, taken off both sides."""
+    a, b, c, d = rows.a[at], rows.b[at], rows.c[at], rows.d[at]
+    if np.any(d):
+        sd0 = np.sqrt(np.maximum(x_ref, 1e-12))[:, None]
+        b, c = b + d / (2 * sd0), c + d * sd0 / 2
+    terms = [(col, val * b) for col, val in x_terms] + [(col, val * a) for col, val in sdd_terms]
+    bulge = [(col, val * np.abs(a)) for col, val in margins]
+    build.add("ub", terms + bulge, rows.hi[at] - c)
+    build.add("ub", [(col, -val) for col, val in terms] + bulge, c - rows.lo[at])
+
+
+def _add_jerk_rows(build, problem: _Problem, seg, where, x, dx, ddx, ref, first) -> None:
+    """|sd lin| <= J with lin = q''' x + 3/2 q'' x' + 1/2 q' x'' at one place of each regular
+    segment: |lin| <= J / sqrt(ref) (first LP, x <= ref there), else |lin| <= the tangent of
+    J / sqrt(x) at ref."""
+    joints = np.flatnonzero(np.isfinite(problem.jerk))
+    if len(joints) == 0 or len(seg) == 0:
+        return
+    J = problem.jerk[joints]
+    if where == "middle":
+        dq, ddq = problem.middle
+        at = seg
+    else:
+        dq, ddq = problem.node
+        at = seg if where == "start" else seg + 1
+    q1, q2, q3 = dq[at][:, joints], ddq[at][:, joints], problem.dddq[seg][:, joints]
+    lin = ([(c[:, None], v[:, None] * q3) for c, v in x]
+           + [(c[:, None], v[:, None] * 1.5 * q2) for c, v in dx]
+           + [(c[:, None], v[:, None] * 0.5 * q1) for c, v in ddx])
+    # x at rest is 0; elsewhere rounding of the LP can leave x ~1e-16: the floor keeps the
+    # tangent finite (1e-12 of the largest x is far below any x the profile runs at)
+    ref = np.maximum(ref, 1e-12 * problem.x_cap.max())[:, None]
+    if first:
+        bound = J / np.sqrt(ref)
+        build.two_sided(lin, -bound, bound, "jerk")
+        return
+    slope = J / (2 * ref ** 1.5)  # |lin| + J x / (2 ref^1.5) <= 1.5 J / sqrt(ref)
+    rhs = 1.5 * J / np.sqrt(ref)
+    x_part = [(c[:, None], v[:, None] * slope) for c, v in x]
+    build.add("ub", lin + x_part, rhs, "jerk")
+    build.add("ub", [(c, -v) for c, v in lin] + x_part, rhs, "jerk")
+
+
+def _duration_gradient(problem: _Problem, cols: _Columns, x_cap, z_prev) -> np.ndarray:
+    """d(duration)/dz of Simpson's rule on each segment (the closed form 3 h / sqrt(x_in) on
+    rest segments), at z_prev, or (first LP) at x = x_cap with x' = x'' = 0."""
+    N, h = problem.n_points, problem.h
+    z = np.zeros(5 * N - 3)
+    if z_prev is None:
+        z[:N] = x_cap
+    else:
+        z = z_prev.copy()
+    floor = 1e-12 * max(float(z[:N].max()), 1e-300)
+    grad = np.zeros(5 * N - 3)
+    seg = np.flatnonzero(problem.regular)
+    for where, weight in (("start", 1.0), ("middle", 4.0), ("end", 1.0)):
+        x_terms = cols.forms(seg, h[seg], where)[0]
+        x = np.maximum(_value(x_terms, z), floor)
+        d = -weight * h[seg] / 12 * x ** -1.5  # d/dx of weight h / 6 x^-1/2
+        for c, v in x_terms:
+            np.add.at(grad, c, d * v)
+    for flag, edge, inner in ((problem.rest_start, 0, 1), (problem.rest_end, -1, -2)):
+        if flag:
+            grad[cols.X[inner]] += -1.5 * h[edge] * max(z[cols.X[inner]], floor) ** -1.5
+    return grad
