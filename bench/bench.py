@@ -125,10 +125,33 @@ def growth_table(output: Path) -> list[str]:
     return lines
 
 
+def jerk_table(repeats: int = 3) -> list[str]:
+    """The Panda with Franka's jerk limits and the torque limits (config/panda.yaml, efforts
+    scaled as above): time, duration against the jerk-free optimum, worst ratios at 1 kHz."""
+    retimer = robot_retimer("panda", jerk=True)
+    lines = ["| problem | ours (ms) | LPs | duration (s) | jerk-free (s) | cost | worst ratio "
+             "(1 kHz, jerk included) |", "|---|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    for count in (8, 30):
+        waypoints = planner_path(retimer.limits, count, seed=count)
+        elapsed, result = median_time(
+            lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False), repeats)
+        fine = retimer.retime(waypoints, sample_period=CHECK_PERIOD).trajectory
+        free = result.profile.free.duration
+        lines.append(f"| panda, {count} waypoints | {elapsed * 1e3:.0f} | "
+                     f"{result.profile.rounds} | {result.duration:.4f} | {free:.4f} | "
+                     f"{result.duration / free - 1:+.3%} | "
+                     f"{worst_ratio(retimer, fine.t, fine.q, fine.qd, fine.qdd):.4f} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> None:
     print(header())
     print("\nSame problems, same geometric path, both sampled at 100 Hz:")
     comparison_table()
+    print("\nJerk limits (Franka's) with the torque limits, Panda, sampled at 100 Hz:")
+    jerk_table()
     print("\nGrowth with the waypoint count (Panda, planner-like path):")
     growth_table(Path(__file__).resolve().parent / "growth.png")
     print("\nwrote bench/growth.png")

@@ -13,9 +13,12 @@ CONFIG = {"panda": "config/panda.yaml", "ur5": "config/ur5.yaml"}
 EFFORT_SCALE = {"panda": 0.8, "ur5": 0.5}
 
 
-def robot_retimer(name: str) -> Retimer:
+def robot_retimer(name: str, jerk: bool = False) -> Retimer:
+    """The robot of config/<name>.yaml, efforts scaled; its jerk limits only with `jerk` (the
+    comparison with toppra, which has none, is jerk-free)."""
     retimer = load_retimer(CONFIG[name])
-    return Retimer(retimer.limits.scaled(effort=EFFORT_SCALE[name]), retimer.dynamics,
+    limits = retimer.limits.scaled(effort=EFFORT_SCALE[name])
+    return Retimer(limits if jerk else limits.without_jerk(), retimer.dynamics,
                    refine_overshoot=True)
 
 

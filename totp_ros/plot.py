@@ -13,6 +13,7 @@ Headless: the figure is drawn on matplotlib's Agg canvas, whatever MPLBACKEND sa
 from __future__ import annotations
 
 import pathlib
+from dataclasses import replace
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -21,6 +22,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
 from .core.constraints import Rows, path_rows
+from .core.jerk import JerkProfile
 from .core.limits import JointLimits
 from .core.phase_plane import max_velocity_curve
 from .core.retimer import RetimeResult, Retimer
@@ -48,6 +50,7 @@ SWITCH_STYLE = {  # kind: (marker, colour, legend text)
 }
 VELOCITY_COLOUR, DYNAMIC_COLOUR = "tab:blue", "tab:red"
 BACKWARD_COLOUR, FORWARD_COLOUR, CONE_COLOUR = "tab:orange", "tab:green", "tab:purple"
+JERK_COLOUR = "magenta"
 
 
 def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name: str, *,
@@ -60,6 +63,9 @@ def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name:
     mislead). The picture is 15 x 8 inches at `dpi`.
     """
     limits = retimer.limits if limits is None else limits
+    jerk_limited = result if isinstance(result.profile, JerkProfile) else None
+    if jerk_limited is not None:  # the phase plane of the jerk-free optimum it started from
+        result = replace(result, profile=result.profile.free)
     profile = result.profile
     q, dq, ddq = result.path.derivatives(profile.s)
     rows = path_rows(limits, retimer.dynamics, q, dq, ddq)
@@ -77,9 +83,13 @@ def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name:
     for panel in panels[1:]:
         panel.sharex(panels[0])
     _phase_plane(plane, result, rows, limits)
+    if jerk_limited is not None:
+        _jerk_limited_curve(plane, jerk_limited.profile)
+        result = jerk_limited
     _limits_over_time(panels, result, retimer, limits)
     kept = len(result.path.knots)
-    fig.suptitle(f"{robot_name}: time-optimal retiming of {kept} waypoints ({limits.dof} "
+    kind = "jerk-limited" if jerk_limited is not None else "time-optimal"
+    fig.suptitle(f"{robot_name}: {kind} retiming of {kept} waypoints ({limits.dof} "
                  f"joints)   duration {result.duration:.3f} s   solve time "
                  f"{result.solve_time * 1e3:.0f} ms", fontsize=15, fontweight="bold", y=0.985)
     fig.text(0.5, 0.935, _scaling_note(retimer.limits, limits), ha="center", fontsize=11)
@@ -87,6 +97,18 @@ def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, format="png")
     return out
+
+
+def _jerk_limited_curve(ax, profile: JerkProfile) -> None:
+    """The jerk-limited profile over the jerk-free one's phase plane."""
+    ax.plot(profile.s, profile.sd, color=JERK_COLOUR, lw=2.0, zorder=8)
+    ax.legend(handles=[Line2D([], [], color="black", lw=3.2, label="jerk-free optimum"),
+                       Line2D([], [], color=JERK_COLOUR, lw=2.0, label="jerk-limited profile")],
+              loc="upper right", fontsize=9.5)
+    ax.text(0.01, 0.99, f"jerk-limited: {profile.duration:.4f} s (jerk-free "
+            f"{profile.free.duration:.4f} s, {profile.duration / profile.free.duration - 1:+.2%})",
+            transform=ax.transAxes, ha="left", va="top", fontsize=10, color=JERK_COLOUR,
+            bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.6", alpha=0.9), zorder=11)
 
 
 def _scaling_note(unscaled: JointLimits, limits: JointLimits) -> str:

@@ -45,11 +45,20 @@ from .phase_plane import Profile
 # fraction of the distance the jerk-limited start covers before it reaches the jerk-free start
 # acceleration, and the segments grow by END_GROWTH up to the grid's spacing.
 END_FIRST_FRACTION = 0.3
-END_GROWTH = 1.15
+END_GROWTH = 1.1
 # Grid points at equal steps of the free profile's time: the jerk-limited motion needs
 # resolution in time (a jerk phase lasts milliseconds), where a grid uniform in s is coarse
 # wherever the motion is slow.
 TIME_SEGMENTS = 400
+# The jerk rows hold at three places of each segment; in between, sd times a linear function
+# of s can exceed them a little where sd changes fast (near a rest end, where sd grows by
+# END_GROWTH^(2/3) per segment: up to 8e-4 of the limit measured). The LP's jerk limit is this
+# much lower, so that every sample stays within the 1e-3 the output promises.
+JERK_MARGIN = 1e-3 / 2
+# Jumps of a joint's jerk larger than this fraction of its limit get an output sample of their
+# own (sampling.with_jerk_jumps): a quintic over an interval with a jump of dJ misses the
+# acceleration by ~dJ dt / 70, 1 % of the limit at 10 ms for the Panda at 5 % of 2 J.
+JUMP_FRACTION = 0.05
 # Trust region of the LPs, as a fraction of the previous x: the tangent of 1 / sqrt(x) stays
 # positive (the jerk rows satisfiable) up to 3 x_prev; 0.5 keeps well inside that.
 TRUST_START = 0.5
@@ -91,6 +100,7 @@ class JerkProfile:
     rest_end: bool
     free: Profile
     rounds: int
+    limits_jerk: np.ndarray  # (n,) the jerk limits it was solved under, rad/s^3
 
     @property
     def sd(self) -> np.ndarray:
@@ -99,6 +109,11 @@ class JerkProfile:
     @property
     def duration(self) -> float:
         return float(self.t[-1])
+
+    @property
+    def switch_points(self) -> list:
+        """The jerk-free optimum's switch points: where this profile blends the jumps of sdd."""
+        return self.free.switch_points
 
     def _segment(self, i: np.ndarray) -> tuple[np.ndarray, ...]:
         return self.x[i], self.p[i], self.m0[i], self.m1[i], np.diff(self.s)[i]
@@ -127,6 +142,22 @@ class JerkProfile:
             sd[here], sdd[here] = 3 * c * left ** 2, sign * 6 * c * left
         s = np.where(t >= self.duration, self.s[-1], self.s[i] + np.clip(sigma, 0.0, h))
         return s, sd, sdd
+
+    def jerk_jump_times(self, path: Path, fraction: float | None = None) -> np.ndarray:
+        """Times (s) of the grid points where some joint's jerk jumps by more than `fraction`
+        (default JUMP_FRACTION) of its limit: x'' (m1 of the segment before, m0 of the one
+        after) or q''' (at a knot) changes there."""
+        fraction = JUMP_FRACTION if fraction is None else fraction
+        inner = np.arange(1, len(self.s) - 1)
+        if len(inner) == 0:
+            return np.zeros(0)
+        dq, ddq = path.spline(self.s[inner], 1), path.spline(self.s[inner], 2)
+        q3 = path.spline((self.s[:-1] + self.s[1:]) / 2, 3)
+        x, p = self.x[inner, None], self.p[inner, None]
+        before = q3[inner - 1] * x + 1.5 * ddq * p + 0.5 * dq * self.m1[inner - 1, None]
+        after = q3[inner] * x + 1.5 * ddq * p + 0.5 * dq * self.m0[inner, None]
+        jump = np.sqrt(x) * np.abs(after - before) / self.limits_jerk  # 0 where no limit
+        return self.t[inner][jump.max(axis=1) > fraction]
 
     def time_at(self, s: np.ndarray) -> np.ndarray:
         """Time (s) at which the profile passes path positions s (K,)."""
@@ -200,13 +231,14 @@ def grid_times(s: np.ndarray, x: np.ndarray, p: np.ndarray, m0: np.ndarray, m1: 
 
 def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
               limits: JointLimits, time_segments: int) -> np.ndarray:
-    """The free profile's grid, the path's knots (where q''' jumps), the places the free
-    profile passes at `time_segments` equal steps of its time, and geometric refinement
-    towards each end at rest (END_FIRST_FRACTION, END_GROWTH)."""
-    base = _merged(path.knots, free.s)
+    """Every other point of the free profile's grid, the path's knots (where q''' jumps),
+    the places the free profile passes at `time_segments` equal steps of its time, and
+    geometric refinement towards each end at rest (END_FIRST_FRACTION, END_GROWTH)."""
+    # every other point of the free grid: the rows here hold at each segment's middle too, so
+    # they are checked as densely as the free solver checks them on its own grid
+    base = _merged(path.knots, np.union1d(free.s[::2], free.s[-1:]))
     in_time = np.interp(np.linspace(0, free.duration, time_segments + 1), free.t, free.s)
     s = _merged(base, in_time)
-    parts = [s]
     for at_start in (True, False):
         if not (rest_start if at_start else rest_end):
             continue
@@ -215,16 +247,22 @@ def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
         with np.errstate(divide="ignore"):
             path_jerk = np.min(np.where(dq > 0, limits.jerk / dq, np.inf))
         sdd = abs(free.sdd[0] if at_start else free.sdd[-1])
-        spacing = s[1] - s[0] if at_start else s[-1] - s[-2]
-        reach = spacing
-        if np.isfinite(path_jerk) and sdd > 0:
-            reach = min(spacing, (sdd / path_jerk) ** 3 * path_jerk / 6)  # s at constant sddd
-        first = max(END_FIRST_FRACTION * reach, 1e-12)
-        count = max(0, int(np.ceil(np.log(spacing / first) / np.log(END_GROWTH))))
-        offsets = first * END_GROWTH ** np.arange(count)
-        offsets = offsets[offsets < 0.75 * spacing]
-        parts.append(offsets if at_start else 1.0 - offsets)
-    return np.unique(np.concatenate(parts))
+        distance = s if at_start else (1.0 - s)[::-1]  # from the rest end, increasing
+        spacing = np.diff(distance)
+        reach = spacing[0]
+        if np.isfinite(path_jerk) and sdd > 0:  # s covered at constant sddd up to sdd
+            reach = (sdd / path_jerk) ** 3 * path_jerk / 6
+        first = max(min(END_FIRST_FRACTION * reach, spacing[0]), 1e-12)
+        offsets = [first]
+        # grow geometrically until the step reaches the grid's own spacing there
+        while offsets[-1] * (END_GROWTH - 1) < np.interp(offsets[-1], distance[:-1], spacing):
+            offsets.append(offsets[-1] * END_GROWTH)
+        offsets = np.array(offsets)
+        kept = distance[distance > offsets[-1] * (1 + (END_GROWTH - 1) / 2)]
+        distance = np.concatenate(([0.0], offsets, kept))
+        s = distance if at_start else (1.0 - distance)[::-1]
+    s[0], s[-1] = 0.0, 1.0
+    return s
 
 
 def _merged(kept: np.ndarray, extra: np.ndarray) -> np.ndarray:
@@ -309,7 +347,7 @@ def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, 
             trust *= 0.3
     parts = _split(problem, z)
     t = grid_times(s, *parts, rest_start, rest_end)
-    return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds)
+    return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
 
 
 def _split(problem: _Problem, z: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -382,7 +420,8 @@ class _Columns:
         self.X, self.P = np.arange(N), N + np.arange(N)
         self.M0, self.M1 = 2 * N + np.arange(N - 1), 3 * N - 1 + np.arange(N - 1)
         self.W = 4 * N - 2 + np.arange(N - 1)  # >= |m1 - m0| of each segment
-        self.width = 5 * N - 3
+        self.U = 5 * N - 3 + np.arange(N - 1)  # >= |m0|, |m1| of each segment
+        self.width = 6 * N - 4
 
     def forms(self, i: np.ndarray, h: np.ndarray, where: str):
         """(x, x', x'') at the start ('start'), middle or end of segments i as term lists
@@ -422,7 +461,8 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
         if where == "middle":
             _add_limit_rows(build, problem.mid_rows, [(c[:, None], v[:, None]) for c, v in x],
                             [(c[:, None], v[:, None] / 2) for c, v in dx], seg, ref,
-                            [(cols.W[seg][:, None], h[:, None] / 64)])
+                            [(cols.W[seg][:, None], h[:, None] / 64)],
+                            [(cols.U[seg][:, None], h[:, None] ** 2 / 32)])
             if z_prev is None:  # the first LP's jerk rows hold where x <= the cap
                 build.add("ub", x, ref, "shape")
             # x inside a segment stays above half its ends' (a dip would only be slower, and
@@ -432,7 +472,8 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
                           np.zeros(len(seg)), "shape")
         _add_jerk_rows(build, problem, seg, where, x, dx, ddx, ref, z_prev is None)
     _add_limit_rows(build, problem.rows, [(cols.X[:, None], 1.0)], [(cols.P[:, None], 0.5)],
-                    np.arange(N), x_upper if x_ref is None else x_ref, _node_margins(problem, cols))
+                    np.arange(N), x_upper if x_ref is None else x_ref,
+                    *_node_margins(problem, cols))
     _add_spread_rows(build, cols, seg)
     lower, upper = np.zeros(cols.width), np.full(cols.width, np.inf)
     lower[N:], upper[N:] = -np.inf, np.inf
@@ -445,7 +486,7 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
     lower[0] = upper[0] = problem.x_start
     lower[N - 1] = upper[N - 1] = problem.x_end
     lower[N] = upper[N] = lower[2 * N - 1] = upper[2 * N - 1] = 0.0  # sdd = 0 at both ends
-    lower[cols.W] = 0.0
+    lower[cols.W] = lower[cols.U] = 0.0
     for edge in np.flatnonzero(~problem.regular):  # rest segments carry no x''
         lower[cols.M0[edge]] = upper[cols.M0[edge]] = 0.0
         lower[cols.M1[edge]] = upper[cols.M1[edge]] = 0.0
@@ -488,7 +529,8 @@ def _guard(problem: _Problem, reference: np.ndarray) -> np.ndarray:
     p_size = 4 * max(float(np.abs(reference[N:2 * N]).max()), float(np.abs(problem.p_free).max()),
                      1e-9 * float(problem.x_cap.max()))
     m_size = p_size / problem.h
-    box = np.concatenate([np.full(N, np.inf), np.full(N, p_size), m_size, m_size, 2 * m_size])
+    box = np.concatenate([np.full(N, np.inf), np.full(N, p_size), m_size, m_size, 2 * m_size,
+                          m_size])
     return np.maximum(box, 2 * np.abs(reference))  # the reference itself is always inside
 
 
@@ -501,7 +543,7 @@ def _scaled_linprog(problem: _Problem, weights, A_ub, b_ub, A_eq, b_eq, box):
     spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
     level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
     seg_level = np.maximum(level[:-1], level[1:])
-    scale = np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 3)
+    scale = np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
     columns = sparse.diags(scale)
     parts = []
     for A, b in ((A_ub, b_ub), (A_eq, b_eq)):
@@ -529,7 +571,7 @@ def _free_reference(problem: _Problem) -> np.ndarray:
     """z of the jerk-free optimum (x, and 2 sdd at the grid points), x'' = 0: where the first
     LP's rows other than the jerk rows are close to binding."""
     N = problem.n_points
-    z = np.zeros(5 * N - 3)
+    z = np.zeros(6 * N - 4)
     z[:N] = problem.x_cap / (1 + 1e-3)
     z[N:2 * N] = problem.p_free
     return z
@@ -581,38 +623,47 @@ def _add_rest_caps(problem: _Problem, x_upper: np.ndarray) -> None:
 
 
 def _node_margins(problem: _Problem, cols: _Columns) -> list:
-    """The bulge terms w h / 64 of the regular segments on either side of each grid point."""
+    """The bulge terms (w h / 64 of sdd, u h^2 / 32 of x) of the regular segments on either
+    side of each grid point."""
     N, h = problem.n_points, problem.h
     node = np.arange(N)
     left, right = np.clip(node - 1, 0, N - 2), np.clip(node, 0, N - 2)
     use_left = (node >= 1) & problem.regular[left]
     use_right = (node <= N - 2) & problem.regular[right]
-    return [(cols.W[left][:, None], np.where(use_left, h[left] / 64, 0.0)[:, None]),
-            (cols.W[right][:, None], np.where(use_right, h[right] / 64, 0.0)[:, None])]
+    on = [(left, np.where(use_left, h[left], 0.0)), (right, np.where(use_right, h[right], 0.0))]
+    return ([(cols.W[k][:, None], (hk / 64)[:, None]) for k, hk in on],
+            [(cols.U[k][:, None], (hk ** 2 / 32)[:, None]) for k, hk in on])
 
 
 def _add_spread_rows(build: _Builder, cols: _Columns, seg: np.ndarray) -> None:
-    """w >= |m1 - m0| on each regular segment."""
+    """w >= |m1 - m0| and u >= |m0|, |m1| on each regular segment."""
     one = np.ones(len(seg))
+    zero = np.zeros(len(seg))
     for sign in (1.0, -1.0):
         build.add("ub", [(cols.W[seg], -one), (cols.M1[seg], sign * one),
-                         (cols.M0[seg], -sign * one)], np.zeros(len(seg)), "shape")
+                         (cols.M0[seg], -sign * one)], zero, "shape")
+        for m in (cols.M0, cols.M1):
+            build.add("ub", [(cols.U[seg], -one), (m[seg], sign * one)], zero, "shape")
 
 
-def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins) -> None:
+def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins,
+                    x_margins) -> None:
     """Every row of `rows` at points `at`: a sdd + b x + d sd + c within [lo, hi], x and sdd
     as term lists; the sd term (speed-dependent effort) by its tangent at x_ref (K,).
 
     x' is quadratic on a segment, so between the places the rows are taken at (both ends and
     the middle) a sdd can bulge past them by |a| |m1 - m0| h / 64 (a quadratic over half the
     segment exceeds its end values by at most its curvature (m1 - m0) / h times (h / 2)^2 / 8,
-    halved for sdd = x' / 2): `margins` are those w h / 64 terms, taken off both sides."""
+    halved for sdd = x' / 2): `margins` are those w h / 64 terms, taken off both sides. x, a
+    cubic, bulges likewise by at most max |x''| (h / 2)^2 / 8: `x_margins`, u h^2 / 32, times
+    |b|."""
     a, b, c, d = rows.a[at], rows.b[at], rows.c[at], rows.d[at]
     if np.any(d):
         sd0 = np.sqrt(np.maximum(x_ref, 1e-12))[:, None]
         b, c = b + d / (2 * sd0), c + d * sd0 / 2
     terms = [(col, val * b) for col, val in x_terms] + [(col, val * a) for col, val in sdd_terms]
-    bulge = [(col, val * np.abs(a)) for col, val in margins]
+    bulge = [(col, val * np.abs(a)) for col, val in margins] \
+        + [(col, val * np.abs(b)) for col, val in x_margins]
     build.add("ub", terms + bulge, rows.hi[at] - c)
     build.add("ub", [(col, -val) for col, val in terms] + bulge, c - rows.lo[at])
 
@@ -624,7 +675,7 @@ def _add_jerk_rows(build, problem: _Problem, seg, where, x, dx, ddx, ref, first)
     joints = np.flatnonzero(np.isfinite(problem.jerk))
     if len(joints) == 0 or len(seg) == 0:
         return
-    J = problem.jerk[joints]
+    J = problem.jerk[joints] * (1 - JERK_MARGIN)
     if where == "middle":
         dq, ddq = problem.middle
         at = seg
@@ -653,13 +704,13 @@ def _duration_gradient(problem: _Problem, cols: _Columns, x_cap, z_prev) -> np.n
     """d(duration)/dz of Simpson's rule on each segment (the closed form 3 h / sqrt(x_in) on
     rest segments), at z_prev, or (first LP) at x = x_cap with x' = x'' = 0."""
     N, h = problem.n_points, problem.h
-    z = np.zeros(5 * N - 3)
+    z = np.zeros(6 * N - 4)
     if z_prev is None:
         z[:N] = x_cap
     else:
         z = z_prev.copy()
     floor = 1e-12 * max(float(z[:N].max()), 1e-300)
-    grad = np.zeros(5 * N - 3)
+    grad = np.zeros(6 * N - 4)
     seg = np.flatnonzero(problem.regular)
     for where, weight in (("start", 1.0), ("middle", 4.0), ("end", 1.0)):
         x_terms = cols.forms(seg, h[seg], where)[0]

@@ -14,7 +14,7 @@ from .limits import JointLimits
 from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
-from .sampling import Trajectory, evaluate, times_at, uniform_times
+from .sampling import Trajectory, evaluate, times_at, uniform_times, with_jerk_jumps
 
 # With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
 # bound changes within a segment while sdd cannot, and the duration error falls only as ds
@@ -72,6 +72,8 @@ class Retimer:
             profile = solve_jerk(path, limits, self.dynamics, profile, sd_start, sd_end)
         if sample_period > 0:
             t = uniform_times(profile.duration, sample_period)
+            if isinstance(profile, JerkProfile):  # samples where the jerk jumps, too
+                t = with_jerk_jumps(t, profile, path)
         else:
             t = times_at(profile, path.knots[path.source_index >= 0])
         trajectory = evaluate(path, profile, t)

@@ -44,6 +44,23 @@ def uniform_times(duration: float, period: float) -> np.ndarray:
     return np.linspace(0.0, duration, count + 1)
 
 
+def with_jerk_jumps(t: np.ndarray, profile: JerkProfile, path: Path) -> np.ndarray:
+    """Uniform sample times t (K,) with the times where the jerk-limited profile's joint jerk
+    jumps inserted: a controller's quintic between two samples follows constant-jerk motion
+    exactly, but not a jump of the jerk inside the interval (at a 10 ms period, up to 15 % of
+    the acceleration limit). Uniform samples closer than a tenth of their spacing to an
+    inserted one are dropped (no sliver intervals); the first and last stay."""
+    jumps = profile.jerk_jump_times(path)
+    if len(jumps) == 0 or len(t) < 2:
+        return t
+    period = t[1] - t[0]
+    nearest = np.min(np.abs(t[:, None] - jumps[None, :]), axis=1)
+    keep = nearest > period / 10
+    keep[0] = keep[-1] = True
+    inside = jumps[(jumps > t[0] + period / 10) & (jumps < t[-1] - period / 10)]
+    return np.union1d(t[keep], inside)
+
+
 def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
     """Time (s) at which the profile passes path positions s (K,)."""
     if isinstance(profile, JerkProfile):

@@ -1,0 +1,202 @@
+"""Jerk-limited retiming (core/jerk.py) against independent references.
+
+- One joint on a straight line, rest to rest, velocity + acceleration + jerk limits: the exact
+  S-curve optimum from Ruckig, within 0.2 %, in the four shapes (with and without a cruise,
+  with and without reaching the acceleration limit; the shape read from Ruckig's own profile).
+- A straight multi-joint line is one degree of freedom in s, each kind of limit the tightest
+  over the joints (v_i / |dq_i| and so on): Ruckig on that one DOF.
+- Panda and UR5 paths with jerk and torque limits, every 1 kHz sample checked by check.py
+  (RNEA at each sample, jerk from finite differences of the accelerations), and the duration
+  cost over the jerk-free optimum printed.
+- joint_trajectory_controller's quintic between samples at the default period stays within
+  1.01 of the velocity and acceleration limits (the quintic written out here).
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
+
+from robots import load, random_waypoints
+from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
+from totp_ros.core.errors import ConfigurationError
+from totp_ros.core.jerk import JerkProfile
+from totp_ros.core.limits import JointLimits, parse_joint_limits
+from totp_ros.core.phase_plane import Profile
+from totp_ros.core.retimer import Retimer
+
+# The issue's bound on the distance to the exact optimum.
+OPTIMUM_TOLERANCE = 2e-3
+CHECK_PERIOD = 0.001  # s, 1 kHz
+# Franka's published joint jerk limits (rad/s^3), config/panda.yaml.
+FRANKA_JERK = np.array([7500, 3750, 5000, 6250, 7500, 10000, 10000.0])
+
+
+def line_limits(v, a, j) -> JointLimits:
+    """Limits of len(v) prismatic-like joints with no effort limit and no position limit."""
+    v, a, j = (np.atleast_1d(np.asarray(x, dtype=float)) for x in (v, a, j))
+    n = len(v)
+    inf = np.full(n, np.inf)
+    return JointLimits(tuple(f"j{k}" for k in range(n)), -inf, inf, v, a, a.copy(), inf, inf,
+                       np.zeros(n), np.zeros(n), jerk=j)
+
+
+def ruckig_optimum(distance: float, v: float, a: float, j: float):
+    """Ruckig's time-optimal rest-to-rest duration (s), and its peak |velocity| and
+    |acceleration| sampled at 1 kHz (to tell the profile's shape)."""
+    inp = InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [distance]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+    trajectory = RuckigTrajectory(1)
+    Ruckig(1).calculate(inp, trajectory)
+    times = np.linspace(0, trajectory.duration, 2001)
+    states = [trajectory.at_time(t) for t in times]
+    return (trajectory.duration, max(abs(s[1][0]) for s in states),
+            max(abs(s[2][0]) for s in states))
+
+
+def assert_within_limits(result, limits, dynamics=None):
+    """Every 1 kHz sample within 1.001 of every limit, jerk included; returns the report."""
+    fine = result.trajectory
+    assert np.diff(fine.t).max() <= CHECK_PERIOD * (1 + 1e-9)
+    report = check_trajectory(fine.t, fine.q, fine.qd, fine.qdd, limits, dynamics)
+    assert report.worst <= 1 + FEASIBILITY_TOLERANCE, report.violations()
+    assert not report.position_violation
+    return report
+
+
+# (distance, v, a, j, cruise, reaches a): the four shapes of a rest-to-rest S-curve
+SHAPES = [
+    (1.0, 1.0, 2.0, 10.0, True, True),
+    (1.0, 3.0, 2.0, 10.0, False, True),
+    (1.0, 1.0, 10.0, 10.0, True, False),
+    (0.1, 2.0, 10.0, 20.0, False, False),
+]
+
+
+@pytest.mark.parametrize("distance, v, a, j, cruise, reaches", SHAPES)
+def test_one_joint_matches_ruckig(distance, v, a, j, cruise, reaches):
+    optimum, peak_v, peak_a = ruckig_optimum(distance, v, a, j)
+    # the case is the shape it claims, by Ruckig's own profile
+    assert (peak_v >= v * (1 - 1e-3)) == cruise
+    assert (peak_a >= a * (1 - 1e-3)) == reaches
+    limits = line_limits(v, a, j)
+    result = Retimer(limits).retime(np.array([[0.0], [distance]]), sample_period=CHECK_PERIOD)
+    assert isinstance(result.profile, JerkProfile)
+    print(f"\n{distance} m, v {v}, a {a}, j {j}: ours {result.duration:.6f} s, Ruckig "
+          f"{optimum:.6f} s ({result.duration / optimum - 1:+.4%}), jerk-free "
+          f"{result.profile.free.duration:.6f} s")
+    assert abs(result.duration / optimum - 1) <= OPTIMUM_TOLERANCE
+    report = assert_within_limits(result, limits)
+    assert report.jerk_ratio[0] >= 0.99  # the jerk limit is reached
+
+
+def test_multi_joint_line_is_one_degree_of_freedom():
+    """q = q0 + s dq: each limit of joint i bounds the path derivative by limit_i / |dq_i|."""
+    start, end = np.array([0.3, -0.2, 0.5]), np.array([1.1, -0.7, 0.8])
+    v, a, j = np.array([1.0, 0.8, 2.0]), np.array([4.0, 2.0, 6.0]), np.array([30.0, 40.0, 9.0])
+    dq = np.abs(end - start)
+    optimum, _, _ = ruckig_optimum(1.0, np.min(v / dq), np.min(a / dq), np.min(j / dq))
+    # each kind of limit is bound by a different joint here
+    assert len({int(np.argmin(v / dq)), int(np.argmin(a / dq)), int(np.argmin(j / dq))}) == 3
+    limits = line_limits(v, a, j)
+    result = Retimer(limits).retime(np.stack([start, end]), sample_period=CHECK_PERIOD)
+    print(f"\nline: ours {result.duration:.6f} s, Ruckig {optimum:.6f} s "
+          f"({result.duration / optimum - 1:+.4%})")
+    assert abs(result.duration / optimum - 1) <= OPTIMUM_TOLERANCE
+    assert_within_limits(result, limits)
+
+
+def test_without_jerk_limits_the_solver_is_the_jerk_free_one():
+    limits = line_limits(1.0, 2.0, np.inf)
+    assert not limits.has_jerk_limits
+    result = Retimer(limits).retime(np.array([[0.0], [1.0]]))
+    assert isinstance(result.profile, Profile)
+    assert result.duration == pytest.approx(1.5, rel=1e-9)  # v^2/a + L/v, bang-coast-bang
+
+
+def test_nonzero_end_velocity_starts_with_zero_path_acceleration():
+    limits = line_limits(1.0, 2.0, 10.0)
+    result = Retimer(limits).retime(np.array([[0.0], [1.0]]), sample_period=CHECK_PERIOD,
+                                    sd_start=0.5, sd_end=0.2)
+    trajectory = result.trajectory
+    assert trajectory.qd[0, 0] == pytest.approx(0.5, rel=1e-6)
+    assert trajectory.qd[-1, 0] == pytest.approx(0.2, rel=1e-6)
+    assert abs(trajectory.qdd[0, 0]) < 1e-6 and abs(trajectory.qdd[-1, 0]) < 1e-6
+    assert_within_limits(result, limits)
+
+
+@pytest.mark.parametrize("robot, effort_scale, seed", [("panda", 0.5, 3), ("ur5", 0.5, 5)])
+def test_robot_paths_with_jerk_and_torque_limits(robot, effort_scale, seed):
+    dynamics, limits = load(robot, effort_scale, jerk=True)
+    if robot == "ur5":  # Universal Robots publish no jerk limit: one of ours for the test
+        limits = replace(limits, jerk=np.full(limits.dof, 400.0))
+    else:
+        assert np.array_equal(limits.jerk, FRANKA_JERK)
+    waypoints = random_waypoints(limits, 4, np.random.default_rng(seed), spread=0.3)
+    result = Retimer(limits, dynamics).retime(waypoints, sample_period=CHECK_PERIOD)
+    free = result.profile.free.duration
+    print(f"\n{robot}: jerk-limited {result.duration:.4f} s, jerk-free {free:.4f} s, cost "
+          f"{result.duration / free - 1:+.3%}, {result.profile.rounds} LPs, "
+          f"{result.solve_time:.2f} s")
+    report = assert_within_limits(result, limits, dynamics)
+    assert report.effort_ratio.max() >= 0.99, "the torque limits should bind on this path"
+    assert report.jerk_ratio.max() >= 0.99, "the jerk limits should bind on this path"
+    # the jerk-free optimum is a lower bound, up to its own discretisation
+    assert result.duration >= free * (1 - 1e-3)
+
+
+def quintic_between(t0, t1, p0, v0, a0, p1, v1, a1, tau):
+    """Velocity and acceleration of the quintic with the given ends at t0 + tau (tau in
+    [0, t1 - t0]), as joint_trajectory_controller interpolates between two points."""
+    T = t1 - t0
+    c0, c1, c2 = p0, v0, a0 / 2
+    h = p1 - (c0 + c1 * T + c2 * T ** 2)
+    hv = v1 - (c1 + 2 * c2 * T)
+    ha = a1 - 2 * c2
+    c3 = (10 * h - 4 * hv * T + ha * T ** 2 / 2) / T ** 3
+    c4 = (-15 * h + 7 * hv * T - ha * T ** 2) / T ** 4
+    c5 = (6 * h - 3 * hv * T + ha * T ** 2 / 2) / T ** 5
+    velocity = c1 + 2 * c2 * tau + 3 * c3 * tau ** 2 + 4 * c4 * tau ** 3 + 5 * c5 * tau ** 4
+    acceleration = 2 * c2 + 6 * c3 * tau + 12 * c4 * tau ** 2 + 20 * c5 * tau ** 3
+    return velocity, acceleration
+
+
+def test_controller_quintic_between_samples_stays_within_limits():
+    dynamics, limits = load("panda", 1.0, jerk=True)
+    waypoints = random_waypoints(limits, 3, np.random.default_rng(11), spread=0.3)
+    result = Retimer(limits, dynamics).retime(waypoints)  # the default period, 0.01 s
+    tr = result.trajectory
+    tau = np.linspace(0, 1, 21)[None, :, None] * np.diff(tr.t)[:, None, None]
+    velocity, acceleration = quintic_between(
+        tr.t[:-1, None, None], tr.t[1:, None, None], tr.q[:-1, None], tr.qd[:-1, None],
+        tr.qdd[:-1, None], tr.q[1:, None], tr.qd[1:, None], tr.qdd[1:, None], tau)
+    assert np.max(np.abs(velocity) / limits.velocity) <= 1.01
+    assert np.max(np.abs(acceleration) / limits.acceleration) <= 1.01
+
+
+def test_check_reports_the_jerk_of_a_cubic():
+    """q = t^3 has jerk 6 everywhere: finite differences of its accelerations give exactly 6."""
+    limits = line_limits(np.inf, np.inf, 12.0)
+    t = np.linspace(0, 1, 101)
+    report = check_trajectory(t, t[:, None] ** 3, 3 * t[:, None] ** 2, 6 * t[:, None], limits,
+                              None)
+    assert report.jerk_ratio[0] == pytest.approx(0.5, rel=1e-9)
+    assert report.feasible
+
+
+def test_jerk_limit_keys_parse_like_the_others():
+    names = ["a"]
+    args = (np.array([1.0]), np.array([1.0]), np.array([-1.0]), np.array([1.0]))
+    limits = parse_joint_limits(names, *args, {"a": {"has_acceleration_limits": True,
+                                                     "max_acceleration": 2.0,
+                                                     "has_jerk_limits": True, "max_jerk": 50}})
+    assert limits.jerk[0] == 50 and limits.scaled(jerk=0.5).jerk[0] == 25
+    with pytest.raises(ConfigurationError, match="max_jerk"):
+        parse_joint_limits(names, *args, {"a": {"has_acceleration_limits": True,
+                                                "max_acceleration": 2.0,
+                                                "has_jerk_limits": True}})
+    with pytest.raises(ConfigurationError, match="jerk_scaling_factor"):
+        limits.scaled(jerk=0.0)
