@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
-from scipy.optimize import linprog
+# HiGHS as scipy ships it (scipy is pinned): linprog cannot add rows to a solved LP
+import scipy.optimize._highspy._core as _highs
 
 from .constraints import Rows, path_rows
 from .dynamics import RobotDynamics
@@ -370,18 +371,19 @@ class _Builder:
         self.width = width
         self.parts = {"ub": [], "eq": []}
         self.count = {"ub": 0, "eq": 0}
-        self.tag = {"ub": [], "eq": []}
+        self.start = {"ub": [], "eq": []}
 
     def add(self, kind: str, terms: list[tuple[np.ndarray, np.ndarray]], rhs: np.ndarray,
-            tag: str = ""):
+            start=False):
         """Rows sum over (columns, values) terms of values * z[columns] (<= or ==) rhs; every
-        array broadcast to rhs's shape; rows with an infinite rhs are left out."""
+        array broadcast to rhs's shape; rows with an infinite rhs are left out. `start`
+        (broadcast likewise): rows the LP starts with whatever the reference says."""
         rhs = np.asarray(rhs, dtype=float)
         keep = np.isfinite(rhs)
         count = int(keep.sum())
         if count == 0:
             return
-        self.tag[kind].append(np.full(count, tag, dtype=object))
+        self.start[kind].append(np.broadcast_to(start, rhs.shape)[keep])
         index = self.count[kind] + np.arange(count)
         for columns, values in terms:
             self.parts[kind].append((index, np.broadcast_to(columns, rhs.shape)[keep],
@@ -403,14 +405,14 @@ class _Builder:
                 rhs[index] = value
         return matrix, rhs
 
-    def two_sided(self, terms, lo, hi, tag: str = "") -> None:
+    def two_sided(self, terms, lo, hi, start=False) -> None:
         """lo <= sum of terms <= hi."""
-        self.add("ub", terms, hi, tag)
-        self.add("ub", [(c, -v) for c, v in terms], -np.asarray(lo), tag)
+        self.add("ub", terms, hi, start)
+        self.add("ub", [(c, -v) for c, v in terms], -np.asarray(lo), start)
 
-    def tags(self, kind: str) -> np.ndarray:
-        """The tag of each row, in the matrices' order."""
-        return np.concatenate(self.tag[kind]) if self.tag[kind] else np.zeros(0, dtype=object)
+    def starting(self, kind: str) -> np.ndarray:
+        """Which rows the LP starts with, in the matrices' order."""
+        return np.concatenate(self.start[kind]) if self.start[kind] else np.zeros(0, bool)
 
 
 class _Columns:
@@ -464,12 +466,12 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
                             [(cols.W[seg][:, None], h[:, None] / 64)],
                             [(cols.U[seg][:, None], h[:, None] ** 2 / 32)])
             if z_prev is None:  # the first LP's jerk rows hold where x <= the cap
-                build.add("ub", x, ref, "shape")
+                build.add("ub", x, ref, True)
             # x inside a segment stays above half its ends' (a dip would only be slower, and
             # the rows hold at three places of the segment)
             for end in (cols.X[seg], cols.X[seg + 1]):
                 build.add("ub", [(c, -v) for c, v in x] + [(end, np.full(len(seg), 0.5))],
-                          np.zeros(len(seg)), "shape")
+                          np.zeros(len(seg)), True)
         _add_jerk_rows(build, problem, seg, where, x, dx, ddx, ref, z_prev is None)
     _add_limit_rows(build, problem.rows, [(cols.X[:, None], 1.0)], [(cols.P[:, None], 0.5)],
                     np.arange(N), x_upper if x_ref is None else x_ref,
@@ -495,29 +497,30 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
     A_ub, b_ub = build.matrices("ub")
     A_eq, b_eq = build.matrices("eq")
     reference = z_prev if z_prev is not None else _free_reference(problem)
-    tags = build.tags("ub")
-    keep = _near(A_ub, b_ub, reference) | (tags == "shape")
-    if z_prev is None:
-        keep |= tags == "jerk"
+    keep = _near(A_ub, b_ub, reference) | build.starting("ub")
     if len(keep) < ALL_ROWS_BELOW:
         keep[:] = True
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
+    lp = _WarmLP(problem, weights, A_eq, b_eq)
+    new = keep.copy()
     for attempt in range(MAX_ROW_ROUNDS + 1):
         if attempt == MAX_ROW_ROUNDS:  # still finding rows: take them all
+            new |= ~keep
             keep[:] = True
-        box = np.stack([np.maximum(lower, -guard), np.minimum(upper, guard)], axis=1)
-        result = _scaled_linprog(problem, weights, A_ub[keep], b_ub[keep], A_eq, b_eq, box)
-        if result.status != 0:
+        lp.add_rows(A_ub[new], b_ub[new])
+        lp.set_bounds(np.maximum(lower, -guard), np.minimum(upper, guard))
+        z, message = lp.solve()
+        if z is None:
             if z_prev is None:
                 raise RetimingError("no jerk-limited motion from the requested start to the "
-                                    f"requested end path velocity was found ({result.message})")
+                                    f"requested end path velocity was found ({message})")
             return None
-        z = result.x
         missing = ~keep & (A_ub @ z - b_ub > ROW_TOLERANCE * _size(A_ub, b_ub, z))
         at_guard = np.abs(z) >= guard * (1 - 1e-9)
         if (not missing.any() and not at_guard.any()) or keep.all():
             return z
-        keep |= missing | _near(A_ub, b_ub, z)
+        new = ~keep & (missing | _near(A_ub, b_ub, z))
+        keep |= new
         guard = np.where(at_guard, 4 * guard, guard)
     raise RetimingError("internal: the jerk-limited LP kept finding rows it had left out")
 
@@ -534,27 +537,61 @@ def _guard(problem: _Problem, reference: np.ndarray) -> np.ndarray:
     return np.maximum(box, 2 * np.abs(reference))  # the reference itself is always inside
 
 
-def _scaled_linprog(problem: _Problem, weights, A_ub, b_ub, A_eq, b_eq, box):
-    """linprog in variables of size ~1: x / x_cap, p h / x_cap, x'' h^2 / x_cap (near a rest
-    end h ~ 1e-9 and x ~ 1e-10, and HiGHS drops matrix entries below 1e-9), each row divided
-    by its largest entry (the jerk rows near a rest end carry J / x^1.5). Returns the
-    OptimizeResult with .x in the original variables."""
-    N, h = problem.n_points, problem.h
-    spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
-    level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
-    seg_level = np.maximum(level[:-1], level[1:])
-    scale = np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
-    columns = sparse.diags(scale)
-    parts = []
-    for A, b in ((A_ub, b_ub), (A_eq, b_eq)):
-        A = (A @ columns).tocsr()
+class _WarmLP:
+    """One LP in HiGHS (scipy's binding of it) that takes more rows and new column bounds and
+    is solved again from its last basis: the rows a solution turned out to violate cost a few
+    simplex steps, not a new solve.
+
+    In variables of size ~1: x / x_cap, p h / x_cap, x'' h^2 / x_cap (near a rest end h ~ 1e-9
+    and x ~ 1e-10, and HiGHS drops matrix entries below 1e-9), each row divided by its largest
+    entry (the jerk rows near a rest end carry J / x^1.5)."""
+
+    def __init__(self, problem: _Problem, cost: np.ndarray, A_eq, b_eq):
+        N, h = problem.n_points, problem.h
+        spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
+        level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
+        seg_level = np.maximum(level[:-1], level[1:])
+        self.scale = np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
+        A, b = self._scaled(A_eq, b_eq)
+        A = A.tocsc()
+        lp = _highs.HighsLp()
+        lp.num_col_ = lp.a_matrix_.num_col_ = len(cost)
+        lp.num_row_ = lp.a_matrix_.num_row_ = len(b)
+        lp.col_cost_ = cost * self.scale
+        lp.col_lower_, lp.col_upper_ = np.full(len(cost), -np.inf), np.full(len(cost), np.inf)
+        lp.row_lower_, lp.row_upper_ = b, b
+        lp.a_matrix_.format_ = _highs.MatrixFormat.kColwise
+        lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+        self.highs = _highs._Highs()
+        self.highs.setOptionValue("output_flag", False)
+        self.highs.passModel(lp)
+
+    def _scaled(self, A, b):
+        A = (A @ sparse.diags(self.scale)).tocsr()
         size = np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
-        parts.append((sparse.diags(1 / size) @ A, b / size))
-    result = linprog(weights * scale, A_ub=parts[0][0], b_ub=parts[0][1], A_eq=parts[1][0],
-                     b_eq=parts[1][1], bounds=box / scale[:, None], method="highs")
-    if result.status == 0:
-        result.x = result.x * scale
-    return result
+        return sparse.diags(1 / size) @ A, b / size
+
+    def add_rows(self, A, b) -> None:
+        """Rows A z <= b (CSR)."""
+        if A.shape[0] == 0:
+            return
+        A, b = self._scaled(A, b)
+        A = A.tocsr()
+        self.highs.addRows(len(b), np.full(len(b), -np.inf), b, A.nnz, A.indptr[:-1],
+                           A.indices.astype(np.int32), A.data)
+
+    def set_bounds(self, lower, upper) -> None:
+        n = len(lower)
+        self.highs.changeColsBounds(n, np.arange(n, dtype=np.int32), lower / self.scale,
+                                    upper / self.scale)
+
+    def solve(self) -> tuple[np.ndarray | None, str]:
+        """(z, '') at the optimum, else (None, HiGHS's word for the status)."""
+        self.highs.run()
+        status = self.highs.getModelStatus()
+        if status != _highs.HighsModelStatus.kOptimal:
+            return None, self.highs.modelStatusToString(status)
+        return np.array(self.highs.getSolution().col_value) * self.scale, ""
 
 
 def _size(A, b, z) -> np.ndarray:
@@ -641,9 +678,9 @@ def _add_spread_rows(build: _Builder, cols: _Columns, seg: np.ndarray) -> None:
     zero = np.zeros(len(seg))
     for sign in (1.0, -1.0):
         build.add("ub", [(cols.W[seg], -one), (cols.M1[seg], sign * one),
-                         (cols.M0[seg], -sign * one)], zero, "shape")
+                         (cols.M0[seg], -sign * one)], zero, True)
         for m in (cols.M0, cols.M1):
-            build.add("ub", [(cols.U[seg], -one), (m[seg], sign * one)], zero, "shape")
+            build.add("ub", [(cols.U[seg], -one), (m[seg], sign * one)], zero, True)
 
 
 def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins,
@@ -691,13 +728,16 @@ def _add_jerk_rows(build, problem: _Problem, seg, where, x, dx, ddx, ref, first)
     ref = np.maximum(ref, 1e-12 * problem.x_cap.max())[:, None]
     if first:
         bound = J / np.sqrt(ref)
-        build.two_sided(lin, -bound, bound, "jerk")
+        # the reference (x'' = 0) says nothing of jerk: start with the joints whose q' / J is
+        # near the largest (the q' x'' term dominates the jerk)
+        weight = np.abs(q1) / J
+        build.two_sided(lin, -bound, bound, weight >= 0.3 * weight.max(axis=1, keepdims=True))
         return
     slope = J / (2 * ref ** 1.5)  # |lin| + J x / (2 ref^1.5) <= 1.5 J / sqrt(ref)
     rhs = 1.5 * J / np.sqrt(ref)
     x_part = [(c[:, None], v[:, None] * slope) for c, v in x]
-    build.add("ub", lin + x_part, rhs, "jerk")
-    build.add("ub", [(c, -v) for c, v in lin] + x_part, rhs, "jerk")
+    build.add("ub", lin + x_part, rhs)
+    build.add("ub", [(c, -v) for c, v in lin] + x_part, rhs)
 
 
 def _duration_gradient(problem: _Problem, cols: _Columns, x_cap, z_prev) -> np.ndarray:
