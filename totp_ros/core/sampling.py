@@ -48,17 +48,15 @@ def with_jerk_jumps(t: np.ndarray, profile: JerkProfile, path: Path) -> np.ndarr
     """Uniform sample times t (K,) with the times where the jerk-limited profile's joint jerk
     jumps inserted: a controller's quintic between two samples follows constant-jerk motion
     exactly, but not a jump of the jerk inside the interval (at a 10 ms period, up to 15 % of
-    the acceleration limit). Uniform samples closer than a tenth of their spacing to an
-    inserted one are dropped (no sliver intervals); the first and last stay."""
+    the acceleration limit). The spacing stays <= the period; a jump within a hundredth of the
+    period of a sample is left out (it is at that sample, near enough)."""
     jumps = profile.jerk_jump_times(path)
     if len(jumps) == 0 or len(t) < 2:
         return t
     period = t[1] - t[0]
-    nearest = np.min(np.abs(t[:, None] - jumps[None, :]), axis=1)
-    keep = nearest > period / 10
-    keep[0] = keep[-1] = True
-    inside = jumps[(jumps > t[0] + period / 10) & (jumps < t[-1] - period / 10)]
-    return np.union1d(t[keep], inside)
+    i = np.clip(np.searchsorted(t, jumps), 1, len(t) - 1)
+    apart = np.minimum(jumps - t[i - 1], t[i] - jumps) > period / 100
+    return np.union1d(t, jumps[apart])
 
 
 def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
