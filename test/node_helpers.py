@@ -122,6 +122,16 @@ def arrays(trajectory: JointTrajectory):
     return t, q, qd, qdd
 
 
+def assert_sampled(t: np.ndarray, duration: float, sample_period: float) -> None:
+    """The uniform samples ceil(duration / period) + 1 are all there, and nothing is farther
+    apart than the period: a jerk-limited output has a sample where a joint's jerk jumps too."""
+    uniform = np.linspace(0, duration, int(np.ceil(duration / sample_period - 1e-9)) + 1)
+    i = np.clip(np.searchsorted(t, uniform), 1, len(t) - 1)
+    nearest = np.minimum(np.abs(t[i] - uniform), np.abs(t[i - 1] - uniform))
+    assert nearest.max() < 2e-9  # time_from_start is in integer nanoseconds
+    assert np.diff(t).max() <= sample_period + 2e-9
+
+
 def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoints,
                             start_at_rest=True, end_at_rest=True, sample_period=None):
     """The contract of the output (contract.md, 'The output trajectory').
@@ -140,7 +150,7 @@ def assert_controller_ready(trajectory: JointTrajectory, names, duration, waypoi
     assert np.all(np.diff(t) > 0)
     assert abs(t[-1] - duration) < 1e-9
     if sample_period:
-        assert len(t) == int(np.ceil(duration / sample_period - 1e-9)) + 1
+        assert_sampled(t, duration, sample_period)
     assert np.allclose(q[0], waypoints[0]) and np.allclose(q[-1], waypoints[-1])
     if start_at_rest:
         assert np.allclose(qd[0], 0, atol=1e-9)

@@ -200,3 +200,13 @@ def test_jerk_limit_keys_parse_like_the_others():
                                                 "has_jerk_limits": True}})
     with pytest.raises(ConfigurationError, match="jerk_scaling_factor"):
         limits.scaled(jerk=0.0)
+
+
+def test_picture_of_a_jerk_limited_result(tmp_path):
+    """plot_result draws a jerk-limited result over its jerk-free phase plane."""
+    from totp_ros.plot import plot_result
+    limits = line_limits(1.0, 2.0, 10.0)
+    retimer = Retimer(limits)
+    result = retimer.retime(np.array([[0.0], [1.0]]))
+    out = plot_result(result, retimer, tmp_path / "jerk.png", "one joint", dpi=40)
+    assert out.stat().st_size > 0

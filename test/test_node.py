@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 from node_helpers import (JOINTS, REPO, TOLERANCE, Output, arrays,
-                          assert_controller_ready, node_args, panda_parameters,
+                          assert_controller_ready, assert_sampled, node_args, panda_parameters,
                           params_for_any_node, path_message, random_path, readme_params)
 from robots import URDF
 from std_msgs.msg import String
@@ -53,14 +53,14 @@ def test_retime_service(panda, client, limits):
     assert response.success, response.message
     assert response.duration > 0 and response.solve_time > 0
     assert_controller_ready(response.trajectory, JOINTS, response.duration, waypoints)
-    assert len(response.trajectory.points) == int(np.ceil(response.duration / 0.01 - 1e-9)) + 1
+    assert_sampled(arrays(response.trajectory)[0], response.duration, 0.01)
     for ratios in (response.max_velocity_ratio, response.max_acceleration_ratio,
                    response.max_effort_ratio):
         assert len(ratios) == 7 and max(ratios) <= 1 + TOLERANCE
     # time-optimal: some limit is reached, and it is reported
     assert response.binding_limits
     assert all(entry.split()[0] in JOINTS and entry.split()[1] in ("velocity", "acceleration",
-                                                                   "effort")
+                                                                   "effort", "jerk")
                for entry in response.binding_limits)
     panda.wait_for(["~/retime", "7 joints", "5 waypoints", "duration", "solve time", "binding"])
 
@@ -108,7 +108,7 @@ def test_service_overrides_and_sample_period(panda, client, limits):
     assert slower.success and slower.duration > 1.5 * base.duration
     coarse = client.retime(path, sample_period=0.1)
     assert coarse.duration == pytest.approx(base.duration, rel=1e-9)
-    assert len(coarse.trajectory.points) == int(np.ceil(coarse.duration / 0.1 - 1e-9)) + 1
+    assert_sampled(arrays(coarse.trajectory)[0], coarse.duration, 0.1)
     moving = client.retime(path, end_path_velocity=0.05)
     assert moving.success, moving.message
     assert np.abs(arrays(moving.trajectory)[2][-1]).max() > 1e-3  # arrives moving, as asked

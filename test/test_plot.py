@@ -5,13 +5,17 @@ import pytest
 
 from totp_ros.config import load_retimer
 from totp_ros.core.constraints import path_rows
+from totp_ros.core.retimer import Retimer
 from totp_ros.plot import forward_curve, plot_result, sdd_bounds
 from test_cli import PARAMS, WAYPOINTS, png_size
 
 
 @pytest.fixture(scope='module')
 def panda():
-    return load_retimer(PARAMS)
+    """config/panda.yaml without its jerk limits: these tests are of the phase plane of the
+    jerk-free solver (test_jerk.py draws a jerk-limited result)."""
+    retimer = load_retimer(PARAMS)
+    return Retimer(retimer.limits.without_jerk(), retimer.dynamics)
 
 
 def test_profile_lies_in_the_motion_cones_and_cones_close_above_the_mvc(panda):

@@ -288,8 +288,10 @@ def _warm_up(retimer: Retimer) -> None:
     lower = np.where(np.isfinite(limits.position_lower), limits.position_lower, -1.0)
     upper = np.where(np.isfinite(limits.position_upper), limits.position_upper, 1.0)
     middle, span = (lower + upper) / 2, np.minimum(upper - lower, 1.0)
+    # jerk-free: the jerk-limited solver compiles nothing, and its LPs would only add time
+    jerk_free = Retimer(limits.without_jerk(), retimer.dynamics)
     try:
-        retimer.retime(np.stack([middle - 0.1 * span, middle + 0.1 * span]), sample_period=0)
+        jerk_free.retime(np.stack([middle - 0.1 * span, middle + 0.1 * span]), sample_period=0)
     except RetimingError:
         pass  # the user's own paths will say what is wrong
 

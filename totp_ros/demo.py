@@ -152,6 +152,8 @@ def run() -> None:
         print(f"  service ~/retime: duration {response.duration:.3f} s, solve time "
               f"{1e3 * response.solve_time:.1f} ms, {len(response.trajectory.points)} points")
         print(f"          binding limits: {', '.join(response.binding_limits) or 'none'}")
+        print(f"          jerk-limited (Franka's joint jerk limits in the params file): worst "
+              f"jerk ratio {max(response.max_jerk_ratio, default=0.0):.3f} at the output period")
         slower = client.retime(path, velocity_scaling_factor=0.5)
         print(f"          with velocity_scaling_factor 0.5: {slower.duration:.3f} s")
 

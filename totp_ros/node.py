@@ -38,6 +38,7 @@ from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 from . import config
 from .core.check import KINDS, check_trajectory
 from .core.errors import ConfigurationError, RetimingError
+from .core.retimer import Retimer
 from .joint_order import column_order
 from .messages import duration, seconds
 
@@ -378,8 +379,10 @@ def _warm_up(retimer) -> None:
     middle = np.where(np.isfinite(middle), middle, 0.0)
     span = np.minimum(retimer.limits.position_upper - retimer.limits.position_lower, 1.0)
     span = np.where(np.isfinite(span), span, 1.0)
+    # jerk-free: the jerk-limited solver compiles nothing, and its LPs would only delay 'ready'
+    jerk_free = Retimer(retimer.limits.without_jerk(), retimer.dynamics)
     try:
-        retimer.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]))
+        jerk_free.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]))
     except RetimingError:
         pass  # a robot that cannot hold this pose; the real requests will say so
 
