@@ -160,14 +160,16 @@ def rclpy_node(ros_env):
 # -- the node on the Panda (test_node.py, test_robustness.py; helpers in node_helpers.py) -------
 
 @pytest.fixture(scope='module')
-def panda(ros_env):
-    """totp_retimer with config/panda.yaml, one per test module; its Output (node_helpers).
+def panda(ros_env, tmp_path_factory):
+    """totp_retimer with config/panda.yaml less its jerk limits (node_helpers
+    .jerk_free_panda_params), one per test module; its Output (node_helpers).
 
     Ends with SIGINT; exit code 0 and no traceback are asserted afterwards.
     """
-    from node_helpers import PANDA_YAML, Output, node_args
+    from node_helpers import Output, jerk_free_panda_params, node_args
 
-    with ros_env.process(node_args(PANDA_YAML), ready='ready') as proc:
+    params = jerk_free_panda_params(tmp_path_factory.mktemp('panda') / 'panda.yaml')
+    with ros_env.process(node_args(params), ready='ready') as proc:
         output = Output(proc)
         yield output
         code = output.stop()

@@ -72,9 +72,24 @@ class Output:
         return code
 
 
-def panda_parameters() -> dict:
-    """The ros__parameters of config/panda.yaml (a fresh copy to edit)."""
-    return yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
+def panda_parameters(jerk: bool = True) -> dict:
+    """The ros__parameters of config/panda.yaml (a fresh copy to edit); without its jerk
+    limits unless `jerk`."""
+    parameters = yaml.safe_load(PANDA_YAML.read_text())["totp_retimer"]["ros__parameters"]
+    if not jerk:
+        for entry in parameters["joint_limits"].values():
+            entry.pop("has_jerk_limits", None)
+            entry.pop("max_jerk", None)
+    return parameters
+
+
+def jerk_free_panda_params(path: Path) -> Path:
+    """config/panda.yaml without its jerk limits, written to `path` for the node `totp_retimer`:
+    the node tests of everything but jerk (thousands of calls in test_robustness.py) run on the
+    jerk-free solver; test_jerk_node.py runs config/panda.yaml itself."""
+    parameters = panda_parameters(jerk=False)
+    path.write_text(yaml.safe_dump({"totp_retimer": {"ros__parameters": parameters}}))
+    return path
 
 
 def readme_params() -> str:

@@ -387,7 +387,7 @@ CALL_TIMEOUT = 2.0  # s, of the client that keeps calling
 def test_node_killed_and_restarted_while_a_client_calls(ros_env, tmp_path, capsys):
     """SIGKILL, then a new process: calls in the gap fail cleanly (TimeoutError, within the
     client's timeout), calls after the restart succeed."""
-    params = params_for_any_node(tmp_path / "params.yaml", panda_parameters())
+    params = params_for_any_node(tmp_path / "params.yaml", panda_parameters(jerk=False))
     calls = []  # (started, ended, outcome), by the calling thread
     stop = threading.Event()
 
