@@ -65,8 +65,8 @@ JUMP_FRACTION = 0.05
 TRUST_START = 0.5
 TRUST_MIN = 1e-3
 # Sequential LP ends when a round shortens the duration by less than this fraction, or after
-# MAX_ROUNDS.
-CONVERGED = 1e-5
+# MAX_ROUNDS (on the test paths, the round after one that gained less than 1e-4 gained ~1e-8).
+CONVERGED = 1e-4
 MAX_ROUNDS = 40
 # Each LP takes only the rows that are near binding at a reference point (NEAR of their size);
 # rows it left out and its solution violates (by more than ROW_TOLERANCE, relative: rounding)
