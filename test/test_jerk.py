@@ -17,6 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
 
 from robots import load, random_waypoints
@@ -210,3 +211,15 @@ def test_picture_of_a_jerk_limited_result(tmp_path):
     result = retimer.retime(np.array([[0.0], [1.0]]))
     out = plot_result(result, retimer, tmp_path / "jerk.png", "one joint", dpi=40)
     assert out.stat().st_size > 0
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(distance=st.floats(0.05, 3.0), v=st.floats(0.2, 3.0), a=st.floats(0.5, 20.0),
+       j=st.floats(2.0, 200.0))
+def test_one_joint_any_limits_matches_ruckig(distance, v, a, j):
+    """Any rest-to-rest line: within 0.2 % of Ruckig, within 1.001 of every limit at 1 kHz."""
+    optimum, _, _ = ruckig_optimum(distance, v, a, j)
+    limits = line_limits(v, a, j)
+    result = Retimer(limits).retime(np.array([[0.0], [distance]]), sample_period=CHECK_PERIOD)
+    assert abs(result.duration / optimum - 1) <= OPTIMUM_TOLERANCE
+    assert_within_limits(result, limits)
