@@ -300,6 +300,27 @@ def targets(toppra: dict, sparse: dict, speed: dict, growth: dict, ros: dict) ->
     return ["| target | figure | ratio | target | met |", "|---|---|---|---|---|"] + rows
 
 
+def jerk_table(repeats: int = 3) -> list[str]:
+    """The Panda with Franka's jerk limits and the torque limits (config/panda.yaml, efforts
+    scaled as above): time, duration against the jerk-free optimum, worst ratios at 1 kHz."""
+    retimer = robot_retimer("panda", jerk=True)
+    lines = ["| problem | ours (ms) | LPs | duration (s) | jerk-free (s) | cost | worst ratio "
+             "(1 kHz, jerk included) |", "|---|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    for count in (8, 30):
+        waypoints = planner_path(retimer.limits, count, seed=count)
+        elapsed, result = median_time(
+            lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False), repeats)
+        fine = retimer.retime(waypoints, sample_period=CHECK_PERIOD).trajectory
+        free = result.profile.free.duration
+        lines.append(f"| panda, {count} waypoints | {elapsed * 1e3:.0f} | "
+                     f"{result.profile.rounds} | {result.duration:.4f} | {free:.4f} | "
+                     f"{result.duration / free - 1:+.3%} | "
+                     f"{worst_ratio(retimer, fine.t, fine.q, fine.qd, fine.qdd):.4f} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> None:
     print(header())
     print("\nSame problems, same geometric path (the spline), both sampled at 100 Hz:")
@@ -315,6 +336,8 @@ def main() -> None:
           f"{NO_LOAD_OVER_VELOCITY:g}x the velocity limit, viscous friction "
           f"{VISCOUS_PER_EFFORT:g} x effort limit per rad/s), against the same path without:")
     _, speed = speed_dependent_table()
+    print("\nJerk limits (Franka's) with the torque limits, Panda, sampled at 100 Hz:")
+    jerk_table()
     print("\nGrowth with the waypoint count (Panda, planner-like path):")
     _, growth = growth_table(Path(__file__).resolve().parent / "growth.png")
     print("\nwrote bench/growth.png")

@@ -13,11 +13,14 @@ CONFIG = {"panda": "config/panda.yaml", "ur5": "config/ur5.yaml"}
 EFFORT_SCALE = {"panda": 0.8, "ur5": 0.5}
 
 
-def robot_retimer(name: str, interpolation: str = "spline") -> Retimer:
+def robot_retimer(name: str, interpolation: str = "spline",
+                  jerk: bool = False) -> Retimer:
     """The robot of config/<name>.yaml, effort scaled (EFFORT_SCALE); the spline by default:
-    the comparison with toppra needs a path toppra can take as it is (its own spline)."""
+    the comparison with toppra needs a path toppra can take as it is (its own spline); its
+    jerk limits only with `jerk` (toppra has none, so the comparison is jerk-free)."""
     retimer = load_retimer(CONFIG[name])
-    return Retimer(retimer.limits.scaled(effort=EFFORT_SCALE[name]), retimer.dynamics,
+    limits = retimer.limits.scaled(effort=EFFORT_SCALE[name])
+    return Retimer(limits if jerk else limits.without_jerk(), retimer.dynamics,
                    refine_overshoot=True, path_interpolation=interpolation)
 
 

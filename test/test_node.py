@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 import yaml
 from node_helpers import (JOINTS, REPO, TOLERANCE, Output, arrays,
-                          assert_controller_ready, assert_includes_uniform_times, node_args, panda_parameters,
-                          params_for_any_node, path_message, random_path, readme_params)
+                          assert_controller_ready, assert_includes_uniform_times, node_args,
+                          panda_parameters, params_for_any_node, path_message, random_path,
+                          readme_params)
 from polyline import polyline_distance
 from robots import URDF
 from std_msgs.msg import String
@@ -61,7 +62,7 @@ def test_retime_service(panda, client, limits):
     # time-optimal: some limit is reached, and it is reported
     assert response.binding_limits
     assert all(entry.split()[0] in JOINTS and entry.split()[1] in ("velocity", "acceleration",
-                                                                   "effort")
+                                                                   "effort", "jerk")
                for entry in response.binding_limits)
     panda.wait_for(["~/retime", "7 joints", "5 waypoints", "duration", "solve time", "binding"])
 

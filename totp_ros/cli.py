@@ -260,7 +260,8 @@ def _add_common_options(parser: argparse.ArgumentParser) -> None:
             ("--velocity-scaling", "velocity_scaling_factor", "every velocity limit"),
             ("--acceleration-scaling", "acceleration_scaling_factor",
              "every acceleration and deceleration limit"),
-            ("--effort-scaling", "effort_scaling_factor", "every effort limit")):
+            ("--effort-scaling", "effort_scaling_factor", "every effort limit"),
+            ("--jerk-scaling", "jerk_scaling_factor", "every jerk limit")):
         parser.add_argument(
             option, type=_parameter_type(name), metavar="F",
             help=f"factor in (0, 1] on {what} (default: {name} of the params file, else 1)")
@@ -295,8 +296,10 @@ def _warm_up(retimer: Retimer) -> None:
     lower = np.where(np.isfinite(limits.position_lower), limits.position_lower, -1.0)
     upper = np.where(np.isfinite(limits.position_upper), limits.position_upper, 1.0)
     middle, span = (lower + upper) / 2, np.minimum(upper - lower, 1.0)
+    # jerk-free: the jerk-limited solver compiles nothing, and its LPs would only add time
+    jerk_free = Retimer(limits.without_jerk(), retimer.dynamics)
     try:
-        retimer.retime(np.stack([middle - 0.1 * span, middle + 0.1 * span]), sample_period=0)
+        jerk_free.retime(np.stack([middle - 0.1 * span, middle + 0.1 * span]), sample_period=0)
     except RetimingError:
         pass  # the user's own paths will say what is wrong
 
@@ -308,7 +311,8 @@ def _scaling(args, settings: Settings) -> dict[str, float]:
     return dict(velocity_scaling=pick(args.velocity_scaling, settings.velocity_scaling_factor),
                 acceleration_scaling=pick(args.acceleration_scaling,
                                           settings.acceleration_scaling_factor),
-                effort_scaling=pick(args.effort_scaling, settings.effort_scaling_factor))
+                effort_scaling=pick(args.effort_scaling, settings.effort_scaling_factor),
+                jerk_scaling=pick(args.jerk_scaling, settings.jerk_scaling_factor))
 
 
 def _path_shape(args, settings: Settings) -> dict:

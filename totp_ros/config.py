@@ -49,6 +49,7 @@ PARAMETERS = (
     ParameterSpec("acceleration_scaling_factor", 1.0, "scales every acceleration and "
                   "deceleration limit", 0.0, 1.0, True),
     ParameterSpec("effort_scaling_factor", 1.0, "scales every effort limit", 0.0, 1.0, True),
+    ParameterSpec("jerk_scaling_factor", 1.0, "scales every jerk limit", 0.0, 1.0, True),
     ParameterSpec("use_dynamics", True, "apply effort limits through the rigid-body dynamics",
                   read_only=True),
     ParameterSpec("sample_period", 0.01, "output sample period in s; 0: an output point at "
@@ -92,6 +93,7 @@ class Settings:
     cartesian_limits: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     path_interpolation: str = "blend"
     max_deviation: float = DEFAULT_MAX_DEVIATION
+    jerk_scaling_factor: float = 1.0
 
 
 def check_value(name: str, value: Any) -> str | None:
@@ -145,7 +147,8 @@ def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
         float(plain["sample_period"]), bool(plain["refine_overshoot"]),
         grouped[JOINT_LIMITS_PREFIX], cartesian_limits=grouped[CARTESIAN_LIMITS_PREFIX],
         path_interpolation=plain["path_interpolation"],
-        max_deviation=float(plain["max_deviation"]))
+        max_deviation=float(plain["max_deviation"]),
+        jerk_scaling_factor=float(plain["jerk_scaling_factor"]))
 
 
 def load_params_file(path: str | os.PathLike, node_name: str = NODE_NAME) -> dict[str, Any]:

@@ -39,6 +39,7 @@ from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 from . import config
 from .core.check import KINDS, check_trajectory
 from .core.errors import ConfigurationError, RetimingError
+from .core.retimer import Retimer
 from .joint_order import column_order
 from .messages import seconds, trajectory_points
 
@@ -56,7 +57,8 @@ MAX_OUTPUT_POINTS = 100_000
 # Parameters rclpy declares on every node; not ours to validate.
 RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
 # Parameters that may change at run time (the others are declared read-only).
-SCALING = ("velocity_scaling_factor", "acceleration_scaling_factor", "effort_scaling_factor")
+SCALING = ("velocity_scaling_factor", "acceleration_scaling_factor", "effort_scaling_factor",
+           "jerk_scaling_factor")
 NO_MODEL = ("no robot model yet: the node waits for a URDF on /robot_description "
             "(std_msgs/String, transient local, as robot_state_publisher publishes it), or set "
             "robot_description / robot_description_file")
@@ -201,6 +203,7 @@ class RetimerNode(Node):
         response.max_velocity_ratio = summary.ratios[0]
         response.max_acceleration_ratio = summary.ratios[1]
         response.max_effort_ratio = summary.ratios[2]
+        response.max_jerk_ratio = summary.ratios[3]
         response.message = str(summary)
         self.answered.append(f"~/retime: {summary}")
         return response
@@ -256,7 +259,8 @@ class RetimerNode(Node):
             result = retimer.retime(
                 waypoints, velocity_scaling=factors["velocity_scaling_factor"],
                 acceleration_scaling=factors["acceleration_scaling_factor"],
-                effort_scaling=factors["effort_scaling_factor"], sample_period=period,
+                effort_scaling=factors["effort_scaling_factor"],
+                jerk_scaling=factors["jerk_scaling_factor"], sample_period=period,
                 efforts=False, **shape, **sd)
             trajectory = result.trajectory
             if len(trajectory.t) > MAX_OUTPUT_POINTS:
@@ -409,8 +413,10 @@ def warm_up(retimer) -> None:
     middle = np.where(np.isfinite(middle), middle, 0.0)
     span = np.minimum(retimer.limits.position_upper - retimer.limits.position_lower, 1.0)
     span = np.where(np.isfinite(span), span, 1.0)
+    # jerk-free: the jerk-limited solver compiles nothing, and its LPs would only delay 'ready'
+    jerk_free = Retimer(retimer.limits.without_jerk(), retimer.dynamics)
     try:
-        retimer.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]))
+        jerk_free.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]))
     except RetimingError:
         pass  # a robot that cannot hold this pose; the real requests will say so
 

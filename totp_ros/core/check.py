@@ -17,7 +17,7 @@ from .limits import CARTESIAN_KEYS, POSITION_ROUNDING, CartesianLimits, JointLim
 # 0.1 % is far below its own tracking error.
 FEASIBILITY_TOLERANCE = 1e-3
 # The kinds of limit a report holds a ratio for: CheckReport.<kind>_ratio, <kind>_time.
-KINDS = ("velocity", "acceleration", "effort")
+KINDS = ("velocity", "acceleration", "effort", "jerk")
 
 
 @dataclass(frozen=True)
@@ -32,15 +32,22 @@ class CheckReport:
     effort_ratio: np.ndarray
     effort_time: np.ndarray
     position_violation: list[str]
+    jerk_ratio: np.ndarray | None = None  # finite differences of consecutive accelerations
+    jerk_time: np.ndarray | None = None  # the middle of those two samples
     # limits on link frames: '<link> <kind>' (C,), worst ratio (C,), its time (C,) s
     cartesian_labels: tuple[str, ...] = ()
     cartesian_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
     cartesian_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
+    def __post_init__(self):
+        for name in ("jerk_ratio", "jerk_time"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(len(self.names)))
+
     @property
     def worst(self) -> float:
-        return float(max(self.velocity_ratio.max(initial=0), self.acceleration_ratio.max(
-            initial=0), self.effort_ratio.max(initial=0), self.cartesian_ratio.max(initial=0)))
+        return float(max([getattr(self, f"{kind}_ratio").max(initial=0) for kind in KINDS]
+                         + [self.cartesian_ratio.max(initial=0)]))
 
     @property
     def feasible(self) -> bool:
@@ -69,7 +76,8 @@ class CheckReport:
 def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                      limits: JointLimits, dynamics: RobotDynamics | None) -> CheckReport:
     """Ratios |qd| / v, |qdd| / a (or / deceleration), |tau + k qd| / max_effort at every sample,
-    and those of the links' speeds and accelerations to their limits (cartesian_ratios).
+    and |qdd_{k+1} - qdd_k| / (t_{k+1} - t_k) / max_jerk between consecutive samples, and
+    those of the links' speeds and accelerations to their limits (cartesian_ratios).
 
     t (K,) s; q, qd, qdd (K, n). Efforts: rnea(q, qd, qdd) + friction (limits.py; static at
     rest).
@@ -99,11 +107,14 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
             positions.append(f"{limits.names[j]} position {q[off[0], j]:.6g} outside "
                              f"[{limits.position_lower[j]:.6g}, {limits.position_upper[j]:.6g}]"
                              f" at t={t[off[0]]:.4g} s")
+    jerk_ratio, jerk_time = _jerk(t, qdd, limits.jerk)
     labels, cartesian = cartesian_ratios(limits.cartesian, q, qd, qdd)
     return CheckReport(limits.names, worst[0][0], worst[0][1], worst[1][0], worst[1][1],
-                       worst[2][0], worst[2][1], positions, labels,
-                       cartesian.max(axis=0, initial=0),
-                       t[np.argmax(cartesian, axis=0)] if len(t) else np.zeros(len(labels)))
+                       worst[2][0], worst[2][1], positions, jerk_ratio=jerk_ratio,
+                       jerk_time=jerk_time, cartesian_labels=labels,
+                       cartesian_ratio=cartesian.max(axis=0, initial=0),
+                       cartesian_time=t[np.argmax(cartesian, axis=0)] if len(t)
+                       else np.zeros(len(labels)))
 
 
 def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.ndarray,
@@ -124,3 +135,19 @@ def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.nd
                 labels.append(f"{link} {kind}")
                 ratios.append(np.linalg.norm(vector, axis=1) / limit)
     return tuple(labels), np.stack(ratios, axis=1) if ratios else np.zeros((len(q), 0))
+
+
+def _jerk(t: np.ndarray, qdd: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Worst |finite-difference jerk| / limit per joint (n,), and the time (s) between the two
+    samples where it occurs; zeros for fewer than two samples. Two samples at the same time
+    with different accelerations are an infinite jerk."""
+    n = qdd.shape[1]
+    if len(t) < 2:
+        return np.zeros(n), np.zeros(n)
+    dt = np.diff(t)[:, None]
+    step = np.abs(np.diff(qdd, axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(dt > 0, step / np.where(dt > 0, dt, 1.0), np.where(step > 0, np.inf, 0.0))
+        ratio = np.where(np.isfinite(limit), ratio / limit, 0.0)
+    k = np.argmax(ratio, axis=0)
+    return ratio.max(axis=0), (t[k] + t[k + 1]) / 2

@@ -13,9 +13,10 @@ from .errors import RetimingError
 from .grid import MIN_GRID_POINTS, solver_grid
 from .limits import JointLimits
 from .path import Path, build_path
+from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
 from .sampling import (Trajectory, at_rest_end, controller_trajectory, times_at,
-                       uniform_times)
+                       uniform_times, with_jerk_jumps)
 from .verify import verified_profile
 
 # With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
@@ -32,7 +33,7 @@ DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
 @dataclass(frozen=True)
 class RetimeResult:
     path: Path | BlendedPath
-    profile: Profile
+    profile: Profile | JerkProfile  # JerkProfile where the limits bound jerk
     trajectory: Trajectory
     solve_time: float  # s, wall time from waypoints to samples
 
@@ -60,8 +61,8 @@ class Retimer:
 
     def retime(self, waypoints: np.ndarray, *, velocity_scaling: float = 1.0,
                acceleration_scaling: float = 1.0, effort_scaling: float = 1.0,
-               sample_period: float = 0.01, sd_start: float = 0.0, sd_end: float = 0.0,
-               efforts: bool = True, path_interpolation: str | None = None,
+               jerk_scaling: float = 1.0, sample_period: float = 0.01, sd_start: float = 0.0,
+               sd_end: float = 0.0, efforts: bool = True, path_interpolation: str | None = None,
                max_deviation: float | None = None) -> RetimeResult:
         """Retime waypoints (N, n) in the limits' joint order.
 
@@ -80,11 +81,16 @@ class Retimer:
                             ("sample_period", sample_period)):
             if not np.isfinite(value) or value < 0:
                 raise RetimingError(f"{name} must be a finite number >= 0, got {value}")
-        limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling)
+        limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling,
+                                    jerk_scaling)
         path = self.build(waypoints, limits, path_interpolation, max_deviation)
         profile = self.solve(path, limits, sd_start, sd_end)
+        if limits.has_jerk_limits:  # the jerk-free optimum is where the jerk-limited one starts
+            profile = solve_jerk(path, limits, self.dynamics, profile, sd_start, sd_end)
         if sample_period > 0:
             t = uniform_times(profile.duration, sample_period)
+            if isinstance(profile, JerkProfile):  # samples where the jerk jumps, too
+                t = with_jerk_jumps(t, profile, path)
         else:
             t = times_at(profile, path.knots[path.source_index >= 0])
         trajectory = controller_trajectory(path, profile, t, limits)
