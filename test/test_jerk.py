@@ -115,7 +115,8 @@ def test_without_jerk_limits_the_solver_is_the_jerk_free_one():
     assert not limits.has_jerk_limits
     result = Retimer(limits).retime(np.array([[0.0], [1.0]]))
     assert isinstance(result.profile, Profile)
-    assert result.duration == pytest.approx(1.5, rel=1e-9)  # v^2/a + L/v, bang-coast-bang
+    # the motion's own duration (result.duration adds the 1 us held end, sampling.REST_TAIL)
+    assert result.profile.duration == pytest.approx(1.5, rel=1e-9)  # v^2/a + L/v
 
 
 def test_nonzero_end_velocity_starts_with_zero_path_acceleration():

@@ -314,6 +314,8 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     """(R, 2) start and end times (s, on whole ns) of the acceleration ramps, in time order:
     one centred on each marked jump, RAMP_HALF_WIDTH either side or less, so that it stays
     clear of the neighbouring jumps and of the ends (centred, its cubic keeps our velocity)."""
+    if isinstance(profile, JerkProfile):  # continuous acceleration: nothing to ramp
+        return np.zeros((0, 2))
     s, t = profile.s, profile.t
     if len(s) < 3:
         return np.zeros((0, 2))
