@@ -155,9 +155,12 @@ def test_a_reversal_stops_at_the_turn_point(twist):
     waypoints = np.array([start, turn, back])
     retimer = Retimer(limits, dynamics)
     result = retimer.retime(waypoints, sample_period=0.0)
-    # one point per waypoint; the middle one at the turn, standing still
-    assert np.abs(result.trajectory.q[1] - turn).max() <= 1e-9
-    assert np.abs(result.trajectory.qd[1]).max() <= 1e-9
+    # a point at each waypoint (and more for the controller, issue 14); the one at the turn
+    # standing still there, up to the few micro-radians the controller's acceleration ramps
+    # may shift a sample off the path (sampling.INTERPOLATION_POSITION_TOLERANCE)
+    at_turn = np.argmin(np.linalg.norm(result.trajectory.q - turn, axis=1))
+    assert np.abs(result.trajectory.q[at_turn] - turn).max() <= 2e-5
+    assert np.abs(result.trajectory.qd[at_turn]).max() <= 1e-3
     fine = retimer.retime(waypoints, sample_period=1e-3).trajectory
     report = check_trajectory(fine.t, fine.q, fine.qd, fine.qdd, limits, dynamics)
     assert report.worst <= 1.001 and not report.position_violation

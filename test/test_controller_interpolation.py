@@ -132,7 +132,8 @@ def test_waypoint_mode_is_followed(retimers, count, seed, name):
     """sample_period 0: a point at every waypoint, and as many between as JTC's quintic needs."""
     retimer = retimers[name]
     waypoints = random_waypoints(retimer.limits, count, np.random.default_rng(seed), spread=0.5)
-    result = retimer.retime(waypoints, sample_period=0.0)
+    # the spline passes through every waypoint (a blend passes within max_deviation)
+    result = retimer.retime(waypoints, sample_period=0.0, path_interpolation="spline")
     assert_followed(result, retimer.limits, retimer.dynamics)
     q = result.trajectory.q
     for waypoint in waypoints:

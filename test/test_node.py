@@ -175,9 +175,10 @@ def test_scaling_factor_changed_at_run_time(panda, client, limits):
         assert not result.successful  # read-only
         [result] = client.set_parameters(sample_period=0.0)  # a point at every waypoint
         assert result.successful, result.reason
-        positions = arrays(client.retime(path).trajectory)[1]
+        # through every waypoint on the spline (a blend passes within max_deviation)
+        positions = arrays(client.retime(path, path_interpolation="spline").trajectory)[1]
         for waypoint in random_path(limits, 12):
-            assert np.abs(positions - waypoint).max(axis=1).min() < 1e-5  # ramp offsets, sampling.py
+            assert np.abs(positions - waypoint).max(axis=1).min() < 1e-5  # ramp offsets
     finally:
         results = client.set_parameters(velocity_scaling_factor=1.0, sample_period=0.01)
         assert all(result.successful for result in results)

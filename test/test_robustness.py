@@ -479,7 +479,9 @@ def test_ten_thousand_waypoints(panda, client):
     span = np.minimum(LIMITS.position_upper - LIMITS.position_lower, 4.0)
     waypoints = middle + 0.3 * span * np.sin(2 * np.pi * s + np.arange(LIMITS.dof))
     mark = panda.mark()
-    response = client.retime(path_message(waypoints))
+    # the spline, the path for dense input (README "The input path"): blending 10,000 tiny
+    # corners is refused by the limit guarantee's bounded refinement (a known limit of blend)
+    response = client.retime(path_message(waypoints), path_interpolation="spline")
     assert response.success, response.message
     assert_controller_ready(response.trajectory, JOINTS, response.duration, waypoints,
                             sample_period=NODE_PERIOD)

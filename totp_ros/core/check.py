@@ -10,7 +10,13 @@ import numpy as np
 
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .limits import CARTESIAN_KEYS, POSITION_ROUNDING, CartesianLimits, JointLimits
+from .limits import CARTESIAN_KEYS, CartesianLimits, JointLimits
+
+# rad (m): how far past a position limit a sample may be. Samples of a path that runs along a
+# limit sit off it by the few micro-radians of the controller's acceleration ramps (sampling.py,
+# at most its 2e-5 rad interpolation tolerance), far below any joint encoder's resolution; the
+# planner's waypoints themselves are refused outside the limits (path.py, blend.py).
+POSITION_TOLERANCE = 2e-5
 
 # A trajectory is feasible when no ratio to a limit exceeds 1 + this. 1e-3 is the accuracy the
 # retimer promises for its own output at any sampling period; a controller's limit check at
@@ -101,8 +107,8 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
              for r in (velocity, acceleration, effort)]
     positions = []
     for j in range(n):
-        off = np.flatnonzero((q[:, j] < limits.position_lower[j] - POSITION_ROUNDING)
-                             | (q[:, j] > limits.position_upper[j] + POSITION_ROUNDING))
+        off = np.flatnonzero((q[:, j] < limits.position_lower[j] - POSITION_TOLERANCE)
+                             | (q[:, j] > limits.position_upper[j] + POSITION_TOLERANCE))
         if len(off):
             positions.append(f"{limits.names[j]} position {q[off[0], j]:.6g} outside "
                              f"[{limits.position_lower[j]:.6g}, {limits.position_upper[j]:.6g}]"

@@ -142,8 +142,10 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
     # motor's no-load speed has an intercept d sd0 / 2 above the effort limit: the row then
     # admitted no motion from rest, refused as 'gravity and friction alone need' a torque
     # nobody needs (issue 10, defect 2). From below, each round's tangent point is under
-    # the profile it bounds; 7 to 8 rounds on the motor-line closed forms.
-    x_lin = np.zeros_like(mvc)
+    # the profile it bounds; 7 to 8 rounds on the motor-line closed forms. With a moving start
+    # or end the rounds start from that speed instead: a tangent at rest overestimates sd there
+    # so much that the first round would refuse an end speed the limits allow.
+    x_lin = np.minimum(mvc, max(x_start, x_end))
     for _ in range(MAX_LINEARISATION_ROUNDS):
         linear = _linearised(rows, x_lin, scale)
         point_mvc = mvc if linear is rows else _linear_mvc(linear)[0]
