@@ -178,7 +178,7 @@ def blend_table() -> list[str]:
     takes): blend at two tolerances against the spline through the same waypoints, and the
     optimum on TOTG's geometry (circular blends at the same tolerance, densely sampled, solved
     by us: an estimate of TOTG's duration, not TOTG's output, which exceeds the limits)."""
-    retimer = Retimer(load_retimer(CONFIG["panda"]).limits, None)
+    retimer = Retimer(load_retimer(CONFIG["panda"]).limits.without_jerk(), None)  # as TOTG
     lines = ["| waypoints | max_deviation (rad) | blend duration (s) | blend solve (ms) | "
              "worst limit ratio | worst deviation (rad) | optimum on TOTG's geometry (s) | "
              "blend / TOTG geometry | spline duration (s) | spline deviation (rad) |",

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 from rclpy.serialization import deserialize_message, serialize_message
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -94,7 +95,7 @@ def round_trip(retimer, waypoints) -> dict[str, list[float]]:
     node = None
     try:
         with log_path.open("w") as log:
-            node = start_node(log, log_path)
+            node = start_node(log, log_path, jerk_free_params())
             with RetimerClient() as client:
                 def call():
                     response = client.retime(message, effort_scaling_factor=EFFORT_SCALE["panda"],
@@ -142,7 +143,7 @@ def _start_up(environment: dict[str, str]) -> float:
     try:
         with log_path.open("w") as log:
             started = time.perf_counter()
-            node = start_node(log, log_path)
+            node = start_node(log, log_path, jerk_free_params())
             elapsed = time.perf_counter() - started
         stop_node(node)
         return elapsed
@@ -151,9 +152,24 @@ def _start_up(environment: dict[str, str]) -> float:
         os.environ.update(saved)
 
 
+def jerk_free_params() -> Path:
+    """config/panda.yaml without its jerk limits, in build/: toppra, the reference here, has
+    none, and the jerk-limited solver has its own table in bench.py."""
+    params = yaml.safe_load(Path(CONFIG["panda"]).read_text())
+    for node in params.values():
+        values = node["ros__parameters"]
+        for limits in values.get("joint_limits", {}).values():
+            limits.pop("has_jerk_limits", None)
+            limits.pop("max_jerk", None)
+    BUILD.mkdir(exist_ok=True)
+    path = BUILD / "bench_panda_jerk_free.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
 def measure() -> dict:
     """Everything this part of the bench prints, as numbers (ms, s)."""
-    retimer = load_retimer(CONFIG["panda"])  # the node's own, from the same params file
+    retimer = load_retimer(jerk_free_params())  # the node's own, from the same params file
     waypoints = planner_path(retimer.limits, WAYPOINTS, seed=WAYPOINTS)
     path = retimer.retime(waypoints, effort_scaling=EFFORT_SCALE["panda"]).path
     limits = retimer.limits.scaled(effort=EFFORT_SCALE["panda"])

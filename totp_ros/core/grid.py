@@ -14,8 +14,10 @@ from .path import Path
 # whose curvature this only tracks. (The velocity rows are also enforced at each segment's
 # middle, phase_plane.solve, since their curve v^2 / q'^2 bends more than q''' tells.)
 GRID_EXCESS = 2.5e-4
-# At least this many points along the whole path: the duration's discretisation error falls as
-# ds^2 (see the tests against the closed forms).
+# At least this many points along the whole path. The duration's discretisation error falls as
+# ds^2 only for constant limits on straight lines; where a bound varies with s or sd (gravity,
+# motor lines, zero-inertia points) it falls as ds (0.1 % to 0.36 % long at this default on the
+# gravity closed forms; issue 10's second-order scheme is not done yet).
 MIN_GRID_POINTS = 400
 # And at least this many per rad of joint-space path length: along a straight stretch q''' is
 # zero and says nothing, while the effort rows still bend with the dynamics along q (a 146 rad
