@@ -18,11 +18,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 from rclpy.serialization import deserialize_message, serialize_message
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from problems import CONFIG, EFFORT_SCALE, planner_path  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from node_helpers import jerk_free_panda_params  # noqa: E402
+from problems import EFFORT_SCALE, planner_path  # noqa: E402
 from toppra_user import toppra_retime  # noqa: E402
 
 from totp_ros.client import RetimerClient  # noqa: E402
@@ -155,16 +156,8 @@ def _start_up(environment: dict[str, str]) -> float:
 def jerk_free_params() -> Path:
     """config/panda.yaml without its jerk limits, in build/: toppra, the reference here, has
     none, and the jerk-limited solver has its own table in bench.py."""
-    params = yaml.safe_load(Path(CONFIG["panda"]).read_text())
-    for node in params.values():
-        values = node["ros__parameters"]
-        for limits in values.get("joint_limits", {}).values():
-            limits.pop("has_jerk_limits", None)
-            limits.pop("max_jerk", None)
     BUILD.mkdir(exist_ok=True)
-    path = BUILD / "bench_panda_jerk_free.yaml"
-    path.write_text(yaml.safe_dump(params))
-    return path
+    return jerk_free_panda_params(BUILD / "bench_panda_jerk_free.yaml")
 
 
 def measure() -> dict:
