@@ -25,6 +25,10 @@ REPO = Path(__file__).resolve().parents[1]
 PANDA_YAML = REPO / "config" / "panda.yaml"
 JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 TOLERANCE = 1e-3  # the check's feasibility tolerance (check.py)
+# How long a node's output must be silent before a mark: the node logs each call as it answers
+# it, and a loaded 2-core machine was seen to deliver that line to the reader thread after the
+# test had already taken its mark (one call of the previous test counted in the next).
+QUIET_SECONDS = 0.3
 
 
 # -- processes ------------------------------------------------------------------------------
@@ -47,8 +51,17 @@ class Output:
     def text(self) -> str:
         return "".join(self.proc.output_lines)
 
-    def mark(self) -> int:
-        return len(self.proc.output_lines)
+    def mark(self, quiet: float = QUIET_SECONDS, timeout: float = 10.0) -> int:
+        """The index of the next line, once the output has been quiet for `quiet` s (at most
+        `timeout` s): lines of what came before (e.g. the log of the last answered call, which
+        may still be in the pipe) then do not count as coming after the mark."""
+        end = time.monotonic() + timeout
+        count, since = len(self.proc.output_lines), time.monotonic()
+        while time.monotonic() - since < quiet and time.monotonic() < end:
+            time.sleep(0.02)
+            if len(self.proc.output_lines) != count:
+                count, since = len(self.proc.output_lines), time.monotonic()
+        return count
 
     def lines(self, words, since=0) -> list[str]:
         """The lines after `since` holding every one of `words`."""

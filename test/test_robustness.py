@@ -434,7 +434,10 @@ def test_node_killed_and_restarted_while_a_client_calls(ros_env, tmp_path, capsy
             assert second.poll() is None, output.text()
     finally:
         stop.set()
-    before = [c for c in calls if c[1] < killed]
+    # Before the kill, from the first answer on (the calls before it may time out while the
+    # client discovers the node: 2 s is short for discovery on a loaded machine).
+    answered = next(k for k, c in enumerate(calls) if c[2] == "ok")
+    before = [c for c in calls[answered:] if c[1] < killed]
     gap = [c for c in calls if c[0] > killed and c[1] < launched]  # no node at all
     after = [c for c in calls if c[0] > ready]
     assert before and all(c[2] == "ok" for c in before), before

@@ -24,7 +24,7 @@ from trajectory_msgs.msg import JointTrajectory
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
 from .config import NODE_NAME
-from .node import QUEUE_DEPTH
+from .node import QUEUE_DEPTH, SERVICE_QOS
 
 # The node's depth: a burst of paths is neither dropped by our publisher's history before it is
 # sent nor by our subscription's before we take the trajectories.
@@ -72,7 +72,8 @@ class RetimerClient:
         name = f"{self.target}/{service}"
         client = self._clients.get(name)
         if client is None:
-            client = self._clients[name] = self.node.create_client(service_type, name)
+            client = self._clients[name] = self.node.create_client(service_type, name,
+                                                                  qos_profile=SERVICE_QOS)
         if not client.wait_for_service(timeout_sec=self.timeout):
             raise TimeoutError(f"{name} did not appear within {self.timeout} s")
         future = client.call_async(request)

@@ -54,6 +54,14 @@ QUEUE_DEPTH = 100
 # in Python (a 1 s path at sample_period 1e-6, 825,000 points, blocked the node for ~30 s and
 # grew it by ~200 MB); 100,000 points is 100 s at 1 kHz, ~1.5 s to build (messages.py).
 MAX_OUTPUT_POINTS = 100_000
+# History depth of the services' request and response topics (rclpy's default is 10). Fast DDS
+# writes every response on one topic that all clients of the service read, so a burst of calls
+# from several clients passes 10 responses quickly; a response a busy client has not yet
+# acknowledged is then dropped from the server's KEEP_LAST history and its call is lost. Seen:
+# 8 client processes x 50 concurrent calls on a loaded 2-core machine lost 3 of 1,600 calls at
+# depth 10 (0 in another 2,400, so rare), and 1 of 200 in test_robustness's 4 x 50 in CI.
+SERVICE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 # Parameters rclpy declares on every node; not ours to validate.
 RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
 # Parameters that may change at run time (the others are declared read-only).
@@ -103,8 +111,9 @@ class RetimerNode(Node):
                               durability=DurabilityPolicy.VOLATILE)
         self.publisher = self.create_publisher(JointTrajectory, "~/trajectory", reliable)
         self.create_subscription(JointTrajectory, "~/path", self._on_path, reliable)
-        self.create_service(RetimeTrajectory, "~/retime", self._on_retime)
-        self.create_service(CheckTrajectory, "~/check", self._on_check)
+        self.create_service(RetimeTrajectory, "~/retime", self._on_retime,
+                            qos_profile=SERVICE_QOS)
+        self.create_service(CheckTrajectory, "~/check", self._on_check, qos_profile=SERVICE_QOS)
         if xml is None:
             latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
