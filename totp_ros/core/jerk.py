@@ -43,14 +43,25 @@ from .path import Path
 from .phase_plane import Profile
 
 # Grid refinement towards an end at rest: the first segment (s ~ t^3, constant sddd) is this
-# fraction of the distance the jerk-limited start covers before it reaches the jerk-free start
-# acceleration, and the segments grow by END_GROWTH up to the grid's spacing.
+# fraction of the distance `reach` the jerk-limited start covers before it reaches the
+# jerk-free start acceleration, and the segments grow by END_GROWTH up to the grid's spacing;
+# on the first grid tried, by END_GROWTH_FAR beyond END_NEAR reach, where the start's jerk
+# phase is over (on the Panda these end points were 30 % of the grid).
 END_FIRST_FRACTION = 0.3
 END_GROWTH = 1.1
+END_NEAR = 10.0
+END_GROWTH_FAR = 1.5
 # Grid points at equal steps of the free profile's time: the jerk-limited motion needs
 # resolution in time (a jerk phase lasts milliseconds), where a grid uniform in s is coarse
-# wherever the motion is slow.
-TIME_SEGMENTS = 400
+# wherever the motion is slow. The first grid tried has TIME_SEGMENTS; when the jerk between
+# the LP's rows (jerk_overshoot, at JERK_CHECK_POINTS places per segment) exceeds a limit by
+# more than JERK_CHECKED, the LP is solved again on the grid with FINE_TIME_SEGMENTS and
+# END_GROWTH all the way (on a straight 3-joint line 150 steps let a jerk reach 1.0023 x its
+# limit between rows; 400 steps kept every test path within 1.001 at 1 kHz).
+TIME_SEGMENTS = 150
+FINE_TIME_SEGMENTS = 400
+JERK_CHECK_POINTS = 9  # every eighth of a segment: the rows sit at 0, 1/2 and 1
+JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itself
 # The jerk rows hold at three places of each segment; in between, sd times a linear function
 # of s can exceed them a little where sd changes fast (near a rest end, where sd grows by
 # END_GROWTH^(2/3) per segment: up to 8e-4 of the limit measured). The LP's jerk limit is this
@@ -65,9 +76,14 @@ JUMP_FRACTION = 0.05
 TRUST_START = 0.5
 TRUST_MIN = 1e-3
 # Sequential LP ends when a round shortens the duration by less than this fraction, or after
-# MAX_ROUNDS (on the test paths, the round after one that gained less than 1e-4 gained ~1e-8).
+# MAX_ROUNDS (on the test paths, the round after one that gained less than 1e-4 gained ~1e-8),
+# or as soon as the duration is within GAP of the jerk-free optimum's: that is a lower bound
+# on the jerk-limited optimum (up to its own discretisation), so the profile is then within
+# GAP of it (0.1 %, half the issue's 0.2 % to Ruckig's exact optimum; on the Panda bench path
+# the first LP is there already).
 CONVERGED = 1e-4
 MAX_ROUNDS = 40
+GAP = 1e-3
 # Each LP takes only the rows that are near binding at a reference point (NEAR of their size);
 # rows it left out and its solution violates (by more than ROW_TOLERANCE, relative: rounding)
 # are added and the LP solved again, at most MAX_ROW_ROUNDS times.
@@ -80,6 +96,8 @@ ALL_ROWS_BELOW = 20000
 # cubic bounded away from 0 on every segment but the rest ones (which have a closed form), so
 # 8 nodes are exact to rounding.
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)
+# HiGHS's option value for Devex dual pricing (simplex_dual_edge_weight_strategy).
+DEVEX = 1
 # Newton steps for s(t) inside a segment (quadratic convergence from a second-order guess).
 NEWTON_STEPS = 8
 
@@ -231,7 +249,7 @@ def grid_times(s: np.ndarray, x: np.ndarray, p: np.ndarray, m0: np.ndarray, m1: 
 
 
 def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
-              limits: JointLimits, time_segments: int) -> np.ndarray:
+              limits: JointLimits, time_segments: int, end_near: float = np.inf) -> np.ndarray:
     """Every other point of the free profile's grid, the path's knots (where q''' jumps),
     the places the free profile passes at `time_segments` equal steps of its time, and
     geometric refinement towards each end at rest (END_FIRST_FRACTION, END_GROWTH)."""
@@ -256,10 +274,13 @@ def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
         first = max(min(END_FIRST_FRACTION * reach, spacing[0]), 1e-12)
         offsets = [first]
         # grow geometrically until the step reaches the grid's own spacing there
-        while offsets[-1] * (END_GROWTH - 1) < np.interp(offsets[-1], distance[:-1], spacing):
-            offsets.append(offsets[-1] * END_GROWTH)
+        growth = END_GROWTH
+        while offsets[-1] * (growth - 1) < np.interp(offsets[-1], distance[:-1], spacing):
+            offsets.append(offsets[-1] * growth)
+            if offsets[-1] > end_near * reach:
+                growth = END_GROWTH_FAR
         offsets = np.array(offsets)
-        kept = distance[distance > offsets[-1] * (1 + (END_GROWTH - 1) / 2)]
+        kept = distance[distance > offsets[-1] * (1 + (growth - 1) / 2)]
         distance = np.concatenate(([0.0], offsets, kept))
         s = distance if at_start else (1.0 - distance)[::-1]
     s[0], s[-1] = 0.0, 1.0
@@ -315,7 +336,24 @@ def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, 
     Raises RetimingError when no jerk-limited motion joins the requested end velocities.
     """
     rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
-    s = jerk_grid(free, path, rest_start, rest_end, limits, time_segments or TIME_SEGMENTS)
+    s = jerk_grid(free, path, rest_start, rest_end, limits, time_segments or TIME_SEGMENTS,
+                  END_NEAR)
+    profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
+    if jerk_overshoot(profile, path)[0] <= 1 + JERK_CHECKED:
+        return profile
+    # the finer grid (the one JERK_MARGIN was measured on): more points in time, and growth
+    # END_GROWTH towards the rest ends all the way
+    fine = jerk_grid(free, path, rest_start, rest_end, limits,
+                     max(time_segments or 0, FINE_TIME_SEGMENTS))
+    if np.array_equal(fine, s):
+        return profile
+    return _solve_on(fine, path, limits, dynamics, free, sd_start, sd_end)
+
+
+def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
+              free: Profile, sd_start: float, sd_end: float) -> JerkProfile:
+    """The sequential LP on grid s (module docstring)."""
+    rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
     q, dq, ddq = path.derivatives(s)
     mid = (s[:-1] + s[1:]) / 2
     qm, dqm, ddqm = path.derivatives(mid)
@@ -334,7 +372,7 @@ def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, 
     z = _lp(problem, None, 0.0)
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
-    while rounds < MAX_ROUNDS and trust > TRUST_MIN:
+    while rounds < MAX_ROUNDS and trust > TRUST_MIN and duration > free.duration * (1 + GAP):
         candidate = _lp(problem, z, trust)
         rounds += 1
         new_duration = np.inf if candidate is None else _duration(problem, candidate)
@@ -349,6 +387,32 @@ def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, 
     parts = _split(problem, z)
     t = grid_times(s, *parts, rest_start, rest_end)
     return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
+
+
+def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]:
+    """(largest |jerk| / limit, its joint's index, its s) at JERK_CHECK_POINTS places along
+    every cubic segment (the LP holds the jerk rows at three), from the representation's own x,
+    x', x'' and the path's q', q'', q''' there. Rest segments are bounded whole
+    (_add_rest_caps)."""
+    seg = np.arange(len(profile.s) - 1)
+    seg = seg[((seg > 0) | (not profile.rest_start))
+              & ((seg < len(profile.s) - 2) | (not profile.rest_end))]
+    joints = np.flatnonzero(np.isfinite(profile.limits_jerk))
+    if len(seg) == 0 or len(joints) == 0:
+        return 0.0, 0, 0.0
+    fraction = np.linspace(0.0, 1.0, JERK_CHECK_POINTS)
+    start, end = profile.s[seg], profile.s[seg + 1]
+    sigma = ((end - start)[:, None] * fraction).ravel()
+    x, dx, ddx = _cubic(tuple(np.repeat(v, len(fraction)) for v in profile._segment(seg)), sigma)
+    at = np.minimum(np.repeat(start, len(fraction)) + sigma, np.repeat(end, len(fraction)))
+    # q''' of the segment's own knot interval, also at its ends (q''' jumps at knots)
+    q3 = np.repeat(path.spline((start + end) / 2, 3)[:, joints], len(fraction), axis=0)
+    q1, q2 = path.spline(at, 1)[:, joints], path.spline(at, 2)[:, joints]
+    jerk = np.sqrt(np.maximum(x, 0.0))[:, None] * np.abs(
+        q3 * x[:, None] + 1.5 * q2 * dx[:, None] + 0.5 * q1 * ddx[:, None])
+    ratio = jerk / profile.limits_jerk[joints]
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    return float(ratio[k, j]), int(joints[j]), float(at[k])
 
 
 def _split(problem: _Problem, z: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -516,7 +580,9 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
                                     f"requested end path velocity was found ({message})")
             return None
         missing = ~keep & (A_ub @ z - b_ub > ROW_TOLERANCE * _size(A_ub, b_ub, z))
-        at_guard = np.abs(z) >= guard * (1 - 1e-9)
+        # only p and x'' can be held by a box; w and u (the bulges' bounds) only ever tighten
+        # rows, so one resting on its box is a degenerate choice of the LP, not a bound it meets
+        at_guard = (np.abs(z) >= guard * (1 - 1e-9)) & (np.arange(cols.width) < cols.W[0])
         if (not missing.any() and not at_guard.any()) or keep.all():
             return z
         new = ~keep & (missing | _near(A_ub, b_ub, z))
@@ -564,6 +630,9 @@ class _WarmLP:
         lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
         self.highs = _highs._Highs()
         self.highs.setOptionValue("output_flag", False)
+        # Devex pricing: steepest-edge (HiGHS's choice) recomputes its weights from scratch on
+        # every warm re-solve, ~0.2 s on these LPs, more than the simplex steps themselves
+        self.highs.setOptionValue("simplex_dual_edge_weight_strategy", DEVEX)
         self.highs.passModel(lp)
 
     def _scaled(self, A, b):
