@@ -23,7 +23,7 @@ from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
 from robots import load, random_waypoints
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError
-from totp_ros.core.jerk import JerkProfile
+from totp_ros.core.jerk import JerkProfile, jerk_overshoot
 from totp_ros.core.limits import JointLimits, parse_joint_limits
 from totp_ros.core.phase_plane import Profile
 from totp_ros.core.retimer import Retimer
@@ -224,3 +224,40 @@ def test_one_joint_any_limits_matches_ruckig(distance, v, a, j):
     result = Retimer(limits).retime(np.array([[0.0], [distance]]), sample_period=CHECK_PERIOD)
     assert abs(result.duration / optimum - 1) <= OPTIMUM_TOLERANCE
     assert_within_limits(result, limits)
+
+
+@pytest.mark.parametrize("distance, v, a, j, cruise, reaches", SHAPES)
+def test_jerk_check_matches_finite_differences(distance, v, a, j, cruise, reaches):
+    """jerk_overshoot (the solver's check of the jerk between its rows, which picks the grid)
+    against finite differences of the output's accelerations at 10 kHz, away from the rest
+    segments (bounded whole, not by the check): both see the same largest jerk."""
+    limits = line_limits(v, a, j)
+    result = Retimer(limits).retime(np.array([[0.0], [distance]]), sample_period=1e-4)
+    profile, fine = result.profile, result.trajectory
+    ratio, joint, _ = jerk_overshoot(profile, result.path)
+    inside = (fine.t >= profile.t[1]) & (fine.t <= profile.t[-2])
+    jerk = np.abs(np.diff(fine.qdd[inside, 0]) / np.diff(fine.t[inside]))
+    # 1e-4: over 0.1 ms the jerk of an S-curve changes by less (measured 1e-6); a wrong jerk
+    # formula or a missed segment would be off by the terms' own size
+    assert joint == 0
+    assert ratio == pytest.approx(jerk.max() / j, abs=1e-4)
+    assert ratio >= 0.99  # the jerk limit is reached between the rest segments too
+
+
+def test_jerk_check_on_a_curved_path_sees_the_largest_jerk():
+    """On a Panda path (q'' and q''' terms nonzero) the check misses no jerk that finite
+    differences at 10 kHz see, and sees none that is not there."""
+    _, limits = load("panda", 1.0, jerk=True)
+    waypoints = random_waypoints(limits, 4, np.random.default_rng(3), spread=0.3)
+    result = Retimer(limits).retime(waypoints, sample_period=1e-4)
+    profile, fine = result.profile, result.trajectory
+    ratio, joint, _ = jerk_overshoot(profile, result.path)
+    inside = (fine.t >= profile.t[1]) & (fine.t <= profile.t[-2])
+    jerk = np.abs(np.diff(fine.qdd[inside], axis=0) / np.diff(fine.t[inside])[:, None])
+    seen = jerk / limits.jerk
+    # 1e-4: rounding of the differences; 1e-3: a difference averages the jerk over 0.1 ms, in
+    # which it changes by up to 6e-4 of the limit on this path (measured)
+    assert seen.max() <= ratio + 1e-4
+    assert ratio <= seen.max() + 1e-3
+    # several joints run at their jerk limits here: the one named is at the largest ratio
+    assert seen[:, joint].max() >= ratio - 1e-3

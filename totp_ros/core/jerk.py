@@ -369,16 +369,16 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
         np.interp(s, free.s, free.x) * (1 + 1e-3),
         2 * free.sdd[np.clip(np.searchsorted(free.s, s, side="right") - 1, 0,
                              len(free.sdd) - 1)])
-    z = _lp(problem, None, 0.0)
+    z, basis = _lp(problem, None, 0.0)
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
     while rounds < MAX_ROUNDS and trust > TRUST_MIN and duration > free.duration * (1 + GAP):
-        candidate = _lp(problem, z, trust)
+        candidate, candidate_basis = _lp(problem, z, trust, basis)
         rounds += 1
         new_duration = np.inf if candidate is None else _duration(problem, candidate)
         if new_duration < duration:
             gain = (duration - new_duration) / duration
-            z, duration = candidate, new_duration
+            z, duration, basis = candidate, new_duration, candidate_basis
             if gain < CONVERGED:
                 break
             trust = min(trust * 1.5, TRUST_START)
@@ -436,18 +436,21 @@ class _Builder:
         self.parts = {"ub": [], "eq": []}
         self.count = {"ub": 0, "eq": 0}
         self.start = {"ub": [], "eq": []}
+        self.first_only = {"ub": [], "eq": []}
 
     def add(self, kind: str, terms: list[tuple[np.ndarray, np.ndarray]], rhs: np.ndarray,
-            start=False):
+            start=False, first_only: bool = False):
         """Rows sum over (columns, values) terms of values * z[columns] (<= or ==) rhs; every
         array broadcast to rhs's shape; rows with an infinite rhs are left out. `start`
-        (broadcast likewise): rows the LP starts with whatever the reference says."""
+        (broadcast likewise): rows the LP starts with whatever the reference says.
+        `first_only`: rows only the first LP has (left out of `stable_ids`)."""
         rhs = np.asarray(rhs, dtype=float)
         keep = np.isfinite(rhs)
         count = int(keep.sum())
         if count == 0:
             return
         self.start[kind].append(np.broadcast_to(start, rhs.shape)[keep])
+        self.first_only[kind].append(np.full(count, first_only))
         index = self.count[kind] + np.arange(count)
         for columns, values in terms:
             self.parts[kind].append((index, np.broadcast_to(columns, rhs.shape)[keep],
@@ -478,6 +481,13 @@ class _Builder:
         """Which rows the LP starts with, in the matrices' order."""
         return np.concatenate(self.start[kind]) if self.start[kind] else np.zeros(0, bool)
 
+    def stable_ids(self, kind: str) -> np.ndarray:
+        """Each row's place among the rows every LP of the sequence has (the same row of
+        every round, linearised anew), -1 for the first LP's own rows."""
+        first = np.concatenate(self.first_only[kind]) if self.first_only[kind] \
+            else np.zeros(0, bool)
+        return np.where(first, -1, np.cumsum(~first) - 1)
+
 
 class _Columns:
     """Column indices of z's parts, and the linear forms of x, x', x'' inside segments."""
@@ -507,10 +517,13 @@ def _value(terms, z: np.ndarray) -> np.ndarray:
     return sum(v * z[c] for c, v in terms)
 
 
-def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarray | None:
-    """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap).
+def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
+        warm: _Basis | None = None) -> tuple[np.ndarray | None, _Basis | None]:
+    """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap),
+    started from the basis `warm` of an earlier LP on the same grid (its rows are kept too).
 
-    Returns z, or None when the LP has no solution within the trust region.
+    Returns z and the final basis, or (None, None) when the LP has no solution within the
+    trust region.
     """
     N = problem.n_points
     cols = _Columns(N)
@@ -530,7 +543,7 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
                             [(cols.W[seg][:, None], h[:, None] / 64)],
                             [(cols.U[seg][:, None], h[:, None] ** 2 / 32)])
             if z_prev is None:  # the first LP's jerk rows hold where x <= the cap
-                build.add("ub", x, ref, True)
+                build.add("ub", x, ref, True, first_only=True)
             # x inside a segment stays above half its ends' (a dip would only be slower, and
             # the rows hold at three places of the segment)
             for end in (cols.X[seg], cols.X[seg + 1]):
@@ -564,27 +577,34 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float) -> np.ndarra
     keep = _near(A_ub, b_ub, reference) | build.starting("ub")
     if len(keep) < ALL_ROWS_BELOW:
         keep[:] = True
+    ids = build.stable_ids("ub")
+    if warm is not None:
+        keep |= warm.kept(ids)
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
     lp = _WarmLP(problem, weights, A_eq, b_eq)
     new = keep.copy()
+    order = []  # the model's inequality rows, as indices into A_ub
     for attempt in range(MAX_ROW_ROUNDS + 1):
         if attempt == MAX_ROW_ROUNDS:  # still finding rows: take them all
             new |= ~keep
             keep[:] = True
         lp.add_rows(A_ub[new], b_ub[new])
+        order.append(np.flatnonzero(new))
         lp.set_bounds(np.maximum(lower, -guard), np.minimum(upper, guard))
+        if attempt == 0 and warm is not None:
+            lp.start_from(warm, ids[order[0]], len(b_eq))
         z, message = lp.solve()
         if z is None:
             if z_prev is None:
                 raise RetimingError("no jerk-limited motion from the requested start to the "
                                     f"requested end path velocity was found ({message})")
-            return None
+            return None, None
         missing = ~keep & (A_ub @ z - b_ub > ROW_TOLERANCE * _size(A_ub, b_ub, z))
         # only p and x'' can be held by a box; w and u (the bulges' bounds) only ever tighten
         # rows, so one resting on its box is a degenerate choice of the LP, not a bound it meets
         at_guard = (np.abs(z) >= guard * (1 - 1e-9)) & (np.arange(cols.width) < cols.W[0])
         if (not missing.any() and not at_guard.any()) or keep.all():
-            return z
+            return z, lp.basis(ids[np.concatenate(order)], len(b_eq))
         new = ~keep & (missing | _near(A_ub, b_ub, z))
         keep |= new
         guard = np.where(at_guard, 4 * guard, guard)
@@ -654,6 +674,30 @@ class _WarmLP:
         self.highs.changeColsBounds(n, np.arange(n, dtype=np.int32), lower / self.scale,
                                     upper / self.scale)
 
+    def basis(self, ids: np.ndarray, equalities: int) -> _Basis:
+        """The current basis, its inequality rows named by their stable ids (model order)."""
+        basis = self.highs.getBasis()
+        rows = np.array([int(v) for v in basis.row_status], dtype=np.int8)
+        return _Basis(np.array([int(v) for v in basis.col_status], dtype=np.int8),
+                      rows[:equalities], ids, rows[equalities:])
+
+    def start_from(self, warm: _Basis, ids: np.ndarray, equalities: int) -> None:
+        """Start from warm's basis: its status for the columns, the equalities and every
+        inequality row it had (by stable id), rows it did not have basic (their slack).
+        HiGHS completes it where the counts no longer match (an 'alien' basis)."""
+        status = np.full(len(ids), int(_highs.HighsBasisStatus.kBasic), dtype=np.int8)
+        lookup = dict(zip(warm.ids.tolist(), warm.row_status.tolist()))
+        for k, i in enumerate(ids.tolist()):
+            status[k] = lookup.get(i, status[k])
+        if len(warm.eq_status) != equalities:
+            return
+        basis = _highs.HighsBasis()
+        to_enum = _highs.HighsBasisStatus
+        basis.col_status = [to_enum(int(v)) for v in warm.col_status]
+        basis.row_status = [to_enum(int(v)) for v in np.concatenate([warm.eq_status, status])]
+        basis.alien, basis.valid = True, False
+        self.highs.setBasis(basis)
+
     def solve(self) -> tuple[np.ndarray | None, str]:
         """(z, '') at the optimum, else (None, HiGHS's word for the status)."""
         self.highs.run()
@@ -661,6 +705,21 @@ class _WarmLP:
         if status != _highs.HighsModelStatus.kOptimal:
             return None, self.highs.modelStatusToString(status)
         return np.array(self.highs.getSolution().col_value) * self.scale, ""
+
+
+@dataclass
+class _Basis:
+    """A solved LP's basis statuses (HighsBasisStatus values): columns, equality rows, and the
+    inequality rows by stable id (_Builder.stable_ids) with their statuses."""
+
+    col_status: np.ndarray
+    eq_status: np.ndarray
+    ids: np.ndarray
+    row_status: np.ndarray
+
+    def kept(self, ids: np.ndarray) -> np.ndarray:
+        """Which rows of an LP with stable ids `ids` this basis's LP had."""
+        return np.isin(ids, self.ids[self.ids >= 0]) & (ids >= 0)
 
 
 def _size(A, b, z) -> np.ndarray:
