@@ -29,6 +29,8 @@ each segment) within a trust region around the previous iterate.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
+from typing import Callable
 
 import numpy as np
 from scipy import sparse
@@ -373,7 +375,7 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
     while rounds < MAX_ROUNDS and trust > TRUST_MIN and duration > free.duration * (1 + GAP):
-        candidate, candidate_basis = _lp(problem, z, trust, basis)
+        candidate, candidate_basis = _lp(problem, z, trust, basis())
         rounds += 1
         new_duration = np.inf if candidate is None else _duration(problem, candidate)
         if new_duration < duration:
@@ -518,12 +520,12 @@ def _value(terms, z: np.ndarray) -> np.ndarray:
 
 
 def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
-        warm: _Basis | None = None) -> tuple[np.ndarray | None, _Basis | None]:
+        warm: _Basis | None = None) -> tuple[np.ndarray | None, Callable[[], _Basis] | None]:
     """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap),
     started from the basis `warm` of an earlier LP on the same grid (its rows are kept too).
 
-    Returns z and the final basis, or (None, None) when the LP has no solution within the
-    trust region.
+    Returns z and a function that reads the final basis (only a next round needs it), or
+    (None, None) when the LP has no solution within the trust region.
     """
     N = problem.n_points
     cols = _Columns(N)
@@ -604,7 +606,7 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
         # rows, so one resting on its box is a degenerate choice of the LP, not a bound it meets
         at_guard = (np.abs(z) >= guard * (1 - 1e-9)) & (np.arange(cols.width) < cols.W[0])
         if (not missing.any() and not at_guard.any()) or keep.all():
-            return z, lp.basis(ids[np.concatenate(order)], len(b_eq))
+            return z, partial(lp.basis, ids[np.concatenate(order)], len(b_eq))
         new = ~keep & (missing | _near(A_ub, b_ub, z))
         keep |= new
         guard = np.where(at_guard, 4 * guard, guard)
@@ -677,20 +679,21 @@ class _WarmLP:
     def basis(self, ids: np.ndarray, equalities: int) -> _Basis:
         """The current basis, its inequality rows named by their stable ids (model order)."""
         basis = self.highs.getBasis()
-        rows = np.array([int(v) for v in basis.row_status], dtype=np.int8)
-        return _Basis(np.array([int(v) for v in basis.col_status], dtype=np.int8),
+        rows = np.fromiter(map(int, basis.row_status), dtype=np.int8)
+        return _Basis(np.fromiter(map(int, basis.col_status), dtype=np.int8),
                       rows[:equalities], ids, rows[equalities:])
 
     def start_from(self, warm: _Basis, ids: np.ndarray, equalities: int) -> None:
         """Start from warm's basis: its status for the columns, the equalities and every
         inequality row it had (by stable id), rows it did not have basic (their slack).
         HiGHS completes it where the counts no longer match (an 'alien' basis)."""
-        status = np.full(len(ids), int(_highs.HighsBasisStatus.kBasic), dtype=np.int8)
-        lookup = dict(zip(warm.ids.tolist(), warm.row_status.tolist()))
-        for k, i in enumerate(ids.tolist()):
-            status[k] = lookup.get(i, status[k])
         if len(warm.eq_status) != equalities:
             return
+        had = warm.ids >= 0
+        lookup = np.full(max(int(ids.max(initial=0)), int(warm.ids.max(initial=0))) + 2,
+                         int(_highs.HighsBasisStatus.kBasic), dtype=np.int8)
+        lookup[warm.ids[had]] = warm.row_status[had]
+        status = lookup[ids]  # ids -1 (the first LP's own rows) read the basic last entry
         basis = _highs.HighsBasis()
         to_enum = _highs.HighsBasisStatus
         basis.col_status = [to_enum(int(v)) for v in warm.col_status]
