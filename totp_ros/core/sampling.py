@@ -136,9 +136,10 @@ def quintic(h: np.ndarray, start: tuple[np.ndarray, ...], end: tuple[np.ndarray,
     powers = np.asarray(fractions, dtype=float)[:, None] ** np.arange(6)  # (m, 6)
     h = np.asarray(h, dtype=float)[:, None]
     terms = np.stack([start[0], h * start[1], h ** 2 * start[2],
-                      end[0], h * end[1], h ** 2 * end[2]], axis=1)  # (K, 6, n)
-    q, qd, qdd = (np.einsum("mb,kbn->kmn", powers @ basis.T, terms)
-                  for basis in (_BASIS, _BASIS_1, _BASIS_2))
+                      end[0], h * end[1], h ** 2 * end[2]])  # (6, K, n)
+    # one matrix product per derivative, (m, 6) @ (6, K n), then (K, m, n)
+    q, qd, qdd = ((powers @ basis.T @ terms.reshape(6, -1)).reshape(
+        len(powers), *terms.shape[1:]).transpose(1, 0, 2) for basis in (_BASIS, _BASIS_1, _BASIS_2))
     h = h[:, :, None]
     return q, qd / h, qdd / h ** 2
 
