@@ -87,7 +87,7 @@ def _reversing(sign: np.ndarray) -> np.ndarray:
 
 
 def effort_rows(limits: JointLimits, dynamics: RobotDynamics, q: np.ndarray, dq: np.ndarray,
-                ddq: np.ndarray) -> Rows:
+                ddq: np.ndarray, terms: tuple[np.ndarray, ...] | None = None) -> Rows:
     """|tau_j + k_j qd_j| <= max_effort_j, tau = m sdd + c sd^2 + g + friction (limits.py).
 
     Viscous friction and the back-EMF gain k enter the row's sd term. Coulomb friction is
@@ -97,9 +97,11 @@ def effort_rows(limits: JointLimits, dynamics: RobotDynamics, q: np.ndarray, dq:
     both signs hold nearby and a second row takes the other one. Where the joint does not move
     at all (q'_j = 0 there and at both neighbours) the friction is static, any value in
     [-coulomb, coulomb]: |shrunk effort| <= max_effort, i.e. |tau| <= max_effort + coulomb.
+    `terms`: dynamics.path_terms(dq, ddq, q) if the caller has them already.
     """
     j = np.flatnonzero(np.isfinite(limits.effort))
-    m, c, g = (term[:, j] for term in dynamics.path_terms(dq, ddq, q))
+    terms = dynamics.path_terms(dq, ddq, q) if terms is None else terms
+    m, c, g = (term[:, j] for term in terms)
     speed_gain = (limits.viscous_friction + limits.back_emf_gain())[j]
     coulomb = limits.coulomb_friction[j]
     sign = np.sign(dq[:, j])
@@ -211,10 +213,12 @@ def _disc_rows(e: np.ndarray, f: np.ndarray, limit: float, label: str) -> Rows:
 
 
 def path_rows(limits: JointLimits, dynamics: RobotDynamics | None, q: np.ndarray,
-              dq: np.ndarray, ddq: np.ndarray) -> Rows:
-    """Every limit of `limits` on a grid; effort rows need `dynamics` (None: no effort rows)."""
+              dq: np.ndarray, ddq: np.ndarray,
+              terms: tuple[np.ndarray, ...] | None = None) -> Rows:
+    """Every limit of `limits` on a grid; effort rows need `dynamics` (None: no effort rows).
+    `terms`: dynamics.path_terms(dq, ddq, q) if the caller has them already."""
     parts = [velocity_rows(limits, dq), acceleration_rows(limits, dq, ddq)]
     if dynamics is not None:
-        parts.append(effort_rows(limits, dynamics, q, dq, ddq))
+        parts.append(effort_rows(limits, dynamics, q, dq, ddq, terms))
     parts.append(cartesian_rows(limits.cartesian, q, dq, ddq))
     return Rows.stack(parts)

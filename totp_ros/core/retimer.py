@@ -126,19 +126,21 @@ class Retimer:
         points = self.grid_points * (SPEED_DEPENDENT_GRID_FACTOR if speed_dependent.any() else 1)
         where = lambda value: _where(path, value)  # noqa: E731
 
-        def solve_on(s: np.ndarray) -> Profile:
-            rows = path_rows(limits, self.dynamics, *path.derivatives(s))
+        def solve_on(s: np.ndarray) -> tuple[Profile, tuple | None]:
+            q, dq, ddq = path.derivatives(s)
+            terms = None if self.dynamics is None else self.dynamics.path_terms(dq, ddq, q)
+            rows = path_rows(limits, self.dynamics, q, dq, ddq, terms)
             if path.stops is not None:  # theta'' jumps there: the rows of both sides
                 before = path.derivatives(np.maximum(np.nextafter(s, -np.inf), 0.0))
                 rows = Rows.stack([rows, path_rows(limits, self.dynamics, *before)])
             middle = Rows.stack([velocity_rows(limits, path.spline((s[:-1] + s[1:]) / 2, 1)),
                                  cartesian_segment_rows(limits.cartesian, s, path.derivatives)])
-            return solve(s, rows, sd_start, sd_end, where=where, midpoint_rows=middle)
+            return solve(s, rows, sd_start, sd_end, where=where, midpoint_rows=middle), terms
 
         s = solver_grid(path, points)
         if path.stops is not None:
             s = np.union1d(s, path.knots[path.stops.any(axis=1)])
-        return verified_profile(path, s, solve_on, limits, self.dynamics, where)
+        return verified_profile(path, s, solve_on, limits, self.dynamics, where)[0]
 
 
 def _where(path: Path | BlendedPath, s: float) -> str:

@@ -47,20 +47,22 @@ MAX_VERIFY_ROUNDS = 4
 MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge falls 256-fold)
 
 
-def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray], Profile],
+def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray], tuple],
                      limits: JointLimits, dynamics: RobotDynamics | None,
-                     where: Callable[[float], str]) -> Profile:
-    """The profile `solve_on(grid)` on `s` (G,), refined until every segment verifies.
+                     where: Callable[[float], str]) -> tuple[Profile, GridTerms | None]:
+    """The profile of `solve_on(grid)` on `s` (G,), refined until every segment verifies, and
+    its grid's path terms. `solve_on` returns (profile, dynamics.path_terms at its grid, or
+    None if it has none).
 
     Raises RetimingError naming the place, joint and limit when MAX_VERIFY_ROUNDS or
     MAX_GRID_POINTS is reached first.
     """
     for round_ in range(MAX_VERIFY_ROUNDS + 1):
-        profile = solve_on(s)
-        ratio, joint, kind = segment_bounds(path, profile, limits, dynamics)
+        profile, terms = solve_on(s)
+        ratio, joint, kind = segment_bounds(path, profile, limits, dynamics, terms)
         bad = np.flatnonzero(ratio > 1 + VERIFY_TOLERANCE)
         if not len(bad):
-            return profile
+            return profile, terms
         split = np.clip(np.ceil(np.sqrt((ratio[bad] - 1) / (VERIFY_TOLERANCE / 4))), 2,
                         MAX_SPLIT).astype(int)
         if round_ == MAX_VERIFY_ROUNDS or len(s) + np.sum(split - 1) > MAX_GRID_POINTS:
@@ -80,10 +82,16 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
     raise AssertionError("unreachable")
 
 
+# m, c, g of tau = m sdd + c sd^2 + g (RobotDynamics.path_terms) at each grid point, each (N, n)
+GridTerms = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
 def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
-                   dynamics: RobotDynamics | None) -> tuple[np.ndarray, ...]:
+                   dynamics: RobotDynamics | None,
+                   terms: GridTerms | None = None) -> tuple[np.ndarray, ...]:
     """Upper bounds on every ratio to a limit within each grid segment (N-1,), with the joint
-    and the KINDS index of the worst."""
+    and the KINDS index of the worst. `terms` at profile.s, if given, stand in for RNEA at the
+    samples on grid points (path_efforts)."""
     breaks = np.union1d(profile.s, path.breakpoints())
     segment = np.clip(np.searchsorted(profile.s, breaks[:-1], side="right") - 1, 0,
                       len(profile.s) - 2)
@@ -111,9 +119,7 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     low, high = _range(qd)
     ratios[0] = np.maximum(high, -low) / limits.velocity
     if dynamics is not None and np.isfinite(limits.effort).any():
-        flat = (-1, path.dof)
-        rigid = dynamics.rnea(q.reshape(flat), qd.reshape(flat), qdd.reshape(flat)).reshape(
-            q.shape)
+        rigid = path_efforts(path, profile, dynamics, terms, segment, breaks, q, qd, qdd)
         low, high = _range(rigid + (limits.viscous_friction + limits.back_emf_gain()) * qd)
         c = limits.coulomb_friction
         # Coulomb friction by direction; at rest (0) static: the effort shrinks towards zero
@@ -128,6 +134,27 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
         len(last), -1), axis=1), (len(KINDS), path.dof))
     worst = piece_worst[last]
     return worst, joint, kind
+
+
+def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
+                 terms: GridTerms | None, segment: np.ndarray, breaks: np.ndarray,
+                 q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """Rigid-body efforts (P, S, n) at the states q, qd, qdd (P, S, n) sampled on the pieces
+    [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), first and last sample at the
+    piece's ends. Where such an end is a grid point, m sdd + c x + g from the solver's `terms`
+    (exact: RNEA is linear in qdd and quadratic in qd; the path is C2 there unless a joint
+    stops, and then `terms` is not used); RNEA on the others."""
+    need = np.ones(q.shape[:2], dtype=bool)
+    rigid = np.empty(q.shape)
+    if terms is not None and path.stops is None:
+        for sample, end, at in ((0, segment, breaks[:-1]), (-1, segment + 1, breaks[1:])):
+            on_grid = at == profile.s[end]
+            i, k = end[on_grid], segment[on_grid]
+            m, c, g = (term[i] for term in terms)
+            rigid[on_grid, sample] = m * profile.sdd[k][:, None] + c * profile.x[i][:, None] + g
+            need[on_grid, sample] = False
+    rigid[need] = dynamics.rnea(q[need], qd[need], qdd[need])
+    return rigid
 
 
 def _state(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
