@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import RetimingError
+from .kernels import blend_derivatives
 from .path import MERGE_TOLERANCE, validated_waypoints
 
 # Waypoints closer than this (joint-space distance, rad) to the previous kept one are dropped,
@@ -160,7 +161,14 @@ class BlendedPath:
         return np.where(np.abs(s - self.knots[k - 1]) <= np.abs(self.knots[k] - s), k - 1, k)
 
     def _evaluate(self, s: np.ndarray) -> list[np.ndarray]:
-        """[theta, theta', theta'', theta'''] at s (K,), each (K, n), in s units."""
+        """[theta, theta', theta'', theta'''] at s (K,), each (K, n), in s units; compiled
+        (kernels.blend_derivatives), what _evaluate_numpy computes."""
+        return list(blend_derivatives(np.ascontiguousarray(s, dtype=float).ravel(), self.knots,
+                                      self.waypoints, self.directions, self.half_length,
+                                      self.kind, self.length, CORNER, TURN))
+
+    def _evaluate_numpy(self, s: np.ndarray) -> list[np.ndarray]:
+        """_evaluate in numpy: the definition the kernel follows (test_kernels compares them)."""
         sigma = np.clip(s, 0.0, 1.0) * self.length
         k = self._nearest_knot(np.clip(s, 0.0, 1.0))
         offset = sigma - self.knots[k] * self.length  # signed, from the nearest waypoint

@@ -8,6 +8,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
 
 from .errors import RetimingError
+from .kernels import cubic_derivatives
 from .limits import POSITION_ROUNDING
 
 # Waypoints closer than this (max over joints, rad or m) are one waypoint: far below any joint
@@ -43,7 +44,8 @@ class Path:
 
     def derivatives(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """theta, theta', theta'' at s (K,), each (K, n); units rad, rad, rad."""
-        return self.spline(s), self.spline(s, 1), self.spline(s, 2)
+        s = np.ascontiguousarray(s, dtype=float).ravel()
+        return tuple(cubic_derivatives(self.spline.x, self.spline.c, s))
 
     def breakpoints(self) -> np.ndarray:
         """s (P+1,) of the pieces on which the path is one cubic: the knots."""

@@ -1,0 +1,54 @@
+"""The compiled kernels (totp_ros/core/kernels.py) against what they stand for: scipy's PPoly
+for the spline, the blended path's numpy evaluation."""
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.interpolate import PPoly
+
+from totp_ros.core.blend import build_blended_path
+from totp_ros.core.path import build_path
+
+NAMES = [f"j{k}" for k in range(3)]
+# float64 rounding of a few dozen operations on values of order one, relative to the largest
+TOLERANCE = 1e-12
+
+
+def close(got, want):
+    return np.abs(got - want).max() <= TOLERANCE * max(np.abs(want).max(), 1.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(count=st.integers(2, 12), seed=st.integers(0, 2 ** 16), stop=st.booleans())
+def test_spline_derivatives_are_scipys(count, seed, stop):
+    """Path.derivatives (kernels.cubic_derivatives) equals PPoly's value and derivatives, at
+    the knots (the piece to the right, as PPoly takes it), inside and beyond the ends; also on
+    a path where joints stop at waypoints (a PPoly with C1 knots)."""
+    rng = np.random.default_rng(seed)
+    waypoints = rng.uniform(-1, 1, (count, len(NAMES)))
+    limit = 1.5 if not stop else 1.0 + 1e-6  # tight limits: overshoots become stops
+    try:
+        path = build_path(waypoints, NAMES, np.full(3, -limit), np.full(3, limit),
+                          refine_overshoot=stop)
+    except Exception:  # a spline that leaves the limits, not refined: not this test's subject
+        return
+    spline = PPoly(path.spline.c, path.spline.x)
+    s = np.concatenate([rng.uniform(-0.1, 1.1, 200), path.knots, [0.0, 1.0]])
+    for got, nu in zip(path.derivatives(s), range(3)):
+        assert close(got, spline(s, nu)), nu
+
+
+@settings(max_examples=40, deadline=None)
+@given(count=st.integers(2, 9), seed=st.integers(0, 2 ** 16),
+       deviation=st.sampled_from([0.5, 0.1, 0.001]), reverse=st.booleans())
+def test_blend_derivatives_are_the_numpy_evaluation(count, seed, deviation, reverse):
+    """BlendedPath._evaluate (kernels.blend_derivatives) equals _evaluate_numpy on corners,
+    reversals (a waypoint repeated after the next one), straight parts and beyond the ends."""
+    rng = np.random.default_rng(seed)
+    waypoints = rng.uniform(-1, 1, (count, len(NAMES)))
+    if reverse and count >= 2:
+        waypoints = np.vstack([waypoints[:2], waypoints[:1], waypoints[2:]])
+    path = build_blended_path(waypoints, NAMES, deviation)
+    s = np.concatenate([rng.uniform(-0.05, 1.05, 300), path.knots, path.breakpoints()])
+    for got, want in zip(path._evaluate(s), path._evaluate_numpy(s)):
+        assert close(got, want)
+
