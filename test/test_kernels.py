@@ -1,11 +1,12 @@
 """The compiled kernels (totp_ros/core/kernels.py) against what they stand for: scipy's PPoly
-for the spline, the blended path's numpy evaluation."""
+for the spline, the blended path's numpy evaluation, numpy's add.at for the scatter-add."""
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import PPoly
 
 from totp_ros.core.blend import build_blended_path
+from totp_ros.core.kernels import add_weighted_rows
 from totp_ros.core.path import build_path
 
 NAMES = [f"j{k}" for k in range(3)]
@@ -51,4 +52,15 @@ def test_blend_derivatives_are_the_numpy_evaluation(count, seed, deviation, reve
     s = np.concatenate([rng.uniform(-0.05, 1.05, 300), path.knots, path.breakpoints()])
     for got, want in zip(path._evaluate(s), path._evaluate_numpy(s)):
         assert close(got, want)
+
+
+def test_add_weighted_rows_is_numpys_add_at():
+    rng = np.random.default_rng(0)
+    target, x, y = rng.normal(size=(20, 4)), rng.normal(size=(6, 4)), rng.normal(size=(6, 4))
+    at, row = rng.integers(0, 20, 50), rng.integers(0, 6, 50)
+    a, b = rng.normal(size=50), rng.normal(size=50)
+    want = target.copy()
+    np.add.at(want, at, a[:, None] * x[row] + b[:, None] * y[row])
+    add_weighted_rows(target, at, row, a, b, x, y)
+    np.testing.assert_allclose(target, want, rtol=1e-13, atol=1e-13)
 

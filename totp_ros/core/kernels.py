@@ -87,3 +87,14 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
     for nu in range(1, 4):
         out[nu] *= length ** nu
     return out
+
+
+@njit(cache=True)
+def add_weighted_rows(target, at, row, a, b, x, y):
+    """target[at[p]] += a[p] x[row[p]] + b[p] y[row[p]] for every p, repeated `at` adding up:
+    in numpy np.add.at(target, at, a[:, None] * x[row] + b[:, None] * y[row]). target (K, n)
+    is changed in place; at, row, a, b (P,); x, y (R, n)."""
+    for p in range(len(at)):
+        i, r = at[p], row[p]
+        for j in range(target.shape[1]):
+            target[i, j] += a[p] * x[r, j] + b[p] * y[r, j]

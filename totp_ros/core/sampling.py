@@ -9,6 +9,7 @@ from .errors import RetimingError
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
+from .kernels import add_weighted_rows
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -297,17 +298,18 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
     ramp = np.repeat(np.arange(len(ramps)), count)
     sample = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count) + \
         np.repeat(i0, count)
-    length = fade[ramp][:, None]
-    sign = np.where(after[ramp], 1.0, -1.0)[:, None]  # d tau / d t, times length
-    tau = sign * (times[sample][:, None] - anchor[ramp][:, None]) / length
-    powers = tau ** np.arange(6)  # (P, 6)
-    for target, basis, scale in ((q, _BASIS, 1.0), (qd, _BASIS_1, sign / length),
+    length = fade[ramp]
+    sign = np.where(after[ramp], 1.0, -1.0)  # d tau / d t, times length
+    tau = sign * (times[sample] - anchor[ramp]) / length
+    powers = np.ones((len(tau), 6))
+    powers[:, 1:] = tau[:, None]
+    np.cumprod(powers, axis=1, out=powers)  # tau^0 .. tau^5, (P, 6)
+    for target, basis, scale in ((q, _BASIS, np.ones_like(length)), (qd, _BASIS_1, sign / length),
                                  (qdd, _BASIS_2, 1 / length ** 2)):
-        weights = powers @ basis[:2].T  # weights of the offset and of fade * its velocity
-        change = scale * (weights[:, :1] * offset_q[ramp]
-                          + weights[:, 1:] * sign * length * offset_qd[ramp])
-        for j in range(target.shape[1]):  # the fades of ramps close together add up
-            target[:, j] += np.bincount(sample, weights=change[:, j], minlength=len(times))
+        weights = (powers @ basis[:2].T) * scale[:, None]  # of the offset, of fade * its velocity
+        # the fades of ramps close together add up
+        add_weighted_rows(target, sample, ramp, weights[:, 0], weights[:, 1] * sign * length,
+                          offset_q, offset_qd)
     return Trajectory(times, q, qd, qdd)
 
 
