@@ -1,5 +1,6 @@
 """The compiled kernels (totp_ros/core/kernels.py) against what they stand for: scipy's PPoly
-for the spline, the blended path's numpy evaluation, numpy's add.at for the scatter-add."""
+for the spline, the blended path's numpy evaluation, numpy's add.at for the scatter-add, the
+phase plane's numpy lines and Newton iteration."""
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -8,6 +9,7 @@ from scipy.interpolate import PPoly
 from totp_ros.core.blend import build_blended_path
 from totp_ros.core.kernels import add_weighted_rows
 from totp_ros.core.path import build_path
+from totp_ros.core.phase_plane import _Lines
 
 NAMES = [f"j{k}" for k in range(3)]
 # float64 rounding of a few dozen operations on values of order one, relative to the largest
@@ -64,3 +66,38 @@ def test_add_weighted_rows_is_numpys_add_at():
     add_weighted_rows(target, at, row, a, b, x, y)
     np.testing.assert_allclose(target, want, rtol=1e-13, atol=1e-13)
 
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), unbounded=st.booleans())
+def test_largest_feasible_is_the_numpy_newton(seed, unbounded):
+    """_Lines.largest_feasible (kernels.largest_feasible_lines) equals largest_feasible_numpy
+    on random rows A v + B x <= H: lower, upper and pure rows of x, some infinite sides, caps
+    finite or not (then the doubling bracket)."""
+    rng = np.random.default_rng(seed)
+    points, width = 60, 12
+    A = rng.normal(size=(points, width)) * (rng.random((points, width)) > 0.2)
+    B = rng.normal(size=(points, width))
+    H = rng.uniform(0.1, 3.0, (points, width))
+    H[rng.random((points, width)) < 0.05] = np.inf
+    cap = np.full(points, np.inf) if unbounded else rng.uniform(0, 50, points)
+    lines = _Lines(A, B, H)
+    got, want = lines.largest_feasible(cap), lines.largest_feasible_numpy(cap)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    np.testing.assert_array_equal(got[2], want[2])
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), pure=st.floats(0.0, 1.0))
+def test_lines_are_the_numpy_lines(seed, pure):
+    """_Lines' arrays (kernels.lines_of_rows) equal arrays_numpy, bit for bit, with a share
+    `pure` of rows of x alone (A = 0), tiny and zero B among them."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(40, 9)) * (rng.random((40, 9)) > pure)
+    B = rng.normal(size=(40, 9)) * (rng.random((40, 9)) > 0.1)
+    B[rng.random((40, 9)) < 0.05] = 1e-310
+    H = rng.uniform(-1.0, 3.0, (40, 9))
+    lines = _Lines(A, B, H)
+    got = (lines.low_icpt, lines.up_icpt, lines.slope, lines.pure_cap, lines.pure_row)
+    for value, want in zip(got, _Lines.arrays_numpy(A, B, H)):
+        np.testing.assert_array_equal(value, want)

@@ -98,3 +98,109 @@ def add_weighted_rows(target, at, row, a, b, x, y):
         i, r = at[p], row[p]
         for j in range(target.shape[1]):
             target[i, j] += a[p] * x[r, j] + b[p] * y[r, j]
+
+
+@njit(cache=True)
+def _gap(low_icpt, up_icpt, slope, g, x):
+    """phi(x) = max_r (low_icpt + slope x) - min_r (up_icpt + slope x) at point g, its
+    binding lower and upper rows (the first of ties, as numpy's argmax and argmin), and
+    |lo| + |hi|; -inf where either side is unbounded."""
+    lo, hi, k, m = -np.inf, np.inf, 0, 0
+    for r in range(slope.shape[1]):
+        line = slope[g, r] * x
+        value = low_icpt[g, r] + line
+        if value > lo:
+            lo, k = value, r
+        value = up_icpt[g, r] + line
+        if value < hi:
+            hi, m = value, r
+    if np.isfinite(lo) and np.isfinite(hi):
+        return lo - hi, k, m, abs(lo) + abs(hi)
+    return -np.inf, k, m, abs(lo) + abs(hi)
+
+
+@njit(cache=True)
+def largest_feasible_lines(low_icpt, up_icpt, slope, pure_cap, pure_row, cap, max_steps,
+                           max_doublings):
+    """phase_plane._Lines.largest_feasible_numpy point by point: for each point g the largest
+    x <= min(cap_g, pure_cap_g) with phi_g(x) <= 0 (see _gap), by Newton's method on the
+    convex, piecewise-linear phi from the right (from the first x = 2^j with phi > 0 where
+    nothing caps x; inf if none in max_doublings); x = 0 where phi only grows leftwards.
+
+    Returns (x, binding lower row, binding upper row, pure_row where x is capped by a row of x
+    alone, first point that did not converge in max_steps or -1). Arrays (G, R) and (G,).
+    """
+    count = len(cap)
+    x = np.empty(count)
+    k = np.zeros(count, dtype=np.int64)
+    m = np.zeros(count, dtype=np.int64)
+    for g in range(count):
+        here = min(cap[g], pure_cap[g])
+        if not np.isfinite(here):
+            here, trial = np.inf, 1.0
+            for _ in range(max_doublings):
+                gap, _, _, size = _gap(low_icpt, up_icpt, slope, g, trial)
+                if gap > 1e-12 * size:
+                    here = trial
+                    break
+                trial *= 2.0
+        if np.isfinite(here):
+            for step in range(max_steps + 1):
+                if step == max_steps:
+                    return x, k, m, g
+                gap, k[g], m[g], size = _gap(low_icpt, up_icpt, slope, g, here)
+                dgap = slope[g, k[g]] - slope[g, m[g]]
+                # float64 rounding of the terms compared (phase_plane._Lines)
+                if not (gap > 1e-12 * (size + abs(dgap) * here) and here > 0):
+                    break
+                if dgap > 0:
+                    root = (up_icpt[g, m[g]] - low_icpt[g, k[g]]) / dgap
+                    here = min(max(root, 0.0), here)
+                else:
+                    here = 0.0
+        if here >= pure_cap[g]:  # bound by a row of x alone (a velocity limit)
+            k[g] = m[g] = pure_row[g]
+        x[g] = max(here, 0.0)
+    return x, k, m, -1
+
+
+@njit(cache=True)
+def lines_of_rows(A, B, H):
+    """phase_plane._Lines' arrays for the rows A v + B x <= H (G, R) in one pass: low_icpt,
+    up_icpt, slope (G, R) and pure_cap, pure_row (G,). In numpy, with inverse = 1 / A:
+    low_icpt = where(A < 0, H inverse, -inf), up_icpt = where(A > 0, H inverse, inf),
+    slope = where(A == 0, 0, -B inverse); over the columns where some A is 0 (pure rows),
+    caps = where((A == 0) & (B > 0), H / B, inf), pure_cap = caps.min(1), pure_row = the
+    column of the first minimum (inf and the first such column without any cap)."""
+    points, width = A.shape
+    low = np.empty((points, width))
+    up = np.empty((points, width))
+    slope = np.empty((points, width))
+    has_pure = np.zeros(width, dtype=np.bool_)
+    for g in range(points):
+        for r in range(width):
+            a = A[g, r]
+            if a < 0 or a > 0:
+                inverse = 1.0 / a
+                icpt = H[g, r] * inverse
+                slope[g, r] = -B[g, r] * inverse
+                low[g, r] = icpt if a < 0 else -np.inf
+                up[g, r] = icpt if a > 0 else np.inf
+            else:
+                slope[g, r] = 0.0
+                low[g, r], up[g, r] = -np.inf, np.inf
+                has_pure[r] = True
+    first = 0
+    for r in range(width):
+        if has_pure[r]:
+            first = r
+            break
+    cap = np.full(points, np.inf)
+    row = np.full(points, first, dtype=np.int64)
+    for g in range(points):
+        for r in range(width):
+            if has_pure[r] and not (A[g, r] < 0 or A[g, r] > 0) and B[g, r] > 0:
+                value = H[g, r] / B[g, r]
+                if value < cap[g]:
+                    cap[g], row[g] = value, r
+    return low, up, slope, cap, row

@@ -33,6 +33,7 @@ from numba import njit
 
 from .constraints import Rows
 from .errors import RetimingError
+from .kernels import largest_feasible_lines, lines_of_rows
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -425,23 +426,31 @@ class _Lines:
     """
 
     def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray):
+        # compiled (kernels.lines_of_rows): what arrays_numpy computes
+        self.low_icpt, self.up_icpt, self.slope, self.pure_cap, self.pure_row = lines_of_rows(
+            *(np.ascontiguousarray(v, dtype=float) for v in (A, B, H)))
+
+    @staticmethod
+    def arrays_numpy(A: np.ndarray, B: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(low_icpt, up_icpt, slope, pure_cap, pure_row) in numpy: the definition the kernel
+        follows (test_kernels compares them)."""
         lower, upper = A < 0, A > 0
         pure = ~(lower | upper)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             inverse = 1.0 / A
             icpt = H * inverse
-            self.slope = np.where(pure, 0.0, -B * inverse)
-        self.low_icpt = np.where(lower, icpt, -np.inf)
-        self.up_icpt = np.where(upper, icpt, np.inf)
-        self.pure_cap = np.full(len(A), np.inf)
-        self.pure_row = np.zeros(len(A), dtype=int)
+            slope = np.where(pure, 0.0, -B * inverse)
+        pure_cap = np.full(len(A), np.inf)
+        pure_row = np.zeros(len(A), dtype=int)
         columns = np.flatnonzero(pure.any(axis=0))  # only these can cap x directly
         if len(columns):
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # B tiny: no cap
                 caps = np.where(pure[:, columns] & (B[:, columns] > 0),
                                 H[:, columns] / B[:, columns], np.inf)
-            self.pure_row = columns[np.argmin(caps, axis=1)]
-            self.pure_cap = np.min(caps, axis=1)
+            pure_row = columns[np.argmin(caps, axis=1)]
+            pure_cap = np.min(caps, axis=1)
+        return (np.where(lower, icpt, -np.inf), np.where(upper, icpt, np.inf), slope, pure_cap,
+                pure_row)
 
     def gap(self, x: np.ndarray, at: np.ndarray | slice = slice(None)):
         """phi(x) at the points `at`, their binding lower and upper rows, and the size of the
@@ -459,7 +468,19 @@ class _Lines:
         return gap, k, m, np.abs(lo) + np.abs(hi)
 
     def largest_feasible(self, cap: np.ndarray):
-        """Largest x <= cap with phi(x) <= 0; (x, lower row, upper row), x = 0 if none."""
+        """Largest x <= cap with phi(x) <= 0; (x, lower row, upper row), x = 0 if none.
+
+        Compiled (kernels.largest_feasible_lines): what largest_feasible_numpy computes."""
+        x, k, m, stuck = largest_feasible_lines(
+            self.low_icpt, self.up_icpt, self.slope, self.pure_cap, self.pure_row,
+            np.asarray(cap, dtype=float), MAX_NEWTON_STEPS, MAX_BRACKET_DOUBLINGS)
+        if stuck >= 0:
+            raise RetimingError("internal: the maximum velocity curve did not converge")
+        return x, k, m
+
+    def largest_feasible_numpy(self, cap: np.ndarray):
+        """largest_feasible in numpy, all points at once: the definition the kernel follows
+        (test_kernels compares them)."""
         x = np.minimum(cap, self.pure_cap)
         unbounded = ~np.isfinite(x)
         if unbounded.any():
