@@ -428,7 +428,7 @@ class _Lines:
     def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray):
         # compiled (kernels.lines_of_rows): what arrays_numpy computes
         self.low_icpt, self.up_icpt, self.slope, self.pure_cap, self.pure_row = lines_of_rows(
-            *(np.ascontiguousarray(v, dtype=float) for v in (A, B, H)))
+            *(np.asarray(v, dtype=float) for v in (A, B, H)))  # as they are laid out: no copy
 
     @staticmethod
     def arrays_numpy(A: np.ndarray, B: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, ...]:
