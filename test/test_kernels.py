@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scipy.interpolate import PPoly
 
 from totp_ros.core.blend import build_blended_path
-from totp_ros.core.kernels import add_weighted_rows
+from totp_ros.core.kernels import add_weighted_rows, sampled_range
 from totp_ros.core.path import build_path
 from totp_ros.core.phase_plane import _Lines
 
@@ -101,3 +101,15 @@ def test_lines_are_the_numpy_lines(seed, pure):
     got = (lines.low_icpt, lines.up_icpt, lines.slope, lines.pure_cap, lines.pure_row)
     for value, want in zip(got, _Lines.arrays_numpy(A, B, H)):
         np.testing.assert_array_equal(value, want)
+
+
+def test_sampled_range_is_numpys():
+    """verify's bound of sampled quantities: the range widened by an eighth of the largest
+    second difference (here written in numpy), for 3 and 5 samples a piece."""
+    rng = np.random.default_rng(4)
+    for count in (3, 5):
+        samples = rng.normal(size=(50, count, 4))
+        second = np.abs(np.diff(samples, 2, axis=1)).max(axis=1) / 8
+        low, high = sampled_range(samples)
+        np.testing.assert_allclose(low, samples.min(axis=1) - second, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(high, samples.max(axis=1) + second, rtol=0, atol=1e-15)

@@ -204,3 +204,25 @@ def lines_of_rows(A, B, H):
                 if value < cap[g]:
                     cap[g], row[g] = value, r
     return low, up, slope, cap, row
+
+
+@njit(cache=True)
+def sampled_range(samples):
+    """Lower and upper bounds (P, n) of a quantity sampled evenly over each piece, samples
+    (P, S, n): in numpy, with second = abs(diff(samples, 2, axis=1)).max(axis=1) / 8,
+    (samples.min(axis=1) - second, samples.max(axis=1) + second)."""
+    pieces, count, n = samples.shape
+    low = np.empty((pieces, n))
+    high = np.empty((pieces, n))
+    for p in range(pieces):
+        for j in range(n):
+            lo = hi = samples[p, 0, j]
+            second = 0.0
+            for k in range(1, count):
+                value = samples[p, k, j]
+                lo, hi = min(lo, value), max(hi, value)
+                if k >= 2:
+                    second = max(second, abs(value - 2 * samples[p, k - 1, j]
+                                             + samples[p, k - 2, j]))
+            low[p, j], high[p, j] = lo - second / 8, hi + second / 8
+    return low, high

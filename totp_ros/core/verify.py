@@ -31,6 +31,7 @@ from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MAX_GRID_POINTS
+from .kernels import sampled_range
 from .limits import JointLimits
 from .path import Path
 from .phase_plane import Profile
@@ -170,9 +171,10 @@ def _state(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
 
 
 def _range(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bound (P, n) of a quantity sampled evenly over each piece (P, S, n)."""
-    second = np.abs(np.diff(samples, 2, axis=1)).max(axis=1) / 8
-    return samples.min(axis=1) - second, samples.max(axis=1) + second
+    """Lower and upper bound (P, n) of a quantity sampled evenly over each piece (P, S, n):
+    the samples' range widened by an eighth of their largest second difference (compiled,
+    kernels.sampled_range)."""
+    return sampled_range(samples)
 
 
 def _direction(path: Path, breaks: np.ndarray) -> np.ndarray:
