@@ -39,7 +39,7 @@ from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 from . import config
 from .core.check import KINDS, check_trajectory
 from .core.errors import ConfigurationError, RetimingError
-from .core.retimer import Retimer
+from .core.retimer import INTERPOLATIONS, Retimer
 from .joint_order import column_order
 from .messages import seconds, trajectory_points
 
@@ -415,10 +415,12 @@ def warm_up(retimer) -> None:
     span = np.where(np.isfinite(span), span, 1.0)
     # jerk-free: the jerk-limited solver compiles nothing, and its LPs would only delay 'ready'
     jerk_free = Retimer(retimer.limits.without_jerk(), retimer.dynamics)
-    try:
-        jerk_free.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]))
-    except RetimingError:
-        pass  # a robot that cannot hold this pose; the real requests will say so
+    for shape in INTERPOLATIONS:  # each path kind has its own compiled evaluation (kernels.py)
+        try:
+            jerk_free.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]),
+                             path_interpolation=shape)
+        except RetimingError:
+            pass  # a robot that cannot hold this pose; the real requests will say so
 
 
 def main(args=None) -> int:
