@@ -61,7 +61,7 @@ def summary(times: list[float]) -> tuple[float, float]:
 
 def in_process_parts(retimer, waypoints) -> dict[str, list[float]]:
     """The node's and the client's work for one call, each part timed on its own here."""
-    scale = {"effort_scaling": EFFORT_SCALE["panda"]}
+    scale = {"effort_scaling": EFFORT_SCALE["panda"], "path_interpolation": "spline"}  # as the call
     limits = retimer.limits.scaled(effort=EFFORT_SCALE["panda"])
     request = path_message(retimer.limits.names, waypoints)
     trajectory = retimer.retime(waypoints, sample_period=PERIOD, efforts=False,
