@@ -25,9 +25,11 @@ def test_profile_lies_in_the_motion_cones_and_cones_close_above_the_mvc(panda):
     rows = path_rows(panda.limits, panda.dynamics, q, dq, ddq)
     index = np.arange(len(profile.s) - 1)
     L, U = sdd_bounds(rows, index, profile.x[:-1])
-    scale = np.abs(profile.sdd).max()
-    # each segment's sdd is admissible at its first grid point (the solver holds both ends)
-    assert np.all(profile.sdd >= L - 1e-6 * scale) and np.all(profile.sdd <= U + 1e-6 * scale)
+    start = profile.sdd_start  # sdd runs linearly along a segment, from this at its start
+    scale = np.abs(start).max()
+    # each segment's sdd at its start is admissible at its first grid point (the solver holds
+    # both ends, each with its own sdd)
+    assert np.all(start >= L - 1e-6 * scale) and np.all(start <= U + 1e-6 * scale)
     # strictly inside the MVC there is a cone; above it there is none
     L, U = sdd_bounds(rows, index, 0.5 * profile.mvc[:-1])
     assert np.all(L <= U)

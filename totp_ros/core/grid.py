@@ -7,7 +7,8 @@ from .errors import RetimingError
 from .path import Path
 
 # Limits hold exactly at every grid point. In between, a joint acceleration q'' x + q' u (u
-# constant on a segment, x linear in s) is quadratic in s and can exceed its limit by about
+# linear on a segment, x quadratic in s; phase_plane._bend_rows bounds what the bend adds)
+# bends with the path and can exceed its limit by about
 # 5/8 ds^2 |q'''| |u|, with q''' bounded on each piece of the path and |u| <= limit / |q'|. The
 # spacing keeps that below GRID_EXCESS of the limit, |q'| taken as the slowest path speed on the
 # interval. 2.5e-4 leaves a factor 4 to the 1e-3 the output promises, for the effort rows,
@@ -15,9 +16,10 @@ from .path import Path
 # middle, phase_plane.solve, since their curve v^2 / q'^2 bends more than q''' tells.)
 GRID_EXCESS = 2.5e-4
 # At least this many points along the whole path. The duration's discretisation error falls as
-# ds^2 only for constant limits on straight lines; where a bound varies with s or sd (gravity,
-# motor lines, zero-inertia points) it falls as ds (0.1 % to 0.36 % long at this default on the
-# gravity closed forms; issue 10's second-order scheme is not done yet).
+# ds^2 for every kind of row (phase_plane._bends; test_second_order measures orders 1.9 to 2.7
+# for gravity, motor lines with and without a velocity limit, and a zero-inertia turn). At this
+# default the closed forms of test_second_order come out 1e-6 to 3e-5 long (the issue's
+# target is 5e-4; the first-order scheme was 0.1 % to 0.36 % long on the gravity swings).
 MIN_GRID_POINTS = 400
 # And at least this many per rad of joint-space path length: along a straight stretch q''' is
 # zero and says nothing, while the effort rows still bend with the dynamics along q (a 146 rad
@@ -31,6 +33,16 @@ SLOW_FRACTION = 1e-2
 # spline bends within one interval, beyond what the interval's third derivative tells. A dense,
 # smooth planner path turns by a fraction of a degree per waypoint and keeps none.
 TURN_COSINE = np.cos(np.radians(10.0))
+# The part of s at a rest end graded quadratically when a bound depends on speed
+# (_squared_ends): 5 % of the path, with twice the grid's points there (10 % more in all).
+SQUARED_FRACTION = 0.05
+# Every knot is a grid point too when there are at most this many per grid point. On a
+# spline the third derivative jumps at a knot and a row's curvature with it: inside a
+# segment that kink is a bulge that falls only as ds, which the second-order scheme (its
+# both ends at the bound) no longer hides under a first-order slack (0.5 % over an
+# acceleration limit on a 30-waypoint UR5 path, refined by verify.py). Dense paths keep the
+# grid independent of their waypoints, and verify.py cuts at their knots where needed.
+KNOT_SHARE = 0.25
 # Halvings of the first and last grid segment (_graded_ends): 2 x 8 more points.
 END_GRADING = 8
 # The solver's work is linear in the grid; this bounds it (about 2 s and 1 GB at the most). A
@@ -38,9 +50,11 @@ END_GRADING = 8
 MAX_GRID_POINTS = 200_000
 
 
-def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
+def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS,
+                square_ends: tuple[bool, bool] = (False, False)) -> np.ndarray:
     """Grid in s (G,), denser where the path bends (see GRID_EXCESS); independent of how many
-    waypoints there are, but for the waypoints where the path turns (TURN_COSINE)."""
+    waypoints there are, but for the waypoints where the path turns (TURN_COSINE).
+    square_ends: (start, end), grade that end quadratically (_squared_ends)."""
     breaks, jerk = path.third_derivative_bounds()  # max_j |q_j'''| on each piece
     h = np.diff(breaks)
     length = np.linalg.norm(np.diff(path.waypoints, axis=0), axis=1).sum()
@@ -66,10 +80,36 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS) -> np.ndarray:
     norms = np.linalg.norm(chords, axis=1)
     turn = np.sum(chords[1:] * chords[:-1], axis=1) / (norms[1:] * norms[:-1])
     corners = path.knots[1:-1][turn < TURN_COSINE]
+    if len(path.knots) <= KNOT_SHARE * len(grid):
+        corners = path.knots[1:-1]
     if len(corners):
         grid = np.union1d(grid, corners)
     grid[0], grid[-1] = 0.0, 1.0
-    return _graded_ends(grid)
+    return _graded_ends(_squared_ends(grid, square_ends))
+
+
+def _squared_ends(grid: np.ndarray, ends: tuple[bool, bool]) -> np.ndarray:
+    """`grid` with the points within SQUARED_FRACTION of the chosen ends (start, end) replaced
+    by s = R (k / K)^2 from that end (R = SQUARED_FRACTION, K = 2 R / h for the grid's spacing
+    h there, so that the spacings meet).
+
+    From or to rest, sd grows as sqrt of the distance, and a bound with a term in sd (a motor
+    line, viscous friction) with it: sdd linear per segment (phase_plane._bends) follows that
+    only to O(h^1.5) near rest on a uniform grid, and the duration converged at order 1.1 to
+    1.4; in k, sd is smooth and the order is 2.
+    """
+    for end, chosen in enumerate(ends):
+        if not chosen:
+            continue
+        distance = grid if end == 0 else (1.0 - grid)[::-1]
+        # the spacing where the squared part ends: the grid's own there
+        at = np.searchsorted(distance, SQUARED_FRACTION)
+        h = np.diff(distance)[min(at, len(distance) - 2)]
+        count = int(np.ceil(2 * SQUARED_FRACTION / h))
+        squared = SQUARED_FRACTION * (np.arange(count) / count) ** 2
+        distance = np.union1d(squared, distance[distance >= SQUARED_FRACTION])
+        grid = distance if end == 0 else (1.0 - distance)[::-1]
+    return grid
 
 
 def _graded_ends(grid: np.ndarray) -> np.ndarray:

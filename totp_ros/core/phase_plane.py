@@ -26,6 +26,7 @@ round's profile (exact there), starting from rest, until the profile stops movin
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -74,6 +75,11 @@ MAX_NEWTON_STEPS = 100
 # Doublings from x = 1 when nothing caps x: 2^200 (1e60) is beyond any physical sd^2.
 MAX_BRACKET_DOUBLINGS = 200
 
+# The second-order step (_bends) leaves the segments near a zero-inertia point at constant sdd:
+# those where a row's sdd coefficient at one end is at most this fraction of the other end's
+# (a zero between them, or within about three segments: a ratio k / (k + 1) <= 3/4).
+ZERO_INERTIA_RATIO = 0.75
+
 # A contact with the MVC closer than this fraction is a switch point: the discrete profile runs
 # below the exact MVC by O(ds^2) at a tangent point, well under 1e-3 on any grid we build.
 CONTACT_FRACTION = 1e-3
@@ -105,10 +111,43 @@ class Profile:
     mvc_velocity: np.ndarray  # the part of the MVC from the joint velocity limits
     controllable: np.ndarray  # the backward deceleration envelope: largest x that can still stop
     switch_points: list[SwitchPoint] = field(default_factory=list)
+    # (N-1,) 1/s^2: sdd runs linearly from sdd + bend at a segment's start to sdd - bend at its
+    # end (sdd is the segment's mean); None: constant on each segment (see _bends)
+    bend: np.ndarray | None = None
 
     @property
     def sd(self) -> np.ndarray:
         return np.sqrt(self.x)
+
+    @property
+    def bends(self) -> np.ndarray:
+        return np.zeros(len(self.sdd)) if self.bend is None else self.bend
+
+    @property
+    def sdd_start(self) -> np.ndarray:
+        """(N-1,) 1/s^2, sdd at the start of each segment."""
+        return self.sdd + self.bends
+
+    @property
+    def sdd_end(self) -> np.ndarray:
+        """(N-1,) 1/s^2, sdd at the end of each segment."""
+        return self.sdd - self.bends
+
+    def x_within(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """x (1/s^2) at distance h into segment i (arrays of one shape)."""
+        return segment_x(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], h)
+
+    def sdd_within(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """sdd (1/s^2) at distance h into segment i."""
+        return self.sdd[i] + self.bends[i] * (1 - 2 * h / np.diff(self.s)[i])
+
+    def elapsed(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """Time (s) from the start of segment i to distance h into it."""
+        return segment_elapsed(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], h)
+
+    def advance(self, i: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Distance h into segment i, sd and sdd, a time tau (s) after its start."""
+        return segment_advance(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], tau)
 
     @property
     def duration(self) -> float:
@@ -146,20 +185,61 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
     # or end the rounds start from that speed instead: a tangent at rest overestimates sd there
     # so much that the first round would refuse an end speed the limits allow.
     x_lin = np.minimum(mvc, max(x_start, x_end))
-    for _ in range(MAX_LINEARISATION_ROUNDS):
-        linear = _linearised(rows, x_lin, scale)
-        point_mvc = mvc if linear is rows else _linear_mvc(linear)[0]
-        segments = _Segments(s, linear, point_mvc, midpoint_rows, physical=rows)
-        controllable = segments.backward(x_end)
-        x = segments.forward(x_start, x_end, controllable, scale, where)
-        if not has_sd_terms or np.max(np.abs(x - x_lin)) <= LINEARISATION_TOLERANCE * scale:
-            break
-        x_lin = x
+    rounds = _Rounds(s, rows, mvc, midpoint_rows, x_start, x_end, scale, where)
+    x, controllable = rounds.solve(x_lin, None)
+    bend = None
+    if len(s) > 2:
+        # the second-order step: sdd linear on each segment, its slope from the cones at the
+        # first-order profile (_bends); where it cannot be met the first-order profile stands
+        try:
+            A, B, H = rounds.sided()
+            bend = _bends(s, A, B, H, x, scale)
+            x, controllable = rounds.solve(x, bend)
+        except RetimingError:
+            bend = None
     x = np.minimum(x, mvc)  # rounding only: x <= mvc holds to X_RELATIVE_TOLERANCE by design
-    t = _times(s, x, where)
     sdd = np.diff(x) / (2 * np.diff(s))
+    t = _times(s, x, sdd, bend, where)
     switches = switch_points(s, x, mvc, mvc_velocity, mvc_rows, rows)
-    return Profile(s, x, t, sdd, mvc, mvc_velocity, controllable, switches)
+    return Profile(s, x, t, sdd, mvc, mvc_velocity, controllable, switches, bend)
+
+
+@dataclass
+class _Rounds:
+    """The backward and forward passes on one grid, repeated for rows with sd terms until the
+    tangent of sd = sqrt(x) (_linearised) is taken at the profile itself."""
+
+    s: np.ndarray
+    rows: Rows
+    mvc: np.ndarray
+    midpoint_rows: Rows | None
+    x_start: float
+    x_end: float
+    scale: float
+    where: "callable"
+    _segments: "_Segments | None" = None  # rows without sd terms: built once, bent after
+
+    def sided(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The last round's one-sided rows A sdd + B x <= H (N, R), linearised at its x."""
+        return self._segments._parts[:3]
+
+    def solve(self, x_lin: np.ndarray, bend: np.ndarray | None):
+        """(x (N,), the backward envelope (N,)) with the segments' sdd slopes `bend`."""
+        has_sd_terms = bool(np.any(self.rows.d))
+        for _ in range(MAX_LINEARISATION_ROUNDS):
+            if has_sd_terms or self._segments is None:
+                linear = _linearised(self.rows, x_lin, self.scale)
+                point_mvc = self.mvc if linear is self.rows else _linear_mvc(linear)[0]
+                self._segments = _Segments(self.s, linear, point_mvc, self.midpoint_rows,
+                                           physical=self.rows)
+            segments = self._segments if bend is None else self._segments.bent(bend, x_lin)
+            controllable = segments.backward(self.x_end)
+            x = segments.forward(self.x_start, self.x_end, controllable, self.scale, self.where)
+            if not has_sd_terms or (np.max(np.abs(x - x_lin))
+                                    <= LINEARISATION_TOLERANCE * self.scale):
+                break
+            x_lin = x
+        return x, controllable
 
 
 # ----------------------------------------------------------------------------------------------
@@ -287,14 +367,21 @@ class _Segments:
         A, B, D, H, source = _one_sided(rows)
         assert not np.any(D), "rows must be linearised first"
         self.s = s
-        two_ds = 2 * np.diff(s)[:, None]
+        ds = np.diff(s)[:, None]
+        two_ds = 2 * ds
         n_seg = len(s) - 1
         # each coefficient is a sum of two terms, kept apart to tell a cancellation (below)
         alpha = [(A[:-1] / two_ds, 0.0), (A[1:] / two_ds, B[1:]), (-np.ones((n_seg, 1)), 0.0)]
         beta = [(B[:-1], -A[:-1] / two_ds), (-A[1:] / two_ds, 0.0), (np.zeros((n_seg, 1)), 0.0)]
         gamma = [H[:-1], H[1:], np.zeros((n_seg, 1))]
         self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD]
-        if midpoint_rows is not None:  # at the middle, x = (x_i + x_{i+1}) / 2
+        # x at the middle control value, (x_i + x_i+1) / 2 + ds bend, >= 0 (see _bend_rows)
+        alpha.append((np.full((n_seg, 1), -0.5), 0.0))
+        beta.append((np.full((n_seg, 1), -0.5), 0.0))
+        gamma.append(np.zeros((n_seg, 1)))
+        self.labels.append(FORWARD)
+        Bm = np.zeros((n_seg, 0))
+        if midpoint_rows is not None:  # at the middle, x = (x_i + x_{i+1}) / 2 (+ ds bend / 2)
             Am, Bm, Dm, Hm, middle = _one_sided(midpoint_rows)
             assert not np.any(Dm), "midpoint rows take no sd terms"
             alpha.append((Am / two_ds, Bm / 2))
@@ -302,19 +389,41 @@ class _Segments:
             gamma.append(Hm)
             self.labels += [midpoint_rows.labels[j] for j in middle]
         self.alpha, self.beta = _cancelled(alpha), _cancelled(beta)
-        self.gamma = np.hstack(gamma)
         self.rows = rows if physical is None else physical  # for messages: real torques
+        self._parts = (A, B, H, ds, Bm, np.hstack(gamma), point_mvc)
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
-        lines = _Lines(self.alpha, self.beta, self.gamma)
+        self._lines = _Lines(self.alpha, self.beta)
+        self._set_gamma(self._parts[5])
+
+    def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
+        """These segments with sdd = mean + bend at each one's start, mean - bend at its end
+        (bend (N-1,)): only the gammas change (_bend_rows, _midpoint_bend)."""
+        A, B, H, ds, Bm, gamma, point_mvc = self._parts
+        b = bend[:, None]
+        width = A.shape[1]
+        start, end, middle = _bend_rows(A, B, H, ds, b, self.rows, x_lin)
+        gamma = gamma.copy()
+        gamma[:, :width], gamma[:, width:2 * width] = start, end
+        gamma[:, 2 * width + 1] = middle[:, 0]
+        gamma[:, 2 * width + 2:] -= Bm * _midpoint_bend(ds, b)
+        out = copy.copy(self)
+        # Newton from the unbent bound: where the bend moves it down Newton finds it from
+        # there; where up, the unbent one is admissible still and stands (the bend moves it by
+        # O(ds bend), and only where the profile touches the MVC does it matter)
+        out._set_gamma(gamma, np.minimum(self._parts[6][:-1], self.hi))
+        return out
+
+    def _set_gamma(self, gamma: np.ndarray, cap: np.ndarray | None = None) -> None:
+        """The bounds of the passes from the rows' right-hand sides `gamma`; `cap` (N-1,) an
+        upper bound for `hi` (default the points' MVC)."""
+        self.gamma = gamma
+        lines = self._lines.with_h(gamma)
         self._up0, self._up1 = lines.up_icpt, -lines.slope
         self._low0, self._low1 = lines.low_icpt, -lines.slope
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
-        self.hi, _, _ = lines.largest_feasible(point_mvc[:-1])
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # tiny beta: inf
-            # backward: lower rows against x_{i+1} <= K give beta x_i <= gamma - alpha K
-            back = (self.alpha < 0) & (self.beta > 0)
-            self._back0 = np.where(back, self.gamma / self.beta, np.inf)
-            self._back1 = np.where(back, self.alpha / self.beta, 0.0)
+        self.hi, _, _ = lines.largest_feasible(self._parts[6][:-1] if cap is None else cap)
+        # backward: lower rows against x_{i+1} <= K give beta x_i <= gamma - alpha K
+        self._back0, self._back1 = _backward_bounds(self.alpha, self.beta, self.gamma)
 
     def backward(self, x_end: float) -> np.ndarray:
         """Largest x_i from which x_end at the last grid point is reachable, (N,)."""
@@ -363,6 +472,155 @@ def _cancelled(parts: list[tuple[np.ndarray, np.ndarray | float]]) -> np.ndarray
     size = np.hstack([np.abs(p) + np.abs(q) for p, q in parts])
     return np.where((np.abs(total) <= CANCELLATION * size) | (np.abs(total) < UNINVERTIBLE),
                     0.0, total)
+
+
+# ----------------------------------------------------------------------------------------------
+# The second-order step: sdd linear along each segment
+
+
+def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.ndarray,
+           scale: float) -> np.ndarray:
+    """(N-1,) each segment's bend b (sdd from mean + b to mean - b along it) for the profile x,
+    under the one-sided rows A sdd + B x <= H (N, R), linearised at x.
+
+    With sdd constant on a segment, the rows at both ends must hold with one sdd, and wherever
+    a bound varies along the path (gravity, a motor line, the inertia) sdd meets the tighter
+    end's bound: x lags the optimum by O(ds), the duration error is first order. Here the
+    segment's sdd at each end sits at the same place within that end's cone [L, U] (at x, the
+    first-order profile), lambda from the mean sdd: sdd_start = L_i + lambda (U_i - L_i),
+    sdd_end = L_i+1 + lambda (U_i+1 - L_i+1). On an arc where a limit binds (lambda 0 or 1)
+    that follows the bound to O(ds^2), and the re-solve with these bends (the trapezoidal rule
+    for x' = 2 sdd) is second order. The bend is 0 where a cone is unbounded or near a
+    zero-inertia point (a row's sdd coefficient at one end under ZERO_INERTIA_RATIO of the
+    other's, or changing sign: the cone changes as 1 / a there, and its O(1) steps are not a
+    bound to follow).
+    """
+    L, U = _cones(A, B, H, x)
+    ds = np.diff(s)
+    mean = np.diff(x) / (2 * ds)
+    low, high = (L[:-1] + L[1:]) / 2, (U[:-1] + U[1:]) / 2
+    finite = np.isfinite(L[:-1]) & np.isfinite(L[1:]) & np.isfinite(U[:-1]) & np.isfinite(U[1:])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lam = np.clip((mean - low) / (high - low), 0.0, 1.0)
+        bend = ((L[:-1] - L[1:]) + lam * ((U[:-1] - L[:-1]) - (U[1:] - L[1:]))) / 2
+    near_zero_inertia = _near_zero_inertia(A, ZERO_INERTIA_RATIO)
+    keep = finite & (high > low) & ~near_zero_inertia & np.isfinite(bend)
+    # sdd_start >= -x_i / ds keeps the control value, and with it x, positive in the segment
+    return np.where(keep, np.maximum(bend, -(x[:-1] + x[1:]) / (2 * ds)), 0.0)
+
+
+def _bend_rows(A, B, H, ds, bend, physical: Rows, x_lin):
+    """With sdd = mean + bend at a segment's start and mean - bend at its end (bend (N-1, 1)):
+    the gammas of the rows of both ends, and of the row w >= 0 (the middle control value).
+
+    Between the ends x(f) = (1-f)^2 x_i + 2 f (1-f) w + f^2 x_i+1 (w = (x_i + x_i+1) / 2 +
+    ds bend) and sdd is linear; a row with coefficients linear in f is then a cubic whose
+    Bernstein coefficients bound it (convex hull). The inner two exceed the interpolation of
+    the end values by 2/3 (A_i+1 - A_i + ds B_k) bend (k = i, i+1), plus a term without bend
+    that the constant-sdd scheme has too (a product of two O(ds) changes). Both end rows are
+    tightened by that excess: then the whole segment meets the row (up to the rows' own
+    curvature, which the grid bounds). For rows with sd terms, B is the physical b plus the
+    tangent slope d / (2 sd) at the segment's faster end (the tangent there is above sqrt on
+    the whole segment).
+    """
+    B_seg = B
+    if np.any(physical.d):
+        _, Bp, Dp, _, _ = _one_sided(physical)
+        sd_fast = np.sqrt(np.maximum(np.maximum(x_lin[:-1], x_lin[1:]), 0.0))[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope = np.where(sd_fast > 0, 1 / (2 * sd_fast), 0.0)
+        B_seg = (Bp[:-1] + Dp[:-1] * slope, Bp[1:] + Dp[1:] * slope)
+    else:
+        B_seg = (B[:-1], B[1:])
+    start, end = _bent_gammas(A, B_seg[0], B_seg[1], H, ds[:, 0], bend[:, 0])
+    return start, end, ds * bend
+
+
+@njit(cache=True)
+def _bent_gammas(A, B_start, B_end, H, ds, bend):
+    """_bend_rows' gammas of both ends' rows (N-1, R) from A, H (N, R), the segments' B at
+    their two ends (N-1, R), ds and bend (N-1,)."""
+    n, m = B_start.shape
+    start = np.empty((n, m))
+    end = np.empty((n, m))
+    for i in range(n):
+        b = bend[i]
+        for j in range(m):
+            change = A[i + 1, j] - A[i, j]
+            excess = 2.0 / 3.0 * b * (change + ds[i] * max(B_start[i, j], B_end[i, j])) \
+                if b > 0 else 2.0 / 3.0 * b * (change + ds[i] * min(B_start[i, j], B_end[i, j]))
+            excess = max(excess, 0.0)
+            start[i, j] = H[i, j] - A[i, j] * b - excess
+            end[i, j] = H[i + 1, j] + A[i + 1, j] * b - excess
+    return start, end
+
+
+def _midpoint_bend(ds: np.ndarray, bend: np.ndarray) -> np.ndarray:
+    """How far x at the midpoint rows' fractions of a segment (1/4, 1/2, 3/4) can be above
+    (x_i + x_i+1) / 2 + ds bend / 2, the value the rows are given: 0 for bend >= 0, where
+    the middle is the highest; for bend < 0, x at 1/4 and 3/4 is ds bend / 8 higher."""
+    return ds * bend * np.where(bend >= 0, 0.5, 3 / 8)
+
+
+@njit(cache=True)
+def _intercepts(A, inverse, H):
+    """H / A where A < 0 (else -inf) and where A > 0 (else inf), elementwise, (G, R) each."""
+    low = np.empty(A.shape)
+    up = np.empty(A.shape)
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            a = A[i, j]
+            value = H[i, j] * inverse[i, j]
+            low[i, j] = value if a < 0 else -np.inf
+            up[i, j] = value if a > 0 else np.inf
+    return low, up
+
+
+@njit(cache=True)
+def _backward_bounds(alpha, beta, gamma):
+    """(gamma / beta, alpha / beta) of the rows with alpha < 0 < beta, else (inf, 0); a tiny
+    beta overflows to inf by design."""
+    back0 = np.full(alpha.shape, np.inf)
+    back1 = np.zeros(alpha.shape)
+    for i in range(alpha.shape[0]):
+        for j in range(alpha.shape[1]):
+            if alpha[i, j] < 0 and beta[i, j] > 0:
+                back0[i, j] = gamma[i, j] / beta[i, j]
+                back1[i, j] = alpha[i, j] / beta[i, j]
+    return back0, back1
+
+
+@njit(cache=True)
+def _cones(A, B, H, x):
+    """At each point (K,): the largest lower bound L and the smallest upper bound U on sdd of
+    the rows A sdd + B x <= H (K, R) at x (K,); -inf / inf where no row bounds that side."""
+    n, m = A.shape
+    L = np.full(n, -np.inf)
+    U = np.full(n, np.inf)
+    for i in range(n):
+        for j in range(m):
+            a = A[i, j]
+            if a > 0:
+                U[i] = min(U[i], (H[i, j] - B[i, j] * x[i]) / a)
+            elif a < 0:
+                L[i] = max(L[i], (H[i, j] - B[i, j] * x[i]) / a)
+    return L, U
+
+
+@njit(cache=True)
+def _near_zero_inertia(A, ratio):
+    """(K-1,) segments on which some row's sdd coefficient changes sign, or is at one end at
+    most `ratio` of its size at the other (and not zero at both)."""
+    n, m = A.shape
+    out = np.zeros(n - 1, dtype=np.bool_)
+    for i in range(n - 1):
+        for j in range(m):
+            a0, a1 = A[i, j], A[i + 1, j]
+            big, small = max(abs(a0), abs(a1)), min(abs(a0), abs(a1))
+            if a0 * a1 < 0 or (big > 0 and small <= ratio * big):
+                out[i] = True
+                break
+    return out
 
 
 # The two passes are sequential over the grid and cannot be vectorised; compiled, they take
@@ -424,15 +682,25 @@ class _Lines:
     Rows with A = 0 cap x directly. Inert entries hold -inf / +inf.
     """
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray):
+    def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray | None = None):
+        self.A, self.B = A, B
         lower, upper = A < 0, A > 0
-        pure = ~(lower | upper)
+        self.pure = ~(lower | upper)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            inverse = 1.0 / A
-            icpt = H * inverse
-            self.slope = np.where(pure, 0.0, -B * inverse)
-        self.low_icpt = np.where(lower, icpt, -np.inf)
-        self.up_icpt = np.where(upper, icpt, np.inf)
+            self.inverse = 1.0 / A
+            self.slope = np.where(self.pure, 0.0, -B * self.inverse)
+        if H is not None:
+            self._set_h(H)
+
+    def with_h(self, H: np.ndarray) -> "_Lines":
+        """These lines with right-hand sides H (the slopes stay)."""
+        out = copy.copy(self)
+        out._set_h(H)
+        return out
+
+    def _set_h(self, H: np.ndarray) -> None:
+        A, B, pure = self.A, self.B, self.pure
+        self.low_icpt, self.up_icpt = _intercepts(A, self.inverse, H)
         self.pure_cap = np.full(len(A), np.inf)
         self.pure_row = np.zeros(len(A), dtype=int)
         columns = np.flatnonzero(pure.any(axis=0))  # only these can cap x directly
@@ -508,14 +776,99 @@ def _upper_bracket(phi, unbounded: np.ndarray) -> np.ndarray:
     return out
 
 
-def _times(s: np.ndarray, x: np.ndarray, where) -> np.ndarray:
-    """Time (s) at each grid point: each segment takes 2 ds / (sd_i + sd_{i+1})."""
+def _times(s: np.ndarray, x: np.ndarray, sdd: np.ndarray, bend: np.ndarray | None,
+           where) -> np.ndarray:
+    """Time (s) at each grid point: with constant sdd each segment takes 2 ds / (sd_i + sd_i+1),
+    with a bend segment_elapsed over it."""
     speed = np.sqrt(x[:-1]) + np.sqrt(x[1:])
     if np.any(speed <= 0):
         i = int(np.flatnonzero(speed <= 0)[0])
         raise RetimingError(f"the limits allow no motion {where(s[i])}: the path velocity is "
                             "zero over a whole segment")
-    return np.concatenate(([0.0], np.cumsum(2 * np.diff(s) / speed)))
+    ds = np.diff(s)
+    dt = 2 * ds / speed if bend is None else segment_elapsed(x[:-1], sdd, bend, ds, ds)
+    return np.concatenate(([0.0], np.cumsum(dt)))
+
+
+# ----------------------------------------------------------------------------------------------
+# Motion within a segment. With sdd = u0 + kappa h at distance h into it (u0 = mean + bend,
+# kappa = -2 bend / ds), s'' = u0 + kappa (s - s_i) is a linear ODE: with y = kappa tau^2,
+#   h(tau) = sd_i tau S(y) + u0 tau^2 C(y),  sd(tau) = sd_i (1 + y C(y)) + u0 tau S(y),
+# S(y) = sinh(sqrt y) / sqrt y, C(y) = (cosh(sqrt y) - 1) / y (sin and cos for y < 0); with
+# bend 0, S = 1 and C = 1/2, the constant-sdd motion.
+
+# |y| below which S and C are summed as series: their terms fall as y^k / (2k)!, and 9 terms
+# of |y| <= 1 leave less than 1 / 18! (1e-16).
+SERIES_RANGE = 1.0
+SERIES_TERMS = 9
+# where every |y| <= 1e-3 (all segments but near a zero-inertia point), 4 terms: 1e-12 / 8!.
+SMALL_Y, SMALL_Y_TERMS = 1e-3, 4
+# Newton steps for the time to a distance, from the constant-sdd time: the bend changes x by
+# O(ds^2) relative, and each step squares the relative error (three reach float64 rounding).
+ELAPSED_NEWTON_STEPS = 3
+
+
+def segment_x(x0, mean, bend, ds, h):
+    """x (1/s^2) at distance h into a segment from x0, with mean sdd `mean` and `bend`."""
+    return x0 + 2 * h * (mean + bend * (1 - h / ds))
+
+
+def _s_and_c(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """S(y) and C(y) of the comment above, elementwise."""
+    y = np.asarray(y, dtype=float)
+    small = np.abs(y) <= SERIES_RANGE
+    ys = np.where(small, y, 0.0)
+    S, C = np.zeros_like(ys), np.zeros_like(ys)
+    term_s, term_c = np.ones_like(ys), np.full_like(ys, 0.5)
+    terms = SMALL_Y_TERMS if np.all(np.abs(ys) <= SMALL_Y) else SERIES_TERMS
+    for k in range(terms):
+        S, C = S + term_s, C + term_c
+        term_s = term_s * ys / ((2 * k + 2) * (2 * k + 3))
+        term_c = term_c * ys / ((2 * k + 3) * (2 * k + 4))
+    if not np.all(small):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            root = np.sqrt(np.abs(y))
+            big_s = np.where(y > 0, np.sinh(root), np.sin(root)) / root
+            big_c = np.where(y > 0, np.cosh(root) - 1, 1 - np.cos(root)) / np.abs(y)
+        S, C = np.where(small, S, big_s), np.where(small, C, big_c)
+    return S, C
+
+
+def _advance(x0, mean, bend, ds, tau):
+    """h, sd and sdd a time tau into the segment (unclipped)."""
+    sd0 = np.sqrt(np.maximum(x0, 0.0))
+    u0, kappa = mean + bend, -2 * bend / ds
+    y = kappa * tau * tau
+    S, C = _s_and_c(y)
+    h = sd0 * tau * S + u0 * tau * tau * C
+    return h, sd0 * (1 + y * C) + u0 * tau * S, u0 + kappa * h
+
+
+def segment_advance(x0, mean, bend, ds, tau):
+    """Distance h (within [0, ds]), sd >= 0 and sdd a time tau (s) into a segment."""
+    h, sd, sdd = _advance(x0, mean, bend, ds, tau)
+    h = np.clip(h, 0.0, ds)
+    return h, np.maximum(sd, 0.0), sdd
+
+
+def segment_elapsed(x0, mean, bend, ds, h):
+    """Time (s) to distance h into a segment (arrays of one shape)."""
+    x0, mean, bend, ds, h = np.broadcast_arrays(*(np.asarray(v, dtype=float)
+                                                  for v in (x0, mean, bend, ds, h)))
+    x_h = np.maximum(segment_x(x0, mean, bend, ds, h), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(h > 0, 2 * h / (np.sqrt(np.maximum(x0, 0.0)) + np.sqrt(x_h)), 0.0)
+    bent = (bend != 0) & (h > 0) & np.isfinite(tau)
+    if np.any(bent):
+        args = [v[bent] for v in (x0, mean, bend, ds)]
+        t, target = tau[bent], h[bent]
+        for _ in range(ELAPSED_NEWTON_STEPS):
+            reached, sd, _ = _advance(*args, t)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(sd > 0, t - (reached - target) / sd, t)
+        tau = tau.copy()
+        tau[bent] = t
+    return tau
 
 
 # ----------------------------------------------------------------------------------------------

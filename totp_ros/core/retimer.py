@@ -19,11 +19,6 @@ from .sampling import (Trajectory, at_rest_end, controller_trajectory, times_at,
                        uniform_times, with_jerk_jumps)
 from .verify import verified_profile
 
-# With an effort bound that depends on joint speed (torque-speed line, viscous friction), the
-# bound changes within a segment while sdd cannot, and the duration error falls only as ds
-# (measured on the motor-line closed form: 0.35 % at 800 points, 0.1 % at 3200). 16 times
-# MIN_GRID_POINTS keeps it under 0.05 % there.
-SPEED_DEPENDENT_GRID_FACTOR = 16
 # How the path runs through the waypoints: straight segments with C2 corner blends within
 # max_deviation (blend.py), or the C2 cubic spline through every waypoint (path.py).
 INTERPOLATIONS = ("blend", "spline")
@@ -123,7 +118,6 @@ class Retimer:
         """The phase-plane profile of `path` under `limits` (already scaled)."""
         speed_dependent = np.isfinite(limits.effort) & (
             (limits.viscous_friction > 0) | np.isfinite(limits.no_load_velocity))
-        points = self.grid_points * (SPEED_DEPENDENT_GRID_FACTOR if speed_dependent.any() else 1)
         where = lambda value: _where(path, value)  # noqa: E731
 
         def solve_on(s: np.ndarray) -> Profile:
@@ -135,7 +129,9 @@ class Retimer:
                                  cartesian_segment_rows(limits.cartesian, s, path.derivatives)])
             return solve(s, rows, sd_start, sd_end, where=where, midpoint_rows=middle)
 
-        s = solver_grid(path, points)
+        # from or to rest, a bound with a term in sd needs the quadratic grading there
+        square = bool(speed_dependent.any())
+        s = solver_grid(path, self.grid_points, (square and sd_start == 0, square and sd_end == 0))
         if path.stops is not None:
             s = np.union1d(s, path.knots[path.stops.any(axis=1)])
         return verified_profile(path, s, solve_on, limits, self.dynamics, where)

@@ -65,11 +65,7 @@ def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
     if isinstance(profile, JerkProfile):
         return profile.time_at(s)
     i = np.clip(np.searchsorted(profile.s, s, side="right") - 1, 0, len(profile.s) - 2)
-    delta = s - profile.s[i]
-    x_here = profile.x[i] + 2 * profile.sdd[i] * delta
-    speed = profile.sd[i] + np.sqrt(np.maximum(x_here, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dt = np.where(delta > 0, 2 * delta / speed, 0.0)
+    dt = profile.elapsed(i, np.maximum(s - profile.s[i], 0.0))
     return np.where(s >= profile.s[-1], profile.t[-1], profile.t[i] + dt)  # the end exactly
 
 
@@ -79,11 +75,8 @@ def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
         s, sd, u = profile.state(t)
     else:
         i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
-        tau = t - profile.t[i]
-        u = profile.sdd[i]
-        sd = np.maximum(profile.sd[i] + u * tau, 0.0)
-        s = np.clip(profile.s[i] + profile.sd[i] * tau + 0.5 * u * tau ** 2,
-                    profile.s[i], profile.s[i + 1])
+        h, sd, u = profile.advance(i, t - profile.t[i])
+        s = np.clip(profile.s[i] + h, profile.s[i], profile.s[i + 1])
     q, dq, ddq = path.derivatives(s)
     return Trajectory(t, q, dq * sd[:, None], ddq * (sd ** 2)[:, None] + dq * u[:, None])
 
@@ -320,7 +313,7 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     if len(s) < 3:
         return np.zeros((0, 2))
     dq = path.spline(s[1:-1], 1)
-    jump = np.abs(dq * np.diff(profile.sdd)[:, None])  # (N-2, n) rad/s^2 at inner grid points
+    jump = np.abs(dq * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])  # (N-2, n)
     middles = evaluate(path, profile, t[:-1] + 0.5 * np.diff(t))
     scale = np.abs(middles.qdd).max(axis=0)
     marked = t[1:-1][np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)]

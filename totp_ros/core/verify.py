@@ -101,13 +101,10 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
         np.maximum(high, -low) / np.maximum(acc, dec)), np.zeros(direction.shape)]
     # velocity and effort, sampled evenly in time: s(tau) = s_i + sd_i tau + sdd tau^2 / 2
     i = segment[:, None]
-    sd, u = profile.sd[i], profile.sdd[i]
-    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 at a piece of length 0
-        tau = [np.nan_to_num(2 * (b - profile.s[i]) / (sd + np.sqrt(np.maximum(
-            profile.x[i] + 2 * u * (b - profile.s[i]), 0)))) for b in (start, end)]
+    tau = [np.nan_to_num(profile.elapsed(i, b - profile.s[i])) for b in (start, end)]
     tau = tau[0] + (tau[1] - tau[0]) * fraction
-    q, qd, qdd = _state(path, profile, segment, profile.s[i] + sd * tau + u * tau ** 2 / 2,
-                       start, end)
+    q, qd, qdd = _state(path, profile, segment, profile.s[i] + profile.advance(
+        np.broadcast_to(i, tau.shape), tau)[0], start, end)
     low, high = _range(qd)
     ratios[0] = np.maximum(high, -low) / limits.velocity
     if dynamics is not None and np.isfinite(limits.effort).any():
@@ -137,9 +134,10 @@ def _state(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
     spline is still the piece's own cubic (theta'' jumps at a knot where a joint stops)."""
     s = np.clip(s, start, np.maximum(start, np.nextafter(end, -np.inf)))
     i = segment[:, None]
-    x = np.maximum(profile.x[i] + 2 * profile.sdd[i] * (s - profile.s[i]), 0.0)
+    x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
+    sdd = profile.sdd_within(i, s - profile.s[i])
     q, dq, ddq = (v.reshape(s.shape + (-1,)) for v in path.derivatives(s.ravel()))
-    return q, dq * np.sqrt(x)[..., None], ddq * x[..., None] + dq * profile.sdd[i][..., None]
+    return q, dq * np.sqrt(x)[..., None], ddq * x[..., None] + dq * sdd[..., None]
 
 
 def _range(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

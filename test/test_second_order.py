@@ -1,0 +1,155 @@
+"""The discretisation is second-order accurate for every kind of row (issue 10).
+
+Exact references, each for one joint, derived by hand:
+- gravity: a mass m at distance l from a horizontal axis, I qdd - m g l cos q = tau with
+  |tau| <= E. Rest to rest from q0 to q1, the optimum speeds up at +E, then brakes at -E; by the
+  work done, x = qd^2 is x_up(q) = 2 (E (q - q0) + m g l (sin q - sin q0)) / I on the first
+  arc and x_down(q) = 2 (E (q1 - q) - m g l (sin q1 - sin q)) / I on the second. They meet at
+  the switch (brentq), and the duration is the quadrature of dq / sqrt(x) along them.
+- motor line and viscous friction (with and without a velocity limit):
+  test_motor_line.exact_duration, in closed form.
+- zero inertia: the parabola q(s) = 4 w s (1 - s) out to w and back under |qdd| <= a (and
+  |qd| <= v): q' = 0 at the turn, where every row's coefficient of sdd vanishes. The optimum
+  brakes at -a straight through the turn: 4 sqrt(w / a), or 2 (w / v + v / a) with a cruise.
+The order is the slope of log(error) over log(grid points) for grid doublings; the errors are
+the profile's own duration (without sampling.REST_TAIL) against the reference.
+"""
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.optimize import brentq
+
+from test_motor_line import VERTICAL, exact_duration, motor_joint
+from test_solver_closed_form import PENDULUM, one_joint
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.constraints import path_rows
+from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.phase_plane import solve
+from totp_ros.core.retimer import Retimer
+
+G, MASS, ARM, IYY = 9.81, 2.0, 0.5, 0.01
+INERTIA = IYY + MASS * ARM * ARM
+STATIC = MASS * G * ARM  # the largest gravity torque, arm horizontal (q = 0)
+TARGET = 5e-4  # the issue's 0.05 %, at the default grid
+ORDER = 1.8
+
+
+def pendulum(effort: float) -> RobotDynamics:
+    return RobotDynamics.from_urdf(PENDULUM.format(l=ARM, m=MASS, iyy=IYY, e=effort, axis_y=1,
+                                                   axis_z=0))
+
+
+def swing_duration(effort: float, q0: float, q1: float) -> float:
+    """Rest-to-rest time (s) from q0 to q1 > q0 under |tau| <= effort (module docstring)."""
+    up = lambda q: 2 * (effort * (q - q0) + STATIC * (np.sin(q) - np.sin(q0))) / INERTIA  # noqa
+    down = lambda q: 2 * (effort * (q1 - q) - STATIC * (np.sin(q1) - np.sin(q))) / INERTIA  # noqa
+    switch = brentq(lambda q: up(q) - down(q), q0 + 1e-9, q1 - 1e-9)
+    inside = np.linspace(q0, q1, 2001)[1:-1]
+    # bang-bang is the optimum only if neither arc stalls on its side of the switch
+    assert np.all(up(inside[inside <= switch]) > 0)
+    assert np.all(down(inside[inside >= switch]) > 0)
+    return (quad(lambda q: 1 / np.sqrt(up(q)), q0, switch, limit=400, epsabs=1e-13)[0]
+            + quad(lambda q: 1 / np.sqrt(down(q)), switch, q1, limit=400, epsabs=1e-13)[0])
+
+
+def turn_duration(out: float, velocity: float, acceleration: float) -> float:
+    if out * acceleration > velocity ** 2:
+        return 2 * (out / velocity + velocity / acceleration)
+    return 4 * np.sqrt(out / acceleration)
+
+
+def profile_duration(limits, dynamics, points, grid_points: int) -> float:
+    """The solver's duration (s) on its own grid for `grid_points` (what Retimer uses)."""
+    retimer = Retimer(limits, dynamics, grid_points=grid_points)
+    path = retimer.build(np.asarray(points, float), limits)
+    return retimer.solve(path, limits).duration
+
+
+def turn_profile_duration(out: float, velocity: float, acceleration: float, points: int):
+    """The solver's duration (s) on `points` + 1 uniform grid points along the parabola."""
+    s = np.linspace(0.0, 1.0, points + 1)
+    q, dq = 4 * out * s * (1 - s), 4 * out * (1 - 2 * s)
+    rows = path_rows(one_joint(velocity, acceleration), None, q[:, None], dq[:, None],
+                     np.full((len(s), 1), -8 * out))
+    return solve(s, rows).duration
+
+
+def order(durations: list[float], exact: float, grids) -> float:
+    errors = np.abs(np.asarray(durations) / exact - 1)
+    return float(-np.polyfit(np.log(grids), np.log(errors), 1)[0])
+
+
+def retimed_within_limits(limits, dynamics, points) -> float:
+    result = Retimer(limits, dynamics).retime(np.asarray(points, float), sample_period=1e-3,
+                                              efforts=False)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.feasible, report.violations()
+    return result.profile.duration
+
+
+def test_gravity_converges_at_second_order():
+    """Effort 5 % above the largest static torque, from q = 0.5 (not the bottom, pi / 2);
+    measured 2.0 (errors 1.1e-5 to 4e-8; the local orders 1.6 to 2.7 vary with where the
+    switch falls in its segment). The first-order scheme measured 1.0 here."""
+    effort = 1.05 * STATIC
+    grids = (100, 200, 400, 800, 1600)
+    exact = swing_duration(effort, 0.5, 2.6)
+    durations = [profile_duration(one_joint(effort=effort), pendulum(effort), [[0.5], [2.6]],
+                                  n) for n in grids]
+    assert order(durations, exact, grids) >= ORDER
+    assert all(d >= exact * (1 - 1e-9) for d in durations)  # never faster than the optimum
+
+
+@pytest.mark.parametrize("velocity", [np.inf, 1.5])
+def test_motor_line_converges_at_second_order(velocity):
+    """A motor line with viscous friction (no-load speed 3, so 2.45 rad/s at most), without a
+    velocity limit and with one that binds (a cruise on the velocity-limit arc); 6 rad.
+    Measured 1.9 and 2.0 (the rest ends are graded quadratically, grid._squared_ends)."""
+    grids = (200, 400, 800, 1600)
+    limits = motor_joint(velocity, 0.3)
+    exact = exact_duration(6.0, velocity, 0.3)
+    durations = [profile_duration(limits, VERTICAL, [[0.0], [6.0]], n) for n in grids]
+    assert order(durations, exact, grids) >= ORDER
+    assert all(d >= exact * (1 - 1e-9) for d in durations)
+
+
+@pytest.mark.parametrize("velocity, odd", [(1.0, False), (np.inf, True), (np.inf, False)])
+def test_zero_inertia_converges_at_second_order(velocity, odd):
+    """Through the turn, with the turn on a grid point (odd) or between two; measured 2.3 to
+    2.7."""
+    grids = np.array([100, 200, 400, 800, 1600]) + odd
+    exact = turn_duration(2.1, velocity, 1.0)
+    durations = [turn_profile_duration(2.1, velocity, 1.0, n) for n in grids]
+    assert order(durations, exact, grids) >= ORDER
+    assert all(d >= exact * (1 - 1e-9) for d in durations)
+
+
+# effort limit as a multiple of the largest static torque, and the swing's ends
+SWINGS = [(1.05, 0.5, 2.6), (1.1, 0.2, 2.0), (1.5, -0.4, 1.3), (1.5, 0.8, 2.9)]
+
+
+@pytest.mark.parametrize("ratio, q0, q1", SWINGS)
+def test_gravity_swings_within_target_at_the_default_grid(ratio, q0, q1):
+    """Measured 1e-6 to 3e-6 (the first-order scheme: 0.1 % to 0.36 %)."""
+    effort = ratio * STATIC
+    duration = retimed_within_limits(one_joint(effort=effort), pendulum(effort), [[q0], [q1]])
+    assert duration == pytest.approx(swing_duration(effort, q0, q1), rel=TARGET)
+
+
+@pytest.mark.parametrize("distance, velocity, viscous", [(6.0, np.inf, 0.3), (6.0, 1.5, 0.3),
+                                                         (10.0, np.inf, 0.0),
+                                                         (2.0, 2.1, 1.0), (0.5, 1.0, 0.0)])
+def test_motor_lines_within_target_at_the_default_grid(distance, velocity, viscous):
+    """Without the 16 x denser grid the first-order scheme needed for these."""
+    duration = retimed_within_limits(motor_joint(velocity, viscous), VERTICAL,
+                                     [[0.0], [distance]])
+    assert duration == pytest.approx(exact_duration(distance, velocity, viscous), rel=TARGET)
+
+
+@pytest.mark.parametrize("out, velocity, acceleration", [(2.1, 1.0, 1.0), (2.1, np.inf, 1.0),
+                                                         (0.7, 0.5, 3.0)])
+def test_zero_inertia_within_target_at_the_default_grid(out, velocity, acceleration):
+    duration = retimed_within_limits(one_joint(velocity, acceleration), None,
+                                     [[0.0], [out], [0.0]])
+    assert duration == pytest.approx(turn_duration(out, velocity, acceleration), rel=TARGET)
