@@ -116,8 +116,8 @@ def test_motor_line_converges_at_second_order(velocity):
 
 @pytest.mark.parametrize("velocity, odd", [(1.0, False), (np.inf, True), (np.inf, False)])
 def test_zero_inertia_converges_at_second_order(velocity, odd):
-    """Through the turn, with the turn on a grid point (odd) or between two; measured 2.3 to
-    2.7."""
+    """Through the turn, with the turn on a grid point (odd) or between two; measured 1.95 to
+    2.1 (errors 4.7e-4 at 100 points to 2e-6 at 1600)."""
     grids = np.array([100, 200, 400, 800, 1600]) + odd
     exact = turn_duration(2.1, velocity, 1.0)
     durations = [turn_profile_duration(2.1, velocity, 1.0, n) for n in grids]
@@ -131,7 +131,7 @@ SWINGS = [(1.05, 0.5, 2.6), (1.1, 0.2, 2.0), (1.5, -0.4, 1.3), (1.5, 0.8, 2.9)]
 
 @pytest.mark.parametrize("ratio, q0, q1", SWINGS)
 def test_gravity_swings_within_target_at_the_default_grid(ratio, q0, q1):
-    """Measured 1e-6 to 3e-6 (the first-order scheme: 0.1 % to 0.36 %)."""
+    """Measured 3e-7 to 9e-7 long (the first-order scheme: 0.1 % to 0.36 %)."""
     effort = ratio * STATIC
     duration = retimed_within_limits(one_joint(effort=effort), pendulum(effort), [[q0], [q1]])
     assert duration == pytest.approx(swing_duration(effort, q0, q1), rel=TARGET)
@@ -141,7 +141,8 @@ def test_gravity_swings_within_target_at_the_default_grid(ratio, q0, q1):
                                                          (10.0, np.inf, 0.0),
                                                          (2.0, 2.1, 1.0), (0.5, 1.0, 0.0)])
 def test_motor_lines_within_target_at_the_default_grid(distance, velocity, viscous):
-    """Without the 16 x denser grid the first-order scheme needed for these."""
+    """Measured 1.3e-5 to 3.1e-5 long, without the 16 x denser grid the first-order scheme
+    needed for these."""
     duration = retimed_within_limits(motor_joint(velocity, viscous), VERTICAL,
                                      [[0.0], [distance]])
     assert duration == pytest.approx(exact_duration(distance, velocity, viscous), rel=TARGET)

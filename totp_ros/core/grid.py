@@ -16,9 +16,9 @@ from .path import Path
 # middle, phase_plane.solve, since their curve v^2 / q'^2 bends more than q''' tells.)
 GRID_EXCESS = 2.5e-4
 # At least this many points along the whole path. The duration's discretisation error falls as
-# ds^2 for every kind of row (phase_plane._bends; test_second_order measures orders 1.9 to 2.7
+# ds^2 for every kind of row (phase_plane._bends; test_second_order measures orders 1.9 to 2.1
 # for gravity, motor lines with and without a velocity limit, and a zero-inertia turn). At this
-# default the closed forms of test_second_order come out 1e-6 to 3e-5 long (the issue's
+# default the closed forms of test_second_order come out 6e-8 to 3.1e-5 long (the issue's
 # target is 5e-4; the first-order scheme was 0.1 % to 0.36 % long on the gravity swings).
 MIN_GRID_POINTS = 400
 # And at least this many per rad of joint-space path length: along a straight stretch q''' is

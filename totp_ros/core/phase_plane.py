@@ -27,6 +27,7 @@ round's profile (exact there), starting from rest, until the profile stops movin
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -114,6 +115,8 @@ class Profile:
     # (N-1,) 1/s^2: sdd runs linearly from sdd + bend at a segment's start to sdd - bend at its
     # end (sdd is the segment's mean); None: constant on each segment (see _bends)
     bend: np.ndarray | None = None
+    # the first-order profile the bends came from (constant sdd per segment), where there are
+    unbent: "Profile | None" = None
 
     @property
     def sd(self) -> np.ndarray:
@@ -188,6 +191,7 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
     rounds = _Rounds(s, rows, mvc, midpoint_rows, x_start, x_end, scale, where)
     x, controllable = rounds.solve(x_lin, None)
     bend = None
+    unbent = _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, None, where)
     if len(s) > 2:
         # the second-order step: sdd linear on each segment, its slope from the cones at the
         # first-order profile (_bends); where it cannot be met the first-order profile stands
@@ -196,7 +200,14 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
             bend = _bends(s, A, B, H, x, scale)
             x, controllable = rounds.solve(x, bend)
         except RetimingError:
-            bend = None
+            return unbent
+    return replace(_profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, bend, where),
+                   unbent=unbent)
+
+
+def _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows: Rows,
+             bend: np.ndarray | None, where) -> Profile:
+    """The Profile of x (N,) on grid s, its times and switch points."""
     x = np.minimum(x, mvc)  # rounding only: x <= mvc holds to X_RELATIVE_TOLERANCE by design
     sdd = np.diff(x) / (2 * np.diff(s))
     t = _times(s, x, sdd, bend, where)
@@ -249,8 +260,18 @@ class _Rounds:
 def _one_sided(rows: Rows) -> tuple[np.ndarray, ...]:
     """Rows as A sdd + B x + D sd <= H, (K, R1): each two-sided row twice; infinite sides dropped.
 
-    Also returns the index of the Rows column each one-sided row came from.
+    Also returns the index of the Rows column each one-sided row came from. Kept on the (frozen)
+    rows: the MVC and the segments of one solve take the same rows apart.
     """
+    cached = rows.__dict__.get("_one_sided")
+    if cached is None:
+        cached = _split_sides(rows)
+        object.__setattr__(rows, "_one_sided", cached)
+    return cached
+
+
+def _split_sides(rows: Rows) -> tuple[np.ndarray, ...]:
+    """_one_sided, computed."""
     a = np.where((np.abs(rows.a) <= SDD_ROUNDING * np.abs(rows.a).max(axis=0))
                  | (np.abs(rows.a) < UNINVERTIBLE), 0.0, rows.a)
     A = np.hstack([a, -a])
@@ -797,15 +818,24 @@ def _times(s: np.ndarray, x: np.ndarray, sdd: np.ndarray, bend: np.ndarray | Non
 # S(y) = sinh(sqrt y) / sqrt y, C(y) = (cosh(sqrt y) - 1) / y (sin and cos for y < 0); with
 # bend 0, S = 1 and C = 1/2, the constant-sdd motion.
 
-# |y| below which S and C are summed as series: their terms fall as y^k / (2k)!, and 9 terms
-# of |y| <= 1 leave less than 1 / 18! (1e-16).
+# |y| below which S and C are summed as series (Horner): their terms fall as y^k / (2k)!, and
+# 7 terms of |y| <= 1 leave less than 1 / 16! (5e-14); y is O(bend ds / x), far smaller on
+# every segment but next to a stall.
 SERIES_RANGE = 1.0
-SERIES_TERMS = 9
-# where every |y| <= 1e-3 (all segments but near a zero-inertia point), 4 terms: 1e-12 / 8!.
-SMALL_Y, SMALL_Y_TERMS = 1e-3, 4
-# Newton steps for the time to a distance, from the constant-sdd time: the bend changes x by
-# O(ds^2) relative, and each step squares the relative error (three reach float64 rounding).
-ELAPSED_NEWTON_STEPS = 3
+S_SERIES = 1 / np.array([1, 6, 120, 5040, 362880, 39916800, 6227020800.0])
+C_SERIES = 1 / np.array([2, 24, 720, 40320, 3628800, 479001600, 87178291200.0])
+# segment_elapsed: F(z) = asinh(sqrt z) / sqrt z = sum (-1)^k (2k)! / (4^k k!^2 (2k+1)) z^k;
+# for |z| <= 1/2, 24 terms leave less than 2^-24 / 49 (1e-9) of the last, a few 1e-16 in all
+# as the terms alternate and fall (z is O(bend ds / x): 1e-4 and less on the tests' segments).
+ELAPSED_SERIES_RANGE = 0.5
+ASINH_SERIES = np.array([(-1) ** k * math.factorial(2 * k)
+                         / (4 ** k * math.factorial(k) ** 2 * (2 * k + 1)) for k in range(24)])
+# A denominator of Q at most this fraction of its terms has cancelled: Newton instead.
+ELAPSED_CANCELLATION = 1e-6
+# Newton steps for the time to a distance where the closed form is not used (a segment that
+# turns back, a cancelled denominator): from the constant-sdd time, each step squares the
+# relative error; 30 also get through where the end is at rest and Newton is only linear.
+ELAPSED_NEWTON_STEPS = 30
 
 
 def segment_x(x0, mean, bend, ds, h):
@@ -818,13 +848,9 @@ def _s_and_c(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     y = np.asarray(y, dtype=float)
     small = np.abs(y) <= SERIES_RANGE
     ys = np.where(small, y, 0.0)
-    S, C = np.zeros_like(ys), np.zeros_like(ys)
-    term_s, term_c = np.ones_like(ys), np.full_like(ys, 0.5)
-    terms = SMALL_Y_TERMS if np.all(np.abs(ys) <= SMALL_Y) else SERIES_TERMS
-    for k in range(terms):
-        S, C = S + term_s, C + term_c
-        term_s = term_s * ys / ((2 * k + 2) * (2 * k + 3))
-        term_c = term_c * ys / ((2 * k + 3) * (2 * k + 4))
+    S, C = np.full_like(ys, S_SERIES[-1]), np.full_like(ys, C_SERIES[-1])
+    for k in range(len(S_SERIES) - 2, -1, -1):
+        S, C = S * ys + S_SERIES[k], C * ys + C_SERIES[k]
     if not np.all(small):
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             root = np.sqrt(np.abs(y))
@@ -852,22 +878,51 @@ def segment_advance(x0, mean, bend, ds, tau):
 
 
 def segment_elapsed(x0, mean, bend, ds, h):
-    """Time (s) to distance h into a segment (arrays of one shape)."""
+    """Time (s) to distance h into a segment (arrays of one shape), in closed form.
+
+    The ODE keeps sdd^2 - kappa sd^2 constant, and with omega = sqrt(kappa) the time tau to h
+    solves sinh(omega tau) / omega = Q, Q = (x_h - x0) / (sd_h u0 + sdd_h sd0) (sd_h, sdd_h at
+    h): tau = Q F(kappa Q^2), F(z) = asinh(sqrt z) / sqrt z (asin for z < 0), a series for
+    |z| <= 1/2. With bend 0 that is 2 h / (sd0 + sd_h); where the denominator cancels, or
+    the sine's branch is passed, Newton on h(tau) takes over.
+    """
     x0, mean, bend, ds, h = np.broadcast_arrays(*(np.asarray(v, dtype=float)
                                                   for v in (x0, mean, bend, ds, h)))
     x_h = np.maximum(segment_x(x0, mean, bend, ds, h), 0.0)
+    sd0, sd_h = np.sqrt(np.maximum(x0, 0.0)), np.sqrt(x_h)
     with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.where(h > 0, 2 * h / (np.sqrt(np.maximum(x0, 0.0)) + np.sqrt(x_h)), 0.0)
+        tau = np.where(h > 0, 2 * h / (sd0 + sd_h), 0.0)
     bent = (bend != 0) & (h > 0) & np.isfinite(tau)
-    if np.any(bent):
-        args = [v[bent] for v in (x0, mean, bend, ds)]
-        t, target = tau[bent], h[bent]
+    if not np.any(bent):
+        return tau
+    u0 = (mean + bend)[bent]
+    kappa = -2 * bend[bent] / ds[bent]
+    hb = h[bent]
+    # x_h - x0 = 2 h (u0 + kappa h / 2); the denominator is u0 (sd0 + sd_h) + kappa h sd0
+    numerator = 2 * hb * (u0 + kappa * hb / 2)
+    denominator = u0 * (sd0[bent] + sd_h[bent]) + kappa * hb * sd0[bent]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Q = numerator / denominator
+    z = kappa * Q * Q
+    closed = np.isfinite(Q) & (Q > 0) & (np.abs(z) <= ELAPSED_SERIES_RANGE) & (
+        np.abs(denominator) > ELAPSED_CANCELLATION * (np.abs(u0) * (sd0[bent] + sd_h[bent])
+                                                      + np.abs(kappa * hb * sd0[bent])))
+    F = np.zeros_like(z)
+    z = np.where(closed, z, 0.0)
+    for c in ASINH_SERIES[::-1]:
+        F = F * z + c
+    t = np.where(closed, Q * F, tau[bent])
+    if not np.all(closed):  # Newton from the constant-sdd time on the rest
+        open_ = ~closed
+        args = [v[bent][open_] for v in (x0, mean, bend, ds)]
+        tt, target = t[open_], hb[open_]
         for _ in range(ELAPSED_NEWTON_STEPS):
-            reached, sd, _ = _advance(*args, t)
+            reached, sd, _ = _advance(*args, tt)
             with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(sd > 0, t - (reached - target) / sd, t)
-        tau = tau.copy()
-        tau[bent] = t
+                tt = np.where(sd > 0, tt - (reached - target) / sd, tt)
+        t[open_] = tt
+    tau = tau.copy()
+    tau[bent] = t
     return tau
 
 

@@ -81,7 +81,10 @@ class Retimer:
         path = self.build(waypoints, limits, path_interpolation, max_deviation)
         profile = self.solve(path, limits, sd_start, sd_end)
         if limits.has_jerk_limits:  # the jerk-free optimum is where the jerk-limited one starts
-            profile = solve_jerk(path, limits, self.dynamics, profile, sd_start, sd_end)
+            # (its first-order form: jerk.py caps and seeds with x linear between grid points,
+            # and from the bent one a first LP was infeasible on a Panda path with a hand limit)
+            free = profile.unbent or profile
+            profile = solve_jerk(path, limits, self.dynamics, free, sd_start, sd_end)
         if sample_period > 0:
             t = uniform_times(profile.duration, sample_period)
             if isinstance(profile, JerkProfile):  # samples where the jerk jumps, too

@@ -91,7 +91,7 @@ def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
 # Largest distance (rad or m) the quintic may keep from our trajectory at the test fractions: a
 # fifth of the 1e-4 rad the output promises, for the extremes that fall between test fractions.
 INTERPOLATION_POSITION_TOLERANCE = 2e-5
-# Largest ratio to a velocity limit the quintic may reach at the test fractions: 1.005, half
+# Largest ratio to a velocity or acceleration limit the quintic may reach at the test fractions: 1.005, half
 # way from the solver's own 1.001 to 1.01, for what falls between them.
 INTERPOLATION_LIMIT_RATIO = 1.005
 # Where each sample interval is tested, as fractions of it: 7 interior points resolve the few
@@ -143,7 +143,7 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray,
 
     The quintic between consecutive samples is tested at TEST_FRACTIONS: it must stay within
     INTERPOLATION_POSITION_TOLERANCE of the trajectory and within INTERPOLATION_LIMIT_RATIO of
-    the (already scaled) velocity limits. An interval that does not gets a sample at its middle.
+    the (already scaled) velocity and acceleration limits. An interval that does not gets a sample at its middle.
     Times closer than MIN_SAMPLE_SPACING to the one before are dropped first (the last one is
     kept).
     """
@@ -191,11 +191,16 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory,
     limits at TEST_FRACTIONS?"""
     t = samples.t
     h = np.diff(t)
-    q, qd, _ = quintic(h, (samples.q[:-1], samples.qd[:-1], samples.qdd[:-1]),
-                       (samples.q[1:], samples.qd[1:], samples.qdd[1:]), TEST_FRACTIONS)
+    q, qd, qdd = quintic(h, (samples.q[:-1], samples.qd[:-1], samples.qdd[:-1]),
+                         (samples.q[1:], samples.qd[1:], samples.qdd[1:]), TEST_FRACTIONS)
     ours = evaluate(path, profile, (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel())
     off_path = np.abs(q - ours.q.reshape(q.shape)).max(axis=(1, 2))
-    too_fast = (np.abs(qd) / limits.velocity).max(axis=(1, 2))
+    # and the acceleration limits (the tighter side): the second-order profile runs on them
+    # over whole arcs, where a quintic over sparse samples bulged 2.5 % over (UR5, waypoint
+    # mode); the first-order profile's slack under them had hidden that
+    tight = np.minimum(limits.acceleration, limits.deceleration)
+    too_fast = np.maximum((np.abs(qd) / limits.velocity).max(axis=(1, 2)),
+                          (np.abs(qdd) / tight).max(axis=(1, 2)))
     return (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
 
 
@@ -242,7 +247,11 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
     if not len(ramps):
         return evaluate(path, profile, t)
     # A ramp's end within RAMP_CLEARANCE of a sample moves onto it: intervals that short would
-    # turn the rounding of positions (1e-15 rad) into acceleration (6 e / h^2).
+    # turn the rounding of positions (1e-15 rad) into acceleration (6 e / h^2). Both ends move
+    # alike where they can (_centred): a ramp off its jump's centre by d leaves a velocity
+    # offset J d, whose fade added 0.12 % of the limit after a switch on a profile at its
+    # acceleration limit (one joint out and back at 1 kHz).
+    ramps = _centred(ramps, t)
     bounds = ramps.ravel().copy()
     j = np.clip(np.searchsorted(t, bounds), 1, len(t) - 1)
     nearest = np.where(np.abs(t[j - 1] - bounds) < np.abs(t[j] - bounds), t[j - 1], t[j])
@@ -301,6 +310,34 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
         for j in range(target.shape[1]):  # the fades of ramps close together add up
             target[:, j] += np.bincount(sample, weights=change[:, j], minlength=len(times))
     return Trajectory(times, q, qd, qdd)
+
+
+def _centred(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """`ramps` (R, 2) s with each one whose end falls within RAMP_CLEARANCE of a sample time t
+    (K,), but not on it, narrowed about its centre until both ends are clear of the samples or
+    on one (the largest such width; unchanged where none is found)."""
+    out = ramps.copy()
+    if not len(ramps):
+        return out
+    for r in np.flatnonzero(~_clear(ramps.ravel(), t).reshape(-1, 2).all(axis=1)):
+        start, end = ramps[r]
+        centre, half = (start + end) / 2, (end - start) / 2
+        inside = t[(t > centre - half) & (t < centre + half)]
+        steps = half - RAMP_CLEARANCE / 2 * np.arange(1, int(half / RAMP_CLEARANCE) * 2)
+        widths = np.unique(np.concatenate([np.abs(inside - centre), steps]))[::-1]
+        widths = widths[widths >= MIN_SAMPLE_SPACING]
+        ends = np.round(np.stack([centre - widths, centre + widths], axis=1) * 1e9) * 1e-9
+        valid = np.flatnonzero(_clear(ends.ravel(), t).reshape(-1, 2).all(axis=1))
+        if len(valid):
+            out[r] = ends[valid[0]]
+    return out
+
+
+def _clear(times: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Whether each of `times` is on a sample time t (sorted) or RAMP_CLEARANCE from all."""
+    j = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
+    gap = np.minimum(np.abs(t[j - 1] - times), np.abs(t[j] - times))
+    return (gap == 0) | (gap >= RAMP_CLEARANCE)
 
 
 def _ramps(path: Path, profile: Profile) -> np.ndarray:

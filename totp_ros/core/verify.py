@@ -10,7 +10,9 @@ and each piece is bounded from samples at its ends and middle: a function f samp
 h stays within max(samples) + h^2 |f''| / 8, with f'' taken from the samples' second
 difference. A failing segment is cut evenly, and at the breakpoints inside it.
 - Acceleration, qdd = theta'' sd^2 + theta' sdd, is a quadratic in s on a piece (theta'' and
-  sd^2 are linear, theta' quadratic, sdd constant): sampled in s, the bound is exact.
+  sd^2 are linear, theta' quadratic, sdd constant): sampled in s, the bound is exact. Where the
+  profile's sdd is bent (linear along the segment, phase_plane._bends) it is a cubic whose
+  third difference is O(ds bend), which the bound leaves out as it does for velocity.
 - Velocity and effort (one RNEA per sample) are sampled in time, in which sd is linear and every
   quantity smooth even where sd = 0: the bound is exact up to the samples' third differences.
 - The limit that applies follows the joint's direction on the piece, from the exact range of
