@@ -87,22 +87,6 @@ def test_largest_feasible_is_the_numpy_newton(seed, unbounded):
     np.testing.assert_array_equal(got[2], want[2])
 
 
-@settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 2 ** 16), pure=st.floats(0.0, 1.0))
-def test_lines_are_the_numpy_lines(seed, pure):
-    """_Lines' arrays (kernels.lines_of_rows) equal arrays_numpy, bit for bit, with a share
-    `pure` of rows of x alone (A = 0), tiny and zero B among them."""
-    rng = np.random.default_rng(seed)
-    A = rng.normal(size=(40, 9)) * (rng.random((40, 9)) > pure)
-    B = rng.normal(size=(40, 9)) * (rng.random((40, 9)) > 0.1)
-    B[rng.random((40, 9)) < 0.05] = 1e-310
-    H = rng.uniform(-1.0, 3.0, (40, 9))
-    lines = _Lines(A, B, H)
-    got = (lines.low_icpt, lines.up_icpt, lines.slope, lines.pure_cap, lines.pure_row)
-    for value, want in zip(got, _Lines.arrays_numpy(A, B, H)):
-        np.testing.assert_array_equal(value, want)
-
-
 def test_sampled_range_is_numpys():
     """verify's bound of sampled quantities: the range widened by an eighth of the largest
     second difference (here written in numpy), for 3 and 5 samples a piece."""

@@ -165,48 +165,6 @@ def largest_feasible_lines(low_icpt, up_icpt, slope, pure_cap, pure_row, cap, ma
 
 
 @njit(cache=True)
-def lines_of_rows(A, B, H):
-    """phase_plane._Lines' arrays for the rows A v + B x <= H (G, R) in one pass: low_icpt,
-    up_icpt, slope (G, R) and pure_cap, pure_row (G,). In numpy, with inverse = 1 / A:
-    low_icpt = where(A < 0, H inverse, -inf), up_icpt = where(A > 0, H inverse, inf),
-    slope = where(A == 0, 0, -B inverse); over the columns where some A is 0 (pure rows),
-    caps = where((A == 0) & (B > 0), H / B, inf), pure_cap = caps.min(1), pure_row = the
-    column of the first minimum (inf and the first such column without any cap)."""
-    points, width = A.shape
-    low = np.empty((points, width))
-    up = np.empty((points, width))
-    slope = np.empty((points, width))
-    has_pure = np.zeros(width, dtype=np.bool_)
-    for g in range(points):
-        for r in range(width):
-            a = A[g, r]
-            if a < 0 or a > 0:
-                inverse = 1.0 / a
-                icpt = H[g, r] * inverse
-                slope[g, r] = -B[g, r] * inverse
-                low[g, r] = icpt if a < 0 else -np.inf
-                up[g, r] = icpt if a > 0 else np.inf
-            else:
-                slope[g, r] = 0.0
-                low[g, r], up[g, r] = -np.inf, np.inf
-                has_pure[r] = True
-    first = 0
-    for r in range(width):
-        if has_pure[r]:
-            first = r
-            break
-    cap = np.full(points, np.inf)
-    row = np.full(points, first, dtype=np.int64)
-    for g in range(points):
-        for r in range(width):
-            if has_pure[r] and not (A[g, r] < 0 or A[g, r] > 0) and B[g, r] > 0:
-                value = H[g, r] / B[g, r]
-                if value < cap[g]:
-                    cap[g], row[g] = value, r
-    return low, up, slope, cap, row
-
-
-@njit(cache=True)
 def sampled_range(samples):
     """Lower and upper bounds (P, n) of a quantity sampled evenly over each piece, samples
     (P, S, n): in numpy, with second = abs(diff(samples, 2, axis=1)).max(axis=1) / 8,

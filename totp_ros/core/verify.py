@@ -10,7 +10,9 @@ and each piece is bounded from samples at its ends and middle: a function f samp
 h stays within max(samples) + h^2 |f''| / 8, with f'' taken from the samples' second
 difference. A failing segment is cut evenly, and at the breakpoints inside it.
 - Acceleration, qdd = theta'' sd^2 + theta' sdd, is a quadratic in s on a piece (theta'' and
-  sd^2 are linear, theta' quadratic, sdd constant): sampled in s, the bound is exact.
+  sd^2 are linear, theta' quadratic, sdd constant): sampled in s, the bound is exact. Where the
+  profile's sdd is bent (linear along the segment, phase_plane._bends) it is a cubic whose
+  third difference is O(ds bend), which the bound leaves out as it does for velocity.
 - Velocity and effort (one RNEA per sample) are sampled in time, in which sd is linear and every
   quantity smooth even where sd = 0: the bound is exact up to the samples' third differences.
 - The limit that applies follows the joint's direction on the piece, from the exact range of
@@ -110,13 +112,10 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
         np.maximum(high, -low) / np.maximum(acc, dec)), np.zeros(direction.shape)]
     # velocity and effort, sampled evenly in time: s(tau) = s_i + sd_i tau + sdd tau^2 / 2
     i = segment[:, None]
-    sd, u = profile.sd[i], profile.sdd[i]
-    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0 at a piece of length 0
-        tau = [np.nan_to_num(2 * (b - profile.s[i]) / (sd + np.sqrt(np.maximum(
-            profile.x[i] + 2 * u * (b - profile.s[i]), 0)))) for b in (start, end)]
+    tau = [np.nan_to_num(profile.elapsed(i, b - profile.s[i])) for b in (start, end)]
     tau = tau[0] + (tau[1] - tau[0]) * fraction
-    q, qd, qdd = _state(path, profile, segment, profile.s[i] + sd * tau + u * tau ** 2 / 2,
-                       start, end)
+    q, qd, qdd = _state(path, profile, segment, profile.s[i] + profile.advance(
+        np.broadcast_to(i, tau.shape), tau)[0], start, end)
     low, high = _range(qd)
     ratios[0] = np.maximum(high, -low) / limits.velocity
     if dynamics is not None and np.isfinite(limits.effort).any():
@@ -148,11 +147,13 @@ def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
     need = np.ones(q.shape[:2], dtype=bool)
     rigid = np.empty(q.shape)
     if terms is not None and path.stops is None:
-        for sample, end, at in ((0, segment, breaks[:-1]), (-1, segment + 1, breaks[1:])):
+        # the segment's sdd at that end: it runs linearly along a bent segment
+        for sample, end, at, sdd in ((0, segment, breaks[:-1], profile.sdd_start),
+                                     (-1, segment + 1, breaks[1:], profile.sdd_end)):
             on_grid = at == profile.s[end]
             i, k = end[on_grid], segment[on_grid]
             m, c, g = (term[i] for term in terms)
-            rigid[on_grid, sample] = m * profile.sdd[k][:, None] + c * profile.x[i][:, None] + g
+            rigid[on_grid, sample] = m * sdd[k][:, None] + c * profile.x[i][:, None] + g
             need[on_grid, sample] = False
     rigid[need] = dynamics.rnea(q[need], qd[need], qdd[need])
     return rigid
@@ -165,9 +166,10 @@ def _state(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
     spline is still the piece's own cubic (theta'' jumps at a knot where a joint stops)."""
     s = np.clip(s, start, np.maximum(start, np.nextafter(end, -np.inf)))
     i = segment[:, None]
-    x = np.maximum(profile.x[i] + 2 * profile.sdd[i] * (s - profile.s[i]), 0.0)
+    x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
+    sdd = profile.sdd_within(i, s - profile.s[i])
     q, dq, ddq = (v.reshape(s.shape + (-1,)) for v in path.derivatives(s.ravel()))
-    return q, dq * np.sqrt(x)[..., None], ddq * x[..., None] + dq * profile.sdd[i][..., None]
+    return q, dq * np.sqrt(x)[..., None], ddq * x[..., None] + dq * sdd[..., None]
 
 
 def _range(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
