@@ -175,6 +175,38 @@ def test_50_waypoint_paths_at_several_scalings_stay_within_limits(robot, seed, k
     assert_within_limits(retimer, result, limits.scaled(*scaling))
 
 
+def test_the_efforts_verify_reuses_at_grid_points_are_rneas(monkeypatch):
+    """verify.path_efforts takes m sdd + c x + g from the solver's terms at grid points instead
+    of RNEA; on second-order (bent) profiles sdd differs at a segment's two ends, and each end
+    must take its own. Every value it returns, against pinocchio's RNEA at the same states."""
+    dynamics, limits = PANDA
+    retimer = Retimer(limits.scaled(effort=0.8), dynamics, refine_overshoot=True,
+                      path_interpolation="spline")
+    seen = []
+
+    def compared(path, profile, robot, terms, segment, breaks, q, qd, qdd):
+        got = path_efforts(path, profile, robot, terms, segment, breaks, q, qd, qdd)
+        n = q.shape[-1]
+        want = pin_rnea(q.reshape(-1, n), qd.reshape(-1, n), qdd.reshape(-1, n)).reshape(q.shape)
+        seen.append((profile.bend is not None and np.abs(profile.bends).max() > 0,
+                     np.abs(got - want).max() / np.abs(want).max()))
+        return got
+
+    model = dynamics.model
+    data = model.createData()
+
+    def pin_rnea(q, qd, qdd):
+        return np.array([pin.rnea(model, data, *state) for state in zip(q, qd, qdd)])
+
+    path_efforts = verify.path_efforts
+    monkeypatch.setattr(verify, "path_efforts", compared)
+    for seed in range(2):
+        retimer.retime(smooth_curve(limits, 8, seed))
+    assert any(bent for bent, _ in seen)  # the case this is about was met
+    # 1e-12: rounding of a few hundred float64 operations on efforts of up to ~100 N m
+    assert max(difference for _, difference in seen) < 1e-12
+
+
 def test_a_bulge_at_a_knot_inside_a_segment_is_refined_away():
     # this path's worst bulge (1.0005 of panda_joint2's acceleration) was a kink at a spline
     # knot inside a segment: cutting the segment evenly did not shrink it fast enough, and it
