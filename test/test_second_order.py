@@ -19,8 +19,10 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+from robots import load, random_waypoints
 from test_motor_line import VERTICAL, exact_duration, motor_joint
 from test_solver_closed_form import PENDULUM, one_joint
+from toppra_reference import toppra_duration
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.constraints import path_rows
 from totp_ros.core.dynamics import RobotDynamics
@@ -154,3 +156,24 @@ def test_zero_inertia_within_target_at_the_default_grid(out, velocity, accelerat
     duration = retimed_within_limits(one_joint(velocity, acceleration), None,
                                      [[0.0], [out], [0.0]])
     assert duration == pytest.approx(turn_duration(out, velocity, acceleration), rel=TARGET)
+
+
+# Robot paths (5 random waypoints, the spline): toppra's interpolation scheme converges to the
+# optimum from above at first order; at 8,000 points it is within about 0.015 % of it here
+# (its 4,000 -> 8,000 change), so the issue's 0.05 % is measured against it.
+FINE_TOPPRA_POINTS = 8000
+
+
+@pytest.mark.parametrize("name, effort_scale, seed", [
+    ("panda", 0.8, 0), ("panda", 0.8, 1), ("panda", 0.8, 2),
+    ("ur5", 0.5, 0), ("ur5", 0.5, 1), ("ur5", 0.5, 2)])
+def test_robot_paths_within_target_of_toppra_on_a_fine_grid(name, effort_scale, seed):
+    """Panda and UR5 with velocity, acceleration and effort limits at the default grid. The
+    first of these was 0.09 % long while every row's sign change near any joint's zero of q'
+    kept sdd constant (phase_plane._near_zero_inertia)."""
+    dynamics, limits = load(name, effort_scale)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    result = retimer.retime(random_waypoints(limits, 5, np.random.default_rng(seed)))
+    reference, _ = toppra_duration(result.path, limits, dynamics, FINE_TOPPRA_POINTS)
+    assert abs(result.profile.duration / reference - 1) <= TARGET, (result.profile.duration,
+                                                                    reference)

@@ -515,9 +515,11 @@ def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.nda
     for x' = 2 sdd) is second order. The bend is 0 where a cone is unbounded or near a
     zero-inertia point (a row's sdd coefficient at one end under ZERO_INERTIA_RATIO of the
     other's, or changing sign: the cone changes as 1 / a there, and its O(1) steps are not a
-    bound to follow).
+    bound to follow). Only the rows that bound a cone at the segment's ends count: any row of
+    any joint changing sign (a joint's q' or inertia term through zero) left a third of a Panda
+    path's segments unbent, and durations 0.06 % to 0.1 % long against a fine toppra grid.
     """
-    L, U = _cones(A, B, H, x)
+    L, U, low_row, up_row = _cones(A, B, H, x)
     ds = np.diff(s)
     mean = np.diff(x) / (2 * ds)
     low, high = (L[:-1] + L[1:]) / 2, (U[:-1] + U[1:]) / 2
@@ -525,7 +527,7 @@ def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.nda
     with np.errstate(invalid="ignore", divide="ignore"):
         lam = np.clip((mean - low) / (high - low), 0.0, 1.0)
         bend = ((L[:-1] - L[1:]) + lam * ((U[:-1] - L[:-1]) - (U[1:] - L[1:]))) / 2
-    near_zero_inertia = _near_zero_inertia(A, ZERO_INERTIA_RATIO)
+    near_zero_inertia = _near_zero_inertia(A, ZERO_INERTIA_RATIO, low_row, up_row)
     keep = finite & (high > low) & ~near_zero_inertia & np.isfinite(bend)
     # sdd_start >= -x_i / ds keeps the control value, and with it x, positive in the segment
     return np.where(keep, np.maximum(bend, -(x[:-1] + x[1:]) / (2 * ds)), 0.0)
@@ -615,28 +617,39 @@ def _backward_bounds(alpha, beta, gamma):
 @njit(cache=True)
 def _cones(A, B, H, x):
     """At each point (K,): the largest lower bound L and the smallest upper bound U on sdd of
-    the rows A sdd + B x <= H (K, R) at x (K,); -inf / inf where no row bounds that side."""
+    the rows A sdd + B x <= H (K, R) at x (K,), -inf / inf where no row bounds that side, and
+    the rows that give them (K,) each, -1 where none does."""
     n, m = A.shape
     L = np.full(n, -np.inf)
     U = np.full(n, np.inf)
+    low_row = np.full(n, -1)
+    up_row = np.full(n, -1)
     for i in range(n):
         for j in range(m):
             a = A[i, j]
             if a > 0:
-                U[i] = min(U[i], (H[i, j] - B[i, j] * x[i]) / a)
+                bound = (H[i, j] - B[i, j] * x[i]) / a
+                if bound < U[i]:
+                    U[i], up_row[i] = bound, j
             elif a < 0:
-                L[i] = max(L[i], (H[i, j] - B[i, j] * x[i]) / a)
-    return L, U
+                bound = (H[i, j] - B[i, j] * x[i]) / a
+                if bound > L[i]:
+                    L[i], low_row[i] = bound, j
+    return L, U, low_row, up_row
 
 
 @njit(cache=True)
-def _near_zero_inertia(A, ratio):
-    """(K-1,) segments on which some row's sdd coefficient changes sign, or is at one end at
-    most `ratio` of its size at the other (and not zero at both)."""
-    n, m = A.shape
+def _near_zero_inertia(A, ratio, low_row, up_row):
+    """(K-1,) segments on which a row that bounds the cone at either end (low_row, up_row (K,),
+    from _cones; -1: none) has an sdd coefficient that changes sign, or is at one end at most
+    `ratio` of its size at the other (and not zero at both). Rows that bound neither end do
+    not bend the profile (_bend_rows keeps the segment within them)."""
+    n = A.shape[0]
     out = np.zeros(n - 1, dtype=np.bool_)
     for i in range(n - 1):
-        for j in range(m):
+        for j in (low_row[i], up_row[i], low_row[i + 1], up_row[i + 1]):
+            if j < 0:
+                continue
             a0, a1 = A[i, j], A[i + 1, j]
             big, small = max(abs(a0), abs(a1)), min(abs(a0), abs(a1))
             if a0 * a1 < 0 or (big > 0 and small <= ratio * big):
