@@ -15,6 +15,7 @@ Usage in an integration test:
 """
 
 import contextlib
+import ctypes
 import os
 import selectors
 import signal
@@ -30,6 +31,15 @@ import pytest
 from totp_ros.ros_domain import reserve_domain_id as _reserve_domain_id
 
 REPO = Path(__file__).resolve().parents[1]
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _end_with_parent():
+    """In the child before exec: SIGTERM when the test process dies. A test run killed from
+    outside (a timeout) skips every finally, and its node lived on: it released its domain ID
+    with its death, so the next run got the same one and found two nodes of the same name."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
 HELPERS = Path(__file__).resolve().parent / 'helpers'
 
 class RosEnv:
@@ -60,6 +70,7 @@ class RosEnv:
         """
         popen_kwargs.setdefault('env', self.env)
         popen_kwargs.setdefault('cwd', str(REPO))
+        popen_kwargs.setdefault('preexec_fn', _end_with_parent)
         proc = subprocess.Popen(
             args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             text=True, start_new_session=True, **popen_kwargs)
