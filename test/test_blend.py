@@ -280,18 +280,22 @@ def test_property_ur5(data, deviation):
 def test_duration_matches_toppra_on_the_blended_geometry(robot, deviation):
     dynamics, limits = PANDA if robot == "panda" else UR5
     waypoints = random_waypoints(limits, 5, np.random.default_rng(7), spread=0.5)
-    # both solvers on grids fine enough that their discretisation errors are < 0.05 %
-    # (measured: ours at the default grid is 0.04 % to 0.1 % above toppra on 8000 points)
     ours = Retimer(limits, dynamics, grid_points=1600).retime(
         waypoints, max_deviation=deviation)
-    s = np.union1d(np.linspace(0, 1, 6001), ours.path.breakpoints())
-    reference, _ = toppra_duration_through(s, ours.path.derivatives(s)[0], limits, dynamics,
-                                           gridpoints=8000)
-    assert reference is not None
+    # toppra's interpolation scheme converges from above at first order (its duration's change
+    # halves with each doubling of the grid), slowly in tight blends: on UR5 at 0.01 rad it is
+    # still 0.1 % long at 8,000 points. The reference is the first-order extrapolation from
+    # 8,000 and 16,000 points (there within 0.002 % of ours, which no longer moves by then).
+    s = np.union1d(np.linspace(0, 1, 12001), ours.path.breakpoints())
+    coarse, fine = (toppra_duration_through(s, ours.path.derivatives(s)[0], limits, dynamics,
+                                            gridpoints=points)[0] for points in (8000, 16000))
+    assert coarse is not None and fine is not None
+    reference = 2 * fine - coarse
+    assert ours.duration <= fine  # toppra's from above
     assert ours.duration == pytest.approx(reference, rel=1e-3)
-    # at the default grid ours errs on the slow side, by at most 0.1 % measured
+    # at the default grid within issue 10's 0.05 % (measured -0.0005 % to +0.0041 %)
     default = Retimer(limits, dynamics).retime(waypoints, max_deviation=deviation).duration
-    assert reference * (1 - 1e-3) <= default <= reference * 1.0015
+    assert default == pytest.approx(reference, rel=5e-4)
 
 
 @pytest.mark.parametrize("twist", [0.0, 1e-9])
