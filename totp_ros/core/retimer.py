@@ -139,7 +139,7 @@ class Retimer:
         s = solver_grid(path, self.grid_points, (square and sd_start == 0, square and sd_end == 0))
         if path.stops is not None:
             s = np.union1d(s, path.knots[path.stops.any(axis=1)])
-        return verified_profile(path, s, solve_on, limits, self.dynamics, where)[0]
+        return verified_profile(path, s, solve_on, limits, self.dynamics, where)
 
 
 def _where(path: Path | BlendedPath, s: float) -> str:

@@ -92,8 +92,8 @@ def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
 # Largest distance (rad or m) the quintic may keep from our trajectory at the test fractions: a
 # fifth of the 1e-4 rad the output promises, for the extremes that fall between test fractions.
 INTERPOLATION_POSITION_TOLERANCE = 2e-5
-# Largest ratio to a velocity or acceleration limit the quintic may reach at the test fractions: 1.005, half
-# way from the solver's own 1.001 to 1.01, for what falls between them.
+# Largest ratio to a velocity or acceleration limit the quintic may reach at the test fractions:
+# 1.005, half way from the solver's own 1.001 to 1.01, for what falls between them.
 INTERPOLATION_LIMIT_RATIO = 1.005
 # Where each sample interval is tested, as fractions of it: 7 interior points resolve the few
 # humps that a quintic's difference to a piecewise-quadratic s(t) can have.
@@ -145,7 +145,8 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray,
 
     The quintic between consecutive samples is tested at TEST_FRACTIONS: it must stay within
     INTERPOLATION_POSITION_TOLERANCE of the trajectory and within INTERPOLATION_LIMIT_RATIO of
-    the (already scaled) velocity and acceleration limits. An interval that does not gets a sample at its middle.
+    the (already scaled) velocity and acceleration limits. An interval that does not gets a
+    sample at its middle.
     Times closer than MIN_SAMPLE_SPACING to the one before are dropped first (the last one is
     kept).
     """

@@ -52,10 +52,10 @@ MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge f
 
 def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray], tuple],
                      limits: JointLimits, dynamics: RobotDynamics | None,
-                     where: Callable[[float], str]) -> tuple[Profile, GridTerms | None]:
-    """The profile of `solve_on(grid)` on `s` (G,), refined until every segment verifies, and
-    its grid's path terms. `solve_on` returns (profile, dynamics.path_terms at its grid, or
-    None if it has none).
+                     where: Callable[[float], str]) -> Profile:
+    """The profile of `solve_on(grid)` on `s` (G,), refined until every segment verifies.
+    `solve_on` returns (profile, dynamics.path_terms at its grid, or None if it has none): the
+    verification takes the efforts at grid points from those.
 
     Raises RetimingError naming the place, joint and limit when MAX_VERIFY_ROUNDS or
     MAX_GRID_POINTS is reached first.
@@ -65,7 +65,7 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         ratio, joint, kind = segment_bounds(path, profile, limits, dynamics, terms)
         bad = np.flatnonzero(ratio > 1 + VERIFY_TOLERANCE)
         if not len(bad):
-            return profile, terms
+            return profile
         split = np.clip(np.ceil(np.sqrt((ratio[bad] - 1) / (VERIFY_TOLERANCE / 4))), 2,
                         MAX_SPLIT).astype(int)
         if round_ == MAX_VERIFY_ROUNDS or len(s) + np.sum(split - 1) > MAX_GRID_POINTS:
@@ -110,7 +110,8 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
         [np.maximum(high / acc, -low / dec), np.maximum(high / dec, -low / acc),
          np.maximum(high, -low) / np.minimum(acc, dec)],
         np.maximum(high, -low) / np.maximum(acc, dec)), np.zeros(direction.shape)]
-    # velocity and effort, sampled evenly in time: s(tau) = s_i + sd_i tau + sdd tau^2 / 2
+    # velocity and effort, sampled evenly in time (Profile.elapsed and .advance: the motion
+    # within a segment, bent or not)
     i = segment[:, None]
     tau = [np.nan_to_num(profile.elapsed(i, b - profile.s[i])) for b in (start, end)]
     tau = tau[0] + (tau[1] - tau[0]) * fraction
