@@ -155,6 +155,53 @@ def test_dense_noisy_paths_stay_within_limits_at_1_and_10_khz(robot, seed, jitte
     assert_within_limits(retimer, result, limits)
 
 
+def noisy_lines(limits: JointLimits, poses: int, per_line: int, seed: int, jitter: float):
+    """Straight lines through `poses` random poses, `per_line` waypoints each, plus uniform
+    noise of +-`jitter` rad: a planner's densified segments after IK."""
+    rng = np.random.default_rng(seed)
+    corners = random_waypoints(limits, poses, rng, spread=0.5)
+    points = np.vstack([np.linspace(a, b, per_line, endpoint=False)
+                        for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
+    return points + rng.uniform(-jitter, jitter, points.shape)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), jitter=st.sampled_from([0.0, 1e-4]),
+       scaling=st.sampled_from([(1.0, 1.0, 0.8), (0.3, 0.5, 1.0), (1.0, 0.05, 1.0)]),
+       period=st.sampled_from([1e-3, 1e-2, 0.0]))
+def test_the_samples_sent_stay_within_limits_on_dense_lines(seed, jitter, scaling, period):
+    # The samples themselves (ramps and their fading offsets included), not the profile: on
+    # noisy dense lines the acceleration bends within a 1 ms ramp and ramps crowd, and their
+    # fades took the samples to 1.0066 of a Panda acceleration limit (fuzzing, 13 of 200 paths)
+    dynamics, limits = PANDA
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    points = noisy_lines(limits, 4, 20, seed, jitter)
+    result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
+                            effort_scaling=scaling[2], sample_period=period, efforts=False)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(*scaling), dynamics)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+
+
+@settings(max_examples=10, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), back=st.floats(0.05, 0.95), spread=st.sampled_from([0.05, 0.5]),
+       scaling=st.sampled_from([(0.01, 0.5, 1.0), (1.0, 1.0, 0.8), (0.3, 0.05, 1.0)]))
+def test_the_samples_sent_stay_within_limits_on_a_reversal(seed, back, spread, scaling):
+    # out to a pose and part of the way back (fuzzing: 1.009 of an acceleration limit at
+    # velocity scaling 0.01, 1 kHz samples, before the ramps were held to RAMP_SHARE)
+    dynamics, limits = PANDA
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    start, turn = random_waypoints(limits, 2, np.random.default_rng(seed), spread=spread)
+    points = np.array([start, turn, start + back * (turn - start)])
+    result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
+                            effort_scaling=scaling[2], sample_period=1e-3, efforts=False)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(*scaling), dynamics)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+
+
 # effort scaled no lower than gravity allows on these paths (bench/problems.py: the scales at
 # which effort limits bind on such paths without gravity alone exceeding them)
 LOWEST_EFFORT = {"panda": 0.8, "ur5": 0.5}

@@ -282,6 +282,10 @@ class RetimerNode(Node):
             limits = retimer.limits.scaled(*(factors[name] for name in SCALING))
             report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
                                       limits, retimer.dynamics)
+            if not report.feasible:  # never sent: a defect of ours, named for the report
+                raise Refusal("internal error: the retimed trajectory would exceed "
+                              + "; ".join(report.violations()) + "; please report it with the "
+                              "request")
         except RetimingError as error:
             raise Refusal(str(error)) from None
         except Refusal:

@@ -153,7 +153,7 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray,
     t = spaced(t)
     ramps = _ramps(path, profile)
     for _ in range(MAX_INTERPOLATION_ROUNDS):
-        samples = controller_samples(path, profile, t, ramps)
+        samples, ramps = _within_ramp_share(path, profile, t, ramps, limits)
         times = samples.t
         off = _interpolation_off(path, profile, samples, limits)
         off &= np.diff(times) >= 2 * RAMP_CLEARANCE  # shorter ones are not split
@@ -240,15 +240,60 @@ RAMP_JUMP_FRACTION = 0.01
 # s, see above: 6 * 1.7e-6 rad / 0.05^2 = 4e-3 rad/s^2, a 4e-4 share of a 10 rad/s^2 limit
 CATCH_UP_TIME = 0.05
 RAMP_CLEARANCE = 1e-5  # s, see controller_samples
+# Largest change a ramp and its fading offset may make to a sample's joint velocity or
+# acceleration, as a share of that joint's limit (the tighter acceleration side). The profile is
+# verified within 1 + 5e-4 of every limit (verify.VERIFY_TOLERANCE); with this share on top the
+# samples stay within 1 + 8e-4, and the rest of the promise's 1e-3 is left for the effort that
+# the change of acceleration moves. A ramp's offsets are not always small: where the
+# acceleration bends within the ramp (a noisy dense path, q'' changing fast) its cubic ends off
+# our velocity, and where ramps crowd their fades add up (0.6 % over an acceleration limit at
+# 1 kHz on noisy 140-waypoint Panda paths with 1 ms ramps).
+RAMP_SHARE = 3e-4
+# Halvings of a ramp that changes the samples by more: its offsets fall about four-fold with each
+# (the jump's J w^2 / 24 and the bend's w^2 terms); after ten, a ramp under
+# 2 * MIN_SAMPLE_SPACING wide is dropped.
+MAX_RAMP_HALVINGS = 10
+
+
+def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
+                       limits: JointLimits) -> tuple[Trajectory, np.ndarray]:
+    """controller_samples at times t (s) with the acceleration `ramps` (R, 2) s, every ramp whose
+    fade (or cubic, in velocity) changes a sample outside the ramps by more than RAMP_SHARE of
+    the joint's velocity or acceleration limit halved about its centre until none does;
+    (samples, the ramps used)."""
+    tight = np.minimum(limits.acceleration, limits.deceleration)
+    for _ in range(MAX_RAMP_HALVINGS + 1):
+        samples, ours = controller_samples(path, profile, t, ramps)
+        if not len(ramps):
+            return samples, ramps
+        # inside a ramp the acceleration runs from one side's to the other's by design
+        r = np.searchsorted(ramps[:, 0], samples.t, side="right") - 1
+        inside = (r >= 0) & (samples.t > ramps[np.maximum(r, 0), 0]) \
+            & (samples.t < ramps[np.maximum(r, 0), 1])
+        changed = samples.t[~inside & np.any(
+            (np.abs(samples.qd - ours.qd) > RAMP_SHARE * limits.velocity)
+            | (np.abs(samples.qdd - ours.qdd) > RAMP_SHARE * tight), axis=1)]
+        if not len(changed):
+            return samples, ramps
+        # the ramps whose cubic or fade reaches a changed sample
+        reach = np.searchsorted(changed, ramps[:, 1] + CATCH_UP_TIME, side="right") \
+            - np.searchsorted(changed, ramps[:, 0] - CATCH_UP_TIME)
+        centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
+        half = np.where(reach > 0, half / 2, half)
+        ramps = np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9
+        ramps = ramps[ramps[:, 1] - ramps[:, 0] >= 2 * MIN_SAMPLE_SPACING]
+    return controller_samples(path, profile, t, ramps)[0], ramps
 
 
 def controller_samples(path: Path, profile: Profile, t: np.ndarray,
-                       ramps: np.ndarray) -> Trajectory:
+                       ramps: np.ndarray) -> tuple[Trajectory, Trajectory]:
     """The samples at times t (s) and at the acceleration `ramps` (R, 2) s: on a ramp, on its
     cubic; from the end of a ramp on (before its start, near the end of the motion), with its
-    fading offset (the offsets of ramps close together add up)."""
+    fading offset (the offsets of ramps close together add up). Also our trajectory at the
+    samples' times, unchanged."""
     if not len(ramps):
-        return evaluate(path, profile, t)
+        ours = evaluate(path, profile, t)
+        return ours, ours
     # A ramp's end within RAMP_CLEARANCE of a sample moves onto it: intervals that short would
     # turn the rounding of positions (1e-15 rad) into acceleration (6 e / h^2). Both ends move
     # alike where they can (_centred): a ramp off its jump's centre by d leaves a velocity
@@ -313,7 +358,7 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
         # the fades of ramps close together add up
         add_weighted_rows(target, sample, ramp, weights[:, 0], weights[:, 1] * sign * length,
                           offset_q, offset_qd)
-    return Trajectory(times, q, qd, qdd)
+    return Trajectory(times, q, qd, qdd), base
 
 
 def _centred(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
