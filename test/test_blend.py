@@ -350,3 +350,24 @@ def test_motor_lines_friction_and_moving_ends_on_a_blended_path():
     length = np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum()
     assert np.allclose(moving.trajectory.qd[0], 0.05 * length * first / np.linalg.norm(first))
     assert np.allclose(moving.trajectory.qd[-1], 0.05 * length * last / np.linalg.norm(last))
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(robot=st.sampled_from(["panda", "ur5"]), seed=st.integers(0, 10_000),
+       jitter=st.sampled_from([1e-5, 1e-4]))
+def test_noisy_dense_lines_are_blended_and_retimed_within_limits(robot, seed, jitter):
+    # Every noisy waypoint is a tiny corner whose blend may end on the middle of its segment:
+    # two breakpoints 1e-17 apart made a grid segment whose sdd was rounding, and verify refused
+    # 9 of 24 such UR5 paths and 7 of 24 Panda paths as up to 1.58 x an acceleration limit there
+    # (grid.MIN_SPACING)
+    dynamics, limits = PANDA if robot == "panda" else UR5
+    rng = np.random.default_rng(seed)
+    corners = random_waypoints(limits, 4, rng, spread=0.5)
+    points = np.vstack([np.linspace(a, b, 20, endpoint=False)
+                        for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
+    points = points + rng.uniform(-jitter, jitter, points.shape)
+    retimer = Retimer(limits, dynamics, path_interpolation="blend")
+    tr = retimer.retime(points, sample_period=1e-3, efforts=False).trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= 1.001 and report.feasible, report.violations()

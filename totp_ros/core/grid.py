@@ -45,6 +45,13 @@ SQUARED_FRACTION = 0.05
 KNOT_SHARE = 0.25
 # Halvings of the first and last grid segment (_graded_ends): 2 x 8 more points.
 END_GRADING = 8
+# Grid points closer than this (in s, of [0, 1]) are one point. In a shorter segment the
+# rounding of x (1e-16 x) divided by 2 ds is no longer a small sdd: a blend's end on the middle
+# of its segment put two breakpoints of a blended path 1e-17 apart, the segment between them
+# took rounding for its sdd, and verify.py refused a feasible UR5 path as 1.58 x an
+# acceleration limit there. The closest points a grid needs are far apart by comparison
+# (_graded_ends' 1/400 / 2^8, verify.py's refinement of that by 16^4: 1.5e-10).
+MIN_SPACING = 1e-12
 # The solver's work is linear in the grid; this bounds it (about 2 s and 1 GB at the most). A
 # path that needs more bends too sharply to be followed.
 MAX_GRID_POINTS = 200_000
@@ -85,7 +92,20 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS,
     if len(corners):
         grid = np.union1d(grid, corners)
     grid[0], grid[-1] = 0.0, 1.0
-    return _graded_ends(_squared_ends(grid, square_ends))
+    return distinct(_graded_ends(_squared_ends(grid, square_ends)))
+
+
+def distinct(s: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+    """The sorted points of s and `keep`, each run of points less than MIN_SPACING apart made
+    one: the run's points of `keep` (and 0 and 1), or its first point where it has none."""
+    kept = np.union1d([0.0, 1.0], keep if keep is not None else [])
+    points = np.union1d(s, kept)
+    run = np.concatenate(([0], np.cumsum(np.diff(points) >= MIN_SPACING)))
+    fixed = np.isin(points, kept)
+    run_has_fixed = np.zeros(run[-1] + 1, dtype=bool)
+    np.logical_or.at(run_has_fixed, run, fixed)
+    first = np.concatenate(([True], run[1:] != run[:-1]))
+    return points[fixed | (first & ~run_has_fixed[run])]
 
 
 def _squared_ends(grid: np.ndarray, ends: tuple[bool, bool]) -> np.ndarray:

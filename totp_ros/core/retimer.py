@@ -10,7 +10,7 @@ from .blend import BlendedPath, build_blended_path
 from .constraints import Rows, cartesian_segment_rows, path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .grid import MIN_GRID_POINTS, solver_grid
+from .grid import MIN_GRID_POINTS, distinct, solver_grid
 from .limits import JointLimits
 from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
@@ -138,7 +138,7 @@ class Retimer:
         square = bool(speed_dependent.any())
         s = solver_grid(path, self.grid_points, (square and sd_start == 0, square and sd_end == 0))
         if path.stops is not None:
-            s = np.union1d(s, path.knots[path.stops.any(axis=1)])
+            s = distinct(s, keep=path.knots[path.stops.any(axis=1)])
         return verified_profile(path, s, solve_on, limits, self.dynamics, where)
 
 

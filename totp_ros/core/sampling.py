@@ -263,6 +263,7 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
     (samples, the ramps used)."""
     tight = np.minimum(limits.acceleration, limits.deceleration)
     for _ in range(MAX_RAMP_HALVINGS + 1):
+        ramps = placed(ramps, t)
         samples, ours = controller_samples(path, profile, t, ramps)
         if not len(ramps):
             return samples, ramps
@@ -281,32 +282,40 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
         centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
         half = np.where(reach > 0, half / 2, half)
         ramps = np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9
-        ramps = ramps[ramps[:, 1] - ramps[:, 0] >= 2 * MIN_SAMPLE_SPACING]
+    ramps = placed(ramps, t)
     return controller_samples(path, profile, t, ramps)[0], ramps
 
 
-def controller_samples(path: Path, profile: Profile, t: np.ndarray,
-                       ramps: np.ndarray) -> tuple[Trajectory, Trajectory]:
-    """The samples at times t (s) and at the acceleration `ramps` (R, 2) s: on a ramp, on its
-    cubic; from the end of a ramp on (before its start, near the end of the motion), with its
-    fading offset (the offsets of ramps close together add up). Also our trajectory at the
-    samples' times, unchanged."""
+def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The acceleration `ramps` (R, 2) s as controller_samples takes them among the sample
+    times t (K,): an end within RAMP_CLEARANCE of a sample moved onto it, and ramps left
+    narrower than two samples may be close dropped.
+
+    Intervals that short would turn the rounding of positions (1e-15 rad) into acceleration
+    (6 e / h^2). Both ends move alike where they can (_centred): a ramp off its jump's centre
+    by d leaves a velocity offset J d, whose fade added 0.12 % of the limit after a switch on a
+    profile at its acceleration limit (one joint out and back at 1 kHz).
+    """
     if not len(ramps):
-        ours = evaluate(path, profile, t)
-        return ours, ours
-    # A ramp's end within RAMP_CLEARANCE of a sample moves onto it: intervals that short would
-    # turn the rounding of positions (1e-15 rad) into acceleration (6 e / h^2). Both ends move
-    # alike where they can (_centred): a ramp off its jump's centre by d leaves a velocity
-    # offset J d, whose fade added 0.12 % of the limit after a switch on a profile at its
-    # acceleration limit (one joint out and back at 1 kHz).
-    ramps = _centred(ramps, t)
-    bounds = ramps.ravel().copy()
+        return ramps
+    bounds = _centred(ramps, t).ravel()
     j = np.clip(np.searchsorted(t, bounds), 1, len(t) - 1)
     nearest = np.where(np.abs(t[j - 1] - bounds) < np.abs(t[j] - bounds), t[j - 1], t[j])
     snap = np.abs(nearest - bounds) < RAMP_CLEARANCE
     bounds[snap] = nearest[snap]
     ramps = bounds.reshape(-1, 2)
-    ramps = ramps[ramps[:, 1] - ramps[:, 0] >= 2 * MIN_SAMPLE_SPACING]
+    return ramps[ramps[:, 1] - ramps[:, 0] >= 2 * MIN_SAMPLE_SPACING]
+
+
+def controller_samples(path: Path, profile: Profile, t: np.ndarray,
+                       ramps: np.ndarray) -> tuple[Trajectory, Trajectory]:
+    """The samples at times t (s) and at the acceleration `ramps` (R, 2) s, as `placed` among
+    t: on a ramp, on its cubic; from the end of a ramp on (before its start, near the end of
+    the motion), with its fading offset (the offsets of ramps close together add up). Also our
+    trajectory at the samples' times, unchanged."""
+    if not len(ramps):
+        ours = evaluate(path, profile, t)
+        return ours, ours
     times = np.unique(np.concatenate([t, ramps.ravel()]))
     base = evaluate(path, profile, times)
     q, qd, qdd = base.q.copy(), base.qd.copy(), base.qdd.copy()

@@ -32,7 +32,7 @@ import numpy as np
 from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .grid import MAX_GRID_POINTS
+from .grid import MAX_GRID_POINTS, distinct
 from .kernels import sampled_range
 from .limits import JointLimits
 from .path import Path
@@ -81,7 +81,7 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         breaks = path.breakpoints()
         cell = np.searchsorted(s, breaks, side="right") - 1
         inserted.append(breaks[np.isin(cell, bad) & ~np.isin(breaks, s)])
-        s = np.union1d(s, np.concatenate(inserted))
+        s = distinct(np.concatenate([s, *inserted]))
     raise AssertionError("unreachable")
 
 
