@@ -207,6 +207,37 @@ def test_the_efforts_verify_reuses_at_grid_points_are_rneas(monkeypatch):
     assert max(difference for _, difference in seen) < 1e-12
 
 
+@pytest.mark.parametrize("interpolation, with_dynamics, count", [
+    ("spline", True, 8), ("spline", True, 30), ("blend", False, 6), ("blend", True, 5)])
+def test_segment_bounds_bound_the_ratios_between_grid_points(interpolation, with_dynamics,
+                                                              count):
+    """verify.segment_bounds against the ratios of check.py's model at 15 times inside every
+    grid segment (evaluated, RNEA plus friction): no segment's ratio goes over its bound by more
+    than VERIFY_TOLERANCE, the share the bound leaves for what its samples cannot see."""
+    dynamics, limits = PANDA
+    limits = limits.scaled(effort=0.8)
+    robot = dynamics if with_dynamics else None
+    retimer = Retimer(limits, robot, refine_overshoot=True, path_interpolation=interpolation)
+    rng = np.random.default_rng(count)
+    waypoints = (smooth_curve(limits, count, count) if interpolation == "spline"
+                 else random_waypoints(limits, count, rng, spread=0.5))
+    result = retimer.retime(waypoints, efforts=False)
+    path, profile = result.path, result.profile
+    bound, _, _ = verify.segment_bounds(path, profile, limits, robot)
+    fractions = np.linspace(0, 1, 17)[1:-1]
+    times = (profile.t[:-1, None] + np.diff(profile.t)[:, None] * fractions).ravel()
+    state = evaluate(path, profile, times)
+    ratios = [np.abs(state.qd) / limits.velocity, limits.acceleration_ratio(state.qd, state.qdd)]
+    if robot is not None:
+        rigid = dynamics.rnea(state.q, state.qd, state.qdd)
+        ratios.append(limits.effort_ratio(rigid + limits.friction(state.qd, rigid), state.qd))
+    dense = np.max([r.max(axis=1) for r in ratios], axis=0).reshape(-1, len(fractions))
+    assert bound.shape == (len(profile.s) - 1,)
+    excess = dense.max(axis=1) - bound
+    assert excess.max() <= verify.VERIFY_TOLERANCE, (excess.max(), np.argmax(excess))
+    assert dense.max() > 0.99  # the profile runs on a limit: the bounds were put to the test
+
+
 def test_a_bulge_at_a_knot_inside_a_segment_is_refined_away():
     # this path's worst bulge (1.0005 of panda_joint2's acceleration) was a kink at a spline
     # knot inside a segment: cutting the segment evenly did not shrink it fast enough, and it

@@ -184,3 +184,184 @@ def sampled_range(samples):
                                              + samples[p, k - 2, j]))
             low[p, j], high[p, j] = lo - second / 8, hi + second / 8
     return low, high
+
+
+# -- verify.segment_bounds: the bounds on each piece between grid points and path breakpoints ----
+# Each piece p is sampled at four path positions, in this order: its start, its middle in s,
+# its end (just before it), its middle in time. Acceleration is bounded from the samples in s
+# (start, middle in s, end), velocity and effort from the samples in time (start, middle in
+# time, end); both through the range widened by an eighth of the second difference
+# (sampled_range).
+PIECE_SAMPLES_IN_S = (0, 1, 2)
+PIECE_SAMPLES_IN_TIME = (0, 3, 2)
+
+
+@njit(cache=True)
+def _nan_max(a, b):
+    """np.maximum(a, b) of two floats: NaN if either is."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True)
+def _widened(v0, v1, v2):
+    """sampled_range of three even samples: (min - |second difference| / 8, max + it / 8)."""
+    second = abs(v2 - 2 * v1 + v0) / 8
+    return min(v0, v1, v2) - second, max(v0, v1, v2) + second
+
+
+@njit(cache=True)
+def piece_kinematic_ratios(dq, ddq, dq_last, ddq_last, x, sdd, h, velocity, acceleration,
+                           deceleration):
+    """Per piece and joint (P, n): each joint's direction, the bounds on its velocity ratio and
+    on its acceleration ratio; and qd, qdd (P, 3, n) at the samples in time.
+
+    dq, ddq (P, 4, n) theta', theta'' and x = sd^2, sdd (P, 4) at the four samples of each piece
+    (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME); dq_last, ddq_last (n,) at the last piece's end
+    (its start is the next piece's start otherwise); h (P,) the pieces' lengths in s; limits (n,).
+    In numpy, with qd = dq sqrt(x), qdd = ddq x + dq sdd at every sample and
+    a, b, ca, cb = theta' and theta'' at the pieces' starts and at the next ones (or the last end):
+      vertex = where((ca cb < 0) & (h > 0), a - ca^2 h / (2 (cb - ca)), a)
+      low, high = min(a, b, vertex), max(a, b, vertex)
+      direction = select([(low == 0) & (high == 0), low >= 0, high <= 0], [0, 1, -1], 2)
+      lo, hi = sampled_range(qd[:, PIECE_SAMPLES_IN_TIME]); velocity = max(hi, -lo) / velocity
+      lo, hi = sampled_range(qdd[:, PIECE_SAMPLES_IN_S])
+      acceleration = select([direction == 1, direction == -1, direction == 2],
+                            [max(hi / acc, -lo / dec), max(hi / dec, -lo / acc),
+                             max(hi, -lo) / min(acc, dec)], max(hi, -lo) / max(acc, dec))
+    (test_kernels holds this numpy)."""
+    pieces, _, n = dq.shape
+    direction = np.empty((pieces, n), dtype=np.int64)
+    velocity_ratio = np.empty((pieces, n))
+    acceleration_ratio = np.empty((pieces, n))
+    qd_time = np.empty((pieces, 3, n))
+    qdd_time = np.empty((pieces, 3, n))
+    root = np.sqrt(x)
+    for p in range(pieces):
+        for j in range(n):
+            a, ca = dq[p, 0, j], ddq[p, 0, j]
+            if p + 1 < pieces:
+                b, cb = dq[p + 1, 0, j], ddq[p + 1, 0, j]
+            else:
+                b, cb = dq_last[j], ddq_last[j]
+            vertex = a
+            if ca * cb < 0 and h[p] > 0:
+                vertex = a - ca * ca * h[p] / (2 * (cb - ca))
+            low, high = min(a, b, vertex), max(a, b, vertex)
+            if low == 0 and high == 0:
+                d = 0
+            elif low >= 0:
+                d = 1
+            elif high <= 0:
+                d = -1
+            else:
+                d = 2
+            direction[p, j] = d
+            # the four samples: start, middle in s, end, middle in time
+            qd0, qd2, qd3 = (dq[p, 0, j] * root[p, 0], dq[p, 2, j] * root[p, 2],
+                             dq[p, 3, j] * root[p, 3])
+            qdd0 = ddq[p, 0, j] * x[p, 0] + dq[p, 0, j] * sdd[p, 0]
+            qdd1 = ddq[p, 1, j] * x[p, 1] + dq[p, 1, j] * sdd[p, 1]
+            qdd2 = ddq[p, 2, j] * x[p, 2] + dq[p, 2, j] * sdd[p, 2]
+            qdd3 = ddq[p, 3, j] * x[p, 3] + dq[p, 3, j] * sdd[p, 3]
+            qd_time[p, 0, j], qd_time[p, 1, j], qd_time[p, 2, j] = qd0, qd3, qd2
+            qdd_time[p, 0, j], qdd_time[p, 1, j], qdd_time[p, 2, j] = qdd0, qdd3, qdd2
+            lo, hi = _widened(qd0, qd3, qd2)
+            velocity_ratio[p, j] = _nan_max(hi, -lo) / velocity[j]
+            lo, hi = _widened(qdd0, qdd1, qdd2)
+            acc, dec = acceleration[j], deceleration[j]
+            if d == 1:
+                ratio = _nan_max(hi / acc, -lo / dec)
+            elif d == -1:
+                ratio = _nan_max(hi / dec, -lo / acc)
+            elif d == 2:
+                ratio = _nan_max(hi, -lo) / min(acc, dec)
+            else:
+                ratio = _nan_max(hi, -lo) / max(acc, dec)
+            acceleration_ratio[p, j] = ratio
+    return direction, velocity_ratio, acceleration_ratio, qd_time, qdd_time
+
+
+@njit(cache=True)
+def piece_effort_ratios(rigid, qd, damping, coulomb, direction, effort):
+    """Bounds (P, n) on each joint's effort ratio on each piece from the rigid-body efforts and
+    joint velocities (P, 3, n) at its samples in time; damping (viscous friction plus back-EMF
+    gain), coulomb, effort (n,) and the joints' directions (P, n) (piece_kinematic_ratios).
+    In numpy, Coulomb friction by direction (at rest static: the effort shrinks towards zero):
+      lo, hi = sampled_range(rigid + damping qd)
+      up = select([direction == 1, direction == -1, direction == 2], [c, -c, c], -c)
+      down = select([direction == 1, direction == -1, direction == 2], [c, -c, -c], c)
+      maximum(maximum(hi + up, -(lo + down)), 0) / effort."""
+    pieces, _, n = rigid.shape
+    out = np.empty((pieces, n))
+    for p in range(pieces):
+        for j in range(n):
+            k = damping[j]
+            lo, hi = _widened(rigid[p, 0, j] + k * qd[p, 0, j], rigid[p, 1, j] + k * qd[p, 1, j],
+                              rigid[p, 2, j] + k * qd[p, 2, j])
+            c, d = coulomb[j], direction[p, j]
+            up = c if d == 1 or d == 2 else -c
+            down = -c if d == -1 or d == 2 else c
+            out[p, j] = _nan_max(_nan_max(hi + up, -(lo + down)), 0.0) / effort[j]
+    return out
+
+
+@njit(cache=True)
+def worst_per_segment(ratios, segment, segments):
+    """The largest ratio (segments,) over the pieces of each segment, kinds and joints, with its
+    joint and kind; ratios (K, P, n) by kind, piece and joint; segment (P,) of each piece, in
+    0 .. segments-1. Ties and NaN as numpy's: per segment the piece whose ratios.max(axis=(0, 2))
+    sorts last under np.lexsort((that, segment)) (NaN last, stable), and in it the first argmax
+    over (kind, joint) in C order; -inf for a segment without a piece."""
+    kinds, pieces, n = ratios.shape
+    worst = np.full(segments, -np.inf)
+    joint = np.zeros(segments, dtype=np.int64)
+    kind = np.zeros(segments, dtype=np.int64)
+    for p in range(pieces):
+        best, best_kind, best_joint = -np.inf, 0, 0
+        for k in range(kinds):
+            for j in range(n):
+                v = ratios[k, p, j]
+                if v > best or (v != v and best == best):
+                    best, best_kind, best_joint = v, k, j
+        g = segment[p]
+        held = worst[g]
+        if best != best or (held == held and best >= held):
+            worst[g], joint[g], kind[g] = best, best_joint, best_kind
+    return worst, joint, kind
+
+
+@njit(cache=True)
+def quintic_deviations(h, q, qd, qdd, ours, w0, w1, w2, velocity, tight):
+    """For each of K-1 intervals of h (K-1,) s between samples q, qd, qdd (K, n): the largest
+    distance of the quintic through both ends' q, qd, qdd from `ours` (K-1, m, n) at m
+    fractions of the interval, and the largest ratio of its |velocity| to `velocity` and of its
+    |acceleration| to `tight` (n,) there, each (K-1,).
+
+    w0, w1, w2 (m, 6): the quintic Hermite basis and its first and second derivatives in
+    tau at the fractions, weights of q0, h qd0, h^2 qdd0, q1, h qd1, h^2 qdd1
+    (powers @ sampling._BASIS.T and so on). In numpy, with terms (6, K-1, n) as those six:
+    p, v, a = (w @ terms for w in (w0, w1, w2)); v /= h; a /= h^2 (each (m, K-1, n));
+    abs(p - ours).max(axis=(0, 2)), maximum(abs(v) / velocity, abs(a) / tight).max(axis=(0, 2)).
+    """
+    intervals, fractions, n = ours.shape
+    off = np.zeros(intervals)
+    fast = np.zeros(intervals)
+    terms = np.empty(6)
+    for k in range(intervals):
+        step = h[k]
+        worst_off, worst_fast = 0.0, 0.0
+        for j in range(n):
+            terms[0], terms[1], terms[2] = q[k, j], step * qd[k, j], step * step * qdd[k, j]
+            terms[3], terms[4] = q[k + 1, j], step * qd[k + 1, j]
+            terms[5] = step * step * qdd[k + 1, j]
+            for f in range(fractions):
+                p = v = a = 0.0
+                for r in range(6):
+                    p += w0[f, r] * terms[r]
+                    v += w1[f, r] * terms[r]
+                    a += w2[f, r] * terms[r]
+                worst_off = _nan_max(worst_off, abs(p - ours[k, f, j]))
+                worst_fast = _nan_max(worst_fast, _nan_max(abs(v / step) / velocity[j],
+                                                           abs(a / (step * step)) / tight[j]))
+        off[k], fast[k] = worst_off, worst_fast
+    return off, fast

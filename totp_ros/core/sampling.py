@@ -9,7 +9,7 @@ from .errors import RetimingError
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import add_weighted_rows
+from .kernels import add_weighted_rows, quintic_deviations
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -72,14 +72,18 @@ def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
 
 def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
     """q, qd = theta' sd, qdd = theta'' sd^2 + theta' sdd at times t (K,), sdd of each segment."""
-    if isinstance(profile, JerkProfile):
-        s, sd, u = profile.state(t)
-    else:
-        i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
-        h, sd, u = profile.advance(i, t - profile.t[i])
-        s = np.clip(profile.s[i] + h, profile.s[i], profile.s[i + 1])
+    s, sd, u = _path_motion(profile, t)
     q, dq, ddq = path.derivatives(s)
     return Trajectory(t, q, dq * sd[:, None], ddq * (sd ** 2)[:, None] + dq * u[:, None])
+
+
+def _path_motion(profile: Profile, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s, sd (1/s) and sdd (1/s^2) of the profile at times t (K,) s."""
+    if isinstance(profile, JerkProfile):
+        return profile.state(t)
+    i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
+    h, sd, u = profile.advance(i, t - profile.t[i])
+    return np.clip(profile.s[i] + h, profile.s[i], profile.s[i + 1]), sd, u
 
 
 # -- what joint_trajectory_controller makes of the samples --------------------------------------
@@ -121,21 +125,9 @@ _BASIS_1 = np.hstack([_BASIS[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d/d
 _BASIS_2 = np.hstack([_BASIS_1[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d^2/dtau^2
 
 
-def quintic(h: np.ndarray, start: tuple[np.ndarray, ...], end: tuple[np.ndarray, ...],
-            fractions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The quintic through (q, qd, qdd) at both ends of K intervals of h (K,) s, at `fractions`.
-
-    start, end: (q, qd, qdd), each (K, n). Returns q, qd, qdd at t0 + f h, each (K, m, n).
-    """
-    powers = np.asarray(fractions, dtype=float)[:, None] ** np.arange(6)  # (m, 6)
-    h = np.asarray(h, dtype=float)[:, None]
-    terms = np.stack([start[0], h * start[1], h ** 2 * start[2],
-                      end[0], h * end[1], h ** 2 * end[2]])  # (6, K, n)
-    # one matrix product per derivative, (m, 6) @ (6, K n), then (K, m, n)
-    q, qd, qdd = ((powers @ basis.T @ terms.reshape(6, -1)).reshape(
-        len(powers), *terms.shape[1:]).transpose(1, 0, 2) for basis in (_BASIS, _BASIS_1, _BASIS_2))
-    h = h[:, :, None]
-    return q, qd / h, qdd / h ** 2
+# The basis and its two derivatives at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
+_TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
+                      for basis in (_BASIS, _BASIS_1, _BASIS_2))
 
 
 def controller_trajectory(path: Path, profile: Profile, t: np.ndarray,
@@ -194,16 +186,15 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory,
     limits at TEST_FRACTIONS?"""
     t = samples.t
     h = np.diff(t)
-    q, qd, qdd = quintic(h, (samples.q[:-1], samples.qd[:-1], samples.qdd[:-1]),
-                         (samples.q[1:], samples.qd[1:], samples.qdd[1:]), TEST_FRACTIONS)
-    ours = evaluate(path, profile, (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel())
-    off_path = np.abs(q - ours.q.reshape(q.shape)).max(axis=(1, 2))
+    times = (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel()
+    ours = path.derivatives(_path_motion(profile, times)[0])[0]
     # and the acceleration limits (the tighter side): the second-order profile runs on them
     # over whole arcs, where a quintic over sparse samples bulged 2.5 % over (UR5, waypoint
     # mode); the first-order profile's slack under them had hidden that
     tight = np.minimum(limits.acceleration, limits.deceleration)
-    too_fast = np.maximum((np.abs(qd) / limits.velocity).max(axis=(1, 2)),
-                          (np.abs(qdd) / tight).max(axis=(1, 2)))
+    off_path, too_fast = quintic_deviations(
+        h, samples.q, samples.qd, samples.qdd, ours.reshape(len(h), len(TEST_FRACTIONS), -1),
+        *_TEST_WEIGHTS, limits.velocity, tight)
     return (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
 
 
@@ -304,9 +295,7 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
     length = fade[ramp]
     sign = np.where(after[ramp], 1.0, -1.0)  # d tau / d t, times length
     tau = sign * (times[sample] - anchor[ramp]) / length
-    powers = np.ones((len(tau), 6))
-    powers[:, 1:] = tau[:, None]
-    np.cumprod(powers, axis=1, out=powers)  # tau^0 .. tau^5, (P, 6)
+    powers = tau[:, None] ** np.arange(6)  # tau^0 .. tau^5, (P, 6)
     for target, basis, scale in ((q, _BASIS, np.ones_like(length)), (qd, _BASIS_1, sign / length),
                                  (qdd, _BASIS_2, 1 / length ** 2)):
         weights = (powers @ basis[:2].T) * scale[:, None]  # of the offset, of fade * its velocity

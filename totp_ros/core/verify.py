@@ -33,7 +33,8 @@ from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MAX_GRID_POINTS
-from .kernels import sampled_range
+from .kernels import (PIECE_SAMPLES_IN_TIME, piece_effort_ratios, piece_kinematic_ratios,
+                      worst_per_segment)
 from .limits import JointLimits
 from .path import Path
 from .phase_plane import Profile
@@ -42,7 +43,8 @@ from .phase_plane import Profile
 # half left for what the effort and velocity bounds' sampling cannot see (their third
 # differences) and for float64 rounding.
 VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
-# Samples per piece: its two ends and its middle (one second difference, exact for quadratics).
+# Samples per piece: its two ends and its middle (one second difference, exact for quadratics);
+# in s for acceleration, in time for velocity and effort (kernels.PIECE_SAMPLES_IN_S, _IN_TIME).
 SAMPLES_PER_PIECE = 3
 # Re-solves after the first; a bulge falls as ds^2, and one round cuts a segment to a target of
 # VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds).
@@ -98,43 +100,42 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     breaks = np.union1d(profile.s, path.breakpoints())
     segment = np.clip(np.searchsorted(profile.s, breaks[:-1], side="right") - 1, 0,
                       len(profile.s) - 2)
-    fraction = np.linspace(0.0, 1.0, SAMPLES_PER_PIECE)
-    direction = _direction(path, breaks)
-    start, end = breaks[:-1, None], breaks[1:, None]
-    # acceleration, sampled evenly in s
-    q, qd, qdd = _state(path, profile, segment, start + (end - start) * fraction, start, end)
-    low, high = _range(qdd)
-    acc, dec = limits.acceleration, limits.deceleration
-    ratios = [None, np.select(
-        [direction == 1, direction == -1, direction == 2],
-        [np.maximum(high / acc, -low / dec), np.maximum(high / dec, -low / acc),
-         np.maximum(high, -low) / np.minimum(acc, dec)],
-        np.maximum(high, -low) / np.maximum(acc, dec)), np.zeros(direction.shape)]
-    # velocity and effort, sampled evenly in time (Profile.elapsed and .advance: the motion
-    # within a segment, bent or not)
-    i = segment[:, None]
-    tau = [np.nan_to_num(profile.elapsed(i, b - profile.s[i])) for b in (start, end)]
-    tau = tau[0] + (tau[1] - tau[0]) * fraction
-    q, qd, qdd = _state(path, profile, segment, profile.s[i] + profile.advance(
-        np.broadcast_to(i, tau.shape), tau)[0], start, end)
-    low, high = _range(qd)
-    ratios[0] = np.maximum(high, -low) / limits.velocity
+    s, x, sdd = _samples(profile, segment, breaks)
+    # one evaluation of the path: the samples, and the last break for the joints' directions
+    q, dq, ddq = path.derivatives(np.append(s.ravel(), breaks[-1]))
+    shape = s.shape + (path.dof,)
+    direction, velocity, acceleration, qd, qdd = piece_kinematic_ratios(
+        dq[:-1].reshape(shape), ddq[:-1].reshape(shape), dq[-1], ddq[-1], x, sdd,
+        np.diff(breaks), limits.velocity, limits.acceleration, limits.deceleration)
+    effort = np.zeros(direction.shape)
     if dynamics is not None and np.isfinite(limits.effort).any():
+        q = q[:-1].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
         rigid = path_efforts(path, profile, dynamics, terms, segment, breaks, q, qd, qdd)
-        low, high = _range(rigid + (limits.viscous_friction + limits.back_emf_gain()) * qd)
-        c = limits.coulomb_friction
-        # Coulomb friction by direction; at rest (0) static: the effort shrinks towards zero
-        up = np.select([direction == 1, direction == -1, direction == 2], [c, -c, c], -c)
-        down = np.select([direction == 1, direction == -1, direction == 2], [c, -c, -c], c)
-        ratios[2] = np.maximum(np.maximum(high + up, -(low + down)), 0) / limits.effort
-    stacked = np.stack(ratios)  # (kind, piece, joint)
-    piece_worst = stacked.max(axis=(0, 2))
-    order = np.lexsort((piece_worst, segment))  # by segment, the worst piece of each last
-    last = order[np.r_[segment[order][1:] != segment[order][:-1], True]]
-    kind, joint = np.unravel_index(np.argmax(stacked[:, last].transpose(1, 0, 2).reshape(
-        len(last), -1), axis=1), (len(KINDS), path.dof))
-    worst = piece_worst[last]
-    return worst, joint, kind
+        effort = piece_effort_ratios(rigid, qd, limits.viscous_friction + limits.back_emf_gain(),
+                                     limits.coulomb_friction, direction, limits.effort)
+    return worst_per_segment(np.stack([velocity, acceleration, effort]), segment,
+                             len(profile.s) - 1)
+
+
+def _samples(profile: Profile, segment: np.ndarray,
+             breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Path positions s, and x = sd^2 and sdd there, (P, 4) each, at the samples of the pieces
+    [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), in the order of
+    kernels.PIECE_SAMPLES_IN_S and _IN_TIME: the start, the middle in s, the end, the middle in
+    time (Profile.elapsed and .advance: the motion within a segment, bent or not). A piece's end
+    is taken just before it, where the spline is still the piece's own cubic (theta'' jumps at a
+    knot where a joint stops)."""
+    start, end = breaks[:-1], breaks[1:]
+    last = np.maximum(start, np.nextafter(end, -np.inf))
+    base = profile.s[segment]
+    pair = np.stack([segment, segment], axis=1)
+    tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
+    middle_time = base + profile.advance(segment, tau[:, 0] + (tau[:, 1] - tau[:, 0]) * 0.5)[0]
+    s = np.stack([start, np.minimum(start + (end - start) * 0.5, last), last,
+                  np.clip(middle_time, start, last)], axis=1)
+    i = segment[:, None]
+    x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
+    return s, x, profile.sdd_within(i, s - profile.s[i])
 
 
 def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
@@ -158,39 +159,3 @@ def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
             need[on_grid, sample] = False
     rigid[need] = dynamics.rnea(q[need], qd[need], qdd[need])
     return rigid
-
-
-def _state(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
-           start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """q, qd, qdd (P, S, n) at path positions s (P, S) of pieces [start, end] (P, 1), with
-    the sdd of each piece's `segment` (P,). A piece's end is taken just before it, where the
-    spline is still the piece's own cubic (theta'' jumps at a knot where a joint stops)."""
-    s = np.clip(s, start, np.maximum(start, np.nextafter(end, -np.inf)))
-    i = segment[:, None]
-    x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
-    sdd = profile.sdd_within(i, s - profile.s[i])
-    q, dq, ddq = (v.reshape(s.shape + (-1,)) for v in path.derivatives(s.ravel()))
-    return q, dq * np.sqrt(x)[..., None], ddq * x[..., None] + dq * sdd[..., None]
-
-
-def _range(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bound (P, n) of a quantity sampled evenly over each piece (P, S, n):
-    the samples' range widened by an eighth of their largest second difference (compiled,
-    kernels.sampled_range)."""
-    return sampled_range(samples)
-
-
-def _direction(path: Path, breaks: np.ndarray) -> np.ndarray:
-    """Each joint's direction on each piece (P, n): 1 or -1 where theta' keeps its sign (zero at
-    a point at most: qd has that sign everywhere else), 2 where it changes (a reversal), 0 where
-    it is zero throughout. theta' is quadratic on a piece; its
-    extremum is where theta'' (linear there) is zero."""
-    _, dq, ddq = path.derivatives(breaks)
-    a, b = dq[:-1], dq[1:]
-    ca, cb = ddq[:-1], ddq[1:]
-    h = np.diff(breaks)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vertex = np.where((ca * cb < 0) & (h > 0), a - ca * ca * h / (2 * (cb - ca)), a)
-    low = np.minimum(np.minimum(a, b), vertex)
-    high = np.maximum(np.maximum(a, b), vertex)
-    return np.select([(low == 0) & (high == 0), low >= 0, high <= 0], [0, 1, -1], 2)
