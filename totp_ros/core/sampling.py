@@ -169,6 +169,8 @@ def spaced(t: np.ndarray) -> np.ndarray:
     6 |qd| 0.5e-9 / h^2 (0.3 rad/s^2 at 1 rad/s over a 0.1 ms interval).
     """
     t = np.sort(np.round(np.asarray(t, dtype=float) * 1e9) * 1e-9)
+    if np.all(np.diff(t) >= MIN_SAMPLE_SPACING):  # what the loop below keeps: all of them
+        return t
     keep = [t[0]]
     for value in t[1:]:
         if value - keep[-1] >= MIN_SAMPLE_SPACING:
@@ -342,10 +344,13 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     s, t = profile.s, profile.t
     if len(s) < 3:
         return np.zeros((0, 2))
-    dq = path.spline(s[1:-1], 1)
-    jump = np.abs(dq * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])  # (N-2, n)
-    middles = evaluate(path, profile, t[:-1] + 0.5 * np.diff(t))
-    scale = np.abs(middles.qdd).max(axis=0)
+    # one evaluation of the path: theta' at the inner grid points, qdd at each segment's middle
+    inner = len(s) - 2
+    middle, sd, sdd = _path_motion(profile, t[:-1] + 0.5 * np.diff(t))
+    _, dq, ddq = path.derivatives(np.concatenate([s[1:-1], middle]))
+    jump = np.abs(dq[:inner] * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])
+    qdd = ddq[inner:] * (sd ** 2)[:, None] + dq[inner:] * sdd[:, None]
+    scale = np.abs(qdd).max(axis=0)
     marked = t[1:-1][np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)]
     if not len(marked):
         return np.zeros((0, 2))
