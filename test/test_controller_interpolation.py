@@ -17,8 +17,8 @@ from node_helpers import assert_includes_uniform_times
 from robots import load, random_waypoints
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.retimer import Retimer
-from totp_ros.core.sampling import (REST_TAIL, controller_trajectory, evaluate, times_at,
-                                    uniform_times)
+from totp_ros.core.sampling import (MIN_SAMPLE_SPACING, REST_TAIL, controller_trajectory,
+                                    evaluate, spaced, times_at, uniform_times)
 
 POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
 RATIO = 1.01  # the controller's setpoints may reach this ratio to any limit (issue 14)
@@ -154,6 +154,25 @@ def test_times_a_nanosecond_apart_become_strictly_increasing_durations(retimers)
     points = jtc_model.from_samples(samples.t, samples.q, samples.qd, samples.qdd)
     assert np.all(np.diff(points.t_ns) > 0)
     assert not [r for r in jtc_model.validate(points) if "strictly" in r]
+
+
+@settings(max_examples=60, deadline=None)
+@given(gaps=st.lists(st.sampled_from([0.0, 0.4e-6, 1e-6, 1.7e-6, 3e-3]), min_size=1,
+                     max_size=30), start=st.floats(0.0, 5.0))
+def test_spaced_keeps_each_time_clear_of_the_one_kept_before(gaps, start):
+    """sampling.spaced on times with gaps under, at and over MIN_SAMPLE_SPACING, given unsorted:
+    it keeps a sorted subset that ends with the last time and starts with the first (unless that
+    is too close to the last), whose gaps are all >= MIN_SAMPLE_SPACING, and drops a time only where it is closer than that to the
+    kept one before it or (the one before the last) to the last."""
+    times = np.round((start + np.concatenate([[0.0], np.cumsum(gaps)])) * 1e9) * 1e-9
+    kept = spaced(times[::-1])
+    assert kept[-1] == times[-1] and np.isin(kept, times).all()
+    assert kept[0] == times[0] or (len(kept) == 1 and times[-1] - times[0] < MIN_SAMPLE_SPACING)
+    assert np.all(np.diff(kept) >= MIN_SAMPLE_SPACING)
+    for value in np.setdiff1d(times, kept):
+        before = kept[kept < value]
+        assert (len(before) and value - before[-1] < MIN_SAMPLE_SPACING) or \
+            times[-1] - value < MIN_SAMPLE_SPACING, value
 
 
 @pytest.mark.parametrize("name", ROBOTS)
