@@ -187,7 +187,8 @@ def sampled_range(samples):
 
 
 # -- verify.segment_bounds: the bounds on each piece between grid points and path breakpoints ----
-# Each piece p is sampled at four path positions, in this order: its start, its middle in s,
+# Each piece p is sampled at four path positions (three in s and three in time, one second
+# difference each: exact for quadratics), in this order: its start, its middle in s,
 # its end (just before it), its middle in time. Acceleration is bounded from the samples in s
 # (start, middle in s, end), velocity and effort from the samples in time (start, middle in
 # time, end); both through the range widened by an eighth of the second difference

@@ -43,9 +43,6 @@ from .phase_plane import Profile
 # half left for what the effort and velocity bounds' sampling cannot see (their third
 # differences) and for float64 rounding.
 VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
-# Samples per piece: its two ends and its middle (one second difference, exact for quadratics);
-# in s for acceleration, in time for velocity and effort (kernels.PIECE_SAMPLES_IN_S, _IN_TIME).
-SAMPLES_PER_PIECE = 3
 # Re-solves after the first; a bulge falls as ds^2, and one round cuts a segment to a target of
 # VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds).
 MAX_VERIFY_ROUNDS = 4
