@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
+from scipy.interpolate import CubicSpline
 
 from robots import load, random_waypoints
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
@@ -148,6 +149,24 @@ def test_robot_paths_with_jerk_and_torque_limits(robot, effort_scale, seed):
     assert report.jerk_ratio.max() >= 0.99, "the jerk limits should bind on this path"
     # the jerk-free optimum is a lower bound, up to its own discretisation
     assert result.duration >= free * (1 - 1e-3)
+
+
+def test_blended_path_jerk_uses_the_third_derivative_where_each_row_is():
+    """On the blended path (the default) q''' varies inside a blend, where a segment of the LP
+    grid can lie: a jerk row and the check between rows take q''' at their own place (before,
+    the segment's middle's: this UR5 path, the bench's planner-like one, reached 1.016 x the
+    jerk limit at 1 kHz)."""
+    dynamics, limits = load("ur5", 0.5, jerk=True)
+    limits = replace(limits, jerk=np.full(limits.dof, 400.0))  # UR publish none
+    poses = random_waypoints(limits, 6, np.random.default_rng(8), spread=0.5)
+    waypoints = CubicSpline(np.linspace(0, 1, len(poses)), poses, axis=0)(np.linspace(0, 1, 8))
+    retimer = Retimer(limits, dynamics, refine_overshoot=True)
+    assert retimer.path_interpolation == "blend"
+    result = retimer.retime(waypoints, sample_period=CHECK_PERIOD)
+    report = assert_within_limits(result, limits, dynamics)
+    assert report.jerk_ratio.max() >= 0.99, "the jerk limits should bind on this path"
+    ratio, _, _ = jerk_overshoot(result.profile, result.path)
+    assert ratio <= 1 + 1e-3  # the solver's own check agrees
 
 
 def quintic_between(t0, t1, p0, v0, a0, p1, v1, a1, tau):

@@ -92,14 +92,27 @@ GAP = 1e-3
 NEAR = 0.3
 ROW_TOLERANCE = 1e-6  # HiGHS meets the rows it has to ~1e-7; a dropped row is looser
 MAX_ROW_ROUNDS = 6
+# With a violated jerk row the jerk rows within NEIGHBOURS grid points on either side come in,
+# the reach four times larger with every further solve of the LP: the LP otherwise moves a jerk
+# phase just past the rows it was given (one joint with no jerk row at the start: 7 grid points
+# a solve, 6 solves and then all rows; with this, 4 solves)
+NEIGHBOURS = 3
 # Below this many rows the selection costs more LP solves than it saves: all rows, at once.
 ALL_ROWS_BELOW = 20000
+# The first LP's reference has x'' = 0, which says nothing of jerk: it starts with the jerk rows
+# of the joints whose |q'| / J is within this fraction of the largest at that place (the q' x''
+# term dominates the jerk); the other jerk rows come in when violated.
+JERK_START_WEIGHT = 0.3
 # Gauss-Legendre nodes for the time of a segment, the integral of 1 / sqrt(x) over it: x is a
 # cubic bounded away from 0 on every segment but the rest ones (which have a closed form), so
 # 8 nodes are exact to rounding.
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)
 # HiGHS's option value for Devex dual pricing (simplex_dual_edge_weight_strategy).
 DEVEX = 1
+# A segment's ends take q''' this fraction of the segment inside it (_third_derivative): on the
+# segment's own side of a breakpoint, and q''' moves by q'''' 1e-9 h there, far below rounding
+# of the rows.
+INSIDE = 1e-9
 # Newton steps for s(t) inside a segment (quadratic convergence from a second-order guess).
 NEWTON_STEPS = 8
 
@@ -173,10 +186,12 @@ class JerkProfile:
         if len(inner) == 0:
             return np.zeros(0)
         dq, ddq = path.spline(self.s[inner], 1), path.spline(self.s[inner], 2)
-        q3 = path.spline((self.s[:-1] + self.s[1:]) / 2, 3)
+        s, start, end = self.s[inner], self.s[inner - 1], self.s[inner + 1]
         x, p = self.x[inner, None], self.p[inner, None]
-        before = q3[inner - 1] * x + 1.5 * ddq * p + 0.5 * dq * self.m1[inner - 1, None]
-        after = q3[inner] * x + 1.5 * ddq * p + 0.5 * dq * self.m0[inner, None]
+        before = (_third_derivative(path, s, start, s) * x + 1.5 * ddq * p
+                  + 0.5 * dq * self.m1[inner - 1, None])
+        after = (_third_derivative(path, s, s, end) * x + 1.5 * ddq * p
+                 + 0.5 * dq * self.m0[inner, None])
         jump = np.sqrt(x) * np.abs(after - before) / self.limits_jerk  # 0 where no limit
         return self.t[inner][jump.max(axis=1) > fraction]
 
@@ -289,6 +304,17 @@ def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
     return s
 
 
+def _third_derivative(path: Path, s: np.ndarray, start: np.ndarray,
+                      end: np.ndarray) -> np.ndarray:
+    """q''' (K, n) at s (K,), each in its segment [start, end] (K,): at a segment's end, the
+    value on the segment's own side (taken INSIDE of it within the segment). q''' jumps at a
+    spline's knots, which are grid points (jerk_grid); on a blended path it varies inside each
+    blend and jumps only at a reversal's ends, which can fall inside a segment (jerk_overshoot
+    evaluates the jerk there as it is)."""
+    nudge = INSIDE * (end - start)
+    return path.spline(np.clip(s, start + nudge, end - nudge), 3)
+
+
 def _merged(kept: np.ndarray, extra: np.ndarray) -> np.ndarray:
     """kept with the points of extra (sorted) that are farther from every kept point than a
     quarter of extra's own spacing there: a sliver of a segment only makes the LP stiff."""
@@ -313,7 +339,7 @@ class _Problem:
     regular: np.ndarray  # (N-1,) segments that are cubic (not a rest segment)
     node: tuple  # (dq, ddq) (N, n) at the grid points
     middle: tuple  # (dq, ddq) (N-1, n) at the segments' middles
-    dddq: np.ndarray  # (N-1, n) q''' on each segment (constant inside a spline interval)
+    dddq: dict  # 'start', 'middle', 'end': (N-1, n) q''' there, each in its own segment
     rows: Rows  # at the grid points
     mid_rows: Rows  # at the segments' middles
     jerk: np.ndarray  # (n,) rad/s^3, inf where none
@@ -363,7 +389,9 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
     regular[0] &= not rest_start
     regular[-1] &= not rest_end
     problem = _Problem(
-        s, np.diff(s), regular, (dq, ddq), (dqm, ddqm), path.spline(mid, 3),
+        s, np.diff(s), regular, (dq, ddq), (dqm, ddqm),
+        {"start": _third_derivative(path, s[:-1], s[:-1], s[1:]),
+         "middle": path.spline(mid, 3), "end": _third_derivative(path, s[1:], s[:-1], s[1:])},
         path_rows(limits, dynamics, q, dq, ddq), path_rows(limits, dynamics, qm, dqm, ddqm),
         limits.jerk, sd_start ** 2, sd_end ** 2, rest_start, rest_end,
         # 1e-3: the free optimum is itself a discretisation (piecewise-linear x, limits at the
@@ -407,8 +435,8 @@ def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]
     sigma = ((end - start)[:, None] * fraction).ravel()
     x, dx, ddx = _cubic(tuple(np.repeat(v, len(fraction)) for v in profile._segment(seg)), sigma)
     at = np.minimum(np.repeat(start, len(fraction)) + sigma, np.repeat(end, len(fraction)))
-    # q''' of the segment's own knot interval, also at its ends (q''' jumps at knots)
-    q3 = np.repeat(path.spline((start + end) / 2, 3)[:, joints], len(fraction), axis=0)
+    q3 = _third_derivative(path, at, np.repeat(start, len(fraction)),
+                          np.repeat(end, len(fraction)))[:, joints]
     q1, q2 = path.spline(at, 1)[:, joints], path.spline(at, 2)[:, joints]
     jerk = np.sqrt(np.maximum(x, 0.0))[:, None] * np.abs(
         q3 * x[:, None] + 1.5 * q2 * dx[:, None] + 0.5 * q1 * ddx[:, None])
@@ -536,6 +564,7 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     x_ref = None if z_prev is None else np.maximum(z_prev[:N], 0.0)
     seg = np.flatnonzero(problem.regular)
     h = problem.h[seg]
+    jerk_rows = []  # (first, end) of each block of jerk rows
     for where in ("start", "middle", "end"):
         x, dx, ddx = cols.forms(seg, h, where)
         ref = _reference(x, x_upper, seg, where, z_prev)
@@ -551,7 +580,9 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
             for end in (cols.X[seg], cols.X[seg + 1]):
                 build.add("ub", [(c, -v) for c, v in x] + [(end, np.full(len(seg), 0.5))],
                           np.zeros(len(seg)), True)
+        first_jerk_row = build.count["ub"]
         _add_jerk_rows(build, problem, seg, where, x, dx, ddx, ref, z_prev is None)
+        jerk_rows.append((first_jerk_row, build.count["ub"]))
     _add_limit_rows(build, problem.rows, [(cols.X[:, None], 1.0)], [(cols.P[:, None], 0.5)],
                     np.arange(N), x_upper if x_ref is None else x_ref,
                     *_node_margins(problem, cols))
@@ -576,7 +607,8 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     A_ub, b_ub = build.matrices("ub")
     A_eq, b_eq = build.matrices("eq")
     reference = z_prev if z_prev is not None else _free_reference(problem)
-    keep = _near(A_ub, b_ub, reference) | build.starting("ub")
+    magnitude = abs(A_ub)  # |A_ub|, for the rows' relative slack (_size)
+    keep = _near(A_ub, b_ub, magnitude, reference) | build.starting("ub")
     if len(keep) < ALL_ROWS_BELOW:
         keep[:] = True
     ids = build.stable_ids("ub")
@@ -584,6 +616,7 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
         keep |= warm.kept(ids)
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
     lp = _WarmLP(problem, weights, A_eq, b_eq)
+    neighbours = _Neighbours(A_ub, cols, jerk_rows)
     new = keep.copy()
     order = []  # the model's inequality rows, as indices into A_ub
     for attempt in range(MAX_ROW_ROUNDS + 1):
@@ -601,13 +634,18 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
                 raise RetimingError("no jerk-limited motion from the requested start to the "
                                     f"requested end path velocity was found ({message})")
             return None, None
-        missing = ~keep & (A_ub @ z - b_ub > ROW_TOLERANCE * _size(A_ub, b_ub, z))
+        excess = A_ub @ z - b_ub
+        size = _size(magnitude, b_ub, z)
+        missing = ~keep & (excess > ROW_TOLERANCE * size)
         # only p and x'' can be held by a box; w and u (the bulges' bounds) only ever tighten
         # rows, so one resting on its box is a degenerate choice of the LP, not a bound it meets
         at_guard = (np.abs(z) >= guard * (1 - 1e-9)) & (np.arange(cols.width) < cols.W[0])
         if (not missing.any() and not at_guard.any()) or keep.all():
             return z, partial(lp.basis, ids[np.concatenate(order)], len(b_eq))
-        new = ~keep & (missing | _near(A_ub, b_ub, z))
+        # a jerk phase the LP finds it must soften moves along the path round by round: the
+        # jerk rows around a violated one come in with it
+        new = ~keep & (missing | (excess >= -NEAR * size)
+                       | neighbours.of(missing, NEIGHBOURS * 4 ** attempt))
         keep |= new
         guard = np.where(at_guard, 4 * guard, guard)
     raise RetimingError("internal: the jerk-limited LP kept finding rows it had left out")
@@ -725,14 +763,45 @@ class _Basis:
         return np.isin(ids, self.ids[self.ids >= 0]) & (ids >= 0)
 
 
-def _size(A, b, z) -> np.ndarray:
-    """The magnitude of each row's terms at z, for relative comparisons."""
-    return abs(A) @ np.abs(z) + np.abs(b)
+class _Neighbours:
+    """The jerk rows within some grid points of given jerk rows. A row's grid point is
+    the first its columns name (x, p at a point; x'', w, u of the segment that starts there)."""
+
+    def __init__(self, A_ub, cols: _Columns, blocks: list[tuple[int, int]]):
+        self.A, self.cols = A_ub.tocsr(), cols
+        self.jerk = np.zeros(A_ub.shape[0], dtype=bool)
+        for first, end in blocks:
+            self.jerk[first:end] = True
+        self.n_points = len(cols.X)
+        self._place = None
+
+    @property
+    def place(self) -> np.ndarray:
+        if self._place is None:
+            cols = self.cols
+            node = np.concatenate([cols.X, cols.X] + [np.arange(len(cols.W))] * 4)
+            self._place = np.minimum.reduceat(node[self.A.indices], self.A.indptr[:-1])
+        return self._place
+
+    def of(self, rows: np.ndarray, reach: int) -> np.ndarray:
+        """Jerk rows (mask) within `reach` grid points of the jerk rows among `rows` (mask)."""
+        if not (rows & self.jerk).any():
+            return np.zeros(len(rows), dtype=bool)
+        reach = min(reach, self.n_points)
+        hit = np.zeros(self.n_points + 2 * reach, dtype=bool)
+        hit[self.place[rows & self.jerk] + reach] = True
+        window = np.convolve(hit, np.ones(2 * reach + 1), mode="same") > 0
+        return self.jerk & window[self.place + reach]
 
 
-def _near(A, b, z) -> np.ndarray:
+def _size(magnitude, b, z) -> np.ndarray:
+    """The magnitude of each row's terms at z (magnitude: |A|), for relative comparisons."""
+    return magnitude @ np.abs(z) + np.abs(b)
+
+
+def _near(A, b, magnitude, z) -> np.ndarray:
     """Rows whose slack at z is less than NEAR of their size: the ones that can bind soon."""
-    return A @ z - b >= -NEAR * _size(A, b, z)
+    return A @ z - b >= -NEAR * _size(magnitude, b, z)
 
 
 def _free_reference(problem: _Problem) -> np.ndarray:
@@ -784,7 +853,8 @@ def _add_rest_caps(problem: _Problem, x_upper: np.ndarray) -> None:
         if not flag or len(joints) == 0:
             continue
         h = problem.h[edge]
-        gain = (np.abs(problem.dddq[edge, joints]) + 2 * np.abs(ddq[inner, joints]) / h
+        q3 = np.max([np.abs(v[edge, joints]) for v in problem.dddq.values()], axis=0)
+        gain = (q3 + 2 * np.abs(ddq[inner, joints]) / h
                 + 2 / 9 * np.abs(dq[inner, joints]) / h ** 2)
         with np.errstate(divide="ignore"):
             x_upper[inner] = min(x_upper[inner], np.min((problem.jerk[joints] / gain) ** (2 / 3)))
@@ -850,7 +920,7 @@ def _add_jerk_rows(build, problem: _Problem, seg, where, x, dx, ddx, ref, first)
     else:
         dq, ddq = problem.node
         at = seg if where == "start" else seg + 1
-    q1, q2, q3 = dq[at][:, joints], ddq[at][:, joints], problem.dddq[seg][:, joints]
+    q1, q2, q3 = dq[at][:, joints], ddq[at][:, joints], problem.dddq[where][seg][:, joints]
     lin = ([(c[:, None], v[:, None] * q3) for c, v in x]
            + [(c[:, None], v[:, None] * 1.5 * q2) for c, v in dx]
            + [(c[:, None], v[:, None] * 0.5 * q1) for c, v in ddx])
@@ -859,10 +929,9 @@ def _add_jerk_rows(build, problem: _Problem, seg, where, x, dx, ddx, ref, first)
     ref = np.maximum(ref, 1e-12 * problem.x_cap.max())[:, None]
     if first:
         bound = J / np.sqrt(ref)
-        # the reference (x'' = 0) says nothing of jerk: start with the joints whose q' / J is
-        # near the largest (the q' x'' term dominates the jerk)
-        weight = np.abs(q1) / J
-        build.two_sided(lin, -bound, bound, weight >= 0.3 * weight.max(axis=1, keepdims=True))
+        weight = np.abs(q1) / J  # JERK_START_WEIGHT
+        build.two_sided(lin, -bound, bound,
+                        weight >= JERK_START_WEIGHT * weight.max(axis=1, keepdims=True))
         return
     slope = J / (2 * ref ** 1.5)  # |lin| + J x / (2 ref^1.5) <= 1.5 J / sqrt(ref)
     rhs = 1.5 * J / np.sqrt(ref)
