@@ -18,7 +18,7 @@ import pinocchio as pin
 import pytest
 import test_cli
 import yaml
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from robots import CONFIG, URDF, random_waypoints
 from scipy.integrate import quad
@@ -174,11 +174,16 @@ LINKS = {link: Hand(link) for link in ("panda_link3", "panda_link5", "panda_hand
                                         "panda_leftfinger")}
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
+# derandomized, as every property test of the whole solver here: a CI run draws what the last
+# one drew; the examples are the cases random runs found
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2 ** 31), count=st.integers(2, 6), link=st.sampled_from(list(LINKS)),
        speed=st.floats(0.05, 2.0), turn=st.floats(0.2, 3.0),
        acc=st.one_of(st.none(), st.floats(0.5, 10.0)))
+# HiGHS stopped with an error on the jerk LP (jerk._WarmLP.solve now solves it again without
+# presolve): the path was refused
+@example(seed=299177236, count=3, link="panda_link3", speed=1.0, turn=0.46875, acc=None)
 def test_any_path_link_and_limits_stay_within_them(tmp_path_factory, seed, count, link, speed,
                                                    turn, acc):
     entry = {"max_trans_vel": speed, "max_rot_vel": turn}

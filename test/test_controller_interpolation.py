@@ -126,7 +126,7 @@ def test_default_period_is_followed(retimers, name, seed):
     assert_includes_uniform_times(result.trajectory.t, 0.01)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=12, deadline=None, derandomize=True)
 @given(count=st.integers(2, 30), seed=st.integers(0, 2 ** 16), name=st.sampled_from(list(ROBOTS)))
 def test_waypoint_mode_is_followed(retimers, count, seed, name):
     """sample_period 0: a point at every waypoint, and as many between as JTC's quintic needs."""

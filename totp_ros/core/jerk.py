@@ -740,8 +740,16 @@ class _WarmLP:
         self.highs.setBasis(basis)
 
     def solve(self) -> tuple[np.ndarray | None, str]:
-        """(z, '') at the optimum, else (None, HiGHS's word for the status)."""
-        self.highs.run()
+        """(z, '') at the optimum, else (None, HiGHS's word for the status).
+
+        Where HiGHS stops with an error instead of a status (its dual simplex on the original
+        LP after presolve: 'excessive dual values', on a feasible Panda path with a panda_link3
+        speed limit), the LP is solved once more from scratch without presolve."""
+        if self.highs.run() == _highs.HighsStatus.kError:
+            self.highs.clearSolver()
+            self.highs.setOptionValue("presolve", "off")
+            self.highs.run()
+            self.highs.setOptionValue("presolve", "choose")
         status = self.highs.getModelStatus()
         if status != _highs.HighsModelStatus.kOptimal:
             return None, self.highs.modelStatusToString(status)
