@@ -1,15 +1,19 @@
 """The compiled kernels (totp_ros/core/kernels.py) against what they stand for: scipy's PPoly
 for the spline, the blended path's numpy evaluation, numpy's add.at for the scatter-add, the
-phase plane's numpy lines and Newton iteration."""
+phase plane's numpy lines and Newton iteration, and its rows, segments and backward pass as
+they were computed in numpy."""
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import PPoly
 
 from totp_ros.core.blend import build_blended_path
-from totp_ros.core.kernels import add_weighted_rows, sampled_range
+from totp_ros.core.constraints import Rows
+from totp_ros.core.kernels import (add_weighted_rows, backward_pass, bent_segment_gammas,
+                                   sampled_range, segment_rows)
 from totp_ros.core.path import build_path
-from totp_ros.core.phase_plane import _Lines
+from totp_ros.core.phase_plane import (CANCELLATION, SDD_ROUNDING, UNINVERTIBLE, _Lines,
+                                       _split_sides)
 
 NAMES = [f"j{k}" for k in range(3)]
 # float64 rounding of a few dozen operations on values of order one, relative to the largest
@@ -97,3 +101,168 @@ def test_sampled_range_is_numpys():
         low, high = sampled_range(samples)
         np.testing.assert_allclose(low, samples.min(axis=1) - second, rtol=0, atol=1e-15)
         np.testing.assert_allclose(high, samples.max(axis=1) + second, rtol=0, atol=1e-15)
+
+
+# ----------------------------------------------------------------------------------------------
+# The phase plane's kernels against the numpy they replaced (written out here, as it was)
+
+
+def random_rows(rng, points: int, width: int) -> Rows:
+    """Rows with some one-sided (an infinite side), some sdd coefficients at rounding size,
+    exact zeros and speed terms: every branch of the splitting."""
+    a = rng.normal(size=(points, width)) * (rng.random((points, width)) > 0.2)
+    a[rng.random((points, width)) < 0.05] *= 1e-14  # under SDD_ROUNDING of the column's largest
+    a[rng.random((points, width)) < 0.02] = 1e-310  # uninvertible
+    b, d, c = (rng.normal(size=(points, width)) for _ in range(3))
+    lo, hi = -rng.uniform(0.5, 2, (points, width)), rng.uniform(0.5, 2, (points, width))
+    lo[:, rng.random(width) < 0.3] = -np.inf
+    hi[:, rng.random(width) < 0.2] = np.inf
+    return Rows(a, b, d, c, lo, hi, tuple(f"r{j}" for j in range(width)))
+
+
+def split_sides_numpy(rows: Rows):
+    a = np.where((np.abs(rows.a) <= SDD_ROUNDING * np.abs(rows.a).max(axis=0))
+                 | (np.abs(rows.a) < UNINVERTIBLE), 0.0, rows.a)
+    A, B = np.hstack([a, -a]), np.hstack([rows.b, -rows.b])
+    D, H = np.hstack([rows.d, -rows.d]), np.hstack([rows.hi - rows.c, rows.c - rows.lo])
+    keep = np.all(np.isfinite(H), axis=0)
+    source = np.tile(np.arange(rows.a.shape[1]), 2)
+    return A[:, keep], B[:, keep], D[:, keep], H[:, keep], source[keep]
+
+
+def cancelled_numpy(parts):
+    total = np.hstack([p + q for p, q in parts])
+    size = np.hstack([np.abs(p) + np.abs(q) for p, q in parts])
+    return np.where((np.abs(total) <= CANCELLATION * size) | (np.abs(total) < UNINVERTIBLE),
+                    0.0, total)
+
+
+def segment_rows_numpy(A, B, H, ds, Am, Bm, Hm):
+    """phase_plane._Segments' alpha, beta, gamma as built in numpy before segment_rows."""
+    two_ds, n_seg = 2 * ds[:, None], len(ds)
+    alpha = [(A[:-1] / two_ds, 0.0), (A[1:] / two_ds, B[1:]), (-np.ones((n_seg, 1)), 0.0),
+             (np.full((n_seg, 1), -0.5), 0.0), (Am / two_ds, Bm / 2)]
+    beta = [(B[:-1], -A[:-1] / two_ds), (-A[1:] / two_ds, 0.0), (np.zeros((n_seg, 1)), 0.0),
+            (np.full((n_seg, 1), -0.5), 0.0), (-Am / two_ds, Bm / 2)]
+    gamma = np.hstack([H[:-1], H[1:], np.zeros((n_seg, 2)), Hm])
+    return cancelled_numpy(alpha), cancelled_numpy(beta), gamma
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_one_sided_rows_is_the_numpy_split(seed):
+    """kernels.one_sided_rows equals the numpy split (both sides, infinite sides dropped, sdd
+    coefficients of rounding size zeroed), bit for bit."""
+    rows = random_rows(np.random.default_rng(seed), 40, 9)
+    got = _split_sides(rows)
+    for g, w in zip(got, split_sides_numpy(rows)):
+        np.testing.assert_array_equal(g, w)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), middle=st.integers(0, 4))
+def test_segment_rows_are_the_numpy_sums(seed, middle):
+    """kernels.segment_rows equals the numpy construction, bit for bit, with sums that cancel
+    (a row of point i+1 whose A / 2ds is -B to rounding: zeroed, issue 10's defect) and
+    without midpoint rows (middle = 0)."""
+    rng = np.random.default_rng(seed)
+    points, width = 30, 6
+    ds = rng.uniform(1e-4, 1e-2, points - 1)
+    A, B, H = (rng.normal(size=(points, width)) for _ in range(3))
+    cancel = rng.random((points - 1, width)) < 0.2
+    B[1:] = np.where(cancel, -A[1:] / (2 * ds[:, None]) * (1 + 1e-13), B[1:])
+    Am, Bm, Hm = (rng.normal(size=(points - 1, middle)) for _ in range(3))
+    got = segment_rows(A, B, H, ds, Am, Bm, Hm, CANCELLATION, UNINVERTIBLE)
+    want = segment_rows_numpy(A, B, H, ds, Am, Bm, Hm)
+    assert np.any(want[0][:, width:2 * width][cancel] == 0)  # the cancellations are there
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_bent_segment_gammas_are_the_numpy_bend(seed):
+    """kernels.bent_segment_gammas equals the bend's gammas in numpy: end rows tightened by
+    the Bernstein excess, the middle control value's row ds bend, the midpoint rows by Bm
+    times ds bend / 2 (bend >= 0) or 3/8 (bend < 0); bends of both signs and zero."""
+    rng = np.random.default_rng(seed)
+    points, width, middle = 25, 5, 3
+    A, H = rng.normal(size=(points, width)), rng.normal(size=(points, width))
+    B_start, B_end = rng.normal(size=(2, points - 1, width))
+    ds = rng.uniform(1e-3, 1e-2, points - 1)
+    bend = rng.normal(size=points - 1) * (rng.random(points - 1) > 0.2)
+    Bm = rng.normal(size=(points - 1, middle))
+    gamma = rng.normal(size=(points - 1, 2 * width + 2 + middle))
+    b = bend[:, None]
+    excess = np.maximum(0.0, 2 / 3 * b * (A[1:] - A[:-1] + ds[:, None] * np.where(
+        b > 0, np.maximum(B_start, B_end), np.minimum(B_start, B_end))))
+    want = gamma.copy()
+    want[:, :width] = H[:-1] - A[:-1] * b - excess
+    want[:, width:2 * width] = H[1:] + A[1:] * b - excess
+    want[:, 2 * width + 1] = ds * bend
+    want[:, 2 * width + 2:] -= Bm * (ds[:, None] * b * np.where(b >= 0, 0.5, 3 / 8))
+    got = bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm)
+    np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)
+    assert got is not gamma and not np.shares_memory(got, gamma)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), pure_columns=st.booleans())
+def test_lines_are_the_numpy_lines(seed, pure_columns):
+    """kernels.line_slopes and line_intercepts (phase_plane._Lines) equal the numpy lines, bit
+    for bit: slopes -B / A, intercepts H / A on each side, caps H / B of the rows of x alone
+    (A = 0) with B > 0 and the column of the smallest; with and without such rows, with
+    uninvertible A (1 / A overflows) and a tiny B (H / B overflows: no cap)."""
+    rng = np.random.default_rng(seed)
+    points, width = 40, 10
+    A = rng.normal(size=(points, width))
+    if pure_columns:
+        A[rng.random((points, width)) < 0.3] = 0.0
+    A[rng.random((points, width)) < 0.03] = 1e-310
+    B, H = rng.normal(size=(points, width)), rng.uniform(-1, 3, (points, width))
+    B[rng.random((points, width)) < 0.03] = 1e-310
+    lines = _Lines(A, B, H)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        pure = ~((A < 0) | (A > 0))
+        inverse = 1.0 / A
+        slope = np.where(pure, 0.0, -B * inverse)
+        value = H * inverse
+        caps = np.where(pure & (B > 0), H / B, np.inf)
+    np.testing.assert_array_equal(lines.pure, pure)
+    np.testing.assert_array_equal(lines.slope, slope)
+    np.testing.assert_array_equal(lines.low_icpt, np.where(A < 0, value, -np.inf))
+    np.testing.assert_array_equal(lines.up_icpt, np.where(A > 0, value, np.inf))
+    columns = np.flatnonzero(pure.any(axis=0))
+    if len(columns):
+        np.testing.assert_array_equal(lines.pure_cap, caps[:, columns].min(axis=1))
+        np.testing.assert_array_equal(lines.pure_row, columns[np.argmin(caps[:, columns], axis=1)])
+    else:
+        assert np.all(lines.pure_cap == np.inf) and np.all(lines.pure_row == 0)
+
+
+def backward_pass_numpy(hi, alpha, beta, gamma, x_end):
+    """The backward envelope with each step's bounds in numpy."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        active = (alpha < 0) & (beta > 0)
+        back0, back1 = np.where(active, gamma / beta, np.inf), np.where(active, alpha / beta, 0)
+    K = np.empty(len(hi) + 1)
+    K[-1] = x_end
+    for i in range(len(hi) - 1, -1, -1):
+        with np.errstate(invalid="ignore"):
+            K[i] = max(0.0, min(hi[i], np.min(np.where(active[i], back0[i] - back1[i] * K[i + 1],
+                                                       np.inf))))
+    return K
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_backward_pass_is_the_numpy_envelope(seed):
+    """kernels.backward_pass equals the envelope stepped in numpy: only the rows with
+    alpha < 0 < beta bound x_i, clipped to [0, hi]."""
+    rng = np.random.default_rng(seed)
+    segments, width = 50, 8
+    alpha, beta = rng.normal(size=(2, segments, width))
+    gamma = rng.uniform(0, 5, (segments, width))
+    hi = rng.uniform(0.5, 20, segments)
+    got = backward_pass(hi, alpha, beta, gamma, 0.3)
+    np.testing.assert_array_equal(got, backward_pass_numpy(hi, alpha, beta, gamma, 0.3))

@@ -184,3 +184,268 @@ def sampled_range(samples):
                                              + samples[p, k - 2, j]))
             low[p, j], high[p, j] = lo - second / 8, hi + second / 8
     return low, high
+
+
+# ----------------------------------------------------------------------------------------------
+# The phase plane (phase_plane.py): its rows, segments and passes. Kernels that divide by a
+# value that may be zero compile with numpy's error model (inf or nan, as numpy gives, instead
+# of ZeroDivisionError).
+
+
+@njit(cache=True)
+def one_sided_rows(a, b, d, c, lo, hi, rounding, uninvertible):
+    """Two-sided rows lo <= a sdd + b x + d sd + c <= hi (K, R) as one-sided rows
+    A sdd + B x + D sd <= H (K, R1), and the column of each one's source row (R1,).
+
+    In numpy, with a0 = where((|a| <= rounding * |a|.max(axis=0)) | (|a| < uninvertible), 0, a):
+    A = hstack([a0, -a0]), B = hstack([b, -b]), D = hstack([d, -d]),
+    H = hstack([hi - c, c - lo]), source = tile(arange(R), 2), all on the columns where H is
+    finite at every point (an infinite side bounds nothing).
+    """
+    points, width = a.shape
+    keep = np.ones(2 * width, dtype=np.bool_)
+    largest = np.zeros(width)
+    for i in range(points):  # row by row: the arrays are C-ordered
+        for j in range(width):
+            keep[j] = keep[j] and np.isfinite(hi[i, j] - c[i, j])
+            keep[width + j] = keep[width + j] and np.isfinite(c[i, j] - lo[i, j])
+            largest[j] = max(largest[j], abs(a[i, j]))
+    side = np.flatnonzero(keep)  # < width: the upper side hi of row side % width
+    kept = len(side)
+    source = np.where(side < width, side, side - width)
+    A = np.empty((points, kept))
+    B = np.empty((points, kept))
+    D = np.empty((points, kept))
+    H = np.empty((points, kept))
+    for i in range(points):
+        for r in range(kept):
+            j = source[r]
+            value = a[i, j]
+            if abs(value) <= rounding * largest[j] or abs(value) < uninvertible:
+                value = 0.0
+            if side[r] < width:
+                A[i, r], B[i, r], D[i, r], H[i, r] = value, b[i, j], d[i, j], hi[i, j] - c[i, j]
+            else:
+                A[i, r], B[i, r], D[i, r], H[i, r] = -value, -b[i, j], -d[i, j], c[i, j] - lo[i, j]
+    return A, B, D, H, source
+
+
+@njit(cache=True, error_model="numpy")
+def _cancelled_sum(p, q, cancellation, uninvertible):
+    """p + q, or 0 where it is at most `cancellation` of |p| + |q| or below `uninvertible`."""
+    total = p + q
+    if abs(total) <= cancellation * (abs(p) + abs(q)) or abs(total) < uninvertible:
+        return 0.0
+    return total
+
+
+@njit(cache=True, error_model="numpy")
+def segment_rows(A, B, H, ds, Am, Bm, Hm, cancellation, uninvertible):
+    """The segments' rows alpha x_{i+1} + beta x_i <= gamma (N-1, 2 R + 2 + Rm) from the
+    one-sided rows A sdd + B x <= H of the grid points (N, R), the segment lengths ds (N-1,)
+    and the rows Am sdd + Bm x <= Hm at the segments' middles (N-1, Rm), sdd = (x_{i+1} - x_i)
+    / 2 ds there and x = (x_i + x_{i+1}) / 2.
+
+    In numpy, each coefficient a sum p + q with C(p, q) = where((|p + q| <= cancellation
+    (|p| + |q|)) | (|p + q| < uninvertible), 0, p + q) (phase_plane._Segments: rounding that
+    cancels is zero), t = 2 ds[:, None]:
+    alpha = hstack([C(A[:-1] / t, 0), C(A[1:] / t, B[1:]), -1, -0.5, C(Am / t, Bm / 2)]),
+    beta = hstack([C(B[:-1], -A[:-1] / t), C(-A[1:] / t, 0), 0, -0.5, C(-Am / t, Bm / 2)]),
+    gamma = hstack([H[:-1], H[1:], 0, 0, Hm]); the columns 2R and 2R+1 are x_{i+1} >= 0 and
+    (x_i + x_{i+1}) / 2 >= 0.
+    """
+    segments, width = len(ds), A.shape[1]
+    middle = Am.shape[1]
+    columns = 2 * width + 2 + middle
+    alpha = np.empty((segments, columns))
+    beta = np.empty((segments, columns))
+    gamma = np.empty((segments, columns))
+    for i in range(segments):
+        two_ds = 2 * ds[i]
+        for j in range(width):
+            start, end = A[i, j] / two_ds, A[i + 1, j] / two_ds
+            alpha[i, j] = _cancelled_sum(start, 0.0, cancellation, uninvertible)
+            beta[i, j] = _cancelled_sum(B[i, j], -start, cancellation, uninvertible)
+            gamma[i, j] = H[i, j]
+            alpha[i, width + j] = _cancelled_sum(end, B[i + 1, j], cancellation, uninvertible)
+            beta[i, width + j] = _cancelled_sum(-end, 0.0, cancellation, uninvertible)
+            gamma[i, width + j] = H[i + 1, j]
+        k = 2 * width
+        alpha[i, k], beta[i, k], gamma[i, k] = -1.0, 0.0, 0.0
+        alpha[i, k + 1], beta[i, k + 1], gamma[i, k + 1] = -0.5, -0.5, 0.0
+        for j in range(middle):
+            a, b = Am[i, j] / two_ds, Bm[i, j] / 2
+            alpha[i, k + 2 + j] = _cancelled_sum(a, b, cancellation, uninvertible)
+            beta[i, k + 2 + j] = _cancelled_sum(-a, b, cancellation, uninvertible)
+            gamma[i, k + 2 + j] = Hm[i, j]
+    return alpha, beta, gamma
+
+
+@njit(cache=True)
+def bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm):
+    """segment_rows' gamma (N-1, 2R + 2 + Rm) for a segment whose sdd runs from mean + bend at
+    its start to mean - bend at its end (phase_plane._bend_rows, _midpoint_bend), a new array.
+
+    A, H (N, R) the points' one-sided rows, B_start, B_end (N-1, R) the segments' B at their
+    two ends, ds, bend (N-1,), Bm (N-1, Rm) the midpoint rows' B. In numpy, with
+    change = A[1:] - A[:-1] and excess = max(0, 2/3 bend (change + ds max(B_start, B_end)))
+    (min for bend <= 0): columns [0, R) H[:-1] - A[:-1] bend - excess, [R, 2R)
+    H[1:] + A[1:] bend - excess, 2R + 1 ds bend, [2R + 2, ...) gamma - Bm ds bend
+    (1/2 for bend >= 0, 3/8 below); column 2R as it was.
+    """
+    segments, width = B_start.shape
+    out = gamma.copy()
+    for i in range(segments):
+        b = bend[i]
+        for j in range(width):
+            change = A[i + 1, j] - A[i, j]
+            excess = 2.0 / 3.0 * b * (change + ds[i] * max(B_start[i, j], B_end[i, j])) \
+                if b > 0 else 2.0 / 3.0 * b * (change + ds[i] * min(B_start[i, j], B_end[i, j]))
+            excess = max(excess, 0.0)
+            out[i, j] = H[i, j] - A[i, j] * b - excess
+            out[i, width + j] = H[i + 1, j] + A[i + 1, j] * b - excess
+        out[i, 2 * width + 1] = ds[i] * b
+        middle = ds[i] * b * (0.5 if b >= 0 else 3 / 8)
+        for j in range(Bm.shape[1]):
+            out[i, 2 * width + 2 + j] -= Bm[i, j] * middle
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def line_slopes(A, B):
+    """Rows A v + B x <= H (G, R) as lines in x (phase_plane._Lines): in numpy
+    pure = (A == 0) (neither A < 0 nor A > 0: a row of x alone), inverse = 1 / A and
+    slope = where(pure, 0, -B inverse) (an overflowing 1 / A makes them infinite)."""
+    inverse = np.empty(A.shape)
+    slope = np.empty(A.shape)
+    pure = np.empty(A.shape, dtype=np.bool_)
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            inverse[i, j] = 1.0 / A[i, j]
+            pure[i, j] = not (A[i, j] < 0 or A[i, j] > 0)
+            slope[i, j] = 0.0 if pure[i, j] else -B[i, j] * inverse[i, j]
+    return inverse, slope, pure
+
+
+@njit(cache=True, error_model="numpy")
+def line_intercepts(A, inverse, B, H, pure):
+    """The lines' intercepts and the caps of the rows of x alone (phase_plane._Lines):
+    low = where(A < 0, H inverse, -inf), up = where(A > 0, H inverse, inf) (G, R), and per
+    point (G,) the smallest cap H / B of the pure rows with B > 0 and its column, in numpy
+    caps = where(pure & (B > 0), H / B, inf) on the columns with any pure row, pure_cap =
+    caps.min(axis=1), pure_row = that column (argmin: the first of ties; the first such column
+    where nothing caps; inf and 0 where no column has a pure row)."""
+    points, width = A.shape
+    low = np.empty(A.shape)
+    up = np.empty(A.shape)
+    columns = np.zeros(width, dtype=np.bool_)
+    for i in range(points):
+        for j in range(width):
+            value = H[i, j] * inverse[i, j]
+            low[i, j] = value if A[i, j] < 0 else -np.inf
+            up[i, j] = value if A[i, j] > 0 else np.inf
+            columns[j] = columns[j] or pure[i, j]
+    some = np.flatnonzero(columns)
+    pure_cap = np.full(points, np.inf)
+    pure_row = np.zeros(points, dtype=np.int64)
+    if len(some):
+        for i in range(points):
+            best, row = np.inf, some[0]
+            for j in some:
+                if pure[i, j] and B[i, j] > 0:
+                    value = H[i, j] / B[i, j]
+                    if value < best:
+                        best, row = value, j
+            pure_cap[i], pure_row[i] = best, row
+    return low, up, pure_cap, pure_row
+
+
+@njit(cache=True)
+def motion_cones(A, B, H, x):
+    """At each point (K,): the largest lower bound L and the smallest upper bound U on sdd of
+    the rows A sdd + B x <= H (K, R) at x (K,), -inf / inf where no row bounds that side, and
+    the rows that give them (K,) each, -1 where none does."""
+    n, m = A.shape
+    L = np.full(n, -np.inf)
+    U = np.full(n, np.inf)
+    low_row = np.full(n, -1)
+    up_row = np.full(n, -1)
+    for i in range(n):
+        for j in range(m):
+            a = A[i, j]
+            if a > 0:
+                bound = (H[i, j] - B[i, j] * x[i]) / a
+                if bound < U[i]:
+                    U[i], up_row[i] = bound, j
+            elif a < 0:
+                bound = (H[i, j] - B[i, j] * x[i]) / a
+                if bound > L[i]:
+                    L[i], low_row[i] = bound, j
+    return L, U, low_row, up_row
+
+
+@njit(cache=True)
+def near_zero_inertia(A, ratio, low_row, up_row):
+    """(K-1,) segments on which a row that bounds the cone at either end (low_row, up_row (K,),
+    from motion_cones; -1: none) has an sdd coefficient that changes sign, or is at one end at most
+    `ratio` of its size at the other (and not zero at both). Rows that bound neither end do
+    not bend the profile (_bend_rows keeps the segment within them)."""
+    n = A.shape[0]
+    out = np.zeros(n - 1, dtype=np.bool_)
+    for i in range(n - 1):
+        for j in (low_row[i], up_row[i], low_row[i + 1], up_row[i + 1]):
+            if j < 0:
+                continue
+            a0, a1 = A[i, j], A[i + 1, j]
+            big, small = max(abs(a0), abs(a1)), min(abs(a0), abs(a1))
+            if a0 * a1 < 0 or (big > 0 and small <= ratio * big):
+                out[i] = True
+                break
+    return out
+
+
+# The two passes are sequential over the grid and cannot be vectorised; compiled, they take
+# ~0.02 ms instead of ~15 ms with numpy per step (Panda, 806 grid points).
+
+
+@njit(cache=True, error_model="numpy")
+def backward_pass(hi, alpha, beta, gamma, x_end):
+    """The largest x_i (N,) from which x_end at the last point is reachable through the
+    segments' rows alpha x_{i+1} + beta x_i <= gamma (N-1, W), x_i <= hi_i (N-1,): from the
+    end backwards, K_i = max(0, min(hi_i, min_r gamma_ir / beta_ir - (alpha_ir / beta_ir)
+    K_{i+1})) over the rows with alpha < 0 < beta (a lower row against x_{i+1} <= K_{i+1}; a
+    tiny beta overflows to inf by design)."""
+    n_seg, width = alpha.shape
+    K = np.empty(n_seg + 1)
+    K[n_seg] = x_end
+    for i in range(n_seg - 1, -1, -1):
+        best = hi[i]
+        for r in range(width):
+            if alpha[i, r] < 0 and beta[i, r] > 0:
+                bound = gamma[i, r] / beta[i, r] - alpha[i, r] / beta[i, r] * K[i + 1]
+                if bound < best:
+                    best = bound
+        K[i] = best if best > 0.0 else 0.0
+    return K
+
+
+@njit(cache=True)
+def forward_pass(up0, up1, low0, low1, K, x_start, tol):
+    """x_{i+1} = min(K_{i+1}, upper rows at x_i); returns (x, first stuck segment or -1)."""
+    n_seg, width = up0.shape
+    x = np.empty(n_seg + 1)
+    x[0] = x_start
+    for i in range(n_seg):
+        ub = K[i + 1]
+        lb = 0.0
+        for r in range(width):
+            value = up0[i, r] - up1[i, r] * x[i]
+            if value < ub:
+                ub = value
+            value = low0[i, r] - low1[i, r] * x[i]
+            if value > lb:
+                lb = value
+        if ub < lb - tol:
+            return x, i
+        x[i + 1] = ub  # never above the envelope: a rounding excess would grow step by step
+    return x, -1

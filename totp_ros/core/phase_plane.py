@@ -31,11 +31,12 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from numba import njit
 
 from .constraints import Rows
 from .errors import RetimingError
-from .kernels import largest_feasible_lines
+from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
+                      largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
+                      near_zero_inertia, one_sided_rows, segment_rows)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -272,16 +273,10 @@ def _one_sided(rows: Rows) -> tuple[np.ndarray, ...]:
 
 
 def _split_sides(rows: Rows) -> tuple[np.ndarray, ...]:
-    """_one_sided, computed."""
-    a = np.where((np.abs(rows.a) <= SDD_ROUNDING * np.abs(rows.a).max(axis=0))
-                 | (np.abs(rows.a) < UNINVERTIBLE), 0.0, rows.a)
-    A = np.hstack([a, -a])
-    B = np.hstack([rows.b, -rows.b])
-    D = np.hstack([rows.d, -rows.d])
-    H = np.hstack([rows.hi - rows.c, rows.c - rows.lo])
-    keep = np.all(np.isfinite(H), axis=0)
-    source = np.tile(np.arange(rows.a.shape[1]), 2)
-    return A[:, keep], B[:, keep], D[:, keep], H[:, keep], source[keep]
+    """_one_sided, computed (kernels.one_sided_rows); sdd coefficients under SDD_ROUNDING of a
+    row's largest, or uninvertible, are 0."""
+    return one_sided_rows(rows.a, rows.b, rows.d, rows.c, rows.lo, rows.hi, SDD_ROUNDING,
+                          UNINVERTIBLE)
 
 
 def max_velocity_curve(rows: Rows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -389,50 +384,39 @@ class _Segments:
         A, B, D, H, source = _one_sided(rows)
         assert not np.any(D), "rows must be linearised first"
         self.s = s
-        ds = np.diff(s)[:, None]
-        two_ds = 2 * ds
-        n_seg = len(s) - 1
-        # each coefficient is a sum of two terms, kept apart to tell a cancellation (below)
-        alpha = [(A[:-1] / two_ds, 0.0), (A[1:] / two_ds, B[1:]), (-np.ones((n_seg, 1)), 0.0)]
-        beta = [(B[:-1], -A[:-1] / two_ds), (-A[1:] / two_ds, 0.0), (np.zeros((n_seg, 1)), 0.0)]
-        gamma = [H[:-1], H[1:], np.zeros((n_seg, 1))]
-        self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD]
-        # x at the middle control value, (x_i + x_i+1) / 2 + ds bend, >= 0 (see _bend_rows)
-        alpha.append((np.full((n_seg, 1), -0.5), 0.0))
-        beta.append((np.full((n_seg, 1), -0.5), 0.0))
-        gamma.append(np.zeros((n_seg, 1)))
-        self.labels.append(FORWARD)
-        Bm = np.zeros((n_seg, 0))
-        if midpoint_rows is not None:  # at the middle, x = (x_i + x_{i+1}) / 2 (+ ds bend / 2)
+        ds = np.diff(s)
+        self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD] * 2
+        if midpoint_rows is None:
+            Am = Bm = Hm = np.zeros((len(ds), 0))
+        else:  # at the middle, x = (x_i + x_{i+1}) / 2 (+ ds bend / 2)
             Am, Bm, Dm, Hm, middle = _one_sided(midpoint_rows)
             assert not np.any(Dm), "midpoint rows take no sd terms"
-            alpha.append((Am / two_ds, Bm / 2))
-            beta.append((-Am / two_ds, Bm / 2))
-            gamma.append(Hm)
             self.labels += [midpoint_rows.labels[j] for j in middle]
-        self.alpha, self.beta = _cancelled(alpha), _cancelled(beta)
+        # Where a joint reverses, q'/2ds and q'' (or their effort counterparts) can cancel:
+        # the row then bounds the other x of the segment alone, and what is left of the sum
+        # is rounding whose sign is random. Divided into a bound on x it turned a row met with
+        # equality into a bound of +-inf, and feasible paths were refused (issue 10, defect 1):
+        # such sums are 0 (CANCELLATION). The second FORWARD row is x at the middle control
+        # value, (x_i + x_i+1) / 2 + ds bend, >= 0 (see _bend_rows).
+        self.alpha, self.beta, gamma = segment_rows(A, B, H, ds, Am, Bm, Hm, CANCELLATION,
+                                                    UNINVERTIBLE)
         self.rows = rows if physical is None else physical  # for messages: real torques
-        self._parts = (A, B, H, ds, Bm, np.hstack(gamma), point_mvc)
+        self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         self._lines = _Lines(self.alpha, self.beta)
-        self._set_gamma(self._parts[5])
+        self._descent = -self._lines.slope  # x_{i+1} = icpt - descent x_i on either side
+        self._set_gamma(gamma)
 
     def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
         """These segments with sdd = mean + bend at each one's start, mean - bend at its end
-        (bend (N-1,)): only the gammas change (_bend_rows, _midpoint_bend)."""
+        (bend (N-1,)): only the gammas change (_bend_rows)."""
         A, B, H, ds, Bm, gamma, point_mvc = self._parts
-        b = bend[:, None]
-        width = A.shape[1]
-        start, end, middle = _bend_rows(A, B, H, ds, b, self.rows, x_lin)
-        gamma = gamma.copy()
-        gamma[:, :width], gamma[:, width:2 * width] = start, end
-        gamma[:, 2 * width + 1] = middle[:, 0]
-        gamma[:, 2 * width + 2:] -= Bm * _midpoint_bend(ds, b)
         out = copy.copy(self)
         # Newton from the unbent bound: where the bend moves it down Newton finds it from
         # there; where up, the unbent one is admissible still and stands (the bend moves it by
         # O(ds bend), and only where the profile touches the MVC does it matter)
-        out._set_gamma(gamma, np.minimum(self._parts[6][:-1], self.hi))
+        out._set_gamma(_bend_rows(A, B, H, ds, Bm, gamma, bend, self.rows, x_lin),
+                       np.minimum(point_mvc[:-1], self.hi))
         return out
 
     def _set_gamma(self, gamma: np.ndarray, cap: np.ndarray | None = None) -> None:
@@ -440,16 +424,13 @@ class _Segments:
         upper bound for `hi` (default the points' MVC)."""
         self.gamma = gamma
         lines = self._lines.with_h(gamma)
-        self._up0, self._up1 = lines.up_icpt, -lines.slope
-        self._low0, self._low1 = lines.low_icpt, -lines.slope
+        self._up0, self._low0 = lines.up_icpt, lines.low_icpt
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
         self.hi, _, _ = lines.largest_feasible(self._parts[6][:-1] if cap is None else cap)
-        # backward: lower rows against x_{i+1} <= K give beta x_i <= gamma - alpha K
-        self._back0, self._back1 = _backward_bounds(self.alpha, self.beta, self.gamma)
 
     def backward(self, x_end: float) -> np.ndarray:
         """Largest x_i from which x_end at the last grid point is reachable, (N,)."""
-        return _backward_pass(self.hi, self._back0, self._back1, x_end)
+        return backward_pass(self.hi, self.alpha, self.beta, self.gamma, x_end)
 
     def forward(self, x_start: float, x_end: float, K: np.ndarray, scale: float,
                 where) -> np.ndarray:
@@ -460,7 +441,8 @@ class _Segments:
                 f"the start path velocity sd={np.sqrt(x_start):.6g} 1/s is too fast to stay "
                 f"within the limits: from the start, at most sd={np.sqrt(K[0]):.6g} 1/s can "
                 "still slow down in time for the limits further along the path")
-        x, stuck = _forward_pass(self._up0, self._up1, self._low0, self._low1, K, x_start, tol)
+        x, stuck = forward_pass(self._up0, self._descent, self._low0, self._descent, K,
+                                 x_start, tol)
         if stuck >= 0:
             raise RetimingError(self._stuck_message(stuck, x[stuck], where))
         if x[-1] < x_end - tol:
@@ -472,28 +454,14 @@ class _Segments:
         return x
 
     def _stuck_message(self, i: int, x_i: float, where) -> str:
-        up = self._up0[i] - self._up1[i] * x_i
-        low = self._low0[i] - self._low1[i] * x_i
+        up = self._up0[i] - self._descent[i] * x_i
+        low = self._low0[i] - self._descent[i] * x_i
         upper, lower = self.labels[int(np.argmin(up))], self.labels[int(np.argmax(low))]
         why = (f"the {upper} limit leaves no way forward along the path" if lower == FORWARD
                else f"the {upper} limit cannot be met" if lower == upper
                else f"the {upper} and {lower} limits cannot be met together")
         return (f"no admissible motion {where(self.s[i])} (s={self.s[i]:.4f}) at path velocity "
                 f"sd={np.sqrt(max(x_i, 0.0)):.4g} 1/s: {why}{_static_detail(self.rows, i)}")
-
-
-def _cancelled(parts: list[tuple[np.ndarray, np.ndarray | float]]) -> np.ndarray:
-    """The sums p + q of `parts`, side by side, with sums that cancel to rounding set to 0.
-
-    Where a joint reverses, q'/2ds and q'' (or their effort counterparts) can cancel: the
-    row then bounds the other x of the segment alone, and what is left of the sum is rounding
-    whose sign is random. Divided into a bound on x it turned a row met with equality into a
-    bound of +-inf, and feasible paths were refused (issue 10, defect 1). See CANCELLATION.
-    """
-    total = np.hstack([p + q for p, q in parts])
-    size = np.hstack([np.abs(p) + np.abs(q) for p, q in parts])
-    return np.where((np.abs(total) <= CANCELLATION * size) | (np.abs(total) < UNINVERTIBLE),
-                    0.0, total)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -519,7 +487,7 @@ def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.nda
     any joint changing sign (a joint's q' or inertia term through zero) left a third of a Panda
     path's segments unbent, and durations 0.06 % to 0.1 % long against a fine toppra grid.
     """
-    L, U, low_row, up_row = _cones(A, B, H, x)
+    L, U, low_row, up_row = motion_cones(A, B, H, x)
     ds = np.diff(s)
     mean = np.diff(x) / (2 * ds)
     low, high = (L[:-1] + L[1:]) / 2, (U[:-1] + U[1:]) / 2
@@ -527,15 +495,16 @@ def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.nda
     with np.errstate(invalid="ignore", divide="ignore"):
         lam = np.clip((mean - low) / (high - low), 0.0, 1.0)
         bend = ((L[:-1] - L[1:]) + lam * ((U[:-1] - L[:-1]) - (U[1:] - L[1:]))) / 2
-    near_zero_inertia = _near_zero_inertia(A, ZERO_INERTIA_RATIO, low_row, up_row)
-    keep = finite & (high > low) & ~near_zero_inertia & np.isfinite(bend)
+    unbendable = near_zero_inertia(A, ZERO_INERTIA_RATIO, low_row, up_row)
+    keep = finite & (high > low) & ~unbendable & np.isfinite(bend)
     # sdd_start >= -x_i / ds keeps the control value, and with it x, positive in the segment
     return np.where(keep, np.maximum(bend, -(x[:-1] + x[1:]) / (2 * ds)), 0.0)
 
 
-def _bend_rows(A, B, H, ds, bend, physical: Rows, x_lin):
-    """With sdd = mean + bend at a segment's start and mean - bend at its end (bend (N-1, 1)):
-    the gammas of the rows of both ends, and of the row w >= 0 (the middle control value).
+def _bend_rows(A, B, H, ds, Bm, gamma, bend, physical: Rows, x_lin) -> np.ndarray:
+    """The segments' gamma (_Segments) with sdd = mean + bend at a segment's start and
+    mean - bend at its end (bend (N-1,)): the rows of both ends, of the row w >= 0 (the middle
+    control value) and of the midpoint rows (their B: Bm) change.
 
     Between the ends x(f) = (1-f)^2 x_i + 2 f (1-f) w + f^2 x_i+1 (w = (x_i + x_i+1) / 2 +
     ds bend) and sdd is linear; a row with coefficients linear in f is then a cubic whose
@@ -545,159 +514,20 @@ def _bend_rows(A, B, H, ds, bend, physical: Rows, x_lin):
     tightened by that excess: then the whole segment meets the row (up to the rows' own
     curvature, which the grid bounds). For rows with sd terms, B is the physical b plus the
     tangent slope d / (2 sd) at the segment's faster end (the tangent there is above sqrt on
-    the whole segment).
+    the whole segment). The midpoint rows are given x = (x_i + x_i+1) / 2 + ds bend / 2; x at
+    their fractions of a segment (1/4, 1/2, 3/4) is at most that for bend >= 0 (the middle is
+    the highest), ds |bend| / 8 more at 1/4 and 3/4 for bend < 0: they are tightened by Bm
+    times that. Computed by kernels.bent_segment_gammas.
     """
-    B_seg = B
     if np.any(physical.d):
         _, Bp, Dp, _, _ = _one_sided(physical)
         sd_fast = np.sqrt(np.maximum(np.maximum(x_lin[:-1], x_lin[1:]), 0.0))[:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
             slope = np.where(sd_fast > 0, 1 / (2 * sd_fast), 0.0)
-        B_seg = (Bp[:-1] + Dp[:-1] * slope, Bp[1:] + Dp[1:] * slope)
+        B_start, B_end = Bp[:-1] + Dp[:-1] * slope, Bp[1:] + Dp[1:] * slope
     else:
-        B_seg = (B[:-1], B[1:])
-    start, end = _bent_gammas(A, B_seg[0], B_seg[1], H, ds[:, 0], bend[:, 0])
-    return start, end, ds * bend
-
-
-@njit(cache=True)
-def _bent_gammas(A, B_start, B_end, H, ds, bend):
-    """_bend_rows' gammas of both ends' rows (N-1, R) from A, H (N, R), the segments' B at
-    their two ends (N-1, R), ds and bend (N-1,)."""
-    n, m = B_start.shape
-    start = np.empty((n, m))
-    end = np.empty((n, m))
-    for i in range(n):
-        b = bend[i]
-        for j in range(m):
-            change = A[i + 1, j] - A[i, j]
-            excess = 2.0 / 3.0 * b * (change + ds[i] * max(B_start[i, j], B_end[i, j])) \
-                if b > 0 else 2.0 / 3.0 * b * (change + ds[i] * min(B_start[i, j], B_end[i, j]))
-            excess = max(excess, 0.0)
-            start[i, j] = H[i, j] - A[i, j] * b - excess
-            end[i, j] = H[i + 1, j] + A[i + 1, j] * b - excess
-    return start, end
-
-
-def _midpoint_bend(ds: np.ndarray, bend: np.ndarray) -> np.ndarray:
-    """How far x at the midpoint rows' fractions of a segment (1/4, 1/2, 3/4) can be above
-    (x_i + x_i+1) / 2 + ds bend / 2, the value the rows are given: 0 for bend >= 0, where
-    the middle is the highest; for bend < 0, x at 1/4 and 3/4 is ds bend / 8 higher."""
-    return ds * bend * np.where(bend >= 0, 0.5, 3 / 8)
-
-
-@njit(cache=True)
-def _intercepts(A, inverse, H):
-    """H / A where A < 0 (else -inf) and where A > 0 (else inf), elementwise, (G, R) each."""
-    low = np.empty(A.shape)
-    up = np.empty(A.shape)
-    for i in range(A.shape[0]):
-        for j in range(A.shape[1]):
-            a = A[i, j]
-            value = H[i, j] * inverse[i, j]
-            low[i, j] = value if a < 0 else -np.inf
-            up[i, j] = value if a > 0 else np.inf
-    return low, up
-
-
-@njit(cache=True)
-def _backward_bounds(alpha, beta, gamma):
-    """(gamma / beta, alpha / beta) of the rows with alpha < 0 < beta, else (inf, 0); a tiny
-    beta overflows to inf by design."""
-    back0 = np.full(alpha.shape, np.inf)
-    back1 = np.zeros(alpha.shape)
-    for i in range(alpha.shape[0]):
-        for j in range(alpha.shape[1]):
-            if alpha[i, j] < 0 and beta[i, j] > 0:
-                back0[i, j] = gamma[i, j] / beta[i, j]
-                back1[i, j] = alpha[i, j] / beta[i, j]
-    return back0, back1
-
-
-@njit(cache=True)
-def _cones(A, B, H, x):
-    """At each point (K,): the largest lower bound L and the smallest upper bound U on sdd of
-    the rows A sdd + B x <= H (K, R) at x (K,), -inf / inf where no row bounds that side, and
-    the rows that give them (K,) each, -1 where none does."""
-    n, m = A.shape
-    L = np.full(n, -np.inf)
-    U = np.full(n, np.inf)
-    low_row = np.full(n, -1)
-    up_row = np.full(n, -1)
-    for i in range(n):
-        for j in range(m):
-            a = A[i, j]
-            if a > 0:
-                bound = (H[i, j] - B[i, j] * x[i]) / a
-                if bound < U[i]:
-                    U[i], up_row[i] = bound, j
-            elif a < 0:
-                bound = (H[i, j] - B[i, j] * x[i]) / a
-                if bound > L[i]:
-                    L[i], low_row[i] = bound, j
-    return L, U, low_row, up_row
-
-
-@njit(cache=True)
-def _near_zero_inertia(A, ratio, low_row, up_row):
-    """(K-1,) segments on which a row that bounds the cone at either end (low_row, up_row (K,),
-    from _cones; -1: none) has an sdd coefficient that changes sign, or is at one end at most
-    `ratio` of its size at the other (and not zero at both). Rows that bound neither end do
-    not bend the profile (_bend_rows keeps the segment within them)."""
-    n = A.shape[0]
-    out = np.zeros(n - 1, dtype=np.bool_)
-    for i in range(n - 1):
-        for j in (low_row[i], up_row[i], low_row[i + 1], up_row[i + 1]):
-            if j < 0:
-                continue
-            a0, a1 = A[i, j], A[i + 1, j]
-            big, small = max(abs(a0), abs(a1)), min(abs(a0), abs(a1))
-            if a0 * a1 < 0 or (big > 0 and small <= ratio * big):
-                out[i] = True
-                break
-    return out
-
-
-# The two passes are sequential over the grid and cannot be vectorised; compiled, they take
-# ~0.02 ms instead of ~15 ms with numpy per step (Panda, 806 grid points).
-
-
-@njit(cache=True)
-def _backward_pass(hi, back0, back1, x_end):
-    """K_i = max(0, min(hi_i, min_r back0_ir - back1_ir K_{i+1})), from the end backwards."""
-    n_seg, width = back0.shape
-    K = np.empty(n_seg + 1)
-    K[n_seg] = x_end
-    for i in range(n_seg - 1, -1, -1):
-        best = hi[i]
-        for r in range(width):
-            bound = back0[i, r] - back1[i, r] * K[i + 1]
-            if bound < best:
-                best = bound
-        K[i] = best if best > 0.0 else 0.0
-    return K
-
-
-@njit(cache=True)
-def _forward_pass(up0, up1, low0, low1, K, x_start, tol):
-    """x_{i+1} = min(K_{i+1}, upper rows at x_i); returns (x, first stuck segment or -1)."""
-    n_seg, width = up0.shape
-    x = np.empty(n_seg + 1)
-    x[0] = x_start
-    for i in range(n_seg):
-        ub = K[i + 1]
-        lb = 0.0
-        for r in range(width):
-            value = up0[i, r] - up1[i, r] * x[i]
-            if value < ub:
-                ub = value
-            value = low0[i, r] - low1[i, r] * x[i]
-            if value > lb:
-                lb = value
-        if ub < lb - tol:
-            return x, i
-        x[i + 1] = ub  # never above the envelope: a rounding excess would grow step by step
-    return x, -1
+        B_start, B_end = B[:-1], B[1:]
+    return bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm)
 
 
 def largest_feasible(A: np.ndarray, B: np.ndarray, H: np.ndarray,
@@ -719,11 +549,7 @@ class _Lines:
 
     def __init__(self, A: np.ndarray, B: np.ndarray, H: np.ndarray | None = None):
         self.A, self.B = A, B
-        lower, upper = A < 0, A > 0
-        self.pure = ~(lower | upper)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            self.inverse = 1.0 / A
-            self.slope = np.where(self.pure, 0.0, -B * self.inverse)
+        self.inverse, self.slope, self.pure = line_slopes(A, B)
         if H is not None:
             self._set_h(H)
 
@@ -734,17 +560,9 @@ class _Lines:
         return out
 
     def _set_h(self, H: np.ndarray) -> None:
-        A, B, pure = self.A, self.B, self.pure
-        self.low_icpt, self.up_icpt = _intercepts(A, self.inverse, H)
-        self.pure_cap = np.full(len(A), np.inf)
-        self.pure_row = np.zeros(len(A), dtype=int)
-        columns = np.flatnonzero(pure.any(axis=0))  # only these can cap x directly
-        if len(columns):
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # B tiny: no cap
-                caps = np.where(pure[:, columns] & (B[:, columns] > 0),
-                                H[:, columns] / B[:, columns], np.inf)
-            self.pure_row = columns[np.argmin(caps, axis=1)]
-            self.pure_cap = np.min(caps, axis=1)
+        """Intercepts, and the caps of the rows of x alone (B tiny: no cap), for H."""
+        self.low_icpt, self.up_icpt, self.pure_cap, self.pure_row = line_intercepts(
+            self.A, self.inverse, self.B, H, self.pure)
 
     def gap(self, x: np.ndarray, at: np.ndarray | slice = slice(None)):
         """phi(x) at the points `at`, their binding lower and upper rows, and the size of the
