@@ -10,7 +10,8 @@ from scipy.interpolate import PPoly
 from totp_ros.core.blend import build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.kernels import (add_weighted_rows, backward_pass, bent_segment_gammas,
-                                   sampled_range, segment_rows)
+                                   sampled_range, segment_rows, tangent_rows,
+                                   velocity_limit_curve)
 from totp_ros.core.path import build_path
 from totp_ros.core.phase_plane import (CANCELLATION, SDD_ROUNDING, UNINVERTIBLE, _Lines,
                                        _split_sides)
@@ -266,3 +267,46 @@ def test_backward_pass_is_the_numpy_envelope(seed):
     hi = rng.uniform(0.5, 20, segments)
     got = backward_pass(hi, alpha, beta, gamma, 0.3)
     np.testing.assert_array_equal(got, backward_pass_numpy(hi, alpha, beta, gamma, 0.3))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_velocity_limit_curve_is_the_numpy_curve(seed):
+    """kernels.velocity_limit_curve (the MVC's velocity-limit part) equals the numpy
+    expression it stands for: only columns with a = d = 0 and a finite hi at every point, B > 0
+    bounding, inf where none bounds."""
+    rows = random_rows(np.random.default_rng(seed), 40, 12)
+    rng = np.random.default_rng(seed + 1)
+    a, d = rows.a.copy(), rows.d.copy()
+    alone = rng.random(12) < 0.5
+    a[:, alone], d[:, alone] = 0.0, 0.0
+    a[rng.integers(0, 40), rng.integers(0, 12)] = 0.0  # a column zero at some points only
+    v = np.all(a == 0, axis=0) & np.all(d == 0, axis=0) & np.isfinite(rows.hi).all(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = np.where(rows.b[:, v] > 0, (rows.hi - rows.c)[:, v] / rows.b[:, v],
+                        np.inf).min(axis=1, initial=np.inf)
+    np.testing.assert_array_equal(velocity_limit_curve(a, rows.b, d, rows.c, rows.hi), want)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_tangent_rows_are_the_linearised_rows_split(seed):
+    """kernels.tangent_rows on the split rows equals splitting the rows linearised in numpy as
+    phase_plane did before (b + d / 2 sd0, c + d sd0 / 2, then one_sided_rows): B bit for bit,
+    H to the rounding of the one subtraction done in another order."""
+    rng = np.random.default_rng(seed)
+    rows = random_rows(rng, 40, 9)
+    sd0 = rng.uniform(1e-4, 3.0, 40)
+    A, B, D, H, source = _split_sides(rows)
+    got_B, got_H = tangent_rows(B, D, H, sd0)
+    column = sd0[:, None]
+    linear = Rows(rows.a, rows.b + rows.d / (2 * column), np.zeros_like(rows.d),
+                  rows.c + rows.d * column / 2, rows.lo, rows.hi, rows.labels)
+    want_A, want_B, _, want_H, want_source = split_sides_numpy(linear)
+    np.testing.assert_array_equal(A, want_A)
+    np.testing.assert_array_equal(source, want_source)
+    np.testing.assert_array_equal(got_B, want_B)
+    # the terms hi, lo, c and d sd0 / 2 are rounded once or twice, in either order
+    terms = np.concatenate([np.abs(v[np.isfinite(v)]) for v in
+                            (rows.hi, rows.lo, rows.c, rows.d * column / 2)])
+    assert np.all(np.abs(got_H - want_H) <= 4 * np.finfo(float).eps * terms.max())

@@ -449,3 +449,37 @@ def forward_pass(up0, up1, low0, low1, K, x_start, tol):
             return x, i
         x[i + 1] = ub  # never above the envelope: a rounding excess would grow step by step
     return x, -1
+
+
+@njit(cache=True, error_model="numpy")
+def velocity_limit_curve(a, b, d, c, hi):
+    """The largest x (K,) under the rows of x alone, b x + c <= hi (K, R): in numpy, with
+    v = the columns where a and d are 0 and hi is finite at every point,
+    where(b[:, v] > 0, (hi - c)[:, v] / b[:, v], inf).min(axis=1, initial=inf)."""
+    points, width = a.shape
+    alone = np.ones(width, dtype=np.bool_)
+    for i in range(points):
+        for j in range(width):
+            alone[j] = alone[j] and a[i, j] == 0 and d[i, j] == 0 and np.isfinite(hi[i, j])
+    columns = np.flatnonzero(alone)
+    out = np.full(points, np.inf)
+    for i in range(points):
+        for j in columns:
+            if b[i, j] > 0:
+                out[i] = min(out[i], (hi[i, j] - c[i, j]) / b[i, j])
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def tangent_rows(B, D, H, sd0):
+    """One-sided rows A sdd + B x + D sd <= H (K, R) with D sd replaced by its tangent at sd0
+    (K,), D (sd0 / 2 + x / (2 sd0)): the new B and H (A stays, D is then 0); in numpy
+    B + D / (2 sd0[:, None]) and H - D sd0[:, None] / 2."""
+    points, width = B.shape
+    B_out = np.empty(B.shape)
+    H_out = np.empty(H.shape)
+    for i in range(points):
+        for j in range(width):
+            B_out[i, j] = B[i, j] + D[i, j] / (2 * sd0[i])
+            H_out[i, j] = H[i, j] - D[i, j] * sd0[i] / 2
+    return B_out, H_out

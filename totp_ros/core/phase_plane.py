@@ -36,7 +36,8 @@ from .constraints import Rows
 from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
                       largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
-                      near_zero_inertia, one_sided_rows, segment_rows)
+                      near_zero_inertia, one_sided_rows, segment_rows,
+                      tangent_rows, velocity_limit_curve)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -180,7 +181,6 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
                 f"the limits allow there, sd={np.sqrt(mvc[i]):.6g} 1/s "
                 f"(bound by {_pair_label(rows, mvc_rows[i])})")
     scale = float(np.max(np.where(np.isfinite(mvc), mvc, 0.0), initial=0.0)) or 1.0
-    has_sd_terms = bool(np.any(rows.d))
     # The rounds start from rest (the tangent at the floor of _linearised) and rise towards
     # the profile. Started from the MVC instead, a tangent at a joint speed above twice a
     # motor's no-load speed has an intercept d sd0 / 2 above the effort limit: the row then
@@ -241,10 +241,14 @@ class _Rounds:
         has_sd_terms = bool(np.any(self.rows.d))
         for _ in range(MAX_LINEARISATION_ROUNDS):
             if has_sd_terms or self._segments is None:
-                linear = _linearised(self.rows, x_lin, self.scale)
-                point_mvc = self.mvc if linear is self.rows else _linear_mvc(linear)[0]
-                self._segments = _Segments(self.s, linear, point_mvc, self.midpoint_rows,
-                                           physical=self.rows)
+                sides = _linearised(self.rows, x_lin, self.scale)
+                # The linearised rows' own MVC is no cap the segments need: their rows hold
+                # point i's rows (with sdd = (x_i+1 - x_i) / 2 ds), so an admissible x_i is
+                # under it already (to the CANCELLATION of their sums). It only started the
+                # Newton iteration for the segments' largest x_i, at a fifth of each round.
+                point_mvc = np.full(len(self.s), np.inf) if has_sd_terms else self.mvc
+                self._segments = _Segments(self.s, sides, self.rows, point_mvc,
+                                           self.midpoint_rows)
             segments = self._segments if bend is None else self._segments.bent(bend, x_lin)
             controllable = segments.backward(self.x_end)
             x = segments.forward(self.x_start, self.x_end, controllable, self.scale, self.where)
@@ -284,18 +288,15 @@ def max_velocity_curve(rows: Rows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     Returns (mvc, mvc from the velocity rows alone, (K, 2) Rows columns of the binding pair).
     """
-    mvc, pair = _linear_mvc(rows) if not np.any(rows.d) else _mvc_with_speed_terms(rows)
-    velocity_only = np.all(rows.a == 0, axis=0) & np.all(rows.d == 0, axis=0) \
-        & np.isfinite(rows.hi).all(axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(rows.b[:, velocity_only] > 0,
-                         (rows.hi - rows.c)[:, velocity_only] / rows.b[:, velocity_only], np.inf)
-    return mvc, np.min(ratio, axis=1, initial=np.inf), pair
+    mvc, pair = _linear_mvc(_without_speed(rows)) if not np.any(rows.d) \
+        else _mvc_with_speed_terms(rows)
+    return mvc, velocity_limit_curve(rows.a, rows.b, rows.d, rows.c, rows.hi), pair
 
 
-def _linear_mvc(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
-    """MVC of rows without sd terms, by `largest_feasible` over sdd; (K,), (K, 2) pair."""
-    A, B, _, H, source = _one_sided(rows)
+def _linear_mvc(sides: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """MVC of one-sided rows without sd terms (A, B, H (K, R1), source (R1,): _without_speed,
+    _linearised), by `largest_feasible` over sdd; (K,), (K, 2) pair of Rows columns."""
+    A, B, H, source = sides
     x, k, m = largest_feasible(A, B, H, np.full(len(A), np.inf))
     return x, np.stack([source[k], source[m]], axis=1)
 
@@ -304,7 +305,7 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     """MVC of rows with sd terms, by Newton's method on sqrt: each round takes the linear MVC
     of the rows with sd replaced by its tangent at the previous round's MVC (exact at its
     fixed point), starting from the MVC without the sd terms."""
-    x, pair = _linear_mvc(replace(rows, d=np.zeros_like(rows.d)))
+    x, pair = _linear_mvc(_without_speed(rows))
     scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
     for _ in range(MAX_LINEARISATION_ROUNDS):
         # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
@@ -353,18 +354,25 @@ def _static_detail(rows: Rows, i: int) -> str:
 # 2 and 3. Backward and forward integration over the segments
 
 
-def _linearised(rows: Rows, x_lin: np.ndarray, scale: float) -> Rows:
-    """Rows with d * sd replaced by its tangent at x_lin: d (sd0 / 2 + x / (2 sd0)).
+def _without_speed(rows: Rows) -> tuple[np.ndarray, ...]:
+    """The one-sided rows of `rows` (_one_sided) without their sd terms: A, B, H, source."""
+    A, B, _, H, source = _one_sided(rows)
+    return A, B, H, source
+
+
+def _linearised(rows: Rows, x_lin: np.ndarray, scale: float) -> tuple[np.ndarray, ...]:
+    """The one-sided rows of `rows` (_one_sided) with D sd replaced by its tangent at x_lin,
+    D (sd0 / 2 + x / (2 sd0)): A, B + D / (2 sd0), H - D sd0 / 2, source (kernels.tangent_rows).
 
     The tangent is exact at x_lin and overestimates sqrt(x) elsewhere. sd0 is kept above a
     floor of 1e-9 of the largest finite MVC value so that the tangent stays finite at rest
     (where its error, sd0 / 2, is then negligible).
     """
-    if not np.any(rows.d):
-        return rows
-    sd0 = np.sqrt(np.maximum(x_lin, 1e-9 * scale))[:, None]
-    return Rows(rows.a, rows.b + rows.d / (2 * sd0), np.zeros_like(rows.d),
-                rows.c + rows.d * sd0 / 2, rows.lo, rows.hi, rows.labels)
+    A, B, D, H, source = _one_sided(rows)
+    if not np.any(D):
+        return A, B, H, source
+    B, H = tangent_rows(B, D, H, np.sqrt(np.maximum(x_lin, 1e-9 * scale)))
+    return A, B, H, source
 
 
 FORWARD = "forward motion"  # the label of the row x_{i+1} >= 0
@@ -379,10 +387,11 @@ class _Segments:
     ('upper'). Arrays are (N-1, R).
     """
 
-    def __init__(self, s: np.ndarray, rows: Rows, point_mvc: np.ndarray,
-                 midpoint_rows: Rows | None = None, physical: Rows | None = None):
-        A, B, D, H, source = _one_sided(rows)
-        assert not np.any(D), "rows must be linearised first"
+    def __init__(self, s: np.ndarray, sides: tuple[np.ndarray, ...], rows: Rows,
+                 point_mvc: np.ndarray, midpoint_rows: Rows | None = None):
+        """sides: the one-sided rows of `rows` without sd terms (A, B, H, source: _linearised),
+        point_mvc (N,) a cap on each point's x, their MVC or above it (inf)."""
+        A, B, H, source = sides
         self.s = s
         ds = np.diff(s)
         self.labels = [rows.labels[j] for j in source] * 2 + [FORWARD] * 2
@@ -400,7 +409,7 @@ class _Segments:
         # value, (x_i + x_i+1) / 2 + ds bend, >= 0 (see _bend_rows).
         self.alpha, self.beta, gamma = segment_rows(A, B, H, ds, Am, Bm, Hm, CANCELLATION,
                                                     UNINVERTIBLE)
-        self.rows = rows if physical is None else physical  # for messages: real torques
+        self.rows = rows  # for messages: real torques
         self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         self._lines = _Lines(self.alpha, self.beta)
@@ -421,7 +430,7 @@ class _Segments:
 
     def _set_gamma(self, gamma: np.ndarray, cap: np.ndarray | None = None) -> None:
         """The bounds of the passes from the rows' right-hand sides `gamma`; `cap` (N-1,) an
-        upper bound for `hi` (default the points' MVC)."""
+        upper bound for `hi` (default point_mvc)."""
         self.gamma = gamma
         lines = self._lines.with_h(gamma)
         self._up0, self._low0 = lines.up_icpt, lines.low_icpt

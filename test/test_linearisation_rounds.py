@@ -1,0 +1,99 @@
+"""The segments of the linearisation rounds for speed-dependent rows (phase_plane._Rounds)
+need no cap from the linearised rows' own MVC (which each round computed until it was
+dropped): the largest x_i with an admissible segment is under that MVC by the segments' own
+rows, and the rounds reach the profile they reached with it. Checked on the Panda with motor
+torque-speed lines and viscous friction, random planner-like paths, at tangent points from rest
+to above the profile."""
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from totp_ros.config import load_retimer
+from totp_ros.core.constraints import path_rows
+from totp_ros.core.grid import solver_grid
+from totp_ros.core.phase_plane import (CANCELLATION, LINEARISATION_TOLERANCE,
+                                       MAX_LINEARISATION_ROUNDS, _linear_mvc, _linearised,
+                                       _Rounds, _Segments, max_velocity_curve)
+from totp_ros.core.retimer import Retimer
+
+CONFIG = Path(__file__).resolve().parents[1] / "config" / "panda.yaml"
+
+
+@pytest.fixture(scope="module")
+def motor_panda():
+    """The Panda, efforts at 0.8 so that they bind, motor lines with the no-load speed at
+    1.5 times the velocity limit (a third of the torque left at the limit: the lines bind on
+    the paths tried) and viscous friction of 2 % of the effort limit per rad/s."""
+    retimer = load_retimer(CONFIG)
+    limits = retimer.limits.scaled(effort=0.8).without_jerk()
+    return Retimer(replace(limits, no_load_velocity=1.5 * limits.velocity,
+                           viscous_friction=0.02 * limits.effort), retimer.dynamics)
+
+
+def grid_rows(retimer: Retimer, seed: int, count: int):
+    """A grid s and the rows on it for `count` random poses (a spline through them)."""
+    rng = np.random.default_rng(seed)
+    limits = retimer.limits
+    middle = (limits.position_lower + limits.position_upper) / 2
+    span = np.minimum(limits.position_upper - limits.position_lower, 4.0)
+    waypoints = middle + (rng.random((count, limits.dof)) - 0.5) * span * 0.5
+    path = retimer.build(waypoints, limits, path_interpolation="spline")
+    s = solver_grid(path, retimer.grid_points, (True, True))
+    return s, path_rows(limits, retimer.dynamics, *path.derivatives(s))
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([3, 8, 20]),
+       fraction=st.sampled_from([0.0, 0.3, 1.0, 2.0]))
+def test_segments_are_under_the_linearised_mvc_without_it_as_a_cap(motor_panda, seed, count,
+                                                                   fraction):
+    """At tangent points `fraction` of the MVC (0: the floor at rest; 2: above the MVC), the
+    segments' largest admissible x_i without a cap is at most the MVC of the same linearised
+    rows (to the CANCELLATION of the segment sums, which may loosen a row by that fraction of
+    its terms), and with that MVC as the cap it is the same value, to rounding."""
+    s, rows = grid_rows(motor_panda, seed, count)
+    mvc = max_velocity_curve(rows)[0]
+    scale = float(np.max(mvc[np.isfinite(mvc)]))
+    sides = _linearised(rows, fraction * np.where(np.isfinite(mvc), mvc, scale), scale)
+    point_mvc = _linear_mvc(sides)[0]
+    free = _Segments(s, sides, rows, np.full(len(s), np.inf)).hi
+    capped = _Segments(s, sides, rows, point_mvc).hi
+    finite = np.isfinite(point_mvc[:-1])
+    assert np.all(free[finite] <= point_mvc[:-1][finite] * (1 + 10 * CANCELLATION)
+                  + 1e-12 * scale)
+    # Newton ends where the gap is at most 1e-12 of the terms compared (_Lines), and the
+    # segments' terms (slopes of A / 2 ds and their products with x) are up to ~1e3 times x:
+    # from two starts it ends within ~1e-9 of x (measured: 1.3e-10)
+    np.testing.assert_allclose(free, capped, rtol=1e-9, atol=1e-12 * scale)
+
+
+def rounds_with_the_mvc_cap(s, rows, mvc, scale):
+    """The unbent rounds from rest as _Rounds.solve ran them with the linearised MVC as the
+    segments' cap: the reference."""
+    x_lin = np.zeros(len(s))
+    for _ in range(MAX_LINEARISATION_ROUNDS):
+        sides = _linearised(rows, x_lin, scale)
+        segments = _Segments(s, sides, rows, _linear_mvc(sides)[0])
+        x = segments.forward(0.0, 0.0, segments.backward(0.0), scale, str)
+        if np.max(np.abs(x - x_lin)) <= LINEARISATION_TOLERANCE * scale:
+            return x
+        x_lin = x
+    raise AssertionError("the reference rounds did not converge")
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([3, 8, 20]))
+def test_rounds_without_the_cap_reach_the_profile_with_it(motor_panda, seed, count):
+    """_Rounds' unbent profile (no cap) equals the rounds' with the linearised MVC as the cap,
+    to the rounds' stopping tolerance (a round that moves x by at most
+    LINEARISATION_TOLERANCE of its scale ends them)."""
+    s, rows = grid_rows(motor_panda, seed, count)
+    mvc = max_velocity_curve(rows)[0]
+    scale = float(np.max(mvc[np.isfinite(mvc)]))
+    x, _ = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str).solve(np.zeros(len(s)), None)
+    reference = rounds_with_the_mvc_cap(s, rows, mvc, scale)
+    assert np.max(np.abs(x - reference)) <= 10 * LINEARISATION_TOLERANCE * scale
