@@ -10,6 +10,7 @@ from scipy.interpolate import PPoly
 from totp_ros.core.blend import build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.kernels import (add_weighted_rows, backward_pass, bent_segment_gammas,
+                                   forward_pass,
                                    sampled_range, segment_rows, tangent_rows,
                                    velocity_limit_curve)
 from totp_ros.core.path import build_path
@@ -310,3 +311,30 @@ def test_tangent_rows_are_the_linearised_rows_split(seed):
     terms = np.concatenate([np.abs(v[np.isfinite(v)]) for v in
                             (rows.hi, rows.lo, rows.c, rows.d * column / 2)])
     assert np.all(np.abs(got_H - want_H) <= 4 * np.finfo(float).eps * terms.max())
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_forward_pass_is_the_numpy_greedy_profile(seed):
+    """kernels.forward_pass equals the greedy profile stepped in numpy: the lowest upper line
+    under the envelope, refused at the first segment whose highest lower line (or 0) is
+    above it by more than tol; inert entries +-inf."""
+    rng = np.random.default_rng(seed)
+    segments, width = 60, 8
+    slope = rng.normal(size=(segments, width)) * 0.2
+    upper = rng.random((segments, width)) < 0.5
+    up = np.where(upper, rng.uniform(0.5, 3, (segments, width)), np.inf)
+    low = np.where(~upper, rng.uniform(-3, 0.4, (segments, width)), -np.inf)
+    K = rng.uniform(0.5, 4, segments + 1)
+    x, stuck = forward_pass(up, low, slope, K, 0.2, 1e-9)
+    want = [0.2]
+    for i in range(segments):
+        ub = min(K[i + 1], np.min(up[i] + slope[i] * want[-1]))
+        lb = max(0.0, np.max(low[i] + slope[i] * want[-1]))
+        if ub < lb - 1e-9:
+            assert stuck == i
+            break
+        want.append(ub)
+    else:
+        assert stuck == -1
+    np.testing.assert_array_equal(x[:len(want)], want)

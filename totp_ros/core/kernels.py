@@ -430,19 +430,24 @@ def backward_pass(hi, alpha, beta, gamma, x_end):
 
 
 @njit(cache=True)
-def forward_pass(up0, up1, low0, low1, K, x_start, tol):
-    """x_{i+1} = min(K_{i+1}, upper rows at x_i); returns (x, first stuck segment or -1)."""
-    n_seg, width = up0.shape
+def forward_pass(up_icpt, low_icpt, slope, K, x_start, tol):
+    """The greedy profile under the envelope K (N,) through the segments' lines in x_{i+1}
+    (N-1, W), x_{i+1} <= up_icpt + slope x_i and >= low_icpt + slope x_i (inert entries +inf
+    and -inf): x_{i+1} = min(K_{i+1}, min_r up_icpt_ir + slope_ir x_i), refused where that is
+    below max(0, max_r low_icpt_ir + slope_ir x_i) - tol. Returns (x, first stuck segment or
+    -1)."""
+    n_seg, width = up_icpt.shape
     x = np.empty(n_seg + 1)
     x[0] = x_start
     for i in range(n_seg):
         ub = K[i + 1]
         lb = 0.0
         for r in range(width):
-            value = up0[i, r] - up1[i, r] * x[i]
+            line = slope[i, r] * x[i]
+            value = up_icpt[i, r] + line
             if value < ub:
                 ub = value
-            value = low0[i, r] - low1[i, r] * x[i]
+            value = low_icpt[i, r] + line
             if value > lb:
                 lb = value
         if ub < lb - tol:

@@ -413,7 +413,6 @@ class _Segments:
         self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         self._lines = _Lines(self.alpha, self.beta)
-        self._descent = -self._lines.slope  # x_{i+1} = icpt - descent x_i on either side
         self._set_gamma(gamma)
 
     def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
@@ -450,8 +449,7 @@ class _Segments:
                 f"the start path velocity sd={np.sqrt(x_start):.6g} 1/s is too fast to stay "
                 f"within the limits: from the start, at most sd={np.sqrt(K[0]):.6g} 1/s can "
                 "still slow down in time for the limits further along the path")
-        x, stuck = forward_pass(self._up0, self._descent, self._low0, self._descent, K,
-                                 x_start, tol)
+        x, stuck = forward_pass(self._up0, self._low0, self._lines.slope, K, x_start, tol)
         if stuck >= 0:
             raise RetimingError(self._stuck_message(stuck, x[stuck], where))
         if x[-1] < x_end - tol:
@@ -463,8 +461,8 @@ class _Segments:
         return x
 
     def _stuck_message(self, i: int, x_i: float, where) -> str:
-        up = self._up0[i] - self._descent[i] * x_i
-        low = self._low0[i] - self._descent[i] * x_i
+        up = self._up0[i] + self._lines.slope[i] * x_i
+        low = self._low0[i] + self._lines.slope[i] * x_i
         upper, lower = self.labels[int(np.argmin(up))], self.labels[int(np.argmax(low))]
         why = (f"the {upper} limit leaves no way forward along the path" if lower == FORWARD
                else f"the {upper} limit cannot be met" if lower == upper
