@@ -7,6 +7,8 @@ densely (16 per segment and a 1 kHz controller's ticks) and compare them with ou
 (the profile evaluated at the same times: within 1e-4 rad) and with every limit (velocity,
 acceleration, effort by Pinocchio's RNEA through check.py: within 1.01).
 """
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -190,3 +192,24 @@ def test_the_held_last_point_is_at_rest_and_the_way_there_within_limits(retimers
     report = check_trajectory(tail, q, qd, qdd, retimer.limits, retimer.dynamics)
     assert report.worst <= RATIO, report.violations()
     np.testing.assert_array_equal(qdd[tail > tr.t[-1]], 0.0)  # what JTC holds: at rest
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), jitter=st.sampled_from([0.0, 1e-5, 1e-4]),
+       period=st.sampled_from([0.004, 0.01]))
+def test_noisy_dense_lines_are_followed_with_coulomb_friction(seed, jitter, period):
+    """Straight lines through 6 poses, 50 noisy waypoints each, Coulomb friction at 5 % of the
+    effort limits, acceleration scaled to 0.5: the class in which fuzzing found the quintic's
+    acceleration peaking between the test fractions at 1.014 of a Panda limit (one path in
+    about 200; these draws stay within with the fractions alone: the exact peak's own test is
+    test_kernels' test_quintic_peak_accelerations_are_the_dense_maximum)."""
+    dynamics, limits = load("panda")
+    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    rng = np.random.default_rng(seed)
+    corners = random_waypoints(limits, 6, rng, spread=0.5)
+    points = np.vstack([np.linspace(a, b, 50, endpoint=False)
+                        for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
+    points = points + rng.uniform(-jitter, jitter, points.shape)
+    result = retimer.retime(points, acceleration_scaling=0.5, sample_period=period)
+    assert_followed(result, limits.scaled(1.0, 0.5, 1.0), dynamics)

@@ -13,7 +13,8 @@ from totp_ros.core.constraints import Rows
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
                                    backward_pass, bent_segment_gammas, forward_pass,
                                    piece_effort_ratios, piece_kinematic_ratios,
-                                   quintic_deviations, sampled_range, segment_rows,
+                                   quintic_deviations, quintic_peak_accelerations,
+                                   sampled_range, segment_rows,
                                    tangent_rows, velocity_limit_curve, worst_per_segment)
 from totp_ros.core.path import build_path
 from totp_ros.core.phase_plane import (CANCELLATION, SDD_ROUNDING, UNINVERTIBLE, _Lines,
@@ -475,3 +476,57 @@ def test_quintic_deviations_are_those_of_the_solved_quintic():
     np.testing.assert_allclose(off, np.abs(p - ours).max(axis=(1, 2)), rtol=1e-9)
     np.testing.assert_allclose(fast, np.maximum(np.abs(v) / velocity,
                                                 np.abs(a) / tight).max(axis=(1, 2)), rtol=1e-9)
+
+
+def quintic_in_tau(h, start, end):
+    """Coefficients of tau^0 .. tau^5 (6,) of the quintic with p, p', p'' at tau = 0 and 1 from
+    q, h qd, h^2 qdd of both ends (the end conditions solved, as JTC does, in tau)."""
+    rows = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
+                     [1, 1, 1, 1, 1, 1], [0, 1, 2, 3, 4, 5], [0, 0, 2, 6, 12, 20]], float)
+    q0, v0, a0 = start
+    q1, v1, a1 = end
+    return np.linalg.solve(rows, [q0, h * v0, h * h * a0, q1, h * v1, h * h * a1])
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_quintic_peak_accelerations_are_the_dense_maximum(seed):
+    """The exact peak of the quintic's |acceleration| on each interval against the quintic
+    solved from its six end conditions, sampled 20,001 times an interval and 2,001 times more
+    about the largest, on samples of a bang-bang motion (accelerations that jump between
+    samples, where the quintic overshoots): equal to 1e-7 relative (the acceleration's
+    coefficients cancel positions of size 1 against h^2 qdd of size 1e-7 at h = 0.1 ms: 4e-9
+    relative measured)."""
+    from totp_ros.core.sampling import _BASIS_2
+    rng = np.random.default_rng(seed)
+    count, n = 12, 3
+    t = np.cumsum(np.r_[0.0, rng.uniform(1e-4, 0.02, count - 1)])
+    # accelerations constant between switches that fall between samples
+    switches = np.sort(rng.uniform(0, t[-1], 6))
+    levels = rng.uniform(-20, 20, (7, n))
+    piece = np.searchsorted(switches, t)
+    qdd = levels[piece]
+    edges = np.r_[0.0, switches]
+    qd_at, q_at = [rng.normal(size=n)], [rng.normal(size=n)]
+    for k in range(6):  # the state at each switch
+        dt = edges[k + 1] - edges[k]
+        q_at.append(q_at[-1] + qd_at[-1] * dt + levels[k] * dt ** 2 / 2)
+        qd_at.append(qd_at[-1] + levels[k] * dt)
+    since = (t - edges[piece])[:, None]
+    qd = np.array(qd_at)[piece] + qdd * since
+    q = np.array(q_at)[piece] + np.array(qd_at)[piece] * since + qdd * since ** 2 / 2
+    tight = rng.uniform(1.0, 20.0, n)
+    h = np.diff(t)
+    got = quintic_peak_accelerations(h, q, qd, qdd, _BASIS_2, tight)
+    for k in range(count - 1):
+        want = 0.0
+        for j in range(n):
+            c = quintic_in_tau(h[k], (q[k, j], qd[k, j], qdd[k, j]),
+                               (q[k + 1, j], qd[k + 1, j], qdd[k + 1, j]))
+            second = np.polyder(np.poly1d(c[::-1]), 2)
+            tau = np.linspace(0, 1, 20001)
+            i = np.argmax(np.abs(second(tau)))  # and finer about the largest
+            fine = np.linspace(tau[max(i - 1, 0)], tau[min(i + 1, 20000)], 2001)
+            peak = max(np.abs(second(tau)).max(), np.abs(second(fine)).max())
+            want = max(want, peak / h[k] ** 2 / tight[j])
+        assert abs(got[k] - want) <= 1e-7 * want, (k, got[k], want)

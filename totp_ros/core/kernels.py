@@ -368,6 +368,57 @@ def quintic_deviations(h, q, qd, qdd, ours, w0, w1, w2, velocity, tight):
     return off, fast
 
 
+@njit(cache=True)
+def quintic_peak_accelerations(h, q, qd, qdd, acceleration_basis, tight):
+    """For each of K-1 intervals of h (K-1,) s between samples q, qd, qdd (K, n): the largest
+    ratio of the |acceleration| of the quintic through both ends' q, qd, qdd to `tight` (n,)
+    anywhere in the interval, (K-1,): exactly, at the ends and at the extrema of the cubic in
+    tau = (t - t0) / h that the acceleration is (the roots of its derivative, a quadratic).
+
+    acceleration_basis (6, 6): sampling._BASIS_2, rows the weights of q0, h qd0, h^2 qdd0, q1,
+    h qd1, h^2 qdd1, columns the coefficients of tau^0 .. tau^5. In numpy, with terms (K-1, n, 6):
+    c = terms @ basis; a(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 (over h^2), its largest |a|
+    on [0, 1] over tight, the largest over the joints.
+    """
+    intervals, n = h.shape[0], q.shape[1]
+    out = np.zeros(intervals)
+    terms = np.empty(6)
+    c = np.empty(4)
+    for k in range(intervals):
+        step = h[k]
+        worst = 0.0
+        for j in range(n):
+            terms[0], terms[1], terms[2] = q[k, j], step * qd[k, j], step * step * qdd[k, j]
+            terms[3], terms[4] = q[k + 1, j], step * qd[k + 1, j]
+            terms[5] = step * step * qdd[k + 1, j]
+            for col in range(4):
+                c[col] = 0.0
+                for r in range(6):
+                    c[col] += terms[r] * acceleration_basis[r, col]
+            peak = max(abs(c[0]), abs(c[0] + c[1] + c[2] + c[3]))
+            # a'(tau) = c1 + 2 c2 tau + 3 c3 tau^2 = 0, by the form that does not cancel
+            qa, qb, qc = 3.0 * c[3], 2.0 * c[2], c[1]
+            roots = np.full(2, -1.0)
+            if qa != 0.0:
+                disc = qb * qb - 4.0 * qa * qc
+                if disc >= 0.0:
+                    half = -0.5 * (qb + np.sign(qb) * np.sqrt(disc)) if qb != 0.0 \
+                        else 0.5 * np.sqrt(disc)
+                    roots[0] = half / qa
+                    if half != 0.0:
+                        roots[1] = qc / half
+                    else:
+                        roots[1] = -roots[0]
+            elif qb != 0.0:
+                roots[0] = -qc / qb
+            for tau in roots:
+                if 0.0 < tau < 1.0:
+                    peak = max(peak, abs(c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]))))
+            worst = _nan_max(worst, peak / (step * step) / tight[j])
+        out[k] = worst
+    return out
+
+
 # ----------------------------------------------------------------------------------------------
 # The phase plane (phase_plane.py): its rows, segments and passes. Kernels that divide by a
 # value that may be zero compile with numpy's error model (inf or nan, as numpy gives, instead

@@ -9,7 +9,7 @@ from .errors import RetimingError
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import add_weighted_rows, quintic_deviations
+from .kernels import add_weighted_rows, quintic_deviations, quintic_peak_accelerations
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -185,7 +185,7 @@ def spaced(t: np.ndarray) -> np.ndarray:
 def _interpolation_off(path: Path, profile: Profile, samples: Trajectory,
                        limits: JointLimits) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
-    limits at TEST_FRACTIONS?"""
+    limits at TEST_FRACTIONS, or the acceleration limits anywhere?"""
     t = samples.t
     h = np.diff(t)
     times = (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel()
@@ -197,6 +197,10 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory,
     off_path, too_fast = quintic_deviations(
         h, samples.q, samples.qd, samples.qdd, ours.reshape(len(h), len(TEST_FRACTIONS), -1),
         *_TEST_WEIGHTS, limits.velocity, tight)
+    # the acceleration exactly: its peak can fall between the fractions (1.014 of a Panda
+    # limit on a 4 ms interval of a noisy path, where the fractions saw under 1.005)
+    too_fast = np.maximum(too_fast, quintic_peak_accelerations(
+        h, samples.q, samples.qd, samples.qdd, _BASIS_2, tight))
     return (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
 
 
