@@ -13,6 +13,7 @@ from totp_ros.core.blend import MIN_SEGMENT, _corner_range, build_blended_path
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
+from totp_ros.core.sampling import evaluate, uniform_times
 
 PANDA = load("panda", 0.8)
 UR5 = load("ur5", 0.5)
@@ -355,19 +356,26 @@ def test_motor_lines_friction_and_moving_ends_on_a_blended_path():
 @settings(max_examples=8, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(robot=st.sampled_from(["panda", "ur5"]), seed=st.integers(0, 10_000),
-       jitter=st.sampled_from([1e-5, 1e-4]))
-def test_noisy_dense_lines_are_blended_and_retimed_within_limits(robot, seed, jitter):
-    # Every noisy waypoint is a tiny corner whose blend may end on the middle of its segment:
+       shape=st.sampled_from([(4, 20, 1e-5), (4, 20, 1e-4), (6, 50, 1e-5)]))
+def test_noisy_dense_lines_are_blended_and_retimed_within_limits(robot, seed, shape):
+    # Every noisy waypoint is a tiny corner. Its blend may end on the middle of its segment:
     # two breakpoints 1e-17 apart made a grid segment whose sdd was rounding, and verify refused
     # 9 of 24 such UR5 paths and 7 of 24 Panda paths as up to 1.58 x an acceleration limit there
-    # (grid.MIN_SPACING)
+    # (grid.MIN_SPACING). And one grid segment can cover most of a half blend, on which verify's
+    # three-sample bound missed the degree-6 acceleration: the profile reached 1.0027 (6 of 24
+    # paths of 6 x 50 waypoints over 1.001 at 10 kHz; verify.BLEND_PIECES)
+    poses, per_line, jitter = shape
     dynamics, limits = PANDA if robot == "panda" else UR5
     rng = np.random.default_rng(seed)
-    corners = random_waypoints(limits, 4, rng, spread=0.5)
-    points = np.vstack([np.linspace(a, b, 20, endpoint=False)
+    corners = random_waypoints(limits, poses, rng, spread=0.5)
+    points = np.vstack([np.linspace(a, b, per_line, endpoint=False)
                         for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
     points = points + rng.uniform(-jitter, jitter, points.shape)
     retimer = Retimer(limits, dynamics, path_interpolation="blend")
-    tr = retimer.retime(points, sample_period=1e-3, efforts=False).trajectory
-    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
-    assert report.worst <= 1.001 and report.feasible, report.violations()
+    result = retimer.retime(points, sample_period=1e-3, efforts=False)
+    tr = result.trajectory
+    profile = evaluate(result.path, result.profile, uniform_times(result.duration, 1e-4))
+    for sampled in (tr, profile):
+        report = check_trajectory(sampled.t, sampled.q, sampled.qd, sampled.qdd, limits,
+                                  dynamics)
+        assert report.worst <= 1.001 and report.feasible, report.violations()

@@ -5,7 +5,8 @@ limit by the row's curvature over a segment, which the a-priori grid (grid.py) o
 Here every segment is bounded after the solve, with the same limit model as check.py, and the
 grid is refined where a bound exceeds 1 + VERIFY_TOLERANCE. Each segment is cut at the path's
 breakpoints into pieces on which the path is one polynomial (a cubic of the spline; a line or
-a blend's polynomial of a blended path, on which the bounds below are sampled, not exact),
+a blend's polynomial of a blended path, on which the bounds below are sampled, not exact, and
+which is cut into BLEND_PIECES per half blend for them),
 and each piece is bounded from samples at its ends and middle: a function f sampled at spacing
 h stays within max(samples) + h^2 |f''| / 8, with f'' taken from the samples' second
 difference. A failing segment is cut evenly, and at the breakpoints inside it.
@@ -29,6 +30,7 @@ from typing import Callable
 
 import numpy as np
 
+from .blend import BlendedPath
 from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
@@ -47,6 +49,12 @@ VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
 # VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds).
 MAX_VERIFY_ROUNDS = 4
 MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge falls 256-fold)
+# A blend is a polynomial of degree 6 in s, and the acceleration on it one of degree 6 too: the
+# bound from three samples (exact for quadratics) is taken on this many pieces of each half
+# blend, its error falling as about the fourth power of their length (a noisy dense UR5 path:
+# one grid segment over most of a half blend reached 1.0016 of an acceleration limit where
+# the bound on the whole segment said 1.0004).
+BLEND_PIECES = 4
 
 
 def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray], tuple],
@@ -84,6 +92,18 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
     raise AssertionError("unreachable")
 
 
+def _pieces(path: Path | BlendedPath, s: np.ndarray) -> np.ndarray:
+    """The ends of the pieces (P+1,) the grid s (N,) is bounded on: the grid points, the path's
+    breakpoints, and BLEND_PIECES evenly inside each half of a blend."""
+    breaks = np.union1d(s, path.breakpoints())
+    if not isinstance(path, BlendedPath) or not len(path.blend_intervals):
+        return breaks
+    fractions = np.linspace(0.0, 1.0, 2 * BLEND_PIECES + 1)[1:-1]
+    start, end = path.blend_intervals.T
+    inside = start[:, None] + (end - start)[:, None] * fractions
+    return np.union1d(breaks, inside.ravel())
+
+
 # m, c, g of tau = m sdd + c sd^2 + g (RobotDynamics.path_terms) at each grid point, each (N, n)
 GridTerms = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -94,7 +114,7 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     """Upper bounds on every ratio to a limit within each grid segment (N-1,), with the joint
     and the KINDS index of the worst. `terms` at profile.s, if given, stand in for RNEA at the
     samples on grid points (path_efforts)."""
-    breaks = np.union1d(profile.s, path.breakpoints())
+    breaks = _pieces(path, profile.s)
     segment = np.clip(np.searchsorted(profile.s, breaks[:-1], side="right") - 1, 0,
                       len(profile.s) - 2)
     s, x, sdd = _samples(profile, segment, breaks)
