@@ -11,13 +11,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 import jtc_model
 from node_helpers import assert_includes_uniform_times
 from robots import load, random_waypoints
 from totp_ros.core.check import check_trajectory
+from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
 from totp_ros.core.sampling import (MIN_SAMPLE_SPACING, REST_TAIL, controller_trajectory,
                                     evaluate, spaced, times_at, uniform_times)
@@ -212,4 +213,27 @@ def test_noisy_dense_lines_are_followed_with_coulomb_friction(seed, jitter, peri
                         for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
     points = points + rng.uniform(-jitter, jitter, points.shape)
     result = retimer.retime(points, acceleration_scaling=0.5, sample_period=period)
+    assert_followed(result, limits.scaled(1.0, 0.5, 1.0), dynamics)
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16))
+@example(seed=7)
+def test_a_near_duplicate_waypoint_is_followed(seed):
+    """7 poses close together, one of them twice, 1e-7 rad apart: the spline bends so sharply
+    there that the grid is 3 us apart in time, and the jumps beside a bang-bang switch left it
+    no room for a ramp of its own: JTC's quintic across it reached 1.27 of an acceleration limit
+    (seed 7) before jumps closer than sampling.RAMP_CLUSTER shared one ramp. Paths refused as
+    bending too sharply (most of them) are not the point here."""
+    dynamics, limits = load("panda")
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    rng = np.random.default_rng(seed)
+    points = random_waypoints(limits, 7, rng, spread=0.05)
+    i = rng.integers(1, 6)
+    points = np.insert(points, i, points[i] + 1e-7 * rng.standard_normal(7), axis=0)
+    try:
+        result = retimer.retime(points, acceleration_scaling=0.5, sample_period=0.004)
+    except RetimingError as error:
+        assume("bends too sharply" not in str(error))
+        raise
     assert_followed(result, limits.scaled(1.0, 0.5, 1.0), dynamics)

@@ -237,6 +237,11 @@ RAMP_JUMP_FRACTION = 0.01
 # s, see above: 6 * 1.7e-6 rad / 0.05^2 = 4e-3 rad/s^2, a 4e-4 share of a 10 rad/s^2 limit
 CATCH_UP_TIME = 0.05
 RAMP_CLEARANCE = 1e-5  # s, see controller_samples
+# Marked jumps closer than this (s) share one ramp. Alone, each would get a ramp under 25 us
+# wide, too narrow to keep clear of the samples: where a sharp bend (a near-duplicate waypoint)
+# makes the grid 3 us apart in time, the tiny jumps beside a bang-bang switch left it no room,
+# it went unramped, and JTC's quintic across it reached 1.106 of an acceleration limit.
+RAMP_CLUSTER = 5e-5
 # Largest change a ramp and its fading offset may make to a sample's joint velocity or
 # acceleration, as a share of that joint's limit (the tighter acceleration side). The profile is
 # verified within 1 + 5e-4 of every limit (verify.VERIFY_TOLERANCE); with this share on top the
@@ -395,8 +400,9 @@ def _clear(times: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _ramps(path: Path, profile: Profile) -> np.ndarray:
     """(R, 2) start and end times (s, on whole ns) of the acceleration ramps, in time order:
-    one centred on each marked jump, RAMP_HALF_WIDTH either side or less, so that it stays
-    clear of the neighbouring jumps and of the ends (centred, its cubic keeps our velocity)."""
+    one centred on each marked jump (or run of jumps closer than RAMP_CLUSTER), RAMP_HALF_WIDTH
+    either side or less, so that it stays clear of the neighbouring jumps and of the ends
+    (centred, its cubic keeps our velocity)."""
     if isinstance(profile, JerkProfile):  # continuous acceleration: nothing to ramp
         return np.zeros((0, 2))
     s, t = profile.s, profile.t
@@ -412,9 +418,12 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     marked = t[1:-1][np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)]
     if not len(marked):
         return np.zeros((0, 2))
+    # jumps closer than RAMP_CLUSTER share one ramp, from its first to its last
+    apart = np.diff(marked) > RAMP_CLUSTER
+    first, last = marked[np.r_[True, apart]], marked[np.r_[apart, True]]
     # half the distance to the neighbouring jump or end, less the closest two samples may come
-    room = np.diff(np.concatenate([[0.0], marked, [profile.duration]]))
+    room = np.concatenate([[first[0]], first[1:] - last[:-1], [profile.duration - last[-1]]])
     half = np.minimum(RAMP_HALF_WIDTH,
                       np.minimum(room[:-1], room[1:]) / 2 - MIN_SAMPLE_SPACING)
-    ramps = np.round(np.stack([marked - half, marked + half], axis=1) * 1e9) * 1e-9
+    ramps = np.round(np.stack([first - half, last + half], axis=1) * 1e9) * 1e-9
     return ramps[half >= MIN_SAMPLE_SPACING]
