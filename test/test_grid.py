@@ -3,7 +3,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from totp_ros.core.grid import MIN_SPACING, distinct
+from totp_ros.core.grid import MIN_SPACING, SQUARED_FRACTION, _squared_ends, distinct
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
@@ -30,3 +30,16 @@ def test_distinct_merges_runs_of_close_points_and_keeps_what_it_must(data, count
 def test_distinct_leaves_spaced_points_as_they_are():
     s = np.linspace(0.0, 1.0, 401)
     assert np.array_equal(distinct(s), s)
+
+
+def test_a_rest_end_is_graded_from_the_grid_spacing_not_a_close_pair_of_points():
+    # a knot kept as a grid point 3e-17 from another, where the quadratic grading of a rest end
+    # takes its spacing from: it asked for 2.9e15 points (numpy's MemoryError; fuzzing, a dense
+    # blended Panda path with motor lines)
+    s = np.linspace(0.0, 1.0, 401)
+    at = np.searchsorted(s, SQUARED_FRACTION)
+    s = np.sort(np.append(s, s[at] + 3e-17))
+    graded = _squared_ends(s, (True, True))
+    # 2 R / h points in each squared part, h the grid's 1/400: about 40, not 1e15
+    assert len(graded) < len(s) + 2 * 2 * SQUARED_FRACTION * 400
+    assert np.all(np.diff(graded) > 0) and graded[0] == 0.0 and graded[-1] == 1.0

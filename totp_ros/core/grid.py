@@ -89,8 +89,7 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS,
     corners = path.knots[1:-1][turn < TURN_COSINE]
     if len(path.knots) <= KNOT_SHARE * len(grid):
         corners = path.knots[1:-1]
-    if len(corners):
-        grid = np.union1d(grid, corners)
+    grid = distinct(grid, keep=corners)  # a knot can fall next to a point of the grid
     grid[0], grid[-1] = 0.0, 1.0
     return distinct(_graded_ends(_squared_ends(grid, square_ends)))
 
@@ -122,9 +121,11 @@ def _squared_ends(grid: np.ndarray, ends: tuple[bool, bool]) -> np.ndarray:
         if not chosen:
             continue
         distance = grid if end == 0 else (1.0 - grid)[::-1]
-        # the spacing where the squared part ends: the grid's own there
-        at = np.searchsorted(distance, SQUARED_FRACTION)
-        h = np.diff(distance)[min(at, len(distance) - 2)]
+        # the spacing where the squared part ends: the grid's own there, of points at least
+        # MIN_SPACING apart (a knot 3e-17 from a grid point asked for 2.9e15 points here)
+        spaced = distinct(distance)
+        at = np.searchsorted(spaced, SQUARED_FRACTION)
+        h = np.diff(spaced)[min(at, len(spaced) - 2)]
         count = int(np.ceil(2 * SQUARED_FRACTION / h))
         squared = SQUARED_FRACTION * (np.arange(count) / count) ** 2
         distance = np.union1d(squared, distance[distance >= SQUARED_FRACTION])
