@@ -237,3 +237,20 @@ def test_a_near_duplicate_waypoint_is_followed(seed):
         assume("bends too sharply" not in str(error))
         raise
     assert_followed(result, limits.scaled(1.0, 0.5, 1.0), dynamics)
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), back=st.floats(0.05, 0.95),
+       spread=st.sampled_from([0.05, 0.5]), velocity=st.sampled_from([0.3, 0.01]))
+def test_a_blended_reversal_is_followed(seed, back, spread, velocity):
+    """Out to a pose and part of the way back on the blended path, the acceleration scaled to
+    0.5: a ramp whose samples changed for another reason was halved until it was gone, the
+    switch it had covered went unramped, and JTC's quintic across it reached 1.21 of a Panda
+    limit (fuzzing) before ramps stopped at sampling.MIN_RAMP_HALF_WIDTH."""
+    dynamics, limits = load("panda")
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="blend")
+    start, turn = random_waypoints(limits, 2, np.random.default_rng(seed), spread=spread)
+    points = np.array([start, turn, start + back * (turn - start)])
+    result = retimer.retime(points, velocity_scaling=velocity, acceleration_scaling=0.5,
+                            sample_period=0.004)
+    assert_followed(result, limits.scaled(velocity, 0.5, 1.0), dynamics)

@@ -252,40 +252,44 @@ RAMP_CLUSTER = 5e-5
 # 1 kHz on noisy 140-waypoint Panda paths with 1 ms ramps).
 RAMP_SHARE = 3e-4
 # Halvings of a ramp that changes the samples by more: its offsets fall about four-fold with each
-# (the jump's J w^2 / 24 and the bend's w^2 terms); after ten, a ramp under
-# 2 * MIN_SAMPLE_SPACING wide is dropped.
+# (the jump's J w^2 / 24 and the bend's w^2 terms), down to MIN_RAMP_HALF_WIDTH either side of
+# its jump (s): a ramp is never halved away, since a jump left unramped is what JTC's quintic
+# overshoots by up to 40 % (halving away a ramp whose change came from elsewhere, 1.21 of a
+# Panda limit at a reversal); at 0.1 ms the jump's own offset is J 1.7e-9 s^2 and its fade
+# 4e-6 J, and the ramp still has room to keep its ends clear of samples 20 us apart (at 10 us
+# either side, placed among them, one moved off its jump: 1.12 of the limit).
 MAX_RAMP_HALVINGS = 10
+MIN_RAMP_HALF_WIDTH = 1e-4
 
 
 def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
                        limits: JointLimits) -> tuple[Trajectory, np.ndarray]:
     """controller_samples at times t (s) with the acceleration `ramps` (R, 2) s, every ramp whose
     fade (or cubic, in velocity) changes a sample outside the ramps by more than RAMP_SHARE of
-    the joint's velocity or acceleration limit halved about its centre until none does;
-    (samples, the ramps used)."""
+    the joint's velocity or acceleration limit halved about its jump until none does, or until
+    it is MIN_RAMP_HALF_WIDTH either side; (samples, the ramps used, as `placed`)."""
     tight = np.minimum(limits.acceleration, limits.deceleration)
+    centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
     for _ in range(MAX_RAMP_HALVINGS + 1):
-        ramps = placed(ramps, t)
-        samples, ours = controller_samples(path, profile, t, ramps)
-        if not len(ramps):
-            return samples, ramps
+        used = placed(np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9, t)
+        samples, ours = controller_samples(path, profile, t, used)
+        if not len(used):
+            return samples, used
         # inside a ramp the acceleration runs from one side's to the other's by design
-        r = np.searchsorted(ramps[:, 0], samples.t, side="right") - 1
-        inside = (r >= 0) & (samples.t > ramps[np.maximum(r, 0), 0]) \
-            & (samples.t < ramps[np.maximum(r, 0), 1])
+        r = np.searchsorted(used[:, 0], samples.t, side="right") - 1
+        inside = (r >= 0) & (samples.t > used[np.maximum(r, 0), 0]) \
+            & (samples.t < used[np.maximum(r, 0), 1])
         changed = samples.t[~inside & np.any(
             (np.abs(samples.qd - ours.qd) > RAMP_SHARE * limits.velocity)
             | (np.abs(samples.qdd - ours.qdd) > RAMP_SHARE * tight), axis=1)]
-        if not len(changed):
-            return samples, ramps
-        # the ramps whose cubic or fade reaches a changed sample
-        reach = np.searchsorted(changed, ramps[:, 1] + CATCH_UP_TIME, side="right") \
-            - np.searchsorted(changed, ramps[:, 0] - CATCH_UP_TIME)
-        centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
-        half = np.where(reach > 0, half / 2, half)
-        ramps = np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9
-    ramps = placed(ramps, t)
-    return controller_samples(path, profile, t, ramps)[0], ramps
+        # the ramps whose cubic or fade reaches a changed sample, and can still be narrowed
+        reach = np.searchsorted(changed, centre + half + CATCH_UP_TIME, side="right") \
+            - np.searchsorted(changed, centre - half - CATCH_UP_TIME)
+        narrower = (reach > 0) & (half > MIN_RAMP_HALF_WIDTH)
+        if not narrower.any():
+            return samples, used
+        half = np.where(narrower, np.maximum(half / 2, MIN_RAMP_HALF_WIDTH), half)
+    return samples, used
 
 
 def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
