@@ -396,7 +396,9 @@ def bad_starts(ros_env, tmp_path_factory):
     results = {}
     try:
         for case, proc in procs.items():
-            out, err = proc.communicate(timeout=60)
+            # (120 s: ten nodes at once on the loaded 2-core machine; one took over 60 s to exit
+            # after its error line once, in a full run beside other work)
+            out, err = proc.communicate(timeout=120)
             results[case] = (proc.returncode, out, err)
     finally:
         for proc in procs.values():
