@@ -267,14 +267,16 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
     """controller_samples at times t (s) with the acceleration `ramps` (R, 2) s, every ramp whose
     fade (or cubic, in velocity) changes a sample outside the ramps by more than RAMP_SHARE of
     the joint's velocity or acceleration limit halved about its jump until none does, or until
-    it is MIN_RAMP_HALF_WIDTH either side; (samples, the ramps used, as `placed`)."""
+    it is MIN_RAMP_HALF_WIDTH either side; (samples, the ramps so narrowed, centred on their
+    jumps: `placed` anew among the next round's samples)."""
     tight = np.minimum(limits.acceleration, limits.deceleration)
     centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
     for _ in range(MAX_RAMP_HALVINGS + 1):
-        used = placed(np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9, t)
+        ramps = np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9
+        used = placed(ramps, t)
         samples, ours = controller_samples(path, profile, t, used)
         if not len(used):
-            return samples, used
+            return samples, ramps
         # inside a ramp the acceleration runs from one side's to the other's by design
         r = np.searchsorted(used[:, 0], samples.t, side="right") - 1
         inside = (r >= 0) & (samples.t > used[np.maximum(r, 0), 0]) \
@@ -287,9 +289,9 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
             - np.searchsorted(changed, centre - half - CATCH_UP_TIME)
         narrower = (reach > 0) & (half > MIN_RAMP_HALF_WIDTH)
         if not narrower.any():
-            return samples, used
+            return samples, ramps
         half = np.where(narrower, np.maximum(half / 2, MIN_RAMP_HALF_WIDTH), half)
-    return samples, used
+    return samples, ramps
 
 
 def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
