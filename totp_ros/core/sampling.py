@@ -278,10 +278,7 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
         if not len(used):
             return samples, ramps
         # inside a ramp the acceleration runs from one side's to the other's by design
-        r = np.searchsorted(used[:, 0], samples.t, side="right") - 1
-        inside = (r >= 0) & (samples.t > used[np.maximum(r, 0), 0]) \
-            & (samples.t < used[np.maximum(r, 0), 1])
-        changed = samples.t[~inside & np.any(
+        changed = samples.t[~_inside(used, samples.t)[1] & np.any(
             (np.abs(samples.qd - ours.qd) > RAMP_SHARE * limits.velocity)
             | (np.abs(samples.qdd - ours.qdd) > RAMP_SHARE * tight), axis=1)]
         # the ramps whose cubic or fade reaches a changed sample, and can still be narrowed
@@ -341,8 +338,7 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
     offset_q = np.where(after[:, None], forward_q, backward_q)
     offset_qd = np.where(after[:, None], forward_qd, backward_qd)
     # samples inside a ramp (a waypoint's, a period's) are on its cubic, from its start state
-    r = np.searchsorted(ramps[:, 0], times, side="right") - 1
-    within = (r >= 0) & (times < ramps[np.maximum(r, 0), 1]) & (times > ramps[np.maximum(r, 0), 0])
+    r, within = _inside(ramps, times)
     if within.any():
         r = r[within]
         start_q = q[k0[r]] + np.where(after[r, None], 0.0, offset_q[r])
@@ -374,6 +370,14 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
         add_weighted_rows(target, sample, ramp, weights[:, 0], weights[:, 1] * sign * length,
                           offset_q, offset_qd)
     return Trajectory(times, q, qd, qdd), base
+
+
+def _inside(ramps: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each of `times` (K,) s, the index of the last of `ramps` (R, 2) s (in time order,
+    apart) that starts before it (-1: none), and whether it lies strictly inside that ramp."""
+    r = np.searchsorted(ramps[:, 0], times, side="right") - 1
+    within = (r >= 0) & (times > ramps[np.maximum(r, 0), 0]) & (times < ramps[np.maximum(r, 0), 1])
+    return r, within
 
 
 def _centred(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
