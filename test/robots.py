@@ -32,3 +32,21 @@ def random_waypoints(limits: JointLimits, count: int, rng: np.random.Generator,
     middle = (limits.position_lower + limits.position_upper) / 2
     span = np.minimum(limits.position_upper - limits.position_lower, 4.0)
     return middle + (rng.random((count, limits.dof)) - 0.5) * span * spread
+
+
+def noisy_lines(limits: JointLimits, poses: int, per_line: int, seed: int,
+                jitter: float) -> np.ndarray:
+    """Straight lines through `poses` random poses (the middle half of each range), `per_line`
+    waypoints each, plus uniform noise of +-`jitter` rad: a planner's densified segments after
+    IK."""
+    rng = np.random.default_rng(seed)
+    corners = random_waypoints(limits, poses, rng, spread=0.5)
+    points = np.vstack([np.linspace(a, b, per_line, endpoint=False)
+                        for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
+    return points + rng.uniform(-jitter, jitter, points.shape)
+
+
+def reversal(limits: JointLimits, seed: int, back: float, spread: float) -> np.ndarray:
+    """Three waypoints: a random pose, another, and `back` of the way back to the first."""
+    start, turn = random_waypoints(limits, 2, np.random.default_rng(seed), spread=spread)
+    return np.array([start, turn, start + back * (turn - start)])

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from polyline import polyline_distance
-from robots import load, random_waypoints
+from robots import load, noisy_lines, random_waypoints
 from toppra_reference import toppra_duration_through
 from totp_ros.core.blend import MIN_SEGMENT, _corner_range, build_blended_path
 from totp_ros.core.check import check_trajectory
@@ -366,11 +366,7 @@ def test_noisy_dense_lines_are_blended_and_retimed_within_limits(robot, seed, sh
     # paths of 6 x 50 waypoints over 1.001 at 10 kHz; verify.BLEND_PIECES)
     poses, per_line, jitter = shape
     dynamics, limits = PANDA if robot == "panda" else UR5
-    rng = np.random.default_rng(seed)
-    corners = random_waypoints(limits, poses, rng, spread=0.5)
-    points = np.vstack([np.linspace(a, b, per_line, endpoint=False)
-                        for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
-    points = points + rng.uniform(-jitter, jitter, points.shape)
+    points = noisy_lines(limits, poses, per_line, seed, jitter)
     retimer = Retimer(limits, dynamics, path_interpolation="blend")
     result = retimer.retime(points, sample_period=1e-3, efforts=False)
     tr = result.trajectory

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 import jtc_model
 from node_helpers import assert_includes_uniform_times
-from robots import load, random_waypoints
+from robots import load, noisy_lines, random_waypoints, reversal
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
@@ -207,11 +207,7 @@ def test_noisy_dense_lines_are_followed_with_coulomb_friction(seed, jitter, peri
     dynamics, limits = load("panda")
     limits = replace(limits, coulomb_friction=0.05 * limits.effort)
     retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
-    rng = np.random.default_rng(seed)
-    corners = random_waypoints(limits, 6, rng, spread=0.5)
-    points = np.vstack([np.linspace(a, b, 50, endpoint=False)
-                        for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
-    points = points + rng.uniform(-jitter, jitter, points.shape)
+    points = noisy_lines(limits, 6, 50, seed, jitter)
     result = retimer.retime(points, acceleration_scaling=0.5, sample_period=period)
     assert_followed(result, limits.scaled(1.0, 0.5, 1.0), dynamics)
 
@@ -249,8 +245,7 @@ def test_a_blended_reversal_is_followed(seed, back, spread, velocity):
     limit (fuzzing) before ramps stopped at sampling.MIN_RAMP_HALF_WIDTH."""
     dynamics, limits = load("panda")
     retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="blend")
-    start, turn = random_waypoints(limits, 2, np.random.default_rng(seed), spread=spread)
-    points = np.array([start, turn, start + back * (turn - start)])
+    points = reversal(limits, seed, back, spread)
     result = retimer.retime(points, velocity_scaling=velocity, acceleration_scaling=0.5,
                             sample_period=0.004)
     assert_followed(result, limits.scaled(velocity, 0.5, 1.0), dynamics)

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
 import totp_ros.core.check as check_module
-from robots import load, random_waypoints
+from robots import load, noisy_lines, random_waypoints, reversal
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core import verify
 from totp_ros.core.check import check_trajectory
@@ -155,16 +155,6 @@ def test_dense_noisy_paths_stay_within_limits_at_1_and_10_khz(robot, seed, jitte
     assert_within_limits(retimer, result, limits)
 
 
-def noisy_lines(limits: JointLimits, poses: int, per_line: int, seed: int, jitter: float):
-    """Straight lines through `poses` random poses, `per_line` waypoints each, plus uniform
-    noise of +-`jitter` rad: a planner's densified segments after IK."""
-    rng = np.random.default_rng(seed)
-    corners = random_waypoints(limits, poses, rng, spread=0.5)
-    points = np.vstack([np.linspace(a, b, per_line, endpoint=False)
-                        for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
-    return points + rng.uniform(-jitter, jitter, points.shape)
-
-
 @settings(max_examples=6, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), jitter=st.sampled_from([0.0, 1e-4]),
@@ -193,8 +183,7 @@ def test_the_samples_sent_stay_within_limits_on_a_reversal(seed, back, spread, s
     # velocity scaling 0.01, 1 kHz samples, before the ramps were held to RAMP_SHARE)
     dynamics, limits = PANDA
     retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
-    start, turn = random_waypoints(limits, 2, np.random.default_rng(seed), spread=spread)
-    points = np.array([start, turn, start + back * (turn - start)])
+    points = reversal(limits, seed, back, spread)
     result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
                             effort_scaling=scaling[2], sample_period=1e-3, efforts=False)
     tr = result.trajectory
