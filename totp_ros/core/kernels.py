@@ -332,6 +332,15 @@ def worst_per_segment(ratios, segment, segments):
 
 
 @njit(cache=True)
+def _hermite_terms(q, qd, qdd, k, j, step, terms):
+    """Fill terms (6,) with the quintic Hermite weights' data of joint j on the interval from
+    sample k to k + 1 of length step: q0, h qd0, h^2 qdd0, q1, h qd1, h^2 qdd1."""
+    terms[0], terms[1], terms[2] = q[k, j], step * qd[k, j], step * step * qdd[k, j]
+    terms[3], terms[4] = q[k + 1, j], step * qd[k + 1, j]
+    terms[5] = step * step * qdd[k + 1, j]
+
+
+@njit(cache=True)
 def quintic_deviations(h, q, qd, qdd, ours, w0, w1, w2, velocity, tight):
     """For each of K-1 intervals of h (K-1,) s between samples q, qd, qdd (K, n): the largest
     distance of the quintic through both ends' q, qd, qdd from `ours` (K-1, m, n) at m
@@ -352,9 +361,7 @@ def quintic_deviations(h, q, qd, qdd, ours, w0, w1, w2, velocity, tight):
         step = h[k]
         worst_off, worst_fast = 0.0, 0.0
         for j in range(n):
-            terms[0], terms[1], terms[2] = q[k, j], step * qd[k, j], step * step * qdd[k, j]
-            terms[3], terms[4] = q[k + 1, j], step * qd[k + 1, j]
-            terms[5] = step * step * qdd[k + 1, j]
+            _hermite_terms(q, qd, qdd, k, j, step, terms)
             for f in range(fractions):
                 p = v = a = 0.0
                 for r in range(6):
@@ -388,9 +395,7 @@ def quintic_peak_accelerations(h, q, qd, qdd, acceleration_basis, tight):
         step = h[k]
         worst = 0.0
         for j in range(n):
-            terms[0], terms[1], terms[2] = q[k, j], step * qd[k, j], step * step * qdd[k, j]
-            terms[3], terms[4] = q[k + 1, j], step * qd[k + 1, j]
-            terms[5] = step * step * qdd[k + 1, j]
+            _hermite_terms(q, qd, qdd, k, j, step, terms)
             for col in range(4):
                 c[col] = 0.0
                 for r in range(6):
