@@ -164,13 +164,8 @@ def test_the_samples_sent_stay_within_limits_on_dense_lines(seed, jitter, scalin
     # The samples themselves (ramps and their fading offsets included), not the profile: on
     # noisy dense lines the acceleration bends within a 1 ms ramp and ramps crowd, and their
     # fades took the samples to 1.0066 of a Panda acceleration limit (fuzzing, 13 of 200 paths)
-    dynamics, limits = PANDA
-    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
-    points = noisy_lines(limits, 4, 20, seed, jitter)
-    result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
-                            effort_scaling=scaling[2], sample_period=period, efforts=False)
-    tr = result.trajectory
-    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(*scaling), dynamics)
+    report = samples_sent_checked(noisy_lines(PANDA[1], 4, 20, seed, jitter), "spline", scaling,
+                                  period)
     assert report.worst <= PROMISE and report.feasible, report.violations()
 
 
@@ -181,14 +176,34 @@ def test_the_samples_sent_stay_within_limits_on_dense_lines(seed, jitter, scalin
 def test_the_samples_sent_stay_within_limits_on_a_reversal(seed, back, spread, scaling):
     # out to a pose and part of the way back (fuzzing: 1.009 of an acceleration limit at
     # velocity scaling 0.01, 1 kHz samples, before the ramps were held to RAMP_SHARE)
-    dynamics, limits = PANDA
-    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
-    points = reversal(limits, seed, back, spread)
-    result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
-                            effort_scaling=scaling[2], sample_period=1e-3, efforts=False)
-    tr = result.trajectory
-    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(*scaling), dynamics)
+    report = samples_sent_checked(reversal(PANDA[1], seed, back, spread), "spline", scaling, 1e-3)
     assert report.worst <= PROMISE and report.feasible, report.violations()
+
+
+@pytest.mark.parametrize("seed, back, scaling, period", [
+    (125, 0.8165745352407857, (0.01, 0.5, 1.0), 0.01),
+    (396, 0.39409327683320244, (0.3, 0.5, 1.0), 0.004),
+    (290, 0.4034858295788393, (1.0, 1.0, 0.8), 0.01),
+    (130, 0.4579523566068532, (1.0, 1.0, 0.8), 0.001)])
+def test_the_samples_sent_stay_within_limits_on_a_blended_reversal(seed, back, scaling, period):
+    # Short blended reversals (spread 0.05), found by searching 400 draws: the bang-bang switch
+    # runs through a grid segment of sdd between its sides, so the middle of the marked grid
+    # points is a few us off where the switch's ramp keeps our velocity, and that offset's fade
+    # took the samples to 1.0066, 1.0035, 1.0022 and 1.0020 of an acceleration limit (halving
+    # the ramp does not shrink it); sampling._on_velocity centres each ramp on its step
+    report = samples_sent_checked(reversal(PANDA[1], seed, back, 0.05), "blend", scaling, period)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+
+
+def samples_sent_checked(points: np.ndarray, interpolation: str, scaling: tuple, period: float):
+    """The independent check of the samples the Panda's retimer sends for `points`, at
+    (velocity, acceleration, effort) `scaling` and `period` s."""
+    dynamics, limits = PANDA
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation=interpolation)
+    result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
+                            effort_scaling=scaling[2], sample_period=period, efforts=False)
+    tr = result.trajectory
+    return check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(*scaling), dynamics)
 
 
 # effort scaled no lower than gravity allows on these paths (bench/problems.py: the scales at

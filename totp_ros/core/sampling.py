@@ -410,9 +410,9 @@ def _clear(times: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _ramps(path: Path, profile: Profile) -> np.ndarray:
     """(R, 2) start and end times (s, on whole ns) of the acceleration ramps, in time order:
-    one centred on each marked jump (or run of jumps closer than RAMP_CLUSTER), RAMP_HALF_WIDTH
-    either side or less, so that it stays clear of the neighbouring jumps and of the ends
-    (centred, its cubic keeps our velocity)."""
+    one on each marked jump (or run of jumps closer than RAMP_CLUSTER), RAMP_HALF_WIDTH either
+    side or less, so that it stays clear of the neighbouring jumps and of the ends, centred
+    where its cubic keeps our velocity (_on_velocity)."""
     if isinstance(profile, JerkProfile):  # continuous acceleration: nothing to ramp
         return np.zeros((0, 2))
     s, t = profile.s, profile.t
@@ -435,5 +435,60 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     room = np.concatenate([[first[0]], first[1:] - last[:-1], [profile.duration - last[-1]]])
     half = np.minimum(RAMP_HALF_WIDTH,
                       np.minimum(room[:-1], room[1:]) / 2 - MIN_SAMPLE_SPACING)
-    ramps = np.round(np.stack([first - half, last + half], axis=1) * 1e9) * 1e-9
-    return ramps[half >= MIN_SAMPLE_SPACING]
+    ramps = np.stack([first - half, last + half], axis=1)[half >= MIN_SAMPLE_SPACING]
+    return np.round(_on_velocity(path, profile, ramps, scale) * 1e9) * 1e-9
+
+
+# A jump is not always one step of the acceleration: near a bang-bang switch sdd runs through a
+# grid segment or two of values between its sides, so the middle of the marked grid points is
+# not where the step's cubic keeps our velocity. Off it by d, the ramp leaves a velocity offset
+# J d that its fade turns into acceleration, and halving the ramp does not shrink it (a ramp
+# 2 us off a 12.5 rad/s^2 Panda switch: 2.9e-5 rad/s, 1.0015 of the limit at the samples).
+# CENTRING_STEPS Newton steps on the shift (the offset is linear in it where the acceleration is
+# constant beside the ramp: one step is exact there); a shift is kept only within
+# MAX_CENTRE_SHIFT of the probe's half width (further, the probe no longer straddles one step).
+CENTRING_STEPS = 2
+MAX_CENTRE_SHIFT = 0.5
+
+
+def _on_velocity(path: Path, profile: Profile, ramps: np.ndarray,
+                 scale: np.ndarray) -> np.ndarray:
+    """`ramps` (R, 2) s each shifted to where its cubic ends on our velocity (narrowed if it
+    would crowd a neighbour): the shift that zeroes the velocity offsets of all joints in least
+    squares, each joint's offset and jump relative to its `scale` (n,) rad/s^2; kept where it
+    shrinks the largest of them."""
+    if not len(ramps):
+        return ramps
+    scale = np.where(scale > 0, scale, np.inf)  # a joint that does not accelerate has no say
+    half = (ramps[:, 1] - ramps[:, 0]) / 2
+    # the step's centre as the narrowest ramp sees it: a wide one's offset also has the bend
+    # of the acceleration beside the jump (~w^2), which halving shrinks and a shift would not
+    narrow = np.minimum(half, MIN_RAMP_HALF_WIDTH)
+    probe = ramps.mean(axis=1)[:, None] + narrow[:, None] * np.array([-1.0, 1.0])
+
+    def offsets(shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        moved = np.clip((probe + shift[:, None]).ravel(), 0.0, profile.duration)
+        ends = evaluate(path, profile, moved)
+        qd, qdd = (a.reshape(len(ramps), 2, -1) / scale for a in (ends.qd, ends.qdd))
+        offset = qd[:, 0] + (qdd[:, 0] + qdd[:, 1]) * narrow[:, None] - qd[:, 1]
+        return offset, qdd[:, 1] - qdd[:, 0]
+
+    shift = np.zeros(len(ramps))
+    offset, jump = offsets(shift)
+    before = np.abs(offset).max(axis=1)
+    for _ in range(CENTRING_STEPS):
+        # d offset / d shift = -jump
+        shift = shift + np.sum(offset * jump, axis=1) / np.maximum(np.sum(jump ** 2, axis=1),
+                                                                    np.finfo(float).tiny)
+        offset, jump = offsets(shift)
+    gains = np.abs(offset).max(axis=1) < before
+    # each ramp stays in its own cell: up to halfway to its neighbours' (and MIN_SAMPLE_SPACING
+    # off those halfway points, and off the motion's ends), narrowed to fit if need be
+    gaps = (ramps[1:, 0] + ramps[:-1, 1]) / 2
+    low = np.concatenate([[0.0], gaps]) + MIN_SAMPLE_SPACING
+    high = np.concatenate([gaps, [profile.duration]]) - MIN_SAMPLE_SPACING
+    centre = ramps.mean(axis=1) + shift
+    fit = np.minimum(half, np.minimum(centre - low, high - centre))
+    keep = gains & (np.abs(shift) <= MAX_CENTRE_SHIFT * narrow) & (fit >= MIN_SAMPLE_SPACING)
+    centre, half = np.where(keep, centre, centre - shift), np.where(keep, fit, half)
+    return np.stack([centre - half, centre + half], axis=1)
