@@ -447,7 +447,7 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
 # CENTRING_STEPS Newton steps on the shift (the offset is linear in it where the acceleration is
 # constant beside the ramp: one step is exact there); a shift is kept only within
 # MAX_CENTRE_SHIFT of the probe's half width (further, the probe no longer straddles one step).
-CENTRING_STEPS = 2
+CENTRING_STEPS = 1
 MAX_CENTRE_SHIFT = 0.5
 
 
