@@ -452,7 +452,10 @@ class _Segments:
         x, stuck = forward_pass(self._up0, self._low0, self._lines.slope, K, x_start, tol)
         if stuck >= 0:
             raise RetimingError(self._stuck_message(stuck, x[stuck], where))
-        if x[-1] < x_end - tol:
+        # relative to the end's own x, not to the largest on the path: near a reversal's turn
+        # the MVC reaches ~1e3, and 1e-6 of it let an end speed 4 % beyond reach be met by a
+        # jump of x in the last segment (refused later as 1e9 x an acceleration limit)
+        if x[-1] < x_end * (1 - INCONSISTENCY_TOLERANCE):
             raise RetimingError(
                 f"the end path velocity sd={np.sqrt(x_end):.6g} 1/s cannot be reached: "
                 f"accelerating at the limits all the way gives at most "
