@@ -35,12 +35,12 @@ def random_waypoints(limits: JointLimits, count: int, rng: np.random.Generator,
 
 
 def noisy_lines(limits: JointLimits, poses: int, per_line: int, seed: int,
-                jitter: float) -> np.ndarray:
-    """Straight lines through `poses` random poses (the middle half of each range), `per_line`
-    waypoints each, plus uniform noise of +-`jitter` rad: a planner's densified segments after
-    IK."""
+                jitter: float, spread: float = 0.5) -> np.ndarray:
+    """Straight lines through `poses` random poses (within `spread` of each range about its
+    middle), `per_line` waypoints each, plus uniform noise of +-`jitter` rad: a planner's
+    densified segments after IK."""
     rng = np.random.default_rng(seed)
-    corners = random_waypoints(limits, poses, rng, spread=0.5)
+    corners = random_waypoints(limits, poses, rng, spread=spread)
     points = np.vstack([np.linspace(a, b, per_line, endpoint=False)
                         for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
     return points + rng.uniform(-jitter, jitter, points.shape)

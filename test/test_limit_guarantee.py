@@ -195,10 +195,25 @@ def test_the_samples_sent_stay_within_limits_on_a_blended_reversal(seed, back, s
     assert report.worst <= PROMISE and report.feasible, report.violations()
 
 
-def samples_sent_checked(points: np.ndarray, interpolation: str, scaling: tuple, period: float):
-    """The independent check of the samples the Panda's retimer sends for `points`, at
-    (velocity, acceleration, effort) `scaling` and `period` s."""
-    dynamics, limits = PANDA
+@pytest.mark.parametrize("seed, poses, interpolation, period", [
+    (86, 3, "blend", 0.004), (174, 3, "spline", 0.004), (244, 2, "blend", 0.0),
+    (236, 3, "spline", 0.0)])
+def test_the_samples_sent_stay_within_limits_on_short_noisy_lines(seed, poses, interpolation,
+                                                                   period):
+    # Short UR5 moves (5 % of each range) densified to 50 waypoints a line with 1e-5 rad of
+    # noise, at full acceleration: q'' bends within a ramp's 0.1 ms on the tight curves, and
+    # the ramps' offsets took the samples to 1.0019, 1.0017, 1.0018 and 1.0016 of an
+    # acceleration limit (13 of 260 draws over 1.0008) before ramps could narrow to 50 us
+    points = noisy_lines(UR5[1], poses, 50, seed, 1e-5, spread=0.05)
+    report = samples_sent_checked(points, interpolation, (0.3, 1.0, 1.0), period, robot=UR5)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+
+
+def samples_sent_checked(points: np.ndarray, interpolation: str, scaling: tuple, period: float,
+                         robot=PANDA):
+    """The independent check of the samples the retimer of `robot` (dynamics, limits) sends for
+    `points`, at (velocity, acceleration, effort) `scaling` and `period` s."""
+    dynamics, limits = robot
     retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation=interpolation)
     result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
                             effort_scaling=scaling[2], sample_period=period, efforts=False)

@@ -255,11 +255,13 @@ RAMP_SHARE = 3e-4
 # (the jump's J w^2 / 24 and the bend's w^2 terms), down to MIN_RAMP_HALF_WIDTH either side of
 # its jump (s): a ramp is never halved away, since a jump left unramped is what JTC's quintic
 # overshoots by up to 40 % (halving away a ramp whose change came from elsewhere, 1.21 of a
-# Panda limit at a reversal); at 0.1 ms the jump's own offset is J 1.7e-9 s^2 and its fade
-# 4e-6 J, and the ramp still has room to keep its ends clear of samples 20 us apart (at 10 us
-# either side, placed among them, one moved off its jump: 1.12 of the limit).
+# Panda limit at a reversal); at 50 us the jump's own offset is J 4e-10 s^2 and its fade 1e-6 J,
+# and the ramp still has room to keep its ends clear of samples 2 RAMP_CLEARANCE apart (at 10 us
+# either side, placed among them, one moved off its jump: 1.12 of the limit). At 0.1 ms the
+# offsets of a ramp on a tight noisy blend, where q'' bends within it, still took the samples
+# to 1.0017 of a UR5 acceleration limit (3 of 370 fuzz paths; 1.0005 at 50 us).
 MAX_RAMP_HALVINGS = 10
-MIN_RAMP_HALF_WIDTH = 1e-4
+MIN_RAMP_HALF_WIDTH = 5e-5
 
 
 def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
