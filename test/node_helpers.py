@@ -184,5 +184,9 @@ def assert_includes_uniform_times(t, sample_period):
     than that grid's."""
     end = t[-1] - REST_TAIL if len(t) > 2 and t[-1] - t[-2] <= REST_TAIL + 1e-9 else t[-1]
     uniform = uniform_times(end, sample_period)
-    assert np.abs(t[np.searchsorted(t, uniform - 1e-9)] - uniform).max() <= 1e-9
+    # each time is on a whole ns (0.5 ns from the grid of the motion's own end), and the last
+    # one up to 1 ns before that end (sampling.spaced): the grid rebuilt here from it is off
+    # by up to that much more
+    near = 1.5e-9
+    assert np.abs(t[np.searchsorted(t, uniform - near)] - uniform).max() <= near
     assert np.diff(t).max() <= np.diff(uniform).max() + 1e-9

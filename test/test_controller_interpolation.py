@@ -50,9 +50,9 @@ def ours(result, t):
     return evaluate(result.path, result.profile, np.minimum(t, result.profile.duration))
 
 
-def assert_followed(result, limits, dynamics):
+def assert_followed(result, limits, dynamics, ends_moving: bool = False):
     (t, q, qd, qdd), points = commanded(result)
-    assert jtc_model.validate(points) == []
+    assert jtc_model.validate(points, allow_nonzero_velocity_at_trajectory_end=ends_moving) == []
     off = np.abs(q - ours(result, t).q).max()
     assert off <= POSITION_TOLERANCE, off
     report = check_trajectory(t, q, qd, qdd, limits, dynamics)
@@ -249,3 +249,25 @@ def test_a_blended_reversal_is_followed(seed, back, spread, velocity):
     result = retimer.retime(points, velocity_scaling=velocity, acceleration_scaling=0.5,
                             sample_period=0.004)
     assert_followed(result, limits.scaled(velocity, 0.5, 1.0), dynamics)
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), name=st.sampled_from(list(ROBOTS)),
+       end=st.sampled_from([1.0, 0.999, 0.5]), period=st.sampled_from([0.0, 0.01]))
+@example(seed=0, name="ur5", end=1.0, period=0.0)
+def test_a_motion_that_ends_moving_is_followed_to_its_end(retimers, seed, name, end, period):
+    # Start and end on the limit curve (and below it), the end not at rest. The last sample's
+    # time was rounded to the nearest ns, up to 0.5 ns after the motion's end, with the end's
+    # state: at ~1 rad/s, 5e-10 rad early, which JTC's quintic over the last 15 us (the samples
+    # added there halving an interval that never converged) turned into 5.9 x a UR5
+    # acceleration limit
+    retimer = retimers[name]
+    points = random_waypoints(retimer.limits, 2 + seed % 2, np.random.default_rng(seed))
+    shape = dict(velocity_scaling=0.3, acceleration_scaling=0.5, efforts=False)
+    curve = retimer.retime(points, **shape, sample_period=period).profile.mvc
+    result = retimer.retime(points, **shape, sample_period=period,
+                            sd_start=float(np.sqrt(curve[0])),
+                            sd_end=end * float(np.sqrt(curve[-1])))
+    assert result.trajectory.t[-1] <= result.duration
+    # (JTC takes a moving end with allow_nonzero_velocity_at_trajectory_end)
+    assert_followed(result, retimer.limits.scaled(0.3, 0.5), retimer.dynamics, ends_moving=True)

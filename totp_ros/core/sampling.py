@@ -166,9 +166,15 @@ def spaced(t: np.ndarray) -> np.ndarray:
 
     On whole nanoseconds, the controller's interval lengths are ours exactly: a time rounded
     by up to 0.5 ns in the message would move the quintic's acceleration by about
-    6 |qd| 0.5e-9 / h^2 (0.3 rad/s^2 at 1 rad/s over a 0.1 ms interval).
+    6 |qd| 0.5e-9 / h^2 (0.3 rad/s^2 at 1 rad/s over a 0.1 ms interval). The last time is
+    rounded down, so that it is not after the motion's end: there the state would be the end's,
+    0.5 ns early for a motion that ends moving (JTC's quintic over the last 15 us of a UR5 path
+    ending at 0.96 rad/s reached 3.96 x an acceleration limit).
     """
-    t = np.sort(np.round(np.asarray(t, dtype=float) * 1e9) * 1e-9)
+    t = np.sort(np.asarray(t, dtype=float))
+    ns = np.round(t * 1e9)
+    ns[-1] -= ns[-1] * 1e-9 > t[-1]
+    t = ns * 1e-9
     if np.all(np.diff(t) >= MIN_SAMPLE_SPACING):  # what the loop below keeps: all of them
         return t
     keep = [t[0]]
