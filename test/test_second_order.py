@@ -16,6 +16,8 @@ the profile's own duration (without sampling.REST_TAIL) against the reference.
 """
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
@@ -26,7 +28,7 @@ from toppra_reference import toppra_duration
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.constraints import path_rows
 from totp_ros.core.dynamics import RobotDynamics
-from totp_ros.core.phase_plane import solve
+from totp_ros.core.phase_plane import segment_advance, segment_elapsed, segment_x, solve
 from totp_ros.core.retimer import Retimer
 
 G, MASS, ARM, IYY = 9.81, 2.0, 0.5, 0.01
@@ -177,3 +179,28 @@ def test_robot_paths_within_target_of_toppra_on_a_fine_grid(name, effort_scale, 
     reference, _ = toppra_duration(result.path, limits, dynamics, FINE_TOPPRA_POINTS)
     assert abs(result.profile.duration / reference - 1) <= TARGET, (result.profile.duration,
                                                                     reference)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(x0=st.floats(1e-8, 1.0), end=st.floats(0.05, 20.0), bulge=st.floats(-0.9, 30.0),
+       ds=st.floats(1e-6, 1e-2))
+def test_segment_time_is_the_integral_of_ds_over_sd(x0, end, bulge, ds):
+    # A bent segment from x0 to x1 = end * x0 whose x bulges (bulge > 0) or sags between its
+    # ends: the time to each place on it against quad of 1 / sqrt(x(h)), and the motion that
+    # time later is at that place. A Panda segment at 0.01 of the velocity limits bulged from
+    # 6e-7 to 6e-6 and back; its time, the first root of sin(omega tau) = omega Q where the
+    # second was right, came out 0.105 s for 0.407 s, and the motion jumped 5.6e-3 rad
+    mean = (end - 1) * x0 / (2 * ds)
+    # bend b: x(ds / 2) - (x0 + x1) / 2 = b ds / 2, i.e. the bulge over the mean of the ends
+    bend = bulge * (x0 + end * x0) / ds
+    places = ds * np.array([0.1, 0.5, 0.9, 1.0])
+    lowest = min(segment_x(x0, mean, bend, ds, h) for h in np.linspace(0, ds, 201))
+    if lowest <= 1e-3 * x0:  # a segment through rest: not one the solver makes
+        return
+    for h in places:
+        reference, _ = quad(lambda u: 1 / np.sqrt(segment_x(x0, mean, bend, ds, u)), 0, h,
+                            epsabs=0, epsrel=1e-12, limit=200)
+        tau = float(segment_elapsed(x0, mean, bend, ds, h))
+        assert tau == pytest.approx(reference, rel=1e-8)
+        reached, _, _ = segment_advance(x0, mean, bend, ds, tau)
+        assert reached == pytest.approx(h, rel=1e-8, abs=1e-12 * ds)

@@ -766,8 +766,24 @@ def segment_elapsed(x0, mean, bend, ds, h):
     for c in ASINH_SERIES[::-1]:
         F = F * z + c
     t = np.where(closed, Q * F, tau[bent])
-    if not np.all(closed):  # Newton from the constant-sdd time on the rest
-        open_ = ~closed
+    # With kappa < 0 s swings about h = -u0 / kappa (a segment whose x bulges between its
+    # ends): h = a sin(theta) + b (1 - cos(theta)), theta = omega tau, a = sd0 / omega,
+    # b = u0 / omega^2, and sin(theta) = omega Q has a second root beyond the swing's fastest
+    # point (theta > pi / 2: cos(theta) = (sd_h - u0 Q) / sd0 < 0), where the series, which
+    # takes the first, was 0.105 s for a Panda segment that takes 0.407, and the motion jumped
+    # 5.6e-3 rad at its end. There, and where the series does not apply and theta is not small
+    # (no cancellation in a, b), the first rise to h in closed form.
+    past = np.isfinite(Q) & (sd_h[bent] - u0 * Q < 0)
+    swing = (kappa < 0) & ((closed & past) | (
+        ~closed & (-kappa * tau[bent] ** 2 > ELAPSED_SERIES_RANGE)))
+    if np.any(swing):
+        omega = np.sqrt(-kappa[swing])
+        a, b = sd0[bent][swing] / omega, u0[swing] / omega ** 2
+        radius = np.hypot(a, b)
+        t[swing] = (np.arctan2(b, a) + np.arcsin(np.clip((hb[swing] - b) / radius, -1.0, 1.0))) \
+            / omega
+    if not np.all(closed | swing):  # Newton from the constant-sdd time on the rest
+        open_ = ~(closed | swing)
         args = [v[bent][open_] for v in (x0, mean, bend, ds)]
         tt, target = t[open_], hb[open_]
         for _ in range(ELAPSED_NEWTON_STEPS):
