@@ -8,17 +8,20 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import PPoly
 
-from totp_ros.core.blend import build_blended_path
+from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
                                    backward_pass, bent_segment_gammas, forward_pass,
                                    piece_effort_ratios, piece_kinematic_ratios,
                                    quintic_deviations, quintic_peak_accelerations,
-                                   sampled_range, segment_rows,
+                                   sampled_range, segment_rows, smoothstep_inverse,
                                    tangent_rows, velocity_limit_curve, worst_per_segment)
 from totp_ros.core.path import build_path
-from totp_ros.core.phase_plane import (CANCELLATION, SDD_ROUNDING, UNINVERTIBLE, _Lines,
-                                       _split_sides)
+from totp_ros.core.phase_plane import (ASINH_SERIES, C_SERIES, CANCELLATION,
+                                       ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS,
+                                       ELAPSED_SERIES_RANGE, S_SERIES, SDD_ROUNDING,
+                                       SERIES_RANGE, UNINVERTIBLE, _Lines, _split_sides,
+                                       segment_advance, segment_elapsed)
 
 NAMES = [f"j{k}" for k in range(3)]
 # float64 rounding of a few dozen operations on values of order one, relative to the largest
@@ -531,3 +534,122 @@ def test_quintic_peak_accelerations_are_the_dense_maximum(seed):
             peak = max(np.abs(second(tau)).max(), np.abs(second(fine)).max())
             want = max(want, peak / h[k] ** 2 / tight[j])
         assert abs(got[k] - want) <= 1e-6 * want, (k, got[k], want)
+
+
+def smoothstep_inverse_numpy(w):
+    """blend's bisection of the smoothstep as it was written in numpy (all points at once)."""
+    lo, hi = np.zeros_like(w), np.ones_like(w)
+    for _ in range(SMOOTHSTEP_HALVINGS):
+        mid = (lo + hi) / 2
+        below = mid ** 3 * (10 + mid * (-15 + 6 * mid)) < w
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return (lo + hi) / 2
+
+
+def test_smoothstep_inverse_is_the_numpy_bisection_and_inverts():
+    """kernels.smoothstep_inverse inverts the smoothstep as the numpy bisection did: its
+    smoothstep gives w back to float64 rounding, and tau is the numpy one's to an ulp where the
+    smoothstep is not flat (near 0 and 1 it is, and mid^3 rounded another way (a product in
+    the kernel, numpy's power there) may decide a step the other way)."""
+    w = np.concatenate([[0.0, 1.0, 0.5, 1e-300, 1 - 1e-16],
+                        np.random.default_rng(3).random(500)])
+    got, want = smoothstep_inverse(w, SMOOTHSTEP_HALVINGS), smoothstep_inverse_numpy(w)
+    np.testing.assert_allclose(got ** 3 * (10 + got * (-15 + 6 * got)), w, rtol=0, atol=1e-15)
+    slope = 30 * want ** 2 * (1 - want) ** 2
+    steep = slope > 1e-2
+    np.testing.assert_allclose(got[steep], want[steep], rtol=0, atol=1e-15)
+
+
+def _s_and_c_numpy(y):
+    """phase_plane's S(y), C(y) of the motion within a segment as written in numpy."""
+    small = np.abs(y) <= SERIES_RANGE
+    ys = np.where(small, y, 0.0)
+    S, C = np.full_like(ys, S_SERIES[-1]), np.full_like(ys, C_SERIES[-1])
+    for k in range(len(S_SERIES) - 2, -1, -1):
+        S, C = S * ys + S_SERIES[k], C * ys + C_SERIES[k]
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        root = np.sqrt(np.abs(y))
+        big_s = np.where(y > 0, np.sinh(root), np.sin(root)) / root
+        big_c = np.where(y > 0, np.cosh(root) - 1, 1 - np.cos(root)) / np.abs(y)
+    return np.where(small, S, big_s), np.where(small, C, big_c)
+
+
+def _advance_numpy(x0, mean, bend, ds, tau):
+    sd0 = np.sqrt(np.maximum(x0, 0.0))
+    u0, kappa = mean + bend, -2 * bend / ds
+    y = kappa * tau * tau
+    S, C = _s_and_c_numpy(y)
+    with np.errstate(over="ignore", invalid="ignore"):  # cosh of a large y: inf, as libm's
+        h = sd0 * tau * S + u0 * tau * tau * C
+        return h, sd0 * (1 + y * C) + u0 * tau * S, u0 + kappa * h
+
+
+def segment_elapsed_numpy(x0, mean, bend, ds, h):
+    """phase_plane.segment_elapsed as it was written in numpy (its docstring's closed form)."""
+    x_h = np.maximum(x0 + 2 * h * (mean + bend * (1 - h / ds)), 0.0)
+    sd0, sd_h = np.sqrt(np.maximum(x0, 0.0)), np.sqrt(x_h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(h > 0, 2 * h / (sd0 + sd_h), 0.0)
+    bent = (bend != 0) & (h > 0) & np.isfinite(tau)
+    u0, kappa, hb = (mean + bend)[bent], -2 * bend[bent] / ds[bent], h[bent]
+    numerator = 2 * hb * (u0 + kappa * hb / 2)
+    denominator = u0 * (sd0[bent] + sd_h[bent]) + kappa * hb * sd0[bent]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Q = numerator / denominator
+    z = kappa * Q * Q
+    closed = np.isfinite(Q) & (Q > 0) & (np.abs(z) <= ELAPSED_SERIES_RANGE) & (
+        np.abs(denominator) > ELAPSED_CANCELLATION * (np.abs(u0) * (sd0[bent] + sd_h[bent])
+                                                      + np.abs(kappa * hb * sd0[bent])))
+    F = np.zeros_like(z)
+    z = np.where(closed, z, 0.0)
+    for c in ASINH_SERIES[::-1]:
+        F = F * z + c
+    t = np.where(closed, Q * F, tau[bent])
+    open_ = ~closed
+    args = [v[bent][open_] for v in (x0, mean, bend, ds)]
+    tt, target = t[open_], hb[open_]
+    for _ in range(ELAPSED_NEWTON_STEPS):
+        reached, sd, _ = _advance_numpy(*args, tt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tt = np.where(sd > 0, tt - (reached - target) / sd, tt)
+    t[open_] = tt
+    tau[bent] = t
+    return tau
+
+
+def random_segments(rng, count):
+    """Segments (x0, mean sdd, bend, ds) of every kind the profiles have: at rest, constant
+    sdd, small and large bends (|y| over SERIES_RANGE: the closed S, C), turning back."""
+    x0 = rng.choice([0.0, 1e-6, 1.0, 5.0], count) * rng.random(count)
+    ds = rng.uniform(1e-4, 0.05, count)
+    mean = rng.normal(0, 5, count)
+    bend = rng.choice([0.0, 1e-3, 1.0, 300.0], count) * rng.normal(size=count)
+    return x0, mean, bend, ds
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_segment_motion_is_the_numpy_motion(seed):
+    """phase_plane.segment_advance and segment_elapsed (kernels.segment_advance_kernel,
+    segment_elapsed_kernel) equal the numpy motion they replace (clipped h, sd >= 0, the
+    closed form and its Newton fallback), and elapsed inverts advance where h moves."""
+    rng = np.random.default_rng(seed)
+    x0, mean, bend, ds = random_segments(rng, 400)
+    tau = rng.uniform(0, 0.05, 400)
+    h, sd, sdd = segment_advance(x0, mean, bend, ds, tau)
+    hn, sdn, sddn = _advance_numpy(x0, mean, bend, ds, tau)
+    # (libm's sin and sinh against numpy's own, beyond SERIES_RANGE: rounding of the largest)
+    for got, want in ((h, np.clip(hn, 0.0, ds)), (sd, np.maximum(sdn, 0.0)), (sdd, sddn)):
+        assert close(got, want)
+    at = rng.uniform(0, 1, 400) * ds
+    with np.errstate(invalid="ignore"):
+        want = segment_elapsed_numpy(x0, mean, bend, ds, at)
+    got = segment_elapsed(x0, mean, bend, ds, at)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    assert close(np.nan_to_num(got), np.nan_to_num(want))
+    # an h the segment reaches once: sd > 0 at tau, and it has not turned back before (sd is
+    # a sinusoid in tau of period 2 pi / sqrt(-kappa) where it bends down: one turn at most)
+    turning = np.abs(2 * bend / ds) * tau ** 2 <= 1
+    inside = (hn > 0) & (hn < ds) & (sdn > 0) & turning
+    back = segment_elapsed(x0[inside], mean[inside], bend[inside], ds[inside], hn[inside])
+    np.testing.assert_allclose(back, tau[inside], rtol=1e-9, atol=1e-12)

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import RetimingError
-from .kernels import blend_derivatives
+from .kernels import blend_derivatives, smoothstep_inverse
 from .path import MERGE_TOLERANCE, validated_waypoints
 
 # Waypoints closer than this (joint-space distance, rad) to the previous kept one are dropped,
@@ -75,6 +75,8 @@ _W_HALF = 5.0 / 64.0
 _W2_MAX = 10.0 / np.sqrt(3.0)
 # max |r'''(z)| on [-1, 1], at z = +-1
 _R3_MAX = 15.0
+# Bisection steps of kernels.smoothstep_inverse: each halves [0, 1], 53 reach float64's resolution
+SMOOTHSTEP_HALVINGS = 53
 
 CORNER, TURN = 1, 2  # kinds of corner treatment (0: none)
 
@@ -314,18 +316,8 @@ def _corner_range(p: np.ndarray, u1: np.ndarray, u2: np.ndarray,
     a, b = p - d * u1, p + d * u2
     with np.errstate(divide="ignore", invalid="ignore"):
         w_stop = np.where(u1 * u2 < 0, u1 / (u1 - u2), np.nan)
-    tau = _smoothstep_inverse(np.nan_to_num(w_stop, nan=0.0))
+    tau = smoothstep_inverse(np.nan_to_num(w_stop, nan=0.0).ravel(), SMOOTHSTEP_HALVINGS)
+    tau = tau.reshape(w_stop.shape)
     W = tau ** 4 * (2.5 + tau * (-3 + tau))
     stop = np.where(np.isfinite(w_stop), a + 2 * d * ((tau - W) * u1 + W * u2), a)
     return np.minimum.reduce([a, b, stop]), np.maximum.reduce([a, b, stop])
-
-
-def _smoothstep_inverse(w: np.ndarray) -> np.ndarray:
-    """tau in [0, 1] with 10 tau^3 - 15 tau^4 + 6 tau^5 = w (increasing), by bisection to
-    float64 resolution (53 halvings)."""
-    lo, hi = np.zeros_like(w), np.ones_like(w)
-    for _ in range(53):
-        mid = (lo + hi) / 2
-        below = mid ** 3 * (10 + mid * (-15 + 6 * mid)) < w
-        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-    return (lo + hi) / 2

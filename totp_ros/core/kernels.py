@@ -90,6 +90,25 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
 
 
 @njit(cache=True)
+def smoothstep_inverse(w, halvings):
+    """tau in [0, 1] (K,) with 10 tau^3 - 15 tau^4 + 6 tau^5 = w (K,) (increasing), by
+    `halvings` bisection steps each. In numpy, lo, hi = zeros_like(w), ones_like(w), then
+    `halvings` times: mid = (lo + hi) / 2, below = mid ** 3 * (10 + mid * (-15 + 6 * mid)) < w,
+    lo, hi = where(below, mid, lo), where(below, hi, mid); and (lo + hi) / 2."""
+    out = np.empty(len(w))
+    for p in range(len(w)):
+        lo, hi = 0.0, 1.0
+        for _ in range(halvings):
+            mid = (lo + hi) / 2
+            if mid * mid * mid * (10 + mid * (-15 + 6 * mid)) < w[p]:
+                lo = mid
+            else:
+                hi = mid
+        out[p] = (lo + hi) / 2
+    return out
+
+
+@njit(cache=True)
 def add_weighted_rows(target, at, row, a, b, x, y):
     """target[at[p]] += a[p] x[row[p]] + b[p] y[row[p]] for every p, repeated `at` adding up:
     in numpy np.add.at(target, at, a[:, None] * x[row] + b[:, None] * y[row]). target (K, n)
@@ -726,3 +745,100 @@ def tangent_rows(B, D, H, sd0):
             B_out[i, j] = B[i, j] + D[i, j] / (2 * sd0[i])
             H_out[i, j] = H[i, j] - D[i, j] * sd0[i] / 2
     return B_out, H_out
+
+
+# -- the motion within a phase-plane segment (phase_plane.segment_advance, segment_elapsed) ---
+
+
+@njit(cache=True, error_model="numpy")
+def _floor(value, floor):
+    """np.maximum(value, floor) of two floats (nan stays nan)."""
+    return value if value >= floor or value != value else floor
+
+
+@njit(cache=True, error_model="numpy")
+def _motion_series(y, s_series, c_series, series_range):
+    """S(y) = sinh(sqrt y) / sqrt y and C(y) = (cosh(sqrt y) - 1) / y (sin, cos for y < 0) of
+    phase_plane's comment on the motion within a segment: Horner on the series' coefficients
+    (lowest power first) for |y| <= series_range, else the closed forms."""
+    if abs(y) <= series_range:
+        S, C = s_series[-1], c_series[-1]
+        for k in range(len(s_series) - 2, -1, -1):
+            S, C = S * y + s_series[k], C * y + c_series[k]
+        return S, C
+    root = np.sqrt(abs(y))
+    if y > 0:
+        return np.sinh(root) / root, (np.cosh(root) - 1) / abs(y)
+    return np.sin(root) / root, (1 - np.cos(root)) / abs(y)
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_one(x0, mean, bend, ds, tau, s_series, c_series, series_range):
+    """h, sd and sdd a time tau into one segment (unclipped): with sd0 = sqrt(max(x0, 0)),
+    u0 = mean + bend, kappa = -2 bend / ds, y = kappa tau^2, h = sd0 tau S + u0 tau^2 C,
+    sd = sd0 (1 + y C) + u0 tau S, sdd = u0 + kappa h (_motion_series)."""
+    sd0 = np.sqrt(_floor(x0, 0.0))
+    u0, kappa = mean + bend, -2 * bend / ds
+    y = kappa * tau * tau
+    S, C = _motion_series(y, s_series, c_series, series_range)
+    h = sd0 * tau * S + u0 * tau * tau * C
+    return h, sd0 * (1 + y * C) + u0 * tau * S, u0 + kappa * h
+
+
+@njit(cache=True, error_model="numpy")
+def segment_advance_kernel(x0, mean, bend, ds, tau, s_series, c_series, series_range):
+    """Distance h clipped to [0, ds], sd >= 0 and sdd (K,) each a time tau into segments whose
+    x0, mean sdd, bend, ds and tau are given (K,) each: _advance_one at every k, then in numpy
+    clip(h, 0, ds) and maximum(sd, 0)."""
+    count = len(x0)
+    h, sd, sdd = np.empty(count), np.empty(count), np.empty(count)
+    for k in range(count):
+        hk, sdk, sdd[k] = _advance_one(x0[k], mean[k], bend[k], ds[k], tau[k], s_series,
+                                       c_series, series_range)
+        h[k] = min(_floor(hk, 0.0), ds[k]) if hk == hk else hk
+        sd[k] = _floor(sdk, 0.0)
+    return h, sd, sdd
+
+
+@njit(cache=True, error_model="numpy")
+def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, cancellation,
+                           newton_steps, s_series, c_series, motion_range):
+    """Time (K,) from a segment's start to distance h into it, segments given by x0, mean sdd,
+    bend and ds (K,) each: phase_plane.segment_elapsed's closed form point by point. With
+    x_h = max(x0 + 2 h (mean + bend (1 - h / ds)), 0), sd0, sd_h their roots:
+    tau = 2 h / (sd0 + sd_h) (0 at h <= 0), and where bend != 0, h > 0 and tau is finite,
+    with u0 = mean + bend, kappa = -2 bend / ds, Q = 2 h (u0 + kappa h / 2) / (u0 (sd0 + sd_h)
+    + kappa h sd0), z = kappa Q^2: Q F(z), F by Horner on asinh_series (lowest power first),
+    where Q is finite and > 0, |z| <= series_range and that denominator is over `cancellation`
+    of its terms' sizes; else newton_steps of tau -= (h(tau) - h) / sd(tau) (where sd > 0)
+    from 2 h / (sd0 + sd_h) on _advance_one."""
+    count = len(x0)
+    out = np.empty(count)
+    for k in range(count):
+        hk = h[k]
+        x_h = _floor(x0[k] + 2 * hk * (mean[k] + bend[k] * (1 - hk / ds[k])), 0.0)
+        sd0, sd_h = np.sqrt(_floor(x0[k], 0.0)), np.sqrt(x_h)
+        tau = 2 * hk / (sd0 + sd_h) if hk > 0 else 0.0
+        if not (bend[k] != 0 and hk > 0 and np.isfinite(tau)):
+            out[k] = tau
+            continue
+        u0 = mean[k] + bend[k]
+        kappa = -2 * bend[k] / ds[k]
+        numerator = 2 * hk * (u0 + kappa * hk / 2)
+        denominator = u0 * (sd0 + sd_h) + kappa * hk * sd0
+        Q = numerator / denominator
+        z = kappa * Q * Q
+        if np.isfinite(Q) and Q > 0 and abs(z) <= series_range and abs(denominator) > \
+                cancellation * (abs(u0) * (sd0 + sd_h) + abs(kappa * hk * sd0)):
+            F = 0.0
+            for j in range(len(asinh_series) - 1, -1, -1):
+                F = F * z + asinh_series[j]
+            out[k] = Q * F
+            continue
+        for _ in range(newton_steps):  # from the constant-sdd time
+            reached, sd, _ = _advance_one(x0[k], mean[k], bend[k], ds[k], tau, s_series,
+                                          c_series, motion_range)
+            if sd > 0:
+                tau = tau - (reached - hk) / sd
+        out[k] = tau
+    return out

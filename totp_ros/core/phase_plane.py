@@ -36,8 +36,8 @@ from .constraints import Rows
 from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
                       largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
-                      near_zero_inertia, one_sided_rows, segment_rows,
-                      tangent_rows, velocity_limit_curve)
+                      near_zero_inertia, one_sided_rows, segment_advance_kernel,
+                      segment_elapsed_kernel, segment_rows, tangent_rows, velocity_limit_curve)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -694,42 +694,24 @@ def segment_x(x0, mean, bend, ds, h):
     return x0 + 2 * h * (mean + bend * (1 - h / ds))
 
 
-def _s_and_c(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """S(y) and C(y) of the comment above, elementwise."""
-    y = np.asarray(y, dtype=float)
-    small = np.abs(y) <= SERIES_RANGE
-    ys = np.where(small, y, 0.0)
-    S, C = np.full_like(ys, S_SERIES[-1]), np.full_like(ys, C_SERIES[-1])
-    for k in range(len(S_SERIES) - 2, -1, -1):
-        S, C = S * ys + S_SERIES[k], C * ys + C_SERIES[k]
-    if not np.all(small):
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            root = np.sqrt(np.abs(y))
-            big_s = np.where(y > 0, np.sinh(root), np.sin(root)) / root
-            big_c = np.where(y > 0, np.cosh(root) - 1, 1 - np.cos(root)) / np.abs(y)
-        S, C = np.where(small, S, big_s), np.where(small, C, big_c)
-    return S, C
-
-
-def _advance(x0, mean, bend, ds, tau):
-    """h, sd and sdd a time tau into the segment (unclipped)."""
-    sd0 = np.sqrt(np.maximum(x0, 0.0))
-    u0, kappa = mean + bend, -2 * bend / ds
-    y = kappa * tau * tau
-    S, C = _s_and_c(y)
-    h = sd0 * tau * S + u0 * tau * tau * C
-    return h, sd0 * (1 + y * C) + u0 * tau * S, u0 + kappa * h
+def _flat(*values) -> tuple[tuple, list[np.ndarray]]:
+    """The common shape of `values` broadcast together, and each as a flat float array."""
+    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values))
+    return arrays[0].shape, [np.ascontiguousarray(a).ravel() for a in arrays]
 
 
 def segment_advance(x0, mean, bend, ds, tau):
-    """Distance h (within [0, ds]), sd >= 0 and sdd a time tau (s) into a segment."""
-    h, sd, sdd = _advance(x0, mean, bend, ds, tau)
-    h = np.clip(h, 0.0, ds)
-    return h, np.maximum(sd, 0.0), sdd
+    """Distance h (within [0, ds]), sd >= 0 and sdd a time tau (s) into a segment from x0,
+    with mean sdd `mean` and `bend` (arrays of one shape, or broadcast): the motion of the
+    comment above (kernels.segment_advance_kernel)."""
+    shape, flat = _flat(x0, mean, bend, ds, tau)
+    return tuple(v.reshape(shape) for v in segment_advance_kernel(
+        *flat, S_SERIES, C_SERIES, SERIES_RANGE))
 
 
 def segment_elapsed(x0, mean, bend, ds, h):
-    """Time (s) to distance h into a segment (arrays of one shape), in closed form.
+    """Time (s) to distance h into a segment (arrays of one shape, or broadcast), in closed
+    form (kernels.segment_elapsed_kernel).
 
     The ODE keeps sdd^2 - kappa sd^2 constant, and with omega = sqrt(kappa) the time tau to h
     solves sinh(omega tau) / omega = Q, Q = (x_h - x0) / (sd_h u0 + sdd_h sd0) (sd_h, sdd_h at
@@ -737,44 +719,10 @@ def segment_elapsed(x0, mean, bend, ds, h):
     |z| <= 1/2. With bend 0 that is 2 h / (sd0 + sd_h); where the denominator cancels, or
     the sine's branch is passed, Newton on h(tau) takes over.
     """
-    x0, mean, bend, ds, h = np.broadcast_arrays(*(np.asarray(v, dtype=float)
-                                                  for v in (x0, mean, bend, ds, h)))
-    x_h = np.maximum(segment_x(x0, mean, bend, ds, h), 0.0)
-    sd0, sd_h = np.sqrt(np.maximum(x0, 0.0)), np.sqrt(x_h)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.where(h > 0, 2 * h / (sd0 + sd_h), 0.0)
-    bent = (bend != 0) & (h > 0) & np.isfinite(tau)
-    if not np.any(bent):
-        return tau
-    u0 = (mean + bend)[bent]
-    kappa = -2 * bend[bent] / ds[bent]
-    hb = h[bent]
-    # x_h - x0 = 2 h (u0 + kappa h / 2); the denominator is u0 (sd0 + sd_h) + kappa h sd0
-    numerator = 2 * hb * (u0 + kappa * hb / 2)
-    denominator = u0 * (sd0[bent] + sd_h[bent]) + kappa * hb * sd0[bent]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Q = numerator / denominator
-    z = kappa * Q * Q
-    closed = np.isfinite(Q) & (Q > 0) & (np.abs(z) <= ELAPSED_SERIES_RANGE) & (
-        np.abs(denominator) > ELAPSED_CANCELLATION * (np.abs(u0) * (sd0[bent] + sd_h[bent])
-                                                      + np.abs(kappa * hb * sd0[bent])))
-    F = np.zeros_like(z)
-    z = np.where(closed, z, 0.0)
-    for c in ASINH_SERIES[::-1]:
-        F = F * z + c
-    t = np.where(closed, Q * F, tau[bent])
-    if not np.all(closed):  # Newton from the constant-sdd time on the rest
-        open_ = ~closed
-        args = [v[bent][open_] for v in (x0, mean, bend, ds)]
-        tt, target = t[open_], hb[open_]
-        for _ in range(ELAPSED_NEWTON_STEPS):
-            reached, sd, _ = _advance(*args, tt)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tt = np.where(sd > 0, tt - (reached - target) / sd, tt)
-        t[open_] = tt
-    tau = tau.copy()
-    tau[bent] = t
-    return tau
+    shape, flat = _flat(x0, mean, bend, ds, h)
+    return segment_elapsed_kernel(*flat, ASINH_SERIES, ELAPSED_SERIES_RANGE,
+                                  ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS, S_SERIES,
+                                  C_SERIES, SERIES_RANGE).reshape(shape)
 
 
 # ----------------------------------------------------------------------------------------------
