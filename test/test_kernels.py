@@ -10,10 +10,11 @@ from scipy.interpolate import PPoly
 
 from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
+from totp_ros.core.grid import MIN_SPACING
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
                                    backward_pass, bent_segment_gammas, forward_pass,
                                    piece_effort_ratios, piece_kinematic_ratios,
-                                   quintic_deviations, quintic_peak_accelerations,
+                                   one_per_run, quintic_deviations, quintic_peak_accelerations,
                                    sampled_range, segment_rows, smoothstep_inverse,
                                    tangent_rows, velocity_limit_curve, worst_per_segment)
 from totp_ros.core.path import build_path
@@ -653,3 +654,21 @@ def test_segment_motion_is_the_numpy_motion(seed):
     inside = (hn > 0) & (hn < ds) & (sdn > 0) & turning
     back = segment_elapsed(x0[inside], mean[inside], bend[inside], ds[inside], hn[inside])
     np.testing.assert_allclose(back, tau[inside], rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_one_per_run_is_the_numpy_runs(seed):
+    """kernels.one_per_run (grid.distinct) equals the numpy runs it replaces: sorted points,
+    clusters closer than the spacing, some of their points fixed, some clusters without."""
+    rng = np.random.default_rng(seed)
+    centres = np.sort(rng.random(30))
+    points = np.unique(np.concatenate([centres, centres + rng.random(30) * 2e-12,
+                                       centres[::3] + 5e-13]))
+    fixed = rng.random(len(points)) < 0.3
+    run = np.concatenate(([0], np.cumsum(np.diff(points) >= MIN_SPACING)))
+    has = np.zeros(run[-1] + 1, dtype=bool)
+    np.logical_or.at(has, run, fixed)
+    first = np.concatenate(([True], run[1:] != run[:-1]))
+    np.testing.assert_array_equal(one_per_run(points, fixed, MIN_SPACING),
+                                  fixed | (first & ~has[run]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import RetimingError
+from .kernels import one_per_run
 from .path import Path
 
 # Limits hold exactly at every grid point. In between, a joint acceleration q'' x + q' u (u
@@ -99,12 +100,9 @@ def distinct(s: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
     one: the run's points of `keep` (and 0 and 1), or its first point where it has none."""
     kept = np.union1d([0.0, 1.0], keep if keep is not None else [])
     points = np.union1d(s, kept)
-    run = np.concatenate(([0], np.cumsum(np.diff(points) >= MIN_SPACING)))
-    fixed = np.isin(points, kept)
-    run_has_fixed = np.zeros(run[-1] + 1, dtype=bool)
-    np.logical_or.at(run_has_fixed, run, fixed)
-    first = np.concatenate(([True], run[1:] != run[:-1]))
-    return points[fixed | (first & ~run_has_fixed[run])]
+    fixed = np.zeros(len(points), dtype=bool)
+    fixed[np.searchsorted(points, kept)] = True  # kept is in points, exactly
+    return points[one_per_run(points, fixed, MIN_SPACING)]
 
 
 def _squared_ends(grid: np.ndarray, ends: tuple[bool, bool]) -> np.ndarray:

@@ -109,6 +109,26 @@ def smoothstep_inverse(w, halvings):
 
 
 @njit(cache=True)
+def one_per_run(points, fixed, spacing):
+    """Which of the sorted points (K,) to keep when each run of them less than `spacing` apart
+    is made one: the run's `fixed` ones (K,), or its first point where it has none. In numpy,
+    run = concatenate(([0], cumsum(diff(points) >= spacing))), has = zeros(run[-1] + 1, bool),
+    logical_or.at(has, run, fixed), first = concatenate(([True], run[1:] != run[:-1])):
+    fixed | (first & ~has[run])."""
+    count = len(points)
+    keep = fixed.copy()
+    start = 0
+    while start < count:
+        end = start + 1  # the run is points[start:end]
+        while end < count and points[end] - points[end - 1] < spacing:
+            end += 1
+        if not fixed[start:end].any():
+            keep[start] = True
+        start = end
+    return keep
+
+
+@njit(cache=True)
 def add_weighted_rows(target, at, row, a, b, x, y):
     """target[at[p]] += a[p] x[row[p]] + b[p] y[row[p]] for every p, repeated `at` adding up:
     in numpy np.add.at(target, at, a[:, None] * x[row] + b[:, None] * y[row]). target (K, n)

@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -114,7 +115,8 @@ class Profile:
     mvc: np.ndarray  # largest admissible x at each grid point (inf: unbounded)
     mvc_velocity: np.ndarray  # the part of the MVC from the joint velocity limits
     controllable: np.ndarray  # the backward deceleration envelope: largest x that can still stop
-    switch_points: list[SwitchPoint] = field(default_factory=list)
+    mvc_rows: np.ndarray  # (N, 2) the Rows columns of the pair that binds the MVC at each point
+    rows: Rows  # the rows the profile was solved under, for switch_points
     # (N-1,) 1/s^2: sdd runs linearly from sdd + bend at a segment's start to sdd - bend at its
     # end (sdd is the segment's mean); None: constant on each segment (see _bends)
     bend: np.ndarray | None = None
@@ -124,6 +126,18 @@ class Profile:
     @property
     def sd(self) -> np.ndarray:
         return np.sqrt(self.x)
+
+    @cached_property
+    def switch_points(self) -> list[SwitchPoint]:
+        """Where the profile touches the MVC (switch_points; for the record and the picture,
+        found when first asked)."""
+        return switch_points(self.s, self.x, self.mvc, self.mvc_velocity, self.mvc_rows,
+                             self.rows)
+
+    @cached_property
+    def ds(self) -> np.ndarray:
+        """(N-1,) the grid's segment lengths."""
+        return np.diff(self.s)
 
     @property
     def bends(self) -> np.ndarray:
@@ -141,19 +155,19 @@ class Profile:
 
     def x_within(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
         """x (1/s^2) at distance h into segment i (arrays of one shape)."""
-        return segment_x(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], h)
+        return segment_x(self.x[i], self.sdd[i], self.bends[i], self.ds[i], h)
 
     def sdd_within(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
         """sdd (1/s^2) at distance h into segment i."""
-        return self.sdd[i] + self.bends[i] * (1 - 2 * h / np.diff(self.s)[i])
+        return self.sdd[i] + self.bends[i] * (1 - 2 * h / self.ds[i])
 
     def elapsed(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
         """Time (s) from the start of segment i to distance h into it."""
-        return segment_elapsed(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], h)
+        return segment_elapsed(self.x[i], self.sdd[i], self.bends[i], self.ds[i], h)
 
     def advance(self, i: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, ...]:
         """Distance h into segment i, sd and sdd, a time tau (s) after its start."""
-        return segment_advance(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], tau)
+        return segment_advance(self.x[i], self.sdd[i], self.bends[i], self.ds[i], tau)
 
     @property
     def duration(self) -> float:
@@ -213,8 +227,7 @@ def _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows: Rows,
     x = np.minimum(x, mvc)  # rounding only: x <= mvc holds to X_RELATIVE_TOLERANCE by design
     sdd = np.diff(x) / (2 * np.diff(s))
     t = _times(s, x, sdd, bend, where)
-    switches = switch_points(s, x, mvc, mvc_velocity, mvc_rows, rows)
-    return Profile(s, x, t, sdd, mvc, mvc_velocity, controllable, switches, bend)
+    return Profile(s, x, t, sdd, mvc, mvc_velocity, controllable, mvc_rows, rows, bend)
 
 
 @dataclass
