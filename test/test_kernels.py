@@ -13,6 +13,8 @@ from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
                                    backward_pass, bent_segment_gammas, forward_pass,
+                                   line_intercepts, line_slopes, lines_at, pure_caps,
+                                   segment_rows_at,
                                    piece_effort_ratios, piece_kinematic_ratios,
                                    one_per_run, quintic_deviations, quintic_peak_accelerations,
                                    sampled_range, segment_rows, smoothstep_inverse,
@@ -672,3 +674,45 @@ def test_one_per_run_is_the_numpy_runs(seed):
     first = np.concatenate(([True], run[1:] != run[:-1]))
     np.testing.assert_array_equal(one_per_run(points, fixed, MIN_SPACING),
                                   fixed | (first & ~has[run]))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), middle=st.integers(0, 3))
+def test_rows_and_lines_at_some_columns_are_the_numpy_ones(seed, middle):
+    """kernels.segment_rows_at, lines_at and pure_caps (phase_plane._Segments.relinearise):
+    segment rows and lines of rows whose B and H changed in some columns, updated in place
+    from those of the old rows, equal the numpy construction on the new rows bit for bit, with
+    cancelling sums and rows of x alone (alpha 0) among the changed ones."""
+    rng = np.random.default_rng(seed)
+    points, width = 30, 6
+    ds = rng.uniform(1e-4, 1e-2, points - 1)
+    A, B, H = (rng.normal(size=(points, width)) for _ in range(3))
+    Am, Bm, Hm = (rng.normal(size=(points - 1, middle)) for _ in range(3))
+    alpha, beta, gamma = segment_rows(A, B, H, ds, Am, Bm, Hm, CANCELLATION, UNINVERTIBLE)
+    inverse, slope, pure = line_slopes(alpha, beta)
+    low, up, _, _ = line_intercepts(alpha, inverse, beta, gamma, pure)
+    columns = np.union1d([0], np.flatnonzero(rng.random(width) < 0.5))
+    B2, H2 = B.copy(), H.copy()
+    B2[:, columns], H2[:, columns] = rng.normal(size=(2, points, len(columns)))
+    cancel = rng.random((points - 1, len(columns))) < 0.2  # alpha of point i+1 cancels: 0
+    B2[1:, columns] = np.where(cancel, -A[1:, columns] / (2 * ds[:, None]), B2[1:, columns])
+    segment_rows_at(alpha, beta, gamma, A, B2, H2, ds, columns, CANCELLATION, UNINVERTIBLE)
+    want = segment_rows_numpy(A, B2, H2, ds, Am, Bm, Hm)
+    for got, w in zip((alpha, beta, gamma), want):
+        np.testing.assert_array_equal(got, w)
+    assert np.any(alpha[:, width + columns] == 0)
+    both = np.concatenate([columns, width + columns])
+    lines_at(alpha, beta, gamma, both, inverse, slope, pure, low, up)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        pure_want = ~((alpha < 0) | (alpha > 0))
+        inverse_want = 1.0 / alpha
+        value = gamma * inverse_want
+        caps = np.where(pure_want & (beta > 0), gamma / beta, np.inf)
+    np.testing.assert_array_equal(pure, pure_want)
+    np.testing.assert_array_equal(slope, np.where(pure_want, 0.0, -beta * inverse_want))
+    np.testing.assert_array_equal(low, np.where(alpha < 0, value, -np.inf))
+    np.testing.assert_array_equal(up, np.where(alpha > 0, value, np.inf))
+    cap, row = pure_caps(beta, gamma, pure)
+    some = np.flatnonzero(pure_want.any(axis=0))
+    np.testing.assert_array_equal(cap, caps[:, some].min(axis=1))
+    np.testing.assert_array_equal(row, some[np.argmin(caps[:, some], axis=1)])

@@ -97,3 +97,66 @@ def test_rounds_without_the_cap_reach_the_profile_with_it(motor_panda, seed, cou
     x, _ = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str).solve(np.zeros(len(s)), None)
     reference = rounds_with_the_mvc_cap(s, rows, mvc, scale)
     assert np.max(np.abs(x - reference)) <= 10 * LINEARISATION_TOLERANCE * scale
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([3, 8, 20]),
+       fractions=st.sampled_from([(0.0, 0.5), (0.5, 1.0), (1.0, 2.0)]))
+def test_relinearised_segments_are_the_segments_built_anew(motor_panda, seed, count, fractions):
+    """_Segments.relinearise (the rows with sd terms computed anew in place, the others kept)
+    gives the segments that _Segments builds from the rows linearised at the new tangent
+    point, bit for bit: rows, lines and the largest admissible x_i."""
+    s, rows = grid_rows(motor_panda, seed, count)
+    mvc = max_velocity_curve(rows)[0]
+    scale = float(np.max(mvc[np.isfinite(mvc)]))
+    old, new = (_linearised(rows, f * np.where(np.isfinite(mvc), mvc, scale), scale)
+                for f in fractions)
+    cap = np.full(len(s), np.inf)
+    segments = _Segments(s, old, rows, cap)
+    rounds = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str)
+    segments.relinearise(new, rounds._sd_columns)
+    fresh = _Segments(s, new, rows, cap)
+    for name in ("alpha", "beta", "gamma", "hi", "_up0", "_low0"):
+        np.testing.assert_array_equal(getattr(segments, name), getattr(fresh, name))
+    np.testing.assert_array_equal(segments._lines.slope, fresh._lines.slope)
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2 ** 16),
+       case=st.sampled_from([(1.5, 3), (1.5, 8), (1.5, 20), (0.6, 3)]))
+def test_rounds_from_the_profile_without_sd_terms_reach_the_profile_from_rest(
+        motor_panda, seed, case):
+    """_Rounds.first (tangents first at a fraction of the profile of the rows without sd
+    terms, from rest where that fails) reaches the profile of the rounds from rest, to their
+    stopping tolerance; in fewer rounds with the fixture's motor lines (no-load at 1.5 times the
+    velocity limit), and also with lines whose no-load speed is under the velocity limit (0.6
+    of it: the profile without them is far above). (On 8 and 20 poses the rounds from rest at
+    0.6 do not all converge in MAX_LINEARISATION_ROUNDS: no reference there.)"""
+    no_load, count = case
+    limits = motor_panda.limits
+    retimer = Retimer(replace(limits, no_load_velocity=no_load * limits.velocity),
+                      motor_panda.dynamics)
+    s, rows = grid_rows(retimer, seed, count)
+    mvc = max_velocity_curve(rows)[0]
+    scale = float(np.max(mvc[np.isfinite(mvc)]))
+    counted = {"rounds": 0}
+    forward = _Segments.forward
+
+    def counting(self, *args):
+        counted["rounds"] += 1
+        return forward(self, *args)
+
+    _Segments.forward = counting
+    try:
+        x, _ = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str).first()
+        from_free = counted["rounds"]
+        counted["rounds"] = 0
+        reference, _ = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str).solve(
+            np.zeros(len(s)), None)
+        from_rest = counted["rounds"]
+    finally:
+        _Segments.forward = forward
+    assert from_rest < MAX_LINEARISATION_ROUNDS
+    assert np.max(np.abs(x - reference)) <= 10 * LINEARISATION_TOLERANCE * scale
+    if no_load == 1.5:
+        assert from_free < from_rest, (from_free, from_rest)

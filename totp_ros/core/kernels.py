@@ -516,6 +516,20 @@ def _cancelled_sum(p, q, cancellation, uninvertible):
     return total
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _point_segment_rows(alpha, beta, gamma, A, B, H, i, j, two_ds, cancellation, uninvertible):
+    """segment_rows' two columns of point row j on segment i (j of its start point, R + j of
+    its end point), written into alpha, beta, gamma."""
+    width = A.shape[1]
+    start, end = A[i, j] / two_ds, A[i + 1, j] / two_ds
+    alpha[i, j] = _cancelled_sum(start, 0.0, cancellation, uninvertible)
+    beta[i, j] = _cancelled_sum(B[i, j], -start, cancellation, uninvertible)
+    gamma[i, j] = H[i, j]
+    alpha[i, width + j] = _cancelled_sum(end, B[i + 1, j], cancellation, uninvertible)
+    beta[i, width + j] = _cancelled_sum(-end, 0.0, cancellation, uninvertible)
+    gamma[i, width + j] = H[i + 1, j]
+
+
 @njit(cache=True, error_model="numpy")
 def segment_rows(A, B, H, ds, Am, Bm, Hm, cancellation, uninvertible):
     """The segments' rows alpha x_{i+1} + beta x_i <= gamma (N-1, 2 R + 2 + Rm) from the
@@ -540,13 +554,8 @@ def segment_rows(A, B, H, ds, Am, Bm, Hm, cancellation, uninvertible):
     for i in range(segments):
         two_ds = 2 * ds[i]
         for j in range(width):
-            start, end = A[i, j] / two_ds, A[i + 1, j] / two_ds
-            alpha[i, j] = _cancelled_sum(start, 0.0, cancellation, uninvertible)
-            beta[i, j] = _cancelled_sum(B[i, j], -start, cancellation, uninvertible)
-            gamma[i, j] = H[i, j]
-            alpha[i, width + j] = _cancelled_sum(end, B[i + 1, j], cancellation, uninvertible)
-            beta[i, width + j] = _cancelled_sum(-end, 0.0, cancellation, uninvertible)
-            gamma[i, width + j] = H[i + 1, j]
+            _point_segment_rows(alpha, beta, gamma, A, B, H, i, j, two_ds, cancellation,
+                                uninvertible)
         k = 2 * width
         alpha[i, k], beta[i, k], gamma[i, k] = -1.0, 0.0, 0.0
         alpha[i, k + 1], beta[i, k + 1], gamma[i, k + 1] = -0.5, -0.5, 0.0
@@ -556,6 +565,18 @@ def segment_rows(A, B, H, ds, Am, Bm, Hm, cancellation, uninvertible):
             beta[i, k + 2 + j] = _cancelled_sum(-a, b, cancellation, uninvertible)
             gamma[i, k + 2 + j] = Hm[i, j]
     return alpha, beta, gamma
+
+
+@njit(cache=True, error_model="numpy")
+def segment_rows_at(alpha, beta, gamma, A, B, H, ds, columns, cancellation, uninvertible):
+    """segment_rows' columns of the point rows `columns` (C,) (j and R + j for each j) computed
+    anew in place in alpha, beta, gamma (N-1, 2 R + 2 + Rm) from A, B, H (N, R): for rows
+    whose B and H change while the others stay (a new tangent point of the sd terms)."""
+    for i in range(len(ds)):
+        two_ds = 2 * ds[i]
+        for j in columns:
+            _point_segment_rows(alpha, beta, gamma, A, B, H, i, j, two_ds, cancellation,
+                                uninvertible)
 
 
 @njit(cache=True)
@@ -615,12 +636,22 @@ def line_intercepts(A, inverse, B, H, pure):
     points, width = A.shape
     low = np.empty(A.shape)
     up = np.empty(A.shape)
-    columns = np.zeros(width, dtype=np.bool_)
     for i in range(points):
         for j in range(width):
             value = H[i, j] * inverse[i, j]
             low[i, j] = value if A[i, j] < 0 else -np.inf
             up[i, j] = value if A[i, j] > 0 else np.inf
+    pure_cap, pure_row = pure_caps(B, H, pure)
+    return low, up, pure_cap, pure_row
+
+
+@njit(cache=True, error_model="numpy")
+def pure_caps(B, H, pure):
+    """line_intercepts' caps (G,) of the rows of x alone and their columns (see there)."""
+    points, width = B.shape
+    columns = np.zeros(width, dtype=np.bool_)
+    for i in range(points):
+        for j in range(width):
             columns[j] = columns[j] or pure[i, j]
     some = np.flatnonzero(columns)
     pure_cap = np.full(points, np.inf)
@@ -634,7 +665,22 @@ def line_intercepts(A, inverse, B, H, pure):
                     if value < best:
                         best, row = value, j
             pure_cap[i], pure_row[i] = best, row
-    return low, up, pure_cap, pure_row
+    return pure_cap, pure_row
+
+
+@njit(cache=True, error_model="numpy")
+def lines_at(alpha, beta, gamma, columns, inverse, slope, pure, low, up):
+    """line_slopes' and line_intercepts' entries of the columns `columns` (C,) of the rows
+    alpha v + beta x <= gamma (G, W) computed anew in place in inverse, slope, pure, low, up
+    (their caps of the rows of x alone: pure_caps, after)."""
+    for i in range(alpha.shape[0]):
+        for j in columns:
+            inverse[i, j] = 1.0 / alpha[i, j]
+            pure[i, j] = not (alpha[i, j] < 0 or alpha[i, j] > 0)
+            slope[i, j] = 0.0 if pure[i, j] else -beta[i, j] * inverse[i, j]
+            value = gamma[i, j] * inverse[i, j]
+            low[i, j] = value if alpha[i, j] < 0 else -np.inf
+            up[i, j] = value if alpha[i, j] > 0 else np.inf
 
 
 @njit(cache=True)

@@ -37,8 +37,9 @@ from .constraints import Rows
 from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
                       largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
-                      near_zero_inertia, one_sided_rows, segment_advance_kernel,
-                      segment_elapsed_kernel, segment_rows, tangent_rows, velocity_limit_curve)
+                      lines_at, near_zero_inertia, one_sided_rows, pure_caps,
+                      segment_advance_kernel, segment_elapsed_kernel, segment_rows,
+                      segment_rows_at, tangent_rows, velocity_limit_curve)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -55,6 +56,14 @@ INCONSISTENCY_TOLERANCE = 1e-6
 # rounds converge quadratically; 30 is far beyond what any test path needed (4 to 8).
 MAX_LINEARISATION_ROUNDS = 30
 LINEARISATION_TOLERANCE = 1e-10  # relative change of x between rounds that counts as converged
+# The rounds' first tangent point, as a fraction of the profile without the sd terms (under the
+# MVC; _Rounds.first). Measured on 18 random Panda paths (3 to 20 poses) each with motor lines
+# of no-load speed 2, 1.5 and 0.6 times the velocity limit: the rounds from rest took 135, 147
+# and 268 in all; from this fraction 93, 104 and about 250, to the same profiles (to the
+# rounds' tolerance, where the rounds from rest converged at all). From the whole profile
+# (fraction 1) one path reached another fixed point, 8.5e-7 shorter, and at 0.6 times the
+# tangent left a row no motion on 8 of the 18 (the rounds then start again from rest).
+FREE_START_FRACTION = 0.5
 
 # A row's sdd coefficient (a multiple of theta') below this fraction of its largest value on the
 # grid is rounding, and is taken as zero: where a path reverses, every theta' is ~1e-16 of its
@@ -195,17 +204,8 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
                 f"the limits allow there, sd={np.sqrt(mvc[i]):.6g} 1/s "
                 f"(bound by {_pair_label(rows, mvc_rows[i])})")
     scale = float(np.max(np.where(np.isfinite(mvc), mvc, 0.0), initial=0.0)) or 1.0
-    # The rounds start from rest (the tangent at the floor of _linearised) and rise towards
-    # the profile. Started from the MVC instead, a tangent at a joint speed above twice a
-    # motor's no-load speed has an intercept d sd0 / 2 above the effort limit: the row then
-    # admitted no motion from rest, refused as 'gravity and friction alone need' a torque
-    # nobody needs (issue 10, defect 2). From below, each round's tangent point is under
-    # the profile it bounds; 7 to 8 rounds on the motor-line closed forms. With a moving start
-    # or end the rounds start from that speed instead: a tangent at rest overestimates sd there
-    # so much that the first round would refuse an end speed the limits allow.
-    x_lin = np.minimum(mvc, max(x_start, x_end))
     rounds = _Rounds(s, rows, mvc, midpoint_rows, x_start, x_end, scale, where)
-    x, controllable = rounds.solve(x_lin, None)
+    x, controllable = rounds.first()
     bend = None
     unbent = _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, None, where)
     if len(s) > 2:
@@ -245,15 +245,53 @@ class _Rounds:
     where: "callable"
     _segments: "_Segments | None" = None  # rows without sd terms: built once, bent after
 
+    @property
+    def _sd_columns(self) -> np.ndarray:
+        """The one-sided rows (_one_sided's columns) with an sd term at some point."""
+        return np.flatnonzero(np.any(_one_sided(self.rows)[2], axis=0))
+
     def sided(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The last round's one-sided rows A sdd + B x <= H (N, R), linearised at its x."""
         return self._segments._parts[:3]
+
+    def first(self) -> tuple[np.ndarray, np.ndarray]:
+        """The first-order profile's solve (x, the backward envelope), from a first tangent
+        point for rows with sd terms (FREE_START_FRACTION).
+
+        From rest (the tangent at the floor of _linearised) the rounds rise towards the
+        profile, each round's tangent point under the profile it bounds, the first four still
+        rising (x changing by 5 % to 60 % of its largest value). Started from the MVC instead,
+        a tangent at a joint speed above twice a motor's no-load speed has an intercept
+        d sd0 / 2 above the effort limit: the row then admitted no motion from rest, refused
+        as 'gravity and friction alone need' a torque nobody needs (issue 10, defect 2). So
+        they start from a fraction of the profile of the rows without their sd terms (one
+        linear round, at rest where the motion is), under the MVC; where that still leaves a
+        row no motion, from rest. With a moving start or end they start from that speed: a
+        tangent at rest overestimates sd there so much that the first round would refuse an
+        end speed the limits allow. Either start ends at a fixed point of the linearisation,
+        where the tangent is the sd term exactly (and verify.py bounds the true rows after).
+        """
+        at_rest = np.minimum(self.mvc, max(self.x_start, self.x_end))
+        if not np.any(self.rows.d) or self.x_start > 0 or self.x_end > 0:
+            return self.solve(at_rest, None)
+        free = _Rounds(self.s, replace(self.rows, d=np.zeros_like(self.rows.d)),
+                       np.full(len(self.s), np.inf), self.midpoint_rows, self.x_start,
+                       self.x_end, self.scale, self.where)
+        try:
+            x_free, _ = free.solve(at_rest, None)
+            return self.solve(FREE_START_FRACTION * np.minimum(self.mvc, x_free), None)
+        except RetimingError:
+            return self.solve(at_rest, None)
 
     def solve(self, x_lin: np.ndarray, bend: np.ndarray | None):
         """(x (N,), the backward envelope (N,)) with the segments' sdd slopes `bend`."""
         has_sd_terms = bool(np.any(self.rows.d))
         for _ in range(MAX_LINEARISATION_ROUNDS):
-            if has_sd_terms or self._segments is None:
+            if has_sd_terms and self._segments is not None:
+                # only the rows with sd terms move with the tangent point
+                self._segments.relinearise(_linearised(self.rows, x_lin, self.scale),
+                                           self._sd_columns)
+            elif self._segments is None:
                 sides = _linearised(self.rows, x_lin, self.scale)
                 # The linearised rows' own MVC is no cap the segments need: their rows hold
                 # point i's rows (with sdd = (x_i+1 - x_i) / 2 ds), so an admissible x_i is
@@ -428,6 +466,24 @@ class _Segments:
         self._lines = _Lines(self.alpha, self.beta)
         self._set_gamma(gamma)
 
+    def relinearise(self, sides: tuple[np.ndarray, ...], columns: np.ndarray) -> None:
+        """These segments, in place, for the one-sided rows `sides` (_linearised at another
+        tangent point), which differ from theirs only in the columns `columns` (C,), the rows
+        with sd terms: only those rows' segment rows and lines are computed anew
+        (kernels.segment_rows_at, lines_at), the same numbers as _Segments(sides) has. The
+        segments bent from these (bent) share their arrays: they are this round's only."""
+        A, B, H, _ = sides
+        _, _, _, ds, Bm, gamma, point_mvc = self._parts
+        segment_rows_at(self.alpha, self.beta, gamma, A, B, H, ds, columns, CANCELLATION,
+                        UNINVERTIBLE)
+        both = np.concatenate([columns, A.shape[1] + columns])  # at a segment's start, end
+        lines, gamma_lines = self._lines, self._gamma_lines
+        lines_at(self.alpha, self.beta, gamma, both, lines.inverse, lines.slope, lines.pure,
+                 gamma_lines.low_icpt, gamma_lines.up_icpt)
+        gamma_lines.pure_cap, gamma_lines.pure_row = pure_caps(self.beta, gamma, lines.pure)
+        self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
+        self.hi, _, _ = gamma_lines.largest_feasible(point_mvc[:-1])
+
     def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
         """These segments with sdd = mean + bend at each one's start, mean - bend at its end
         (bend (N-1,)): only the gammas change (_bend_rows)."""
@@ -444,7 +500,7 @@ class _Segments:
         """The bounds of the passes from the rows' right-hand sides `gamma`; `cap` (N-1,) an
         upper bound for `hi` (default point_mvc)."""
         self.gamma = gamma
-        lines = self._lines.with_h(gamma)
+        lines = self._gamma_lines = self._lines.with_h(gamma)
         self._up0, self._low0 = lines.up_icpt, lines.low_icpt
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
         self.hi, _, _ = lines.largest_feasible(self._parts[6][:-1] if cap is None else cap)
