@@ -100,6 +100,12 @@ def test_largest_feasible_is_the_numpy_newton(seed, unbounded):
     np.testing.assert_array_equal(got[0], want[0])
     np.testing.assert_array_equal(got[1], want[1])
     np.testing.assert_array_equal(got[2], want[2])
+    # the bracket doubled from near a root (the last linearisation round's): the same root,
+    # from below it, above it, far above it, at 0 and at inf (doubled from 1 there)
+    with np.errstate(invalid="ignore"):  # inf * 0 where nothing caps x: nan, doubled from 1
+        near = want[0] * rng.choice([0.5, 1.0, 1.0001, 1e3, 0.0, np.inf], points)
+    close_by = lines.largest_feasible(cap, near=near)[0]
+    np.testing.assert_allclose(close_by, want[0], rtol=1e-12, atol=1e-300)
 
 
 def test_sampled_range_is_numpys():

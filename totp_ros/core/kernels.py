@@ -160,11 +160,12 @@ def _gap(low_icpt, up_icpt, slope, g, x):
 
 @njit(cache=True)
 def largest_feasible_lines(low_icpt, up_icpt, slope, pure_cap, pure_row, cap, max_steps,
-                           max_doublings):
+                           max_doublings, first_trial):
     """phase_plane._Lines.largest_feasible_numpy point by point: for each point g the largest
     x <= min(cap_g, pure_cap_g) with phi_g(x) <= 0 (see _gap), by Newton's method on the
-    convex, piecewise-linear phi from the right (from the first x = 2^j with phi > 0 where
-    nothing caps x; inf if none in max_doublings); x = 0 where phi only grows leftwards.
+    convex, piecewise-linear phi from the right (from the first x = first_trial_g 2^j with
+    phi > 0 where nothing caps x, first_trial_g 1 in largest_feasible_numpy; inf if none in
+    max_doublings); x = 0 where phi only grows leftwards.
 
     Returns (x, binding lower row, binding upper row, pure_row where x is capped by a row of x
     alone, first point that did not converge in max_steps or -1). Arrays (G, R) and (G,).
@@ -176,7 +177,7 @@ def largest_feasible_lines(low_icpt, up_icpt, slope, pure_cap, pure_row, cap, ma
     for g in range(count):
         here = min(cap[g], pure_cap[g])
         if not np.isfinite(here):
-            here, trial = np.inf, 1.0
+            here, trial = np.inf, first_trial[g]
             for _ in range(max_doublings):
                 gap, _, _, size = _gap(low_icpt, up_icpt, slope, g, trial)
                 if gap > 1e-12 * size:

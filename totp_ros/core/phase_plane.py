@@ -88,6 +88,10 @@ UNINVERTIBLE = 1 / np.finfo(float).max
 MAX_NEWTON_STEPS = 100
 # Doublings from x = 1 when nothing caps x: 2^200 (1e60) is beyond any physical sd^2.
 MAX_BRACKET_DOUBLINGS = 200
+# A bracket started near a known root starts this fraction above it (_Lines.largest_feasible):
+# the next linearisation round's root moves by less where the rounds converge (1e-6 and less
+# of x in the last rounds), and a root above it costs one doubling more.
+BRACKET_MARGIN = 1e-3
 
 # The second-order step (_bends) leaves the segments near a zero-inertia point at constant sdd:
 # those where a row's sdd coefficient at one end is at most this fraction of the other end's
@@ -245,7 +249,7 @@ class _Rounds:
     where: "callable"
     _segments: "_Segments | None" = None  # rows without sd terms: built once, bent after
 
-    @property
+    @cached_property
     def _sd_columns(self) -> np.ndarray:
         """The one-sided rows (_one_sided's columns) with an sd term at some point."""
         return np.flatnonzero(np.any(_one_sided(self.rows)[2], axis=0))
@@ -482,7 +486,7 @@ class _Segments:
                  gamma_lines.low_icpt, gamma_lines.up_icpt)
         gamma_lines.pure_cap, gamma_lines.pure_row = pure_caps(self.beta, gamma, lines.pure)
         self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
-        self.hi, _, _ = gamma_lines.largest_feasible(point_mvc[:-1])
+        self.hi, _, _ = gamma_lines.largest_feasible(point_mvc[:-1], near=self.hi)
 
     def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
         """These segments with sdd = mean + bend at each one's start, mean - bend at its end
@@ -655,13 +659,19 @@ class _Lines:
             gap = np.where(np.isfinite(lo) & np.isfinite(hi), lo - hi, -np.inf)
         return gap, k, m, np.abs(lo) + np.abs(hi)
 
-    def largest_feasible(self, cap: np.ndarray):
+    def largest_feasible(self, cap: np.ndarray, near: np.ndarray | None = None):
         """Largest x <= cap with phi(x) <= 0; (x, lower row, upper row), x = 0 if none.
+        `near` (G,): where nothing caps x, the bracket doubles from just above it (a value of
+        these lines' root on lines a little apart) instead of from 1.
 
         Compiled (kernels.largest_feasible_lines): what largest_feasible_numpy computes."""
+        if near is None:
+            first = np.ones(len(cap))
+        else:  # just above: Newton from the right of the root ends in a step or two
+            first = np.where((near > 0) & np.isfinite(near), near * (1 + BRACKET_MARGIN), 1.0)
         x, k, m, stuck = largest_feasible_lines(
             self.low_icpt, self.up_icpt, self.slope, self.pure_cap, self.pure_row,
-            np.asarray(cap, dtype=float), MAX_NEWTON_STEPS, MAX_BRACKET_DOUBLINGS)
+            np.asarray(cap, dtype=float), MAX_NEWTON_STEPS, MAX_BRACKET_DOUBLINGS, first)
         if stuck >= 0:
             raise RetimingError("internal: the maximum velocity curve did not converge")
         return x, k, m
