@@ -60,15 +60,20 @@ def test_spline_derivatives_are_scipys(count, seed, stop):
        deviation=st.sampled_from([0.5, 0.1, 0.001]), reverse=st.booleans())
 def test_blend_derivatives_are_the_numpy_evaluation(count, seed, deviation, reverse):
     """BlendedPath._evaluate (kernels.blend_derivatives) equals _evaluate_numpy on corners,
-    reversals (a waypoint repeated after the next one), straight parts and beyond the ends."""
+    reversals (a waypoint repeated after the next one), straight parts and beyond the ends;
+    also asked for the lower derivatives alone."""
     rng = np.random.default_rng(seed)
     waypoints = rng.uniform(-1, 1, (count, len(NAMES)))
     if reverse and count >= 2:
         waypoints = np.vstack([waypoints[:2], waypoints[:1], waypoints[2:]])
     path = build_blended_path(waypoints, NAMES, deviation)
     s = np.concatenate([rng.uniform(-0.05, 1.05, 300), path.knots, path.breakpoints()])
-    for got, want in zip(path._evaluate(s), path._evaluate_numpy(s)):
-        assert close(got, want)
+    want = path._evaluate_numpy(s)
+    for got, w in zip(path._evaluate(s), want):
+        assert close(got, w)
+    for orders in (1, 2, 3):  # the lower derivatives alone (spline(s, nu), derivatives(s))
+        got = path._evaluate(s, orders)
+        assert len(got) == orders and all(close(g, w) for g, w in zip(got, want))
 
 
 def test_add_weighted_rows_is_numpys_add_at():

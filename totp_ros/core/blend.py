@@ -152,22 +152,22 @@ class BlendedPath:
 
     def spline(self, s: np.ndarray, nu: int = 0) -> np.ndarray:
         """theta (nu = 0) or its nu-th derivative in s (nu <= 3) at s (K,), (K, n)."""
-        return self._evaluate(np.atleast_1d(np.asarray(s, dtype=float)))[nu]
+        return self._evaluate(np.atleast_1d(np.asarray(s, dtype=float)), nu + 1)[nu]
 
     def derivatives(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """theta, theta', theta'' at s (K,), each (K, n)."""
-        return self._evaluate(np.asarray(s, dtype=float))[:3]
+        return tuple(self._evaluate(np.asarray(s, dtype=float), 3))
 
     def _nearest_knot(self, s: np.ndarray) -> np.ndarray:
         k = np.clip(np.searchsorted(self.knots, s), 1, len(self.knots) - 1)
         return np.where(np.abs(s - self.knots[k - 1]) <= np.abs(self.knots[k] - s), k - 1, k)
 
-    def _evaluate(self, s: np.ndarray) -> list[np.ndarray]:
-        """[theta, theta', theta'', theta'''] at s (K,), each (K, n), in s units; compiled
-        (kernels.blend_derivatives), what _evaluate_numpy computes."""
+    def _evaluate(self, s: np.ndarray, orders: int = 4) -> list[np.ndarray]:
+        """[theta, theta', theta'', theta'''][:orders] at s (K,), each (K, n), in s units;
+        compiled (kernels.blend_derivatives), what _evaluate_numpy computes."""
         return list(blend_derivatives(np.ascontiguousarray(s, dtype=float).ravel(), self.knots,
                                       self.waypoints, self.directions, self.half_length,
-                                      self.kind, self.length, CORNER, TURN))
+                                      self.kind, self.length, CORNER, TURN, orders))
 
     def _evaluate_numpy(self, s: np.ndarray) -> list[np.ndarray]:
         """_evaluate in numpy: the definition the kernel follows (test_kernels compares them)."""

@@ -36,8 +36,10 @@ def cubic_derivatives(breaks, coefficients, s):
 
 
 @njit(cache=True)
-def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length, corner, turn):
-    """theta and its first three derivatives in s (4, K, n) of a blended path at s (K,).
+def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length, corner, turn,
+                      orders):
+    """theta and its derivatives in s up to the (orders - 1)-th, (orders, K, n), orders <= 4,
+    of a blended path at s (K,).
 
     The arrays are blend.BlendedPath's, corner and turn its kind codes; this is
     BlendedPath._evaluate_numpy point by point: straight segments, each corner's quintic
@@ -45,7 +47,7 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
     units (sigma = s * length, s clipped to [0, 1]).
     """
     m, n = waypoints.shape
-    out = np.zeros((4, len(s), n))
+    out = np.zeros((orders, len(s), n))
     for p in range(len(s)):
         here = min(max(s[p], 0.0), 1.0)
         k = min(max(np.searchsorted(knots, here), 1), m - 1)  # nearest knot, ties to the left
@@ -63,9 +65,12 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
             for j in range(n):
                 u1, u2 = directions[k - 1, j], directions[k, j]
                 out[0, p, j] = waypoints[k, j] - d * u1 + 2 * d * ((tau - big_w) * u1 + big_w * u2)
-                out[1, p, j] = (1 - w) * u1 + w * u2
-                out[2, p, j] = w1 / (2 * d) * (u2 - u1)
-                out[3, p, j] = w2 / (2 * d) ** 2 * (u2 - u1)
+                if orders > 1:
+                    out[1, p, j] = (1 - w) * u1 + w * u2
+                if orders > 2:
+                    out[2, p, j] = w1 / (2 * d) * (u2 - u1)
+                if orders > 3:
+                    out[3, p, j] = w2 / (2 * d) ** 2 * (u2 - u1)
         elif kind[k] == turn and abs(offset) < d:
             z = offset / d
             y = z * z
@@ -76,15 +81,19 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
             for j in range(n):
                 v = -directions[k - 1, j] if z < 0 else directions[k, j]  # away from the turn
                 out[0, p, j] = waypoints[k, j] + d * r * v
-                out[1, p, j] = r1 * v
-                out[2, p, j] = r2 * v / d
-                out[3, p, j] = r3 * v / d ** 2
+                if orders > 1:
+                    out[1, p, j] = r1 * v
+                if orders > 2:
+                    out[2, p, j] = r2 * v / d
+                if orders > 3:
+                    out[3, p, j] = r3 * v / d ** 2
         else:
             for j in range(n):
                 u = directions[segment, j]
                 out[0, p, j] = waypoints[k, j] + offset * u
-                out[1, p, j] = u
-    for nu in range(1, 4):
+                if orders > 1:
+                    out[1, p, j] = u
+    for nu in range(1, orders):
         out[nu] *= length ** nu
     return out
 
