@@ -46,6 +46,7 @@ straight.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -113,14 +114,21 @@ class BlendedPath:
         """No joint stops on its own at a knot (path.Path.stops); a reversal stops them all."""
         return None
 
-    @property
+    @cached_property
     def blend_intervals(self) -> np.ndarray:
-        """(B, 2) s from and to of each blend and reversal (for the picture)."""
+        """(B, 2) s from and to of each blend and reversal (for the picture); read-only, found
+        once."""
         k = np.flatnonzero(self.half_length > 0)
         half = self.half_length[k] / self.length
-        return np.stack([self.knots[k] - half, self.knots[k] + half], axis=1)
+        return _read_only(np.stack([self.knots[k] - half, self.knots[k] + half], axis=1))
 
     def breakpoints(self) -> np.ndarray:
+        """s (P+1,) of the pieces (_breakpoints), read-only: the grid, verify.py and the
+        bounds of the third derivative ask for them on every retime."""
+        return self._breakpoints
+
+    @cached_property
+    def _breakpoints(self) -> np.ndarray:
         """s (P+1,) of the pieces: knots, both ends of every blend, and a point d/4 beyond each
         end on the straight part (within the segment's half): the solver grid spreads each
         piece's density into its neighbours (grid.py), and a whole straight segment should not
@@ -131,7 +139,8 @@ class BlendedPath:
         middles = (self.knots[1:] + self.knots[:-1]) / 2
         margin = np.concatenate([np.maximum(self.knots[k] - 1.25 * d, middles[k - 1]),
                                  np.minimum(self.knots[k] + 1.25 * d, middles[k])])
-        return np.union1d(np.union1d(self.knots, self.blend_intervals.ravel()), margin)
+        return _read_only(np.union1d(np.union1d(self.knots, self.blend_intervals.ravel()),
+                                     margin))
 
     def third_derivative_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Breakpoints (P+1,) and max_j |theta_j'''| (rad per unit s^3) on each piece (P,)."""
@@ -213,6 +222,12 @@ class BlendedPath:
         out[1][where] = r1 * v
         out[2][where] = r2 * v / dd
         out[3][where] = r3 * v / dd ** 2
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """`array`, made read-only: a cached value its callers share."""
+    array.setflags(write=False)
+    return array
 
 
 def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviation: float,
