@@ -74,6 +74,8 @@ class JointLimits:
             if not 0.0 < factor <= 1.0:
                 raise ConfigurationError(
                     f"{name}_scaling_factor must be in (0, 1], got {factor}")
+        if velocity == acceleration == effort == jerk == 1.0:  # x * 1.0 is x: these limits
+            return self
         return replace(self, velocity=self.velocity * velocity,
                        acceleration=self.acceleration * acceleration,
                        deceleration=self.deceleration * acceleration,
