@@ -283,6 +283,10 @@ class _Rounds:
                        self.x_end, self.scale, self.where)
         try:
             x_free, _ = free.solve(at_rest, None)
+            # the free rows' segments are these rows' but for the rows with sd terms, which
+            # the first round computes anew (relinearise)
+            self._segments = free._segments
+            self._segments.rows = self.rows
             return self.solve(FREE_START_FRACTION * np.minimum(self.mvc, x_free), None)
         except RetimingError:
             return self.solve(at_rest, None)
