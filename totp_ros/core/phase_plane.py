@@ -366,9 +366,17 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     fixed point), starting from the MVC without the sd terms."""
     x, pair = _linear_mvc(_without_speed(rows))
     scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
+    columns = np.flatnonzero(np.any(_one_sided(rows)[2], axis=0))  # the rows with sd terms
+    lines = None
     for _ in range(MAX_LINEARISATION_ROUNDS):
         # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
-        new, pair = _linear_mvc(_linearised(rows, np.where(np.isfinite(x), x, scale), scale))
+        A, B, H, source = _linearised(rows, np.where(np.isfinite(x), x, scale), scale)
+        if lines is None:
+            lines = _Lines(A, B, H)
+        else:  # only the rows with sd terms move with the tangent point
+            lines.renew(B, H, columns)
+        new, k, m = lines.largest_feasible(np.full(len(A), np.inf), near=x)
+        pair = np.stack([source[k], source[m]], axis=1)
         with np.errstate(invalid="ignore"):  # inf - inf where both are unbounded
             same = (new == x) | (np.abs(new - x) <= LINEARISATION_TOLERANCE * scale)
         if np.all(same):
@@ -485,12 +493,9 @@ class _Segments:
         segment_rows_at(self.alpha, self.beta, gamma, A, B, H, ds, columns, CANCELLATION,
                         UNINVERTIBLE)
         both = np.concatenate([columns, A.shape[1] + columns])  # at a segment's start, end
-        lines, gamma_lines = self._lines, self._gamma_lines
-        lines_at(self.alpha, self.beta, gamma, both, lines.inverse, lines.slope, lines.pure,
-                 gamma_lines.low_icpt, gamma_lines.up_icpt)
-        gamma_lines.pure_cap, gamma_lines.pure_row = pure_caps(self.beta, gamma, lines.pure)
+        self._gamma_lines.renew(self.beta, gamma, both)  # its slopes are self._lines' too
         self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
-        self.hi, _, _ = gamma_lines.largest_feasible(point_mvc[:-1], near=self.hi)
+        self.hi, _, _ = self._gamma_lines.largest_feasible(point_mvc[:-1], near=self.hi)
 
     def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
         """These segments with sdd = mean + bend at each one's start, mean - bend at its end
@@ -642,6 +647,15 @@ class _Lines:
         out = copy.copy(self)
         out._set_h(H)
         return out
+
+    def renew(self, B: np.ndarray, H: np.ndarray, columns: np.ndarray) -> None:
+        """These lines, in place, for rows whose B and H (G, R) changed in `columns` (C,)
+        only: the lines _Lines(A, B, H) has (kernels.lines_at, pure_caps). Other lines sharing
+        these slopes (with_h) see the new ones."""
+        lines_at(self.A, B, H, columns, self.inverse, self.slope, self.pure, self.low_icpt,
+                 self.up_icpt)
+        self.B = B
+        self.pure_cap, self.pure_row = pure_caps(B, H, self.pure)
 
     def _set_h(self, H: np.ndarray) -> None:
         """Intercepts, and the caps of the rows of x alone (B tiny: no cap), for H."""
