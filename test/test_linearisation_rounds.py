@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from totp_ros.config import load_retimer
@@ -49,6 +49,7 @@ def grid_rows(retimer: Retimer, seed: int, count: int):
 @settings(max_examples=8, deadline=None)
 @given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([3, 8, 20]),
        fraction=st.sampled_from([0.0, 0.3, 1.0, 2.0]))
+@example(seed=130, count=3, fraction=0.3)
 def test_segments_are_under_the_linearised_mvc_without_it_as_a_cap(motor_panda, seed, count,
                                                                    fraction):
     """At tangent points `fraction` of the MVC (0: the floor at rest; 2: above the MVC), the
@@ -67,8 +68,12 @@ def test_segments_are_under_the_linearised_mvc_without_it_as_a_cap(motor_panda, 
                   + 1e-12 * scale)
     # Newton ends where the gap is at most 1e-12 of the terms compared (_Lines), and the
     # segments' terms (slopes of A / 2 ds and their products with x) are up to ~1e3 times x:
-    # from two starts it ends within ~1e-9 of x (measured: 1.3e-10)
-    np.testing.assert_allclose(free, capped, rtol=1e-9, atol=1e-12 * scale)
+    # from two starts it ends within ~1e-9 of x (measured: 1.3e-10). On a segment of length
+    # ds the binding lines' slopes differ by O(ds) (x_i+1 - x_i = 2 ds sdd), and that gap of
+    # 1e-12 of the terms is 1e-12 / ds of x at their root: the graded and squared ends reach
+    # ds = 1.2e-7 (seed 130, 3 poses: 2.7e-7 of x on the last two segments)
+    tolerance = np.maximum(1e-9, 1e-12 / np.diff(s)) * np.abs(capped) + 1e-12 * scale
+    assert np.all(np.abs(free - capped) <= tolerance)
 
 
 def rounds_with_the_mvc_cap(s, rows, mvc, scale):
