@@ -31,6 +31,7 @@ from toppra_user import toppra_retime  # noqa: E402
 from totp_ros.config import load_retimer  # noqa: E402
 from totp_ros.core.check import check_trajectory  # noqa: E402
 from totp_ros.core.retimer import Retimer  # noqa: E402
+from totp_ros.memory import keep_freed_memory  # noqa: E402
 
 PERIOD = 0.01  # s, output sample period of both solvers (100 Hz)
 CHECK_PERIOD = 0.001  # s, the 1 kHz resampling at which both outputs are checked
@@ -322,6 +323,7 @@ def jerk_table(repeats: int = 3) -> list[str]:
 
 
 def main() -> None:
+    keep_freed_memory()  # as the node does (totp_ros/memory.py), for ours and toppra alike
     print(header())
     print("\nSame problems, same geometric path (the spline), both sampled at 100 Hz:")
     _, toppra = comparison_table()

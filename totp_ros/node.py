@@ -41,6 +41,7 @@ from .core.check import KINDS, check_trajectory
 from .core.errors import ConfigurationError, RetimingError
 from .core.retimer import INTERPOLATIONS, Retimer
 from .joint_order import column_order
+from .memory import keep_freed_memory
 from .messages import seconds, trajectory_points
 
 READY = "ready"
@@ -447,6 +448,7 @@ def main(args=None) -> int:
         signal.signal(signum, lambda number, frame: stop.append(number))
     node = executor = None
     try:
+        keep_freed_memory()  # each retime's arrays otherwise page-faulted in anew (memory.py)
         node = RetimerNode()
         node.start()
         # What start-up made (the model, the modules of numba, scipy, rclpy: ~130,000 objects)
