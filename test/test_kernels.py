@@ -8,17 +8,23 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import PPoly
 
-from totp_ros.core.blend import build_blended_path
+from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
+from totp_ros.core.grid import MIN_SPACING
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
                                    backward_pass, bent_segment_gammas, forward_pass,
+                                   line_intercepts, line_slopes, lines_at, pure_caps,
+                                   segment_rows_at,
                                    piece_effort_ratios, piece_kinematic_ratios,
-                                   quintic_deviations, quintic_peak_accelerations,
-                                   sampled_range, segment_rows,
+                                   one_per_run, quintic_deviations, quintic_peak_accelerations,
+                                   sampled_range, segment_rows, smoothstep_inverse,
                                    tangent_rows, velocity_limit_curve, worst_per_segment)
 from totp_ros.core.path import build_path
-from totp_ros.core.phase_plane import (CANCELLATION, SDD_ROUNDING, UNINVERTIBLE, _Lines,
-                                       _split_sides)
+from totp_ros.core.phase_plane import (ASINH_SERIES, C_SERIES, CANCELLATION,
+                                       ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS,
+                                       ELAPSED_SERIES_RANGE, S_SERIES, SDD_ROUNDING,
+                                       SERIES_RANGE, UNINVERTIBLE, _Lines, _split_sides,
+                                       segment_advance, segment_elapsed)
 
 NAMES = [f"j{k}" for k in range(3)]
 # float64 rounding of a few dozen operations on values of order one, relative to the largest
@@ -54,15 +60,20 @@ def test_spline_derivatives_are_scipys(count, seed, stop):
        deviation=st.sampled_from([0.5, 0.1, 0.001]), reverse=st.booleans())
 def test_blend_derivatives_are_the_numpy_evaluation(count, seed, deviation, reverse):
     """BlendedPath._evaluate (kernels.blend_derivatives) equals _evaluate_numpy on corners,
-    reversals (a waypoint repeated after the next one), straight parts and beyond the ends."""
+    reversals (a waypoint repeated after the next one), straight parts and beyond the ends;
+    also asked for the lower derivatives alone."""
     rng = np.random.default_rng(seed)
     waypoints = rng.uniform(-1, 1, (count, len(NAMES)))
     if reverse and count >= 2:
         waypoints = np.vstack([waypoints[:2], waypoints[:1], waypoints[2:]])
     path = build_blended_path(waypoints, NAMES, deviation)
     s = np.concatenate([rng.uniform(-0.05, 1.05, 300), path.knots, path.breakpoints()])
-    for got, want in zip(path._evaluate(s), path._evaluate_numpy(s)):
-        assert close(got, want)
+    want = path._evaluate_numpy(s)
+    for got, w in zip(path._evaluate(s), want):
+        assert close(got, w)
+    for orders in (1, 2, 3):  # the lower derivatives alone (spline(s, nu), derivatives(s))
+        got = path._evaluate(s, orders)
+        assert len(got) == orders and all(close(g, w) for g, w in zip(got, want))
 
 
 def test_add_weighted_rows_is_numpys_add_at():
@@ -94,6 +105,12 @@ def test_largest_feasible_is_the_numpy_newton(seed, unbounded):
     np.testing.assert_array_equal(got[0], want[0])
     np.testing.assert_array_equal(got[1], want[1])
     np.testing.assert_array_equal(got[2], want[2])
+    # the bracket doubled from near a root (the last linearisation round's): the same root,
+    # from below it, above it, far above it, at 0 and at inf (doubled from 1 there)
+    with np.errstate(invalid="ignore"):  # inf * 0 where nothing caps x: nan, doubled from 1
+        near = want[0] * rng.choice([0.5, 1.0, 1.0001, 1e3, 0.0, np.inf], points)
+    close_by = lines.largest_feasible(cap, near=near)[0]
+    np.testing.assert_allclose(close_by, want[0], rtol=1e-12, atol=1e-300)
 
 
 def test_sampled_range_is_numpys():
@@ -531,3 +548,191 @@ def test_quintic_peak_accelerations_are_the_dense_maximum(seed):
             peak = max(np.abs(second(tau)).max(), np.abs(second(fine)).max())
             want = max(want, peak / h[k] ** 2 / tight[j])
         assert abs(got[k] - want) <= 1e-6 * want, (k, got[k], want)
+
+
+def smoothstep_inverse_numpy(w):
+    """blend's bisection of the smoothstep as it was written in numpy (all points at once)."""
+    lo, hi = np.zeros_like(w), np.ones_like(w)
+    for _ in range(SMOOTHSTEP_HALVINGS):
+        mid = (lo + hi) / 2
+        below = mid ** 3 * (10 + mid * (-15 + 6 * mid)) < w
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return (lo + hi) / 2
+
+
+def test_smoothstep_inverse_is_the_numpy_bisection_and_inverts():
+    """kernels.smoothstep_inverse inverts the smoothstep as the numpy bisection did: its
+    smoothstep gives w back to float64 rounding, and tau is the numpy one's to an ulp where the
+    smoothstep is not flat (near 0 and 1 it is, and mid^3 rounded another way (a product in
+    the kernel, numpy's power there) may decide a step the other way)."""
+    w = np.concatenate([[0.0, 1.0, 0.5, 1e-300, 1 - 1e-16],
+                        np.random.default_rng(3).random(500)])
+    got, want = smoothstep_inverse(w, SMOOTHSTEP_HALVINGS), smoothstep_inverse_numpy(w)
+    np.testing.assert_allclose(got ** 3 * (10 + got * (-15 + 6 * got)), w, rtol=0, atol=1e-15)
+    slope = 30 * want ** 2 * (1 - want) ** 2
+    steep = slope > 1e-2
+    np.testing.assert_allclose(got[steep], want[steep], rtol=0, atol=1e-15)
+
+
+def _s_and_c_numpy(y):
+    """phase_plane's S(y), C(y) of the motion within a segment as written in numpy."""
+    small = np.abs(y) <= SERIES_RANGE
+    ys = np.where(small, y, 0.0)
+    S, C = np.full_like(ys, S_SERIES[-1]), np.full_like(ys, C_SERIES[-1])
+    for k in range(len(S_SERIES) - 2, -1, -1):
+        S, C = S * ys + S_SERIES[k], C * ys + C_SERIES[k]
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        root = np.sqrt(np.abs(y))
+        big_s = np.where(y > 0, np.sinh(root), np.sin(root)) / root
+        big_c = np.where(y > 0, np.cosh(root) - 1, 1 - np.cos(root)) / np.abs(y)
+    return np.where(small, S, big_s), np.where(small, C, big_c)
+
+
+def _advance_numpy(x0, mean, bend, ds, tau):
+    sd0 = np.sqrt(np.maximum(x0, 0.0))
+    u0, kappa = mean + bend, -2 * bend / ds
+    y = kappa * tau * tau
+    S, C = _s_and_c_numpy(y)
+    with np.errstate(over="ignore", invalid="ignore"):  # cosh of a large y: inf, as libm's
+        h = sd0 * tau * S + u0 * tau * tau * C
+        return h, sd0 * (1 + y * C) + u0 * tau * S, u0 + kappa * h
+
+
+def segment_elapsed_numpy(x0, mean, bend, ds, h):
+    """phase_plane.segment_elapsed as it was written in numpy (its docstring's closed form)."""
+    x_h = np.maximum(x0 + 2 * h * (mean + bend * (1 - h / ds)), 0.0)
+    sd0, sd_h = np.sqrt(np.maximum(x0, 0.0)), np.sqrt(x_h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(h > 0, 2 * h / (sd0 + sd_h), 0.0)
+    bent = (bend != 0) & (h > 0) & np.isfinite(tau)
+    u0, kappa, hb = (mean + bend)[bent], -2 * bend[bent] / ds[bent], h[bent]
+    numerator = 2 * hb * (u0 + kappa * hb / 2)
+    denominator = u0 * (sd0[bent] + sd_h[bent]) + kappa * hb * sd0[bent]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Q = numerator / denominator
+    z = kappa * Q * Q
+    closed = np.isfinite(Q) & (Q > 0) & (np.abs(z) <= ELAPSED_SERIES_RANGE) & (
+        np.abs(denominator) > ELAPSED_CANCELLATION * (np.abs(u0) * (sd0[bent] + sd_h[bent])
+                                                      + np.abs(kappa * hb * sd0[bent])))
+    F = np.zeros_like(z)
+    z = np.where(closed, z, 0.0)
+    for c in ASINH_SERIES[::-1]:
+        F = F * z + c
+    t = np.where(closed, Q * F, tau[bent])
+    # kappa < 0: the swing's first rise to h, where the series took the second root
+    past = np.isfinite(Q) & (sd_h[bent] - u0 * Q < 0)
+    swing = (kappa < 0) & ((closed & past) | (
+        ~closed & (-kappa * tau[bent] ** 2 > ELAPSED_SERIES_RANGE)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        omega = np.sqrt(-kappa[swing])
+        a, b = sd0[bent][swing] / omega, u0[swing] / omega ** 2
+        t[swing] = (np.arctan2(b, a) + np.arcsin(np.clip((hb[swing] - b) / np.hypot(a, b),
+                                                         -1.0, 1.0))) / omega
+    open_ = ~(closed | swing)
+    args = [v[bent][open_] for v in (x0, mean, bend, ds)]
+    tt, target = t[open_], hb[open_]
+    for _ in range(ELAPSED_NEWTON_STEPS):
+        reached, sd, _ = _advance_numpy(*args, tt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tt = np.where(sd > 0, tt - (reached - target) / sd, tt)
+    t[open_] = tt
+    tau[bent] = t
+    return tau
+
+
+def random_segments(rng, count):
+    """Segments (x0, mean sdd, bend, ds) of every kind the profiles have: at rest, constant
+    sdd, small and large bends (|y| over SERIES_RANGE: the closed S, C), turning back."""
+    x0 = rng.choice([0.0, 1e-6, 1.0, 5.0], count) * rng.random(count)
+    ds = rng.uniform(1e-4, 0.05, count)
+    mean = rng.normal(0, 5, count)
+    bend = rng.choice([0.0, 1e-3, 1.0, 300.0], count) * rng.normal(size=count)
+    return x0, mean, bend, ds
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_segment_motion_is_the_numpy_motion(seed):
+    """phase_plane.segment_advance and segment_elapsed (kernels.segment_advance_kernel,
+    segment_elapsed_kernel) equal the numpy motion they replace (clipped h, sd >= 0, the
+    closed form and its Newton fallback), and elapsed inverts advance where h moves."""
+    rng = np.random.default_rng(seed)
+    x0, mean, bend, ds = random_segments(rng, 400)
+    tau = rng.uniform(0, 0.05, 400)
+    h, sd, sdd = segment_advance(x0, mean, bend, ds, tau)
+    hn, sdn, sddn = _advance_numpy(x0, mean, bend, ds, tau)
+    # (libm's sin and sinh against numpy's own, beyond SERIES_RANGE: rounding of the largest)
+    for got, want in ((h, np.clip(hn, 0.0, ds)), (sd, np.maximum(sdn, 0.0)), (sdd, sddn)):
+        assert close(got, want)
+    at = rng.uniform(0, 1, 400) * ds
+    with np.errstate(invalid="ignore"):
+        want = segment_elapsed_numpy(x0, mean, bend, ds, at)
+    got = segment_elapsed(x0, mean, bend, ds, at)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    assert close(np.nan_to_num(got), np.nan_to_num(want))
+    # an h the segment reaches once: sd > 0 at tau, and it has not turned back before (sd is
+    # a sinusoid in tau of period 2 pi / sqrt(-kappa) where it bends down: one turn at most)
+    turning = np.abs(2 * bend / ds) * tau ** 2 <= 1
+    inside = (hn > 0) & (hn < ds) & (sdn > 0) & turning
+    back = segment_elapsed(x0[inside], mean[inside], bend[inside], ds[inside], hn[inside])
+    np.testing.assert_allclose(back, tau[inside], rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_one_per_run_is_the_numpy_runs(seed):
+    """kernels.one_per_run (grid.distinct) equals the numpy runs it replaces: sorted points,
+    clusters closer than the spacing, some of their points fixed, some clusters without."""
+    rng = np.random.default_rng(seed)
+    centres = np.sort(rng.random(30))
+    points = np.unique(np.concatenate([centres, centres + rng.random(30) * 2e-12,
+                                       centres[::3] + 5e-13]))
+    fixed = rng.random(len(points)) < 0.3
+    run = np.concatenate(([0], np.cumsum(np.diff(points) >= MIN_SPACING)))
+    has = np.zeros(run[-1] + 1, dtype=bool)
+    np.logical_or.at(has, run, fixed)
+    first = np.concatenate(([True], run[1:] != run[:-1]))
+    np.testing.assert_array_equal(one_per_run(points, fixed, MIN_SPACING),
+                                  fixed | (first & ~has[run]))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), middle=st.integers(0, 3))
+def test_rows_and_lines_at_some_columns_are_the_numpy_ones(seed, middle):
+    """kernels.segment_rows_at, lines_at and pure_caps (phase_plane._Segments.relinearise):
+    segment rows and lines of rows whose B and H changed in some columns, updated in place
+    from those of the old rows, equal the numpy construction on the new rows bit for bit, with
+    cancelling sums and rows of x alone (alpha 0) among the changed ones."""
+    rng = np.random.default_rng(seed)
+    points, width = 30, 6
+    ds = rng.uniform(1e-4, 1e-2, points - 1)
+    A, B, H = (rng.normal(size=(points, width)) for _ in range(3))
+    Am, Bm, Hm = (rng.normal(size=(points - 1, middle)) for _ in range(3))
+    alpha, beta, gamma = segment_rows(A, B, H, ds, Am, Bm, Hm, CANCELLATION, UNINVERTIBLE)
+    inverse, slope, pure = line_slopes(alpha, beta)
+    low, up, _, _ = line_intercepts(alpha, inverse, beta, gamma, pure)
+    columns = np.union1d([0], np.flatnonzero(rng.random(width) < 0.5))
+    B2, H2 = B.copy(), H.copy()
+    B2[:, columns], H2[:, columns] = rng.normal(size=(2, points, len(columns)))
+    cancel = rng.random((points - 1, len(columns))) < 0.2  # alpha of point i+1 cancels: 0
+    B2[1:, columns] = np.where(cancel, -A[1:, columns] / (2 * ds[:, None]), B2[1:, columns])
+    segment_rows_at(alpha, beta, gamma, A, B2, H2, ds, columns, CANCELLATION, UNINVERTIBLE)
+    want = segment_rows_numpy(A, B2, H2, ds, Am, Bm, Hm)
+    for got, w in zip((alpha, beta, gamma), want):
+        np.testing.assert_array_equal(got, w)
+    assert np.any(alpha[:, width + columns] == 0)
+    both = np.concatenate([columns, width + columns])
+    lines_at(alpha, beta, gamma, both, inverse, slope, pure, low, up)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        pure_want = ~((alpha < 0) | (alpha > 0))
+        inverse_want = 1.0 / alpha
+        value = gamma * inverse_want
+        caps = np.where(pure_want & (beta > 0), gamma / beta, np.inf)
+    np.testing.assert_array_equal(pure, pure_want)
+    np.testing.assert_array_equal(slope, np.where(pure_want, 0.0, -beta * inverse_want))
+    np.testing.assert_array_equal(low, np.where(alpha < 0, value, -np.inf))
+    np.testing.assert_array_equal(up, np.where(alpha > 0, value, np.inf))
+    cap, row = pure_caps(beta, gamma, pure)
+    some = np.flatnonzero(pure_want.any(axis=0))
+    np.testing.assert_array_equal(cap, caps[:, some].min(axis=1))
+    np.testing.assert_array_equal(row, some[np.argmin(caps[:, some], axis=1)])

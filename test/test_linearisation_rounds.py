@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from totp_ros.config import load_retimer
@@ -49,6 +49,7 @@ def grid_rows(retimer: Retimer, seed: int, count: int):
 @settings(max_examples=8, deadline=None)
 @given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([3, 8, 20]),
        fraction=st.sampled_from([0.0, 0.3, 1.0, 2.0]))
+@example(seed=130, count=3, fraction=0.3)
 def test_segments_are_under_the_linearised_mvc_without_it_as_a_cap(motor_panda, seed, count,
                                                                    fraction):
     """At tangent points `fraction` of the MVC (0: the floor at rest; 2: above the MVC), the
@@ -67,8 +68,12 @@ def test_segments_are_under_the_linearised_mvc_without_it_as_a_cap(motor_panda, 
                   + 1e-12 * scale)
     # Newton ends where the gap is at most 1e-12 of the terms compared (_Lines), and the
     # segments' terms (slopes of A / 2 ds and their products with x) are up to ~1e3 times x:
-    # from two starts it ends within ~1e-9 of x (measured: 1.3e-10)
-    np.testing.assert_allclose(free, capped, rtol=1e-9, atol=1e-12 * scale)
+    # from two starts it ends within ~1e-9 of x (measured: 1.3e-10). On a segment of length
+    # ds the binding lines' slopes differ by O(ds) (x_i+1 - x_i = 2 ds sdd), and that gap of
+    # 1e-12 of the terms is 1e-12 / ds of x at their root: the graded and squared ends reach
+    # ds = 1.2e-7 (seed 130, 3 poses: 2.7e-7 of x on the last two segments)
+    tolerance = np.maximum(1e-9, 1e-12 / np.diff(s)) * np.abs(capped) + 1e-12 * scale
+    assert np.all(np.abs(free - capped) <= tolerance)
 
 
 def rounds_with_the_mvc_cap(s, rows, mvc, scale):
@@ -97,3 +102,68 @@ def test_rounds_without_the_cap_reach_the_profile_with_it(motor_panda, seed, cou
     x, _ = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str).solve(np.zeros(len(s)), None)
     reference = rounds_with_the_mvc_cap(s, rows, mvc, scale)
     assert np.max(np.abs(x - reference)) <= 10 * LINEARISATION_TOLERANCE * scale
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([3, 8, 20]),
+       fractions=st.sampled_from([(0.0, 0.5), (0.5, 1.0), (1.0, 2.0)]))
+def test_relinearised_segments_are_the_segments_built_anew(motor_panda, seed, count, fractions):
+    """_Segments.relinearise (the rows with sd terms computed anew in place, the others kept)
+    gives the segments that _Segments builds from the rows linearised at the new tangent
+    point, bit for bit: rows, lines and the largest admissible x_i."""
+    s, rows = grid_rows(motor_panda, seed, count)
+    mvc = max_velocity_curve(rows)[0]
+    scale = float(np.max(mvc[np.isfinite(mvc)]))
+    old, new = (_linearised(rows, f * np.where(np.isfinite(mvc), mvc, scale), scale)
+                for f in fractions)
+    cap = np.full(len(s), np.inf)
+    segments = _Segments(s, old, rows, cap)
+    rounds = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str)
+    segments.relinearise(new, rounds._sd_columns)
+    fresh = _Segments(s, new, rows, cap)
+    for name in ("alpha", "beta", "gamma", "hi", "_up0", "_low0"):
+        np.testing.assert_array_equal(getattr(segments, name), getattr(fresh, name))
+    np.testing.assert_array_equal(segments._lines.slope, fresh._lines.slope)
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2 ** 16),
+       case=st.sampled_from([(1.5, 3), (1.5, 8), (1.5, 20), (0.6, 3)]))
+def test_rounds_from_the_profile_without_sd_terms_reach_the_profile_from_rest(
+        motor_panda, seed, case):
+    """_Rounds.first (tangents first at a fraction of the profile of the rows without sd
+    terms, from rest where that fails) reaches the profile of the rounds from rest, to their
+    stopping tolerance; in fewer rounds with the fixture's motor lines (no-load at 1.5 times the
+    velocity limit), and also with lines whose no-load speed is under the velocity limit (0.6
+    of it: the profile without them is far above). (On 8 and 20 poses the rounds from rest at
+    0.6 mostly do not converge in MAX_LINEARISATION_ROUNDS: no reference there.)"""
+    no_load, count = case
+    limits = motor_panda.limits
+    retimer = Retimer(replace(limits, no_load_velocity=no_load * limits.velocity),
+                      motor_panda.dynamics)
+    s, rows = grid_rows(retimer, seed, count)
+    mvc = max_velocity_curve(rows)[0]
+    scale = float(np.max(mvc[np.isfinite(mvc)]))
+    counted = {"rounds": 0}
+    forward = _Segments.forward
+
+    def counting(self, *args):
+        counted["rounds"] += 1
+        return forward(self, *args)
+
+    _Segments.forward = counting
+    try:
+        x, _ = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str).first()
+        from_free = counted["rounds"]
+        counted["rounds"] = 0
+        reference, _ = _Rounds(s, rows, mvc, None, 0.0, 0.0, scale, str).solve(
+            np.zeros(len(s)), None)
+        from_rest = counted["rounds"]
+    finally:
+        _Segments.forward = forward
+    # the rounds from rest do not always converge with lines that bind this hard (seed 164,
+    # 3 poses, at 0.6: still moving after MAX_LINEARISATION_ROUNDS): no reference there
+    assume(from_rest < MAX_LINEARISATION_ROUNDS)
+    assert np.max(np.abs(x - reference)) <= 10 * LINEARISATION_TOLERANCE * scale
+    if no_load == 1.5:
+        assert from_free < from_rest, (from_free, from_rest)

@@ -46,11 +46,12 @@ straight.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from .errors import RetimingError
-from .kernels import blend_derivatives
+from .kernels import blend_derivatives, smoothstep_inverse
 from .path import MERGE_TOLERANCE, validated_waypoints
 
 # Waypoints closer than this (joint-space distance, rad) to the previous kept one are dropped,
@@ -75,6 +76,8 @@ _W_HALF = 5.0 / 64.0
 _W2_MAX = 10.0 / np.sqrt(3.0)
 # max |r'''(z)| on [-1, 1], at z = +-1
 _R3_MAX = 15.0
+# Bisection steps of kernels.smoothstep_inverse: each halves [0, 1], 53 reach float64's resolution
+SMOOTHSTEP_HALVINGS = 53
 
 CORNER, TURN = 1, 2  # kinds of corner treatment (0: none)
 
@@ -111,14 +114,21 @@ class BlendedPath:
         """No joint stops on its own at a knot (path.Path.stops); a reversal stops them all."""
         return None
 
-    @property
+    @cached_property
     def blend_intervals(self) -> np.ndarray:
-        """(B, 2) s from and to of each blend and reversal (for the picture)."""
+        """(B, 2) s from and to of each blend and reversal (for the picture); read-only, found
+        once."""
         k = np.flatnonzero(self.half_length > 0)
         half = self.half_length[k] / self.length
-        return np.stack([self.knots[k] - half, self.knots[k] + half], axis=1)
+        return _read_only(np.stack([self.knots[k] - half, self.knots[k] + half], axis=1))
 
     def breakpoints(self) -> np.ndarray:
+        """s (P+1,) of the pieces (_breakpoints), read-only: the grid, verify.py and the
+        bounds of the third derivative ask for them on every retime."""
+        return self._breakpoints
+
+    @cached_property
+    def _breakpoints(self) -> np.ndarray:
         """s (P+1,) of the pieces: knots, both ends of every blend, and a point d/4 beyond each
         end on the straight part (within the segment's half): the solver grid spreads each
         piece's density into its neighbours (grid.py), and a whole straight segment should not
@@ -129,7 +139,8 @@ class BlendedPath:
         middles = (self.knots[1:] + self.knots[:-1]) / 2
         margin = np.concatenate([np.maximum(self.knots[k] - 1.25 * d, middles[k - 1]),
                                  np.minimum(self.knots[k] + 1.25 * d, middles[k])])
-        return np.union1d(np.union1d(self.knots, self.blend_intervals.ravel()), margin)
+        return _read_only(np.union1d(np.union1d(self.knots, self.blend_intervals.ravel()),
+                                     margin))
 
     def third_derivative_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Breakpoints (P+1,) and max_j |theta_j'''| (rad per unit s^3) on each piece (P,)."""
@@ -150,22 +161,22 @@ class BlendedPath:
 
     def spline(self, s: np.ndarray, nu: int = 0) -> np.ndarray:
         """theta (nu = 0) or its nu-th derivative in s (nu <= 3) at s (K,), (K, n)."""
-        return self._evaluate(np.atleast_1d(np.asarray(s, dtype=float)))[nu]
+        return self._evaluate(np.atleast_1d(np.asarray(s, dtype=float)), nu + 1)[nu]
 
     def derivatives(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """theta, theta', theta'' at s (K,), each (K, n)."""
-        return self._evaluate(np.asarray(s, dtype=float))[:3]
+        return tuple(self._evaluate(np.asarray(s, dtype=float), 3))
 
     def _nearest_knot(self, s: np.ndarray) -> np.ndarray:
         k = np.clip(np.searchsorted(self.knots, s), 1, len(self.knots) - 1)
         return np.where(np.abs(s - self.knots[k - 1]) <= np.abs(self.knots[k] - s), k - 1, k)
 
-    def _evaluate(self, s: np.ndarray) -> list[np.ndarray]:
-        """[theta, theta', theta'', theta'''] at s (K,), each (K, n), in s units; compiled
-        (kernels.blend_derivatives), what _evaluate_numpy computes."""
+    def _evaluate(self, s: np.ndarray, orders: int = 4) -> list[np.ndarray]:
+        """[theta, theta', theta'', theta'''][:orders] at s (K,), each (K, n), in s units;
+        compiled (kernels.blend_derivatives), what _evaluate_numpy computes."""
         return list(blend_derivatives(np.ascontiguousarray(s, dtype=float).ravel(), self.knots,
                                       self.waypoints, self.directions, self.half_length,
-                                      self.kind, self.length, CORNER, TURN))
+                                      self.kind, self.length, CORNER, TURN, orders))
 
     def _evaluate_numpy(self, s: np.ndarray) -> list[np.ndarray]:
         """_evaluate in numpy: the definition the kernel follows (test_kernels compares them)."""
@@ -211,6 +222,12 @@ class BlendedPath:
         out[1][where] = r1 * v
         out[2][where] = r2 * v / dd
         out[3][where] = r3 * v / dd ** 2
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """`array`, made read-only: a cached value its callers share."""
+    array.setflags(write=False)
+    return array
 
 
 def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviation: float,
@@ -314,18 +331,8 @@ def _corner_range(p: np.ndarray, u1: np.ndarray, u2: np.ndarray,
     a, b = p - d * u1, p + d * u2
     with np.errstate(divide="ignore", invalid="ignore"):
         w_stop = np.where(u1 * u2 < 0, u1 / (u1 - u2), np.nan)
-    tau = _smoothstep_inverse(np.nan_to_num(w_stop, nan=0.0))
+    tau = smoothstep_inverse(np.nan_to_num(w_stop, nan=0.0).ravel(), SMOOTHSTEP_HALVINGS)
+    tau = tau.reshape(w_stop.shape)
     W = tau ** 4 * (2.5 + tau * (-3 + tau))
     stop = np.where(np.isfinite(w_stop), a + 2 * d * ((tau - W) * u1 + W * u2), a)
     return np.minimum.reduce([a, b, stop]), np.maximum.reduce([a, b, stop])
-
-
-def _smoothstep_inverse(w: np.ndarray) -> np.ndarray:
-    """tau in [0, 1] with 10 tau^3 - 15 tau^4 + 6 tau^5 = w (increasing), by bisection to
-    float64 resolution (53 halvings)."""
-    lo, hi = np.zeros_like(w), np.ones_like(w)
-    for _ in range(53):
-        mid = (lo + hi) / 2
-        below = mid ** 3 * (10 + mid * (-15 + 6 * mid)) < w
-        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-    return (lo + hi) / 2

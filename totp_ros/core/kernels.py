@@ -36,8 +36,10 @@ def cubic_derivatives(breaks, coefficients, s):
 
 
 @njit(cache=True)
-def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length, corner, turn):
-    """theta and its first three derivatives in s (4, K, n) of a blended path at s (K,).
+def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length, corner, turn,
+                      orders):
+    """theta and its derivatives in s up to the (orders - 1)-th, (orders, K, n), orders <= 4,
+    of a blended path at s (K,).
 
     The arrays are blend.BlendedPath's, corner and turn its kind codes; this is
     BlendedPath._evaluate_numpy point by point: straight segments, each corner's quintic
@@ -45,7 +47,7 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
     units (sigma = s * length, s clipped to [0, 1]).
     """
     m, n = waypoints.shape
-    out = np.zeros((4, len(s), n))
+    out = np.zeros((orders, len(s), n))
     for p in range(len(s)):
         here = min(max(s[p], 0.0), 1.0)
         k = min(max(np.searchsorted(knots, here), 1), m - 1)  # nearest knot, ties to the left
@@ -63,9 +65,12 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
             for j in range(n):
                 u1, u2 = directions[k - 1, j], directions[k, j]
                 out[0, p, j] = waypoints[k, j] - d * u1 + 2 * d * ((tau - big_w) * u1 + big_w * u2)
-                out[1, p, j] = (1 - w) * u1 + w * u2
-                out[2, p, j] = w1 / (2 * d) * (u2 - u1)
-                out[3, p, j] = w2 / (2 * d) ** 2 * (u2 - u1)
+                if orders > 1:
+                    out[1, p, j] = (1 - w) * u1 + w * u2
+                if orders > 2:
+                    out[2, p, j] = w1 / (2 * d) * (u2 - u1)
+                if orders > 3:
+                    out[3, p, j] = w2 / (2 * d) ** 2 * (u2 - u1)
         elif kind[k] == turn and abs(offset) < d:
             z = offset / d
             y = z * z
@@ -76,17 +81,60 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
             for j in range(n):
                 v = -directions[k - 1, j] if z < 0 else directions[k, j]  # away from the turn
                 out[0, p, j] = waypoints[k, j] + d * r * v
-                out[1, p, j] = r1 * v
-                out[2, p, j] = r2 * v / d
-                out[3, p, j] = r3 * v / d ** 2
+                if orders > 1:
+                    out[1, p, j] = r1 * v
+                if orders > 2:
+                    out[2, p, j] = r2 * v / d
+                if orders > 3:
+                    out[3, p, j] = r3 * v / d ** 2
         else:
             for j in range(n):
                 u = directions[segment, j]
                 out[0, p, j] = waypoints[k, j] + offset * u
-                out[1, p, j] = u
-    for nu in range(1, 4):
+                if orders > 1:
+                    out[1, p, j] = u
+    for nu in range(1, orders):
         out[nu] *= length ** nu
     return out
+
+
+@njit(cache=True)
+def smoothstep_inverse(w, halvings):
+    """tau in [0, 1] (K,) with 10 tau^3 - 15 tau^4 + 6 tau^5 = w (K,) (increasing), by
+    `halvings` bisection steps each. In numpy, lo, hi = zeros_like(w), ones_like(w), then
+    `halvings` times: mid = (lo + hi) / 2, below = mid ** 3 * (10 + mid * (-15 + 6 * mid)) < w,
+    lo, hi = where(below, mid, lo), where(below, hi, mid); and (lo + hi) / 2."""
+    out = np.empty(len(w))
+    for p in range(len(w)):
+        lo, hi = 0.0, 1.0
+        for _ in range(halvings):
+            mid = (lo + hi) / 2
+            if mid * mid * mid * (10 + mid * (-15 + 6 * mid)) < w[p]:
+                lo = mid
+            else:
+                hi = mid
+        out[p] = (lo + hi) / 2
+    return out
+
+
+@njit(cache=True)
+def one_per_run(points, fixed, spacing):
+    """Which of the sorted points (K,) to keep when each run of them less than `spacing` apart
+    is made one: the run's `fixed` ones (K,), or its first point where it has none. In numpy,
+    run = concatenate(([0], cumsum(diff(points) >= spacing))), has = zeros(run[-1] + 1, bool),
+    logical_or.at(has, run, fixed), first = concatenate(([True], run[1:] != run[:-1])):
+    fixed | (first & ~has[run])."""
+    count = len(points)
+    keep = fixed.copy()
+    start = 0
+    while start < count:
+        end = start + 1  # the run is points[start:end]
+        while end < count and points[end] - points[end - 1] < spacing:
+            end += 1
+        if not fixed[start:end].any():
+            keep[start] = True
+        start = end
+    return keep
 
 
 @njit(cache=True)
@@ -121,11 +169,12 @@ def _gap(low_icpt, up_icpt, slope, g, x):
 
 @njit(cache=True)
 def largest_feasible_lines(low_icpt, up_icpt, slope, pure_cap, pure_row, cap, max_steps,
-                           max_doublings):
+                           max_doublings, first_trial):
     """phase_plane._Lines.largest_feasible_numpy point by point: for each point g the largest
     x <= min(cap_g, pure_cap_g) with phi_g(x) <= 0 (see _gap), by Newton's method on the
-    convex, piecewise-linear phi from the right (from the first x = 2^j with phi > 0 where
-    nothing caps x; inf if none in max_doublings); x = 0 where phi only grows leftwards.
+    convex, piecewise-linear phi from the right (from the first x = first_trial_g 2^j with
+    phi > 0 where nothing caps x, first_trial_g 1 in largest_feasible_numpy; inf if none in
+    max_doublings); x = 0 where phi only grows leftwards.
 
     Returns (x, binding lower row, binding upper row, pure_row where x is capped by a row of x
     alone, first point that did not converge in max_steps or -1). Arrays (G, R) and (G,).
@@ -137,7 +186,7 @@ def largest_feasible_lines(low_icpt, up_icpt, slope, pure_cap, pure_row, cap, ma
     for g in range(count):
         here = min(cap[g], pure_cap[g])
         if not np.isfinite(here):
-            here, trial = np.inf, 1.0
+            here, trial = np.inf, first_trial[g]
             for _ in range(max_doublings):
                 gap, _, _, size = _gap(low_icpt, up_icpt, slope, g, trial)
                 if gap > 1e-12 * size:
@@ -477,6 +526,20 @@ def _cancelled_sum(p, q, cancellation, uninvertible):
     return total
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _point_segment_rows(alpha, beta, gamma, A, B, H, i, j, two_ds, cancellation, uninvertible):
+    """segment_rows' two columns of point row j on segment i (j of its start point, R + j of
+    its end point), written into alpha, beta, gamma."""
+    width = A.shape[1]
+    start, end = A[i, j] / two_ds, A[i + 1, j] / two_ds
+    alpha[i, j] = _cancelled_sum(start, 0.0, cancellation, uninvertible)
+    beta[i, j] = _cancelled_sum(B[i, j], -start, cancellation, uninvertible)
+    gamma[i, j] = H[i, j]
+    alpha[i, width + j] = _cancelled_sum(end, B[i + 1, j], cancellation, uninvertible)
+    beta[i, width + j] = _cancelled_sum(-end, 0.0, cancellation, uninvertible)
+    gamma[i, width + j] = H[i + 1, j]
+
+
 @njit(cache=True, error_model="numpy")
 def segment_rows(A, B, H, ds, Am, Bm, Hm, cancellation, uninvertible):
     """The segments' rows alpha x_{i+1} + beta x_i <= gamma (N-1, 2 R + 2 + Rm) from the
@@ -501,13 +564,8 @@ def segment_rows(A, B, H, ds, Am, Bm, Hm, cancellation, uninvertible):
     for i in range(segments):
         two_ds = 2 * ds[i]
         for j in range(width):
-            start, end = A[i, j] / two_ds, A[i + 1, j] / two_ds
-            alpha[i, j] = _cancelled_sum(start, 0.0, cancellation, uninvertible)
-            beta[i, j] = _cancelled_sum(B[i, j], -start, cancellation, uninvertible)
-            gamma[i, j] = H[i, j]
-            alpha[i, width + j] = _cancelled_sum(end, B[i + 1, j], cancellation, uninvertible)
-            beta[i, width + j] = _cancelled_sum(-end, 0.0, cancellation, uninvertible)
-            gamma[i, width + j] = H[i + 1, j]
+            _point_segment_rows(alpha, beta, gamma, A, B, H, i, j, two_ds, cancellation,
+                                uninvertible)
         k = 2 * width
         alpha[i, k], beta[i, k], gamma[i, k] = -1.0, 0.0, 0.0
         alpha[i, k + 1], beta[i, k + 1], gamma[i, k + 1] = -0.5, -0.5, 0.0
@@ -517,6 +575,18 @@ def segment_rows(A, B, H, ds, Am, Bm, Hm, cancellation, uninvertible):
             beta[i, k + 2 + j] = _cancelled_sum(-a, b, cancellation, uninvertible)
             gamma[i, k + 2 + j] = Hm[i, j]
     return alpha, beta, gamma
+
+
+@njit(cache=True, error_model="numpy")
+def segment_rows_at(alpha, beta, gamma, A, B, H, ds, columns, cancellation, uninvertible):
+    """segment_rows' columns of the point rows `columns` (C,) (j and R + j for each j) computed
+    anew in place in alpha, beta, gamma (N-1, 2 R + 2 + Rm) from A, B, H (N, R): for rows
+    whose B and H change while the others stay (a new tangent point of the sd terms)."""
+    for i in range(len(ds)):
+        two_ds = 2 * ds[i]
+        for j in columns:
+            _point_segment_rows(alpha, beta, gamma, A, B, H, i, j, two_ds, cancellation,
+                                uninvertible)
 
 
 @njit(cache=True)
@@ -576,12 +646,22 @@ def line_intercepts(A, inverse, B, H, pure):
     points, width = A.shape
     low = np.empty(A.shape)
     up = np.empty(A.shape)
-    columns = np.zeros(width, dtype=np.bool_)
     for i in range(points):
         for j in range(width):
             value = H[i, j] * inverse[i, j]
             low[i, j] = value if A[i, j] < 0 else -np.inf
             up[i, j] = value if A[i, j] > 0 else np.inf
+    pure_cap, pure_row = pure_caps(B, H, pure)
+    return low, up, pure_cap, pure_row
+
+
+@njit(cache=True, error_model="numpy")
+def pure_caps(B, H, pure):
+    """line_intercepts' caps (G,) of the rows of x alone and their columns (see there)."""
+    points, width = B.shape
+    columns = np.zeros(width, dtype=np.bool_)
+    for i in range(points):
+        for j in range(width):
             columns[j] = columns[j] or pure[i, j]
     some = np.flatnonzero(columns)
     pure_cap = np.full(points, np.inf)
@@ -595,7 +675,22 @@ def line_intercepts(A, inverse, B, H, pure):
                     if value < best:
                         best, row = value, j
             pure_cap[i], pure_row[i] = best, row
-    return low, up, pure_cap, pure_row
+    return pure_cap, pure_row
+
+
+@njit(cache=True, error_model="numpy")
+def lines_at(alpha, beta, gamma, columns, inverse, slope, pure, low, up):
+    """line_slopes' and line_intercepts' entries of the columns `columns` (C,) of the rows
+    alpha v + beta x <= gamma (G, W) computed anew in place in inverse, slope, pure, low, up
+    (their caps of the rows of x alone: pure_caps, after)."""
+    for i in range(alpha.shape[0]):
+        for j in columns:
+            inverse[i, j] = 1.0 / alpha[i, j]
+            pure[i, j] = not (alpha[i, j] < 0 or alpha[i, j] > 0)
+            slope[i, j] = 0.0 if pure[i, j] else -beta[i, j] * inverse[i, j]
+            value = gamma[i, j] * inverse[i, j]
+            low[i, j] = value if alpha[i, j] < 0 else -np.inf
+            up[i, j] = value if alpha[i, j] > 0 else np.inf
 
 
 @njit(cache=True)
@@ -726,3 +821,111 @@ def tangent_rows(B, D, H, sd0):
             B_out[i, j] = B[i, j] + D[i, j] / (2 * sd0[i])
             H_out[i, j] = H[i, j] - D[i, j] * sd0[i] / 2
     return B_out, H_out
+
+
+# -- the motion within a phase-plane segment (phase_plane.segment_advance, segment_elapsed) ---
+
+
+@njit(cache=True, error_model="numpy")
+def _floor(value, floor):
+    """np.maximum(value, floor) of two floats (nan stays nan)."""
+    return value if value >= floor or value != value else floor
+
+
+@njit(cache=True, error_model="numpy")
+def _motion_series(y, s_series, c_series, series_range):
+    """S(y) = sinh(sqrt y) / sqrt y and C(y) = (cosh(sqrt y) - 1) / y (sin, cos for y < 0) of
+    phase_plane's comment on the motion within a segment: Horner on the series' coefficients
+    (lowest power first) for |y| <= series_range, else the closed forms."""
+    if abs(y) <= series_range:
+        S, C = s_series[-1], c_series[-1]
+        for k in range(len(s_series) - 2, -1, -1):
+            S, C = S * y + s_series[k], C * y + c_series[k]
+        return S, C
+    root = np.sqrt(abs(y))
+    if y > 0:
+        return np.sinh(root) / root, (np.cosh(root) - 1) / abs(y)
+    return np.sin(root) / root, (1 - np.cos(root)) / abs(y)
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_one(x0, mean, bend, ds, tau, s_series, c_series, series_range):
+    """h, sd and sdd a time tau into one segment (unclipped): with sd0 = sqrt(max(x0, 0)),
+    u0 = mean + bend, kappa = -2 bend / ds, y = kappa tau^2, h = sd0 tau S + u0 tau^2 C,
+    sd = sd0 (1 + y C) + u0 tau S, sdd = u0 + kappa h (_motion_series)."""
+    sd0 = np.sqrt(_floor(x0, 0.0))
+    u0, kappa = mean + bend, -2 * bend / ds
+    y = kappa * tau * tau
+    S, C = _motion_series(y, s_series, c_series, series_range)
+    h = sd0 * tau * S + u0 * tau * tau * C
+    return h, sd0 * (1 + y * C) + u0 * tau * S, u0 + kappa * h
+
+
+@njit(cache=True, error_model="numpy")
+def segment_advance_kernel(x0, mean, bend, ds, tau, s_series, c_series, series_range):
+    """Distance h clipped to [0, ds], sd >= 0 and sdd (K,) each a time tau into segments whose
+    x0, mean sdd, bend, ds and tau are given (K,) each: _advance_one at every k, then in numpy
+    clip(h, 0, ds) and maximum(sd, 0)."""
+    count = len(x0)
+    h, sd, sdd = np.empty(count), np.empty(count), np.empty(count)
+    for k in range(count):
+        hk, sdk, sdd[k] = _advance_one(x0[k], mean[k], bend[k], ds[k], tau[k], s_series,
+                                       c_series, series_range)
+        h[k] = min(_floor(hk, 0.0), ds[k]) if hk == hk else hk
+        sd[k] = _floor(sdk, 0.0)
+    return h, sd, sdd
+
+
+@njit(cache=True, error_model="numpy")
+def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, cancellation,
+                           newton_steps, s_series, c_series, motion_range):
+    """Time (K,) from a segment's start to distance h into it, segments given by x0, mean sdd,
+    bend and ds (K,) each: phase_plane.segment_elapsed's closed form point by point. With
+    x_h = max(x0 + 2 h (mean + bend (1 - h / ds)), 0), sd0, sd_h their roots:
+    tau = 2 h / (sd0 + sd_h) (0 at h <= 0), and where bend != 0, h > 0 and tau is finite,
+    with u0 = mean + bend, kappa = -2 bend / ds, Q = 2 h (u0 + kappa h / 2) / (u0 (sd0 + sd_h)
+    + kappa h sd0), z = kappa Q^2: Q F(z), F by Horner on asinh_series (lowest power first),
+    where Q is finite and > 0, |z| <= series_range and that denominator is over `cancellation`
+    of its terms' sizes; with kappa < 0, where that holds but sd_h - u0 Q < 0 (the swing's
+    second root) or it does not hold and -kappa tau^2 > series_range, with omega = sqrt(-kappa),
+    a = sd0 / omega, b = u0 / omega^2: (atan2(b, a) + asin(clip((h - b) / hypot(a, b), -1, 1)))
+    / omega; else newton_steps of tau -= (h(tau) - h) / sd(tau) (where sd > 0) from
+    2 h / (sd0 + sd_h) on _advance_one."""
+    count = len(x0)
+    out = np.empty(count)
+    for k in range(count):
+        hk = h[k]
+        x_h = _floor(x0[k] + 2 * hk * (mean[k] + bend[k] * (1 - hk / ds[k])), 0.0)
+        sd0, sd_h = np.sqrt(_floor(x0[k], 0.0)), np.sqrt(x_h)
+        tau = 2 * hk / (sd0 + sd_h) if hk > 0 else 0.0
+        if not (bend[k] != 0 and hk > 0 and np.isfinite(tau)):
+            out[k] = tau
+            continue
+        u0 = mean[k] + bend[k]
+        kappa = -2 * bend[k] / ds[k]
+        numerator = 2 * hk * (u0 + kappa * hk / 2)
+        denominator = u0 * (sd0 + sd_h) + kappa * hk * sd0
+        Q = numerator / denominator
+        z = kappa * Q * Q
+        closed = np.isfinite(Q) and Q > 0 and abs(z) <= series_range and abs(denominator) > \
+            cancellation * (abs(u0) * (sd0 + sd_h) + abs(kappa * hk * sd0))
+        past = np.isfinite(Q) and sd_h - u0 * Q < 0
+        if kappa < 0 and ((closed and past) or (not closed and -kappa * tau * tau > series_range)):
+            omega = np.sqrt(-kappa)
+            a, b = sd0 / omega, u0 / (omega * omega)
+            ratio = min(max((hk - b) / np.hypot(a, b), -1.0), 1.0)
+            out[k] = (np.arctan2(b, a) + np.arcsin(ratio)) / omega
+            continue
+        if closed:
+            F = 0.0
+            for j in range(len(asinh_series) - 1, -1, -1):
+                F = F * z + asinh_series[j]
+            out[k] = Q * F
+            continue
+        for _ in range(newton_steps):  # from the constant-sdd time
+            reached, sd, _ = _advance_one(x0[k], mean[k], bend[k], ds[k], tau, s_series,
+                                          c_series, motion_range)
+            if sd > 0:
+                tau = tau - (reached - hk) / sd
+        out[k] = tau
+    return out

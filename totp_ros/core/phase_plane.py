@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -36,8 +37,9 @@ from .constraints import Rows
 from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
                       largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
-                      near_zero_inertia, one_sided_rows, segment_rows,
-                      tangent_rows, velocity_limit_curve)
+                      lines_at, near_zero_inertia, one_sided_rows, pure_caps,
+                      segment_advance_kernel, segment_elapsed_kernel, segment_rows,
+                      segment_rows_at, tangent_rows, velocity_limit_curve)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -54,6 +56,14 @@ INCONSISTENCY_TOLERANCE = 1e-6
 # rounds converge quadratically; 30 is far beyond what any test path needed (4 to 8).
 MAX_LINEARISATION_ROUNDS = 30
 LINEARISATION_TOLERANCE = 1e-10  # relative change of x between rounds that counts as converged
+# The rounds' first tangent point, as a fraction of the profile without the sd terms (under the
+# MVC; _Rounds.first). Measured on 18 random Panda paths (3 to 20 poses) each with motor lines
+# of no-load speed 2, 1.5 and 0.6 times the velocity limit: the rounds from rest took 135, 147
+# and 268 in all; from this fraction 93, 104 and about 250, to the same profiles (to the
+# rounds' tolerance, where the rounds from rest converged at all). From the whole profile
+# (fraction 1) one path reached another fixed point, 8.5e-7 shorter, and at 0.6 times the
+# tangent left a row no motion on 8 of the 18 (the rounds then start again from rest).
+FREE_START_FRACTION = 0.5
 
 # A row's sdd coefficient (a multiple of theta') below this fraction of its largest value on the
 # grid is rounding, and is taken as zero: where a path reverses, every theta' is ~1e-16 of its
@@ -78,6 +88,10 @@ UNINVERTIBLE = 1 / np.finfo(float).max
 MAX_NEWTON_STEPS = 100
 # Doublings from x = 1 when nothing caps x: 2^200 (1e60) is beyond any physical sd^2.
 MAX_BRACKET_DOUBLINGS = 200
+# A bracket started near a known root starts this fraction above it (_Lines.largest_feasible):
+# the next linearisation round's root moves by less where the rounds converge (1e-6 and less
+# of x in the last rounds), and a root above it costs one doubling more.
+BRACKET_MARGIN = 1e-3
 
 # The second-order step (_bends) leaves the segments near a zero-inertia point at constant sdd:
 # those where a row's sdd coefficient at one end is at most this fraction of the other end's
@@ -114,7 +128,8 @@ class Profile:
     mvc: np.ndarray  # largest admissible x at each grid point (inf: unbounded)
     mvc_velocity: np.ndarray  # the part of the MVC from the joint velocity limits
     controllable: np.ndarray  # the backward deceleration envelope: largest x that can still stop
-    switch_points: list[SwitchPoint] = field(default_factory=list)
+    mvc_rows: np.ndarray  # (N, 2) the Rows columns of the pair that binds the MVC at each point
+    rows: Rows  # the rows the profile was solved under, for switch_points
     # (N-1,) 1/s^2: sdd runs linearly from sdd + bend at a segment's start to sdd - bend at its
     # end (sdd is the segment's mean); None: constant on each segment (see _bends)
     bend: np.ndarray | None = None
@@ -124,6 +139,18 @@ class Profile:
     @property
     def sd(self) -> np.ndarray:
         return np.sqrt(self.x)
+
+    @cached_property
+    def switch_points(self) -> list[SwitchPoint]:
+        """Where the profile touches the MVC (switch_points; for the record and the picture,
+        found when first asked)."""
+        return switch_points(self.s, self.x, self.mvc, self.mvc_velocity, self.mvc_rows,
+                             self.rows)
+
+    @cached_property
+    def ds(self) -> np.ndarray:
+        """(N-1,) the grid's segment lengths."""
+        return np.diff(self.s)
 
     @property
     def bends(self) -> np.ndarray:
@@ -141,19 +168,19 @@ class Profile:
 
     def x_within(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
         """x (1/s^2) at distance h into segment i (arrays of one shape)."""
-        return segment_x(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], h)
+        return segment_x(self.x[i], self.sdd[i], self.bends[i], self.ds[i], h)
 
     def sdd_within(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
         """sdd (1/s^2) at distance h into segment i."""
-        return self.sdd[i] + self.bends[i] * (1 - 2 * h / np.diff(self.s)[i])
+        return self.sdd[i] + self.bends[i] * (1 - 2 * h / self.ds[i])
 
     def elapsed(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
         """Time (s) from the start of segment i to distance h into it."""
-        return segment_elapsed(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], h)
+        return segment_elapsed(self.x[i], self.sdd[i], self.bends[i], self.ds[i], h)
 
     def advance(self, i: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, ...]:
         """Distance h into segment i, sd and sdd, a time tau (s) after its start."""
-        return segment_advance(self.x[i], self.sdd[i], self.bends[i], np.diff(self.s)[i], tau)
+        return segment_advance(self.x[i], self.sdd[i], self.bends[i], self.ds[i], tau)
 
     @property
     def duration(self) -> float:
@@ -181,17 +208,8 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
                 f"the limits allow there, sd={np.sqrt(mvc[i]):.6g} 1/s "
                 f"(bound by {_pair_label(rows, mvc_rows[i])})")
     scale = float(np.max(np.where(np.isfinite(mvc), mvc, 0.0), initial=0.0)) or 1.0
-    # The rounds start from rest (the tangent at the floor of _linearised) and rise towards
-    # the profile. Started from the MVC instead, a tangent at a joint speed above twice a
-    # motor's no-load speed has an intercept d sd0 / 2 above the effort limit: the row then
-    # admitted no motion from rest, refused as 'gravity and friction alone need' a torque
-    # nobody needs (issue 10, defect 2). From below, each round's tangent point is under
-    # the profile it bounds; 7 to 8 rounds on the motor-line closed forms. With a moving start
-    # or end the rounds start from that speed instead: a tangent at rest overestimates sd there
-    # so much that the first round would refuse an end speed the limits allow.
-    x_lin = np.minimum(mvc, max(x_start, x_end))
     rounds = _Rounds(s, rows, mvc, midpoint_rows, x_start, x_end, scale, where)
-    x, controllable = rounds.solve(x_lin, None)
+    x, controllable = rounds.first()
     bend = None
     unbent = _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, None, where)
     if len(s) > 2:
@@ -213,8 +231,7 @@ def _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows: Rows,
     x = np.minimum(x, mvc)  # rounding only: x <= mvc holds to X_RELATIVE_TOLERANCE by design
     sdd = np.diff(x) / (2 * np.diff(s))
     t = _times(s, x, sdd, bend, where)
-    switches = switch_points(s, x, mvc, mvc_velocity, mvc_rows, rows)
-    return Profile(s, x, t, sdd, mvc, mvc_velocity, controllable, switches, bend)
+    return Profile(s, x, t, sdd, mvc, mvc_velocity, controllable, mvc_rows, rows, bend)
 
 
 @dataclass
@@ -232,15 +249,57 @@ class _Rounds:
     where: "callable"
     _segments: "_Segments | None" = None  # rows without sd terms: built once, bent after
 
+    @cached_property
+    def _sd_columns(self) -> np.ndarray:
+        """The one-sided rows (_one_sided's columns) with an sd term at some point."""
+        return np.flatnonzero(np.any(_one_sided(self.rows)[2], axis=0))
+
     def sided(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The last round's one-sided rows A sdd + B x <= H (N, R), linearised at its x."""
         return self._segments._parts[:3]
+
+    def first(self) -> tuple[np.ndarray, np.ndarray]:
+        """The first-order profile's solve (x, the backward envelope), from a first tangent
+        point for rows with sd terms (FREE_START_FRACTION).
+
+        From rest (the tangent at the floor of _linearised) the rounds rise towards the
+        profile, each round's tangent point under the profile it bounds, the first four still
+        rising (x changing by 5 % to 60 % of its largest value). Started from the MVC instead,
+        a tangent at a joint speed above twice a motor's no-load speed has an intercept
+        d sd0 / 2 above the effort limit: the row then admitted no motion from rest, refused
+        as 'gravity and friction alone need' a torque nobody needs (issue 10, defect 2). So
+        they start from a fraction of the profile of the rows without their sd terms (one
+        linear round, at rest where the motion is), under the MVC; where that still leaves a
+        row no motion, from rest. With a moving start or end they start from that speed: a
+        tangent at rest overestimates sd there so much that the first round would refuse an
+        end speed the limits allow. Either start ends at a fixed point of the linearisation,
+        where the tangent is the sd term exactly (and verify.py bounds the true rows after).
+        """
+        at_rest = np.minimum(self.mvc, max(self.x_start, self.x_end))
+        if not np.any(self.rows.d) or self.x_start > 0 or self.x_end > 0:
+            return self.solve(at_rest, None)
+        free = _Rounds(self.s, replace(self.rows, d=np.zeros_like(self.rows.d)),
+                       np.full(len(self.s), np.inf), self.midpoint_rows, self.x_start,
+                       self.x_end, self.scale, self.where)
+        try:
+            x_free, _ = free.solve(at_rest, None)
+            # the free rows' segments are these rows' but for the rows with sd terms, which
+            # the first round computes anew (relinearise)
+            self._segments = free._segments
+            self._segments.rows = self.rows
+            return self.solve(FREE_START_FRACTION * np.minimum(self.mvc, x_free), None)
+        except RetimingError:
+            return self.solve(at_rest, None)
 
     def solve(self, x_lin: np.ndarray, bend: np.ndarray | None):
         """(x (N,), the backward envelope (N,)) with the segments' sdd slopes `bend`."""
         has_sd_terms = bool(np.any(self.rows.d))
         for _ in range(MAX_LINEARISATION_ROUNDS):
-            if has_sd_terms or self._segments is None:
+            if has_sd_terms and self._segments is not None:
+                # only the rows with sd terms move with the tangent point
+                self._segments.relinearise(_linearised(self.rows, x_lin, self.scale),
+                                           self._sd_columns)
+            elif self._segments is None:
                 sides = _linearised(self.rows, x_lin, self.scale)
                 # The linearised rows' own MVC is no cap the segments need: their rows hold
                 # point i's rows (with sdd = (x_i+1 - x_i) / 2 ds), so an admissible x_i is
@@ -307,9 +366,17 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     fixed point), starting from the MVC without the sd terms."""
     x, pair = _linear_mvc(_without_speed(rows))
     scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
+    columns = np.flatnonzero(np.any(_one_sided(rows)[2], axis=0))  # the rows with sd terms
+    lines = None
     for _ in range(MAX_LINEARISATION_ROUNDS):
         # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
-        new, pair = _linear_mvc(_linearised(rows, np.where(np.isfinite(x), x, scale), scale))
+        A, B, H, source = _linearised(rows, np.where(np.isfinite(x), x, scale), scale)
+        if lines is None:
+            lines = _Lines(A, B, H)
+        else:  # only the rows with sd terms move with the tangent point
+            lines.renew(B, H, columns)
+        new, k, m = lines.largest_feasible(np.full(len(A), np.inf), near=x)
+        pair = np.stack([source[k], source[m]], axis=1)
         with np.errstate(invalid="ignore"):  # inf - inf where both are unbounded
             same = (new == x) | (np.abs(new - x) <= LINEARISATION_TOLERANCE * scale)
         if np.all(same):
@@ -415,6 +482,21 @@ class _Segments:
         self._lines = _Lines(self.alpha, self.beta)
         self._set_gamma(gamma)
 
+    def relinearise(self, sides: tuple[np.ndarray, ...], columns: np.ndarray) -> None:
+        """These segments, in place, for the one-sided rows `sides` (_linearised at another
+        tangent point), which differ from theirs only in the columns `columns` (C,), the rows
+        with sd terms: only those rows' segment rows and lines are computed anew
+        (kernels.segment_rows_at, lines_at), the same numbers as _Segments(sides) has. The
+        segments bent from these (bent) share their arrays: they are this round's only."""
+        A, B, H, _ = sides
+        _, _, _, ds, Bm, gamma, point_mvc = self._parts
+        segment_rows_at(self.alpha, self.beta, gamma, A, B, H, ds, columns, CANCELLATION,
+                        UNINVERTIBLE)
+        both = np.concatenate([columns, A.shape[1] + columns])  # at a segment's start, end
+        self._gamma_lines.renew(self.beta, gamma, both)  # its slopes are self._lines' too
+        self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
+        self.hi, _, _ = self._gamma_lines.largest_feasible(point_mvc[:-1], near=self.hi)
+
     def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
         """These segments with sdd = mean + bend at each one's start, mean - bend at its end
         (bend (N-1,)): only the gammas change (_bend_rows)."""
@@ -431,7 +513,7 @@ class _Segments:
         """The bounds of the passes from the rows' right-hand sides `gamma`; `cap` (N-1,) an
         upper bound for `hi` (default point_mvc)."""
         self.gamma = gamma
-        lines = self._lines.with_h(gamma)
+        lines = self._gamma_lines = self._lines.with_h(gamma)
         self._up0, self._low0 = lines.up_icpt, lines.low_icpt
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
         self.hi, _, _ = lines.largest_feasible(self._parts[6][:-1] if cap is None else cap)
@@ -569,6 +651,15 @@ class _Lines:
         out._set_h(H)
         return out
 
+    def renew(self, B: np.ndarray, H: np.ndarray, columns: np.ndarray) -> None:
+        """These lines, in place, for rows whose B and H (G, R) changed in `columns` (C,)
+        only: the lines _Lines(A, B, H) has (kernels.lines_at, pure_caps). Other lines sharing
+        these slopes (with_h) see the new ones."""
+        lines_at(self.A, B, H, columns, self.inverse, self.slope, self.pure, self.low_icpt,
+                 self.up_icpt)
+        self.B = B
+        self.pure_cap, self.pure_row = pure_caps(B, H, self.pure)
+
     def _set_h(self, H: np.ndarray) -> None:
         """Intercepts, and the caps of the rows of x alone (B tiny: no cap), for H."""
         self.low_icpt, self.up_icpt, self.pure_cap, self.pure_row = line_intercepts(
@@ -589,13 +680,19 @@ class _Lines:
             gap = np.where(np.isfinite(lo) & np.isfinite(hi), lo - hi, -np.inf)
         return gap, k, m, np.abs(lo) + np.abs(hi)
 
-    def largest_feasible(self, cap: np.ndarray):
+    def largest_feasible(self, cap: np.ndarray, near: np.ndarray | None = None):
         """Largest x <= cap with phi(x) <= 0; (x, lower row, upper row), x = 0 if none.
+        `near` (G,): where nothing caps x, the bracket doubles from just above it (a value of
+        these lines' root on lines a little apart) instead of from 1.
 
         Compiled (kernels.largest_feasible_lines): what largest_feasible_numpy computes."""
+        if near is None:
+            first = np.ones(len(cap))
+        else:  # just above: Newton from the right of the root ends in a step or two
+            first = np.where((near > 0) & np.isfinite(near), near * (1 + BRACKET_MARGIN), 1.0)
         x, k, m, stuck = largest_feasible_lines(
             self.low_icpt, self.up_icpt, self.slope, self.pure_cap, self.pure_row,
-            np.asarray(cap, dtype=float), MAX_NEWTON_STEPS, MAX_BRACKET_DOUBLINGS)
+            np.asarray(cap, dtype=float), MAX_NEWTON_STEPS, MAX_BRACKET_DOUBLINGS, first)
         if stuck >= 0:
             raise RetimingError("internal: the maximum velocity curve did not converge")
         return x, k, m
@@ -697,42 +794,24 @@ def segment_x(x0, mean, bend, ds, h):
     return x0 + 2 * h * (mean + bend * (1 - h / ds))
 
 
-def _s_and_c(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """S(y) and C(y) of the comment above, elementwise."""
-    y = np.asarray(y, dtype=float)
-    small = np.abs(y) <= SERIES_RANGE
-    ys = np.where(small, y, 0.0)
-    S, C = np.full_like(ys, S_SERIES[-1]), np.full_like(ys, C_SERIES[-1])
-    for k in range(len(S_SERIES) - 2, -1, -1):
-        S, C = S * ys + S_SERIES[k], C * ys + C_SERIES[k]
-    if not np.all(small):
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            root = np.sqrt(np.abs(y))
-            big_s = np.where(y > 0, np.sinh(root), np.sin(root)) / root
-            big_c = np.where(y > 0, np.cosh(root) - 1, 1 - np.cos(root)) / np.abs(y)
-        S, C = np.where(small, S, big_s), np.where(small, C, big_c)
-    return S, C
-
-
-def _advance(x0, mean, bend, ds, tau):
-    """h, sd and sdd a time tau into the segment (unclipped)."""
-    sd0 = np.sqrt(np.maximum(x0, 0.0))
-    u0, kappa = mean + bend, -2 * bend / ds
-    y = kappa * tau * tau
-    S, C = _s_and_c(y)
-    h = sd0 * tau * S + u0 * tau * tau * C
-    return h, sd0 * (1 + y * C) + u0 * tau * S, u0 + kappa * h
+def _flat(*values) -> tuple[tuple, list[np.ndarray]]:
+    """The common shape of `values` broadcast together, and each as a flat float array."""
+    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values))
+    return arrays[0].shape, [np.ascontiguousarray(a).ravel() for a in arrays]
 
 
 def segment_advance(x0, mean, bend, ds, tau):
-    """Distance h (within [0, ds]), sd >= 0 and sdd a time tau (s) into a segment."""
-    h, sd, sdd = _advance(x0, mean, bend, ds, tau)
-    h = np.clip(h, 0.0, ds)
-    return h, np.maximum(sd, 0.0), sdd
+    """Distance h (within [0, ds]), sd >= 0 and sdd a time tau (s) into a segment from x0,
+    with mean sdd `mean` and `bend` (arrays of one shape, or broadcast): the motion of the
+    comment above (kernels.segment_advance_kernel)."""
+    shape, flat = _flat(x0, mean, bend, ds, tau)
+    return tuple(v.reshape(shape) for v in segment_advance_kernel(
+        *flat, S_SERIES, C_SERIES, SERIES_RANGE))
 
 
 def segment_elapsed(x0, mean, bend, ds, h):
-    """Time (s) to distance h into a segment (arrays of one shape), in closed form.
+    """Time (s) to distance h into a segment (arrays of one shape, or broadcast), in closed
+    form (kernels.segment_elapsed_kernel).
 
     The ODE keeps sdd^2 - kappa sd^2 constant, and with omega = sqrt(kappa) the time tau to h
     solves sinh(omega tau) / omega = Q, Q = (x_h - x0) / (sd_h u0 + sdd_h sd0) (sd_h, sdd_h at
@@ -740,60 +819,10 @@ def segment_elapsed(x0, mean, bend, ds, h):
     |z| <= 1/2. With bend 0 that is 2 h / (sd0 + sd_h); where the denominator cancels, or
     the sine's branch is passed, Newton on h(tau) takes over.
     """
-    x0, mean, bend, ds, h = np.broadcast_arrays(*(np.asarray(v, dtype=float)
-                                                  for v in (x0, mean, bend, ds, h)))
-    x_h = np.maximum(segment_x(x0, mean, bend, ds, h), 0.0)
-    sd0, sd_h = np.sqrt(np.maximum(x0, 0.0)), np.sqrt(x_h)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tau = np.where(h > 0, 2 * h / (sd0 + sd_h), 0.0)
-    bent = (bend != 0) & (h > 0) & np.isfinite(tau)
-    if not np.any(bent):
-        return tau
-    u0 = (mean + bend)[bent]
-    kappa = -2 * bend[bent] / ds[bent]
-    hb = h[bent]
-    # x_h - x0 = 2 h (u0 + kappa h / 2); the denominator is u0 (sd0 + sd_h) + kappa h sd0
-    numerator = 2 * hb * (u0 + kappa * hb / 2)
-    denominator = u0 * (sd0[bent] + sd_h[bent]) + kappa * hb * sd0[bent]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Q = numerator / denominator
-    z = kappa * Q * Q
-    closed = np.isfinite(Q) & (Q > 0) & (np.abs(z) <= ELAPSED_SERIES_RANGE) & (
-        np.abs(denominator) > ELAPSED_CANCELLATION * (np.abs(u0) * (sd0[bent] + sd_h[bent])
-                                                      + np.abs(kappa * hb * sd0[bent])))
-    F = np.zeros_like(z)
-    z = np.where(closed, z, 0.0)
-    for c in ASINH_SERIES[::-1]:
-        F = F * z + c
-    t = np.where(closed, Q * F, tau[bent])
-    # With kappa < 0 s swings about h = -u0 / kappa (a segment whose x bulges between its
-    # ends): h = a sin(theta) + b (1 - cos(theta)), theta = omega tau, a = sd0 / omega,
-    # b = u0 / omega^2, and sin(theta) = omega Q has a second root beyond the swing's fastest
-    # point (theta > pi / 2: cos(theta) = (sd_h - u0 Q) / sd0 < 0), where the series, which
-    # takes the first, was 0.105 s for a Panda segment that takes 0.407, and the motion jumped
-    # 5.6e-3 rad at its end. There, and where the series does not apply and theta is not small
-    # (no cancellation in a, b), the first rise to h in closed form.
-    past = np.isfinite(Q) & (sd_h[bent] - u0 * Q < 0)
-    swing = (kappa < 0) & ((closed & past) | (
-        ~closed & (-kappa * tau[bent] ** 2 > ELAPSED_SERIES_RANGE)))
-    if np.any(swing):
-        omega = np.sqrt(-kappa[swing])
-        a, b = sd0[bent][swing] / omega, u0[swing] / omega ** 2
-        radius = np.hypot(a, b)
-        t[swing] = (np.arctan2(b, a) + np.arcsin(np.clip((hb[swing] - b) / radius, -1.0, 1.0))) \
-            / omega
-    if not np.all(closed | swing):  # Newton from the constant-sdd time on the rest
-        open_ = ~(closed | swing)
-        args = [v[bent][open_] for v in (x0, mean, bend, ds)]
-        tt, target = t[open_], hb[open_]
-        for _ in range(ELAPSED_NEWTON_STEPS):
-            reached, sd, _ = _advance(*args, tt)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tt = np.where(sd > 0, tt - (reached - target) / sd, tt)
-        t[open_] = tt
-    tau = tau.copy()
-    tau[bent] = t
-    return tau
+    shape, flat = _flat(x0, mean, bend, ds, h)
+    return segment_elapsed_kernel(*flat, ASINH_SERIES, ELAPSED_SERIES_RANGE,
+                                  ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS, S_SERIES,
+                                  C_SERIES, SERIES_RANGE).reshape(shape)
 
 
 # ----------------------------------------------------------------------------------------------
