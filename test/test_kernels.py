@@ -486,13 +486,12 @@ def test_quintic_deviations_are_those_of_the_solved_quintic():
         rng.normal(size=(count, n)) * 20
     h = np.diff(t)
     ours = rng.normal(size=(count - 1, len(TEST_FRACTIONS), n))
-    velocity, tight = rng.uniform(1, 3, n), rng.uniform(5, 15, n)
-    p, v, a = numpy_quintic(h, (q[:-1], qd[:-1], qdd[:-1]), (q[1:], qd[1:], qdd[1:]),
+    velocity = rng.uniform(1, 3, n)
+    p, v, _ = numpy_quintic(h, (q[:-1], qd[:-1], qdd[:-1]), (q[1:], qd[1:], qdd[1:]),
                             TEST_FRACTIONS)
-    off, fast = quintic_deviations(h, q, qd, qdd, ours, *_TEST_WEIGHTS, velocity, tight)
+    off, fast = quintic_deviations(h, q, qd, qdd, ours, *_TEST_WEIGHTS, velocity)
     np.testing.assert_allclose(off, np.abs(p - ours).max(axis=(1, 2)), rtol=1e-9)
-    np.testing.assert_allclose(fast, np.maximum(np.abs(v) / velocity,
-                                                np.abs(a) / tight).max(axis=(1, 2)), rtol=1e-9)
+    np.testing.assert_allclose(fast, (np.abs(v) / velocity).max(axis=(1, 2)), rtol=1e-9)
 
 
 def quintic_in_tau(h, start, end):

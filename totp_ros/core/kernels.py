@@ -390,17 +390,17 @@ def _hermite_terms(q, qd, qdd, k, j, step, terms):
 
 
 @njit(cache=True)
-def quintic_deviations(h, q, qd, qdd, ours, w0, w1, w2, velocity, tight):
+def quintic_deviations(h, q, qd, qdd, ours, w0, w1, velocity):
     """For each of K-1 intervals of h (K-1,) s between samples q, qd, qdd (K, n): the largest
     distance of the quintic through both ends' q, qd, qdd from `ours` (K-1, m, n) at m
-    fractions of the interval, and the largest ratio of its |velocity| to `velocity` and of its
-    |acceleration| to `tight` (n,) there, each (K-1,).
+    fractions of the interval, and the largest ratio of its |velocity| to `velocity` (n,)
+    there, each (K-1,) (its acceleration: quintic_peak_accelerations, exactly).
 
-    w0, w1, w2 (m, 6): the quintic Hermite basis and its first and second derivatives in
-    tau at the fractions, weights of q0, h qd0, h^2 qdd0, q1, h qd1, h^2 qdd1
-    (powers @ sampling._BASIS.T and so on). In numpy, with terms (6, K-1, n) as those six:
-    p, v, a = (w @ terms for w in (w0, w1, w2)); v /= h; a /= h^2 (each (m, K-1, n));
-    abs(p - ours).max(axis=(0, 2)), maximum(abs(v) / velocity, abs(a) / tight).max(axis=(0, 2)).
+    w0, w1 (m, 6): the quintic Hermite basis and its first derivative in tau at the fractions,
+    weights of q0, h qd0, h^2 qdd0, q1, h qd1, h^2 qdd1 (powers @ sampling._BASIS.T and
+    _BASIS_1.T). In numpy, with terms (6, K-1, n) as those six: p, v = (w @ terms for w in
+    (w0, w1)); v /= h (each (m, K-1, n)); abs(p - ours).max(axis=(0, 2)),
+    (abs(v) / velocity).max(axis=(0, 2)).
     """
     intervals, fractions, n = ours.shape
     off = np.zeros(intervals)
@@ -412,14 +412,12 @@ def quintic_deviations(h, q, qd, qdd, ours, w0, w1, w2, velocity, tight):
         for j in range(n):
             _hermite_terms(q, qd, qdd, k, j, step, terms)
             for f in range(fractions):
-                p = v = a = 0.0
+                p = v = 0.0
                 for r in range(6):
                     p += w0[f, r] * terms[r]
                     v += w1[f, r] * terms[r]
-                    a += w2[f, r] * terms[r]
                 worst_off = _nan_max(worst_off, abs(p - ours[k, f, j]))
-                worst_fast = _nan_max(worst_fast, _nan_max(abs(v / step) / velocity[j],
-                                                           abs(a / (step * step)) / tight[j]))
+                worst_fast = _nan_max(worst_fast, abs(v / step) / velocity[j])
         off[k], fast[k] = worst_off, worst_fast
     return off, fast
 

@@ -125,9 +125,9 @@ _BASIS_1 = np.hstack([_BASIS[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d/d
 _BASIS_2 = np.hstack([_BASIS_1[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d^2/dtau^2
 
 
-# The basis and its two derivatives at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
+# The basis and its derivative at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
 _TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
-                      for basis in (_BASIS, _BASIS_1, _BASIS_2))
+                      for basis in (_BASIS, _BASIS_1))
 
 
 def controller_trajectory(path: Path, profile: Profile, t: np.ndarray,
@@ -202,7 +202,7 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory,
     tight = np.minimum(limits.acceleration, limits.deceleration)
     off_path, too_fast = quintic_deviations(
         h, samples.q, samples.qd, samples.qdd, ours.reshape(len(h), len(TEST_FRACTIONS), -1),
-        *_TEST_WEIGHTS, limits.velocity, tight)
+        *_TEST_WEIGHTS, limits.velocity)
     # the acceleration exactly: its peak can fall between the fractions (1.014 of a Panda
     # limit on a 4 ms interval of a noisy path, where the fractions saw under 1.005)
     too_fast = np.maximum(too_fast, quintic_peak_accelerations(
