@@ -37,6 +37,7 @@ from scipy import sparse
 # HiGHS as scipy ships it (scipy is pinned): linprog cannot add rows to a solved LP
 import scipy.optimize._highspy._core as _highs
 
+from .banded_lp import bandwidth_of, solve_banded_lp
 from .constraints import Rows, path_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
@@ -97,6 +98,9 @@ MAX_ROW_ROUNDS = 6
 # phase just past the rows it was given (one joint with no jerk row at the start: 7 grid points
 # a solve, 6 solves and then all rows; with this, 4 solves)
 NEIGHBOURS = 3
+# The interior point method (_interior_lp) is solved at most this many times, rows it missed
+# added after the first: a third solve would cost more than the simplex's own rounds.
+INTERIOR_SOLVES = 2
 # Below this many rows the selection costs more LP solves than it saves: all rows, at once.
 ALL_ROWS_BELOW = 20000
 # The first LP's reference has x'' = 0, which says nothing of jerk: it starts with the jerk rows
@@ -552,8 +556,9 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap),
     started from the basis `warm` of an earlier LP on the same grid (its rows are kept too).
 
-    Returns z and a function that reads the final basis (only a next round needs it), or
-    (None, None) when the LP has no solution within the trust region.
+    Returns z and a function that reads the final basis (only a next round needs it; None
+    where the interior point method solved it), or (None, None) when the LP has no solution
+    within the trust region.
     """
     N = problem.n_points
     cols = _Columns(N)
@@ -615,6 +620,10 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     if warm is not None:
         keep |= warm.kept(ids)
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
+    z = _interior_lp(problem, cols, weights, A_ub, b_ub, keep, magnitude,
+                     np.maximum(lower, -guard), np.minimum(upper, guard), A_eq, b_eq)
+    if z is not None:
+        return z, lambda: None
     lp = _WarmLP(problem, weights, A_eq, b_eq)
     neighbours = _Neighbours(A_ub, cols, jerk_rows)
     new = keep.copy()
@@ -651,6 +660,128 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     raise RetimingError("internal: the jerk-limited LP kept finding rows it had left out")
 
 
+def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, magnitude,
+                 lower, upper, A_eq, b_eq) -> np.ndarray | None:
+    """The LP's z by the banded interior point method (banded_lp) on the rows `keep` and the
+    column bounds, its equalities eliminated (_free_columns). Rows of the full LP its z
+    violates are added with the rows near binding there, and it is solved once more
+    (INTERIOR_SOLVES in all). None where it does not converge, or its z still misses a row of
+    the full LP (all of A_ub, to ROW_TOLERANCE of its size), the equalities or the bounds, or
+    rests on a guard box: the simplex (_WarmLP) then solves the LP."""
+    free = _free_columns(problem, cols, lower, upper)
+    if free is None:
+        return None
+    T, z0 = free
+    named = ~_zero_columns(problem, cols)
+    bounds, bounds_rhs = [], []
+    for side, limit in ((1.0, upper), (-1.0, lower)):
+        at = np.flatnonzero((lower < upper) & named & np.isfinite(limit))
+        bounds.append(side * T[at])
+        bounds_rhs.append(side * (limit[at] - z0[at]))
+    rows_y, rows_rhs = (A_ub @ T).tocsr(), b_ub - A_ub @ z0
+    c = T.T @ weights
+    c = c / np.abs(c).max()
+    keep = keep.copy()
+    for _ in range(INTERIOR_SOLVES):
+        G = sparse.vstack([rows_y[keep]] + bounds).tocsr()
+        g = np.concatenate([rows_rhs[keep]] + bounds_rhs)
+        G.eliminate_zeros()
+        filled = np.diff(G.indptr) > 0
+        if np.any(g[~filled] < 0):
+            return None
+        G, g = G[filled], g[filled]
+        size = abs(G).max(axis=1).toarray().ravel()
+        G = (sparse.diags(1 / size) @ G).tocsr()
+        y = solve_banded_lp(c, G, g / size, bandwidth_of(G))
+        if y is None:
+            return None
+        z = T @ y + z0
+        excess = A_ub @ z - b_ub
+        row_size = _size(magnitude, b_ub, z)
+        missing = excess > ROW_TOLERANCE * row_size
+        if not missing.any():
+            break
+        keep |= missing | (excess >= -NEAR * row_size)
+    else:
+        return None
+    # the equalities hold by construction, to rounding of the columns' sizes (not of z: on a
+    # cruise p and x'' are ~0 and their rounding is all there is)
+    size = abs(A_eq) @ _column_scale(problem) + np.abs(b_eq)
+    if np.any(np.abs(A_eq @ z - b_eq) > ROW_TOLERANCE * size):
+        return None
+    slack = ROW_TOLERANCE * np.maximum(np.abs(lower), np.abs(upper))
+    if np.any(((z < lower - slack) | (z > upper + slack)) & named):
+        return None
+    # p and x'' rest on a guard box: rows were left out that bound them (as in _lp)
+    box = slice(problem.n_points, cols.W[0])
+    held = (lower[box] < upper[box]) & ((z[box] >= upper[box] * (1 - 1e-9))
+                                        | (z[box] <= lower[box] * (1 - 1e-9)))
+    return None if held.any() else z
+
+
+def _zero_columns(problem: _Problem, cols: _Columns) -> np.ndarray:
+    """The columns no row names: w and u of the rest segments (their bulge terms are 0)."""
+    zero = np.zeros(cols.width, dtype=bool)
+    rest = np.flatnonzero(~problem.regular)
+    zero[cols.W[rest]] = zero[cols.U[rest]] = True
+    return zero
+
+
+def _free_columns(problem: _Problem, cols: _Columns, lower: np.ndarray,
+                  upper: np.ndarray) -> tuple[sparse.csr_matrix, np.ndarray] | None:
+    """z = T y + z0 for every z that meets the LP's equalities and fixed columns: y (scaled as
+    _column_scale) holds x and p at the points that are not fixed, and w, u of the regular
+    segments, ordered by grid point (so that each row spans a few neighbouring columns of
+    y); a rest segment's inner p follows from x there, and x'' at a regular segment's ends
+    from the Hermite cubic of x and x' at its ends (the continuity rows). None on grids too
+    short for that (the simplex then solves the LP)."""
+    N, h = problem.n_points, problem.h
+    if N < 5:
+        return None
+    fixed = lower == upper
+    follows = {}  # a rest segment's inner p: its x column and factor
+    if problem.rest_start:
+        follows[cols.P[1]] = (cols.X[1], 4 / (3 * h[0]))
+    if problem.rest_end:
+        follows[cols.P[N - 2]] = (cols.X[N - 2], -4 / (3 * h[-1]))
+    if fixed[[x for x, _ in follows.values()]].any():
+        return None
+    point = np.arange(N)
+    segment = np.flatnonzero(problem.regular)
+    candidates = [(cols.X, 4 * point), (cols.P, 4 * point + 1),
+                  (cols.W[segment], 4 * segment + 2), (cols.U[segment], 4 * segment + 3)]
+    column = np.concatenate([c for c, _ in candidates])
+    key = np.concatenate([k for _, k in candidates])
+    chosen = ~fixed[column] & ~np.isin(column, list(follows))
+    column = column[chosen][np.argsort(key[chosen], kind="stable")]
+    y_of = np.full(cols.width, -1)
+    y_of[column] = np.arange(len(column))
+    scale = _column_scale(problem)
+    p_cols = np.array(list(follows), dtype=int)
+    x_cols = np.array([x for x, _ in follows.values()], dtype=int)
+    factors = np.array([f for _, f in follows.values()])
+    at_z, at_y = np.concatenate([column, p_cols]), np.r_[np.arange(len(column)), y_of[x_cols]]
+    base = sparse.csr_matrix((np.concatenate([scale[column], factors * scale[x_cols]]),
+                              (at_z, at_y)), shape=(cols.width, len(column)))
+    z_base = np.where(fixed, lower, 0.0)
+    # x'' at a regular segment's ends from x, p at its ends: with D = x1 - x0,
+    # m0 = 6 D / h^2 - (4 p0 + 2 p1) / h, m1 = -6 D / h^2 + (2 p0 + 4 p1) / h
+    i, hi = segment, h[segment]
+    hermite = [(cols.M0[i], cols.X[i + 1], 6 / hi ** 2), (cols.M0[i], cols.X[i], -6 / hi ** 2),
+               (cols.M0[i], cols.P[i], -4 / hi), (cols.M0[i], cols.P[i + 1], -2 / hi),
+               (cols.M1[i], cols.X[i + 1], -6 / hi ** 2), (cols.M1[i], cols.X[i], 6 / hi ** 2),
+               (cols.M1[i], cols.P[i], 2 / hi), (cols.M1[i], cols.P[i + 1], 4 / hi)]
+    keep = np.ones(cols.width, dtype=bool)
+    keep[cols.M0[i]] = keep[cols.M1[i]] = False
+    identity = np.flatnonzero(keep)
+    L = sparse.csr_matrix(
+        (np.concatenate([np.ones(len(identity))] + [v for _, _, v in hermite]),
+         (np.concatenate([identity] + [r for r, _, _ in hermite]),
+          np.concatenate([identity] + [c for _, c, _ in hermite]))),
+        shape=(cols.width, cols.width))
+    return (L @ base).tocsr(), L @ z_base
+
+
 def _guard(problem: _Problem, reference: np.ndarray) -> np.ndarray:
     """Boxes on p (4 times the largest |p| of the reference) and on x'' (that over h), so
     that an LP with rows left out stays bounded; x itself is not boxed here (inf)."""
@@ -673,11 +804,7 @@ class _WarmLP:
     entry (the jerk rows near a rest end carry J / x^1.5)."""
 
     def __init__(self, problem: _Problem, cost: np.ndarray, A_eq, b_eq):
-        N, h = problem.n_points, problem.h
-        spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
-        level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
-        seg_level = np.maximum(level[:-1], level[1:])
-        self.scale = np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
+        self.scale = _column_scale(problem)
         A, b = self._scaled(A_eq, b_eq)
         A = A.tocsc()
         lp = _highs.HighsLp()
@@ -754,6 +881,16 @@ class _WarmLP:
         if status != _highs.HighsModelStatus.kOptimal:
             return None, self.highs.modelStatusToString(status)
         return np.array(self.highs.getSolution().col_value) * self.scale, ""
+
+
+def _column_scale(problem: _Problem) -> np.ndarray:
+    """Each column's size (width,): x_cap for x, x_cap / h for p, x_cap / h^2 for x'', w, u
+    (_WarmLP)."""
+    h = problem.h
+    spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
+    level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
+    seg_level = np.maximum(level[:-1], level[1:])
+    return np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
 
 
 @dataclass

@@ -726,3 +726,98 @@ def tangent_rows(B, D, H, sd0):
             B_out[i, j] = B[i, j] + D[i, j] / (2 * sd0[i])
             H_out[i, j] = H[i, j] - D[i, j] * sd0[i] / 2
     return B_out, H_out
+
+
+@njit(cache=True)
+def banded_normal_matrix(indptr, indices, data, weight, n, bandwidth):
+    """G^T diag(weight) G (n, n) of a CSR matrix G (m, n), its indices sorted, whose rows each
+    span at most `bandwidth` + 1 neighbouring columns, in LAPACK's lower band storage
+    (bandwidth + 1, n): out[i - j, j] = M[i, j] for j <= i <= j + bandwidth. In numpy, with
+    M = G.T @ (weight[:, None] * G) dense: out[k, j] = M[j + k, j]."""
+    out = np.zeros((bandwidth + 1, n))
+    for r in range(len(indptr) - 1):
+        w = weight[r]
+        if w == 0.0:
+            continue
+        for p in range(indptr[r], indptr[r + 1]):
+            i, vi = indices[p], data[p] * w
+            for q in range(indptr[r], p + 1):  # columns sorted: indices[q] <= i
+                out[i - indices[q], indices[q]] += vi * data[q]
+    return out
+
+
+@njit(cache=True)
+def banded_cholesky(band):
+    """The Cholesky factor L of a symmetric positive definite banded matrix in lower band
+    storage (bandwidth + 1, n), in the same storage: scipy.linalg.cholesky_banded(band,
+    lower=True), without LAPACK (whose OpenBLAS threads, once woken, spin on a busy machine).
+    Returns None where a pivot is not positive."""
+    width, n = band.shape
+    L = band.copy()
+    for j in range(n):
+        for k in range(max(0, j - width + 1), j):  # subtract the columns k < j touching j
+            ljk = L[j - k, k]
+            for i in range(j, min(n, k + width)):
+                L[i - j, j] -= L[i - k, k] * ljk
+        pivot = L[0, j]
+        if not pivot > 0.0:
+            return None
+        root = np.sqrt(pivot)
+        L[0, j] = root
+        for i in range(1, min(width, n - j)):
+            L[i, j] /= root
+    return L
+
+
+@njit(cache=True)
+def banded_cholesky_solve(L, b):
+    """x (n,) with L L^T x = b for the factor of banded_cholesky: scipy.linalg.cho_solve_banded
+    ((L, True), b)."""
+    width, n = L.shape
+    x = b.copy()
+    for j in range(n):  # L w = b
+        x[j] /= L[0, j]
+        for i in range(1, min(width, n - j)):
+            x[j + i] -= L[i, j] * x[j]
+    for j in range(n - 1, -1, -1):  # L^T x = w
+        for i in range(1, min(width, n - j)):
+            x[j] -= L[i, j] * x[j + i]
+        x[j] /= L[0, j]
+    return x
+
+
+@njit(cache=True)
+def newton_direction(indptr, indices, data, factor, r_dual, r_primal, r_centre, s, lam):
+    """The Newton step (dy (n,), ds (m,), dlam (m,)) of the interior point method of
+    banded_lp for min c y, G y + s = g, s, lam >= 0 (G (m, n) in CSR), with residuals
+    r_dual = c + G^T lam, r_primal = G y + s - g, r_centre (the complementarity's, s lam -
+    sigma mu) and the Cholesky factor of G^T diag(lam / s) G: in numpy
+    dy = solve(G^T D G, -r_dual + G^T (r_centre / s - D r_primal)), ds = -r_primal - G dy,
+    dlam = -(r_centre + lam ds) / s, D = diag(lam / s)."""
+    m, n = len(s), len(r_dual)
+    rhs = -r_dual.copy()
+    for r in range(m):
+        v = (r_centre[r] - lam[r] * r_primal[r]) / s[r]
+        for p in range(indptr[r], indptr[r + 1]):
+            rhs[indices[p]] += data[p] * v
+    dy = banded_cholesky_solve(factor, rhs)
+    ds = np.empty(m)
+    dlam = np.empty(m)
+    for r in range(m):
+        g_dy = 0.0
+        for p in range(indptr[r], indptr[r + 1]):
+            g_dy += data[p] * dy[indices[p]]
+        ds[r] = -r_primal[r] - g_dy
+        dlam[r] = -(r_centre[r] + lam[r] * ds[r]) / s[r]
+    return dy, ds, dlam
+
+
+@njit(cache=True)
+def step_to_boundary(v, dv):
+    """The largest alpha in [0, 1] with v + alpha dv >= 0 for v > 0: in numpy
+    min(1, min(-v[dv < 0] / dv[dv < 0]))."""
+    alpha = 1.0
+    for k in range(len(v)):
+        if dv[k] < 0.0:
+            alpha = min(alpha, -v[k] / dv[k])
+    return alpha

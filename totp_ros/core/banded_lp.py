@@ -1,0 +1,137 @@
+"""Linear programs whose rows each touch a few neighbouring columns, by a primal-dual interior
+point method: min c y subject to G y <= g.
+
+The jerk-limited LPs (jerk.py) are of this kind once their equalities are eliminated: every row
+of a grid point or segment names the unknowns of that point and the next. The Newton systems
+of an interior point method then have banded normal matrices G^T D G (half bandwidth 5 there),
+factored by a banded Cholesky in linear time, where the simplex needs one pivot per row
+tight at the optimum (thousands on a Panda path, jerk.py's docs).
+
+Mehrotra's predictor-corrector (Nocedal & Wright, Numerical Optimization, 2nd ed., 14.2) from
+y = 0 with slacks and multipliers at least 1 (an infeasible start).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from .kernels import banded_cholesky, banded_normal_matrix, newton_direction, step_to_boundary
+
+# Stop when the rows hold to this (relative to the largest |g|, rows scaled to entries <= 1)
+# and the duality gap s . lambda is this fraction of 1 + |c y|: the simplex's own tolerances
+# are 1e-7 (HiGHS's primal and dual feasibility tolerances).
+TOLERANCE = 1e-9
+# On the Panda bench LPs the gap reaches TOLERANCE after 26 to 30 iterations; an LP that has
+# not converged by then is left to the simplex (the caller's fallback).
+MAX_ITERATIONS = 60
+# Fraction of the step to the boundary of s, lambda >= 0 (the usual 0.99 to 0.995)
+STEP_TO_BOUNDARY = 0.99
+# Added to the normal matrix's diagonal, relative to its largest entry: keeps the Cholesky
+# factorisation defined where a column has no row left with weight (rounding, not a model term).
+REGULARISATION = 1e-12
+NEGLIGIBLE = 1e-16  # weights below this fraction of the largest are left out of G^T D G
+# Rows whose weight is below this fraction of the largest leave the working set (checked again
+# at the end). On the Panda bench paths 1e-12 saves a quarter of the time; from 1e-10 up, rows
+# left out became binding later (hundreds violated) and the iterations did not converge again.
+DROPPED = 1e-12
+
+
+def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray,
+                    bandwidth: int) -> np.ndarray | None:
+    """y (n,) minimising c y (c (n,)) with G y <= g (G (m, n), each row's nonzeros within
+    `bandwidth` + 1 consecutive columns), or None where the method does not converge within
+    MAX_ITERATIONS (infeasible, unbounded, or badly conditioned: the caller decides).
+
+    Rows far from binding (weight lam / s below DROPPED of the largest) leave the working set
+    once they are a quarter of it (constraint reduction: the last iterations keep ~2,000 of
+    25,000 rows on the Panda bench path); at convergence every row of G is checked, and any
+    it violates joins the working set again for good and the iterations go on."""
+    m, n = G.shape
+    g_size = 1.0 + float(np.abs(g).max(initial=0.0))
+    work = _Working(G, g, np.arange(m))
+    kept = np.zeros(m, dtype=bool)  # rows that came back: never left out again
+    y = np.zeros(n)
+    s = np.maximum(g, 1.0)
+    lam = np.ones(m)
+    for _ in range(MAX_ITERATIONS):
+        r_dual = c + work.GT @ lam
+        r_primal = work.G @ y + s - work.g
+        gap = _dot(s, lam)
+        if (np.abs(r_primal).max(initial=0.0) <= TOLERANCE * g_size
+                and gap <= TOLERANCE * (1.0 + abs(_dot(c, y)))):
+            slack = g - G @ y
+            violated = slack < -TOLERANCE * g_size
+            violated[work.rows] = False
+            if not violated.any():
+                return y
+            # rows left out too early: back in, with slack and multiplier at the centre
+            mu = max(gap / len(s), TOLERANCE)
+            back = np.flatnonzero(violated)
+            kept[back] = True
+            s_back = np.maximum(-slack[back], np.sqrt(mu))
+            work = _Working(G, g, np.concatenate([work.rows, back]))
+            s, lam = np.concatenate([s, s_back]), np.concatenate([lam, mu / s_back])
+            continue
+        weight = lam / s
+        # rows far from binding: their terms lie below the regularisation by 1e4 and only
+        # cost time (their products run into subnormal numbers, 20 times slower)
+        weight[weight < NEGLIGIBLE * weight.max()] = 0.0
+        far = (weight < DROPPED * weight.max()) & ~kept[work.rows]
+        if far.sum() > len(far) / 4:
+            near = ~far
+            work = _Working(G, g, work.rows[near])
+            s, lam, weight = s[near], lam[near], weight[near]
+            r_dual = c + work.GT @ lam
+            r_primal = work.G @ y + s - work.g
+            gap = _dot(s, lam)
+        band = banded_normal_matrix(work.indptr, work.indices, work.data, weight, n, bandwidth)
+        band[0] += REGULARISATION * band[0].max()
+        factor = banded_cholesky(band)
+        if factor is None:
+            return None
+
+        def direction(r_centre):
+            return newton_direction(work.indptr, work.indices, work.data, factor, r_dual,
+                                    r_primal, r_centre, s, lam)
+
+        dy, ds, dlam = direction(s * lam)  # predictor: the affine-scaling step
+        step_p, step_d = step_to_boundary(s, ds), step_to_boundary(lam, dlam)
+        mu = gap / len(s)
+        mu_affine = _dot(s + step_p * ds, lam + step_d * dlam) / len(s)
+        sigma = (mu_affine / mu) ** 3
+        dy, ds, dlam = direction(s * lam + ds * dlam - sigma * mu)  # corrector
+        step_p = STEP_TO_BOUNDARY * step_to_boundary(s, ds)
+        step_d = STEP_TO_BOUNDARY * step_to_boundary(lam, dlam)
+        y, s, lam = y + step_p * dy, s + step_p * ds, lam + step_d * dlam
+        if not np.all(np.isfinite(y)):
+            return None
+    return None
+
+
+class _Working:
+    """The working set of rows (indices into G) with their CSR arrays and transpose."""
+
+    def __init__(self, G: sparse.csr_matrix, g: np.ndarray, rows: np.ndarray):
+        self.rows = rows
+        self.G = G[rows]
+        self.g = g[rows]
+        self.GT = self.G.T.tocsr()
+        self.indptr, self.data = self.G.indptr, self.G.data
+        self.indices = self.G.indices.astype(np.int64)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a . b without BLAS: a BLAS call here can wake OpenBLAS's threads, which then spin on a
+    busy machine (measured: 140 ms of 26 dot products of 25,000 entries on 2 shared cores)."""
+    return float(np.multiply(a, b).sum())
+
+
+def bandwidth_of(G: sparse.csr_matrix) -> int:
+    """The largest distance between two nonzero columns of one row of G (CSR; its indices are
+    sorted in place)."""
+    G.sort_indices()
+    filled = np.diff(G.indptr) > 0
+    if not filled.any():
+        return 0
+    start = G.indptr[:-1][filled]
+    end = G.indptr[1:][filled] - 1
+    return int((G.indices[end] - G.indices[start]).max())
