@@ -35,42 +35,33 @@ NEGLIGIBLE = 1e-16  # weights below this fraction of the largest are left out of
 DROPPED = 1e-12
 
 
-def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray,
-                    bandwidth: int) -> np.ndarray | None:
+def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidth: int,
+                    start: np.ndarray | None = None,
+                    kept: np.ndarray | None = None) -> np.ndarray | None:
     """y (n,) minimising c y (c (n,)) with G y <= g (G (m, n), each row's nonzeros within
-    `bandwidth` + 1 consecutive columns), or None where the method does not converge within
-    MAX_ITERATIONS (infeasible, unbounded, or badly conditioned: the caller decides).
+    `bandwidth` + 1 consecutive columns) for the rows `start` (m,) (default all), or None where
+    the method does not converge within MAX_ITERATIONS (infeasible, unbounded, or badly
+    conditioned: the caller decides).
 
     Rows far from binding (weight lam / s below DROPPED of the largest) leave the working set
     once they are a quarter of it (constraint reduction: the last iterations keep ~2,000 of
-    25,000 rows on the Panda bench path); at convergence every row of G is checked, and any
-    it violates joins the working set again for good and the iterations go on."""
+    25,000 rows on the Panda bench path), except the rows `kept` (m,); the caller checks the
+    rows it needs held (rows that left may be violated; a warm restart with them back
+    stalled: the iterate is then next to the boundary of the others)."""
     m, n = G.shape
-    g_size = 1.0 + float(np.abs(g).max(initial=0.0))
-    work = _Working(G, g, np.arange(m))
-    kept = np.zeros(m, dtype=bool)  # rows that came back: never left out again
+    work = _Working(G, g, np.arange(m) if start is None else np.flatnonzero(start))
+    kept = np.zeros(m, dtype=bool) if kept is None else kept
+    g_size = 1.0 + float(np.abs(work.g).max(initial=0.0))
     y = np.zeros(n)
-    s = np.maximum(g, 1.0)
-    lam = np.ones(m)
+    s = np.maximum(work.g, 1.0)
+    lam = np.ones(len(s))
     for _ in range(MAX_ITERATIONS):
         r_dual = c + work.GT @ lam
         r_primal = work.G @ y + s - work.g
         gap = _dot(s, lam)
         if (np.abs(r_primal).max(initial=0.0) <= TOLERANCE * g_size
                 and gap <= TOLERANCE * (1.0 + abs(_dot(c, y)))):
-            slack = g - G @ y
-            violated = slack < -TOLERANCE * g_size
-            violated[work.rows] = False
-            if not violated.any():
-                return y
-            # rows left out too early: back in, with slack and multiplier at the centre
-            mu = max(gap / len(s), TOLERANCE)
-            back = np.flatnonzero(violated)
-            kept[back] = True
-            s_back = np.maximum(-slack[back], np.sqrt(mu))
-            work = _Working(G, g, np.concatenate([work.rows, back]))
-            s, lam = np.concatenate([s, s_back]), np.concatenate([lam, mu / s_back])
-            continue
+            return y
         weight = lam / s
         # rows far from binding: their terms lie below the regularisation by 1e4 and only
         # cost time (their products run into subnormal numbers, 20 times slower)

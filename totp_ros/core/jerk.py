@@ -98,11 +98,17 @@ MAX_ROW_ROUNDS = 6
 # phase just past the rows it was given (one joint with no jerk row at the start: 7 grid points
 # a solve, 6 solves and then all rows; with this, 4 solves)
 NEIGHBOURS = 3
-# The interior point method (_interior_lp) is solved at most this many times, rows it missed
-# added after the first: a third solve would cost more than the simplex's own rounds.
+# The interior point method (_interior_lp) is solved at most this many times, rows of the
+# full LP it violated taken after the first: the simplex costs less than a third solve.
 INTERIOR_SOLVES = 2
 # Below this many rows the selection costs more LP solves than it saves: all rows, at once.
 ALL_ROWS_BELOW = 20000
+# The first LP's rows are those near binding at the jerk-free optimum, with its sdd anywhere
+# within its range over this many grid points on either side (_sdd_range): the jerk phases
+# that blend the jumps of sdd span grid points (with the sdd of its own segment only, 23 rows
+# near a switch were violated by the first interior point solution on the 30-waypoint Panda
+# bench path, which then took a second solve; with 1, none: 65 rows more on 8 waypoints).
+SDD_REACH = 1
 # The first LP's reference has x'' = 0, which says nothing of jerk: it starts with the jerk rows
 # of the joints whose |q'| / J is within this fraction of the largest at that place (the q' x''
 # term dominates the jerk); the other jerk rows come in when violated.
@@ -353,6 +359,7 @@ class _Problem:
     rest_end: bool
     x_cap: np.ndarray  # (N,) upper bound on x: the jerk-free optimum (with margin)
     p_free: np.ndarray  # (N,) dx/ds of the jerk-free optimum (its sdd, times 2)
+    p_range: tuple  # (N,) twice its least and largest sdd within SDD_REACH grid points
 
     @property
     def n_points(self) -> int:
@@ -402,7 +409,8 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
         # grid points); the rows bound x, this cap only makes the first LP's jerk rows valid
         np.interp(s, free.s, free.x) * (1 + 1e-3),
         2 * free.sdd[np.clip(np.searchsorted(free.s, s, side="right") - 1, 0,
-                             len(free.sdd) - 1)])
+                             len(free.sdd) - 1)],
+        _sdd_range(free, s))
     z, basis = _lp(problem, None, 0.0)
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
@@ -614,6 +622,9 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     reference = z_prev if z_prev is not None else _free_reference(problem)
     magnitude = abs(A_ub)  # |A_ub|, for the rows' relative slack (_size)
     keep = _near(A_ub, b_ub, magnitude, reference) | build.starting("ub")
+    if z_prev is None:  # rows linear in sdd: near binding at one end of its range, if at all
+        for p in problem.p_range:
+            keep |= _near(A_ub, b_ub, magnitude, _free_reference(problem, p))
     if len(keep) < ALL_ROWS_BELOW:
         keep[:] = True
     ids = build.stable_ids("ub")
@@ -663,11 +674,11 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
 def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, magnitude,
                  lower, upper, A_eq, b_eq) -> np.ndarray | None:
     """The LP's z by the banded interior point method (banded_lp) on the rows `keep` and the
-    column bounds, its equalities eliminated (_free_columns). Rows of the full LP its z
-    violates are added with the rows near binding there, and it is solved once more
-    (INTERIOR_SOLVES in all). None where it does not converge, or its z still misses a row of
-    the full LP (all of A_ub, to ROW_TOLERANCE of its size), the equalities or the bounds, or
-    rests on a guard box: the simplex (_WarmLP) then solves the LP."""
+    column bounds, its equalities eliminated (_free_columns); rows of the full LP its solution
+    violates are added with the rows near binding there and it is solved once more. None
+    where it does not converge, or its z still misses a row of the full LP (all of A_ub, to
+    ROW_TOLERANCE of its size), the equalities or the bounds, or rests on a guard box: the
+    simplex (_WarmLP) then solves the LP."""
     free = _free_columns(problem, cols, lower, upper)
     if free is None:
         return None
@@ -678,30 +689,32 @@ def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, m
         at = np.flatnonzero((lower < upper) & named & np.isfinite(limit))
         bounds.append(side * T[at])
         bounds_rhs.append(side * (limit[at] - z0[at]))
-    rows_y, rows_rhs = (A_ub @ T).tocsr(), b_ub - A_ub @ z0
+    G = sparse.vstack([A_ub @ T] + bounds).tocsr()
+    g = np.concatenate([b_ub - A_ub @ z0] + bounds_rhs)
+    G.eliminate_zeros()
+    filled = np.diff(G.indptr) > 0
+    if np.any(g[~filled] < 0):
+        return None
+    # rows scaled to entries and right side at most 1: the method's tolerances are absolute
+    size = np.where(filled, np.maximum(abs(G).max(axis=1).toarray().ravel(), np.abs(g)), 1.0)
+    G = (sparse.diags(1 / size) @ G).tocsr()
     c = T.T @ weights
     c = c / np.abs(c).max()
-    keep = keep.copy()
+    start = np.concatenate([keep, np.ones(len(g) - len(keep), dtype=bool)]) & filled
+    kept = np.zeros(len(g), dtype=bool)
     for _ in range(INTERIOR_SOLVES):
-        G = sparse.vstack([rows_y[keep]] + bounds).tocsr()
-        g = np.concatenate([rows_rhs[keep]] + bounds_rhs)
-        G.eliminate_zeros()
-        filled = np.diff(G.indptr) > 0
-        if np.any(g[~filled] < 0):
-            return None
-        G, g = G[filled], g[filled]
-        size = abs(G).max(axis=1).toarray().ravel()
-        G = (sparse.diags(1 / size) @ G).tocsr()
-        y = solve_banded_lp(c, G, g / size, bandwidth_of(G))
+        y = solve_banded_lp(c, G, g / size, bandwidth_of(G), start, kept)
         if y is None:
             return None
-        z = T @ y + z0
+        z = _tightest_bulges(problem, cols, T @ y + z0)
         excess = A_ub @ z - b_ub
         row_size = _size(magnitude, b_ub, z)
         missing = excess > ROW_TOLERANCE * row_size
         if not missing.any():
             break
-        keep |= missing | (excess >= -NEAR * row_size)
+        # solved again from the start with those rows, never left out, and the near ones
+        kept[:len(keep)] |= missing
+        start[:len(keep)] |= missing | (excess >= -NEAR * row_size)
     else:
         return None
     # the equalities hold by construction, to rounding of the columns' sizes (not of z: on a
@@ -717,6 +730,19 @@ def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, m
     held = (lower[box] < upper[box]) & ((z[box] >= upper[box] * (1 - 1e-9))
                                         | (z[box] <= lower[box] * (1 - 1e-9)))
     return None if held.any() else z
+
+
+def _tightest_bulges(problem: _Problem, cols: _Columns, z: np.ndarray) -> np.ndarray:
+    """z with w = |m1 - m0| and u = max(|m0|, |m1|) on each regular segment, the least the
+    spread rows allow: they only ever tighten other rows, and an interior point solution has
+    them in the middle of their range (its analytic centre), which a row left out of the LP
+    then sees as a margin it does not meet."""
+    seg = np.flatnonzero(problem.regular)
+    m0, m1 = z[cols.M0[seg]], z[cols.M1[seg]]
+    z = z.copy()
+    z[cols.W[seg]] = np.abs(m1 - m0)
+    z[cols.U[seg]] = np.maximum(np.abs(m0), np.abs(m1))
+    return z
 
 
 def _zero_columns(problem: _Problem, cols: _Columns) -> np.ndarray:
@@ -949,14 +975,29 @@ def _near(A, b, magnitude, z) -> np.ndarray:
     return A @ z - b >= -NEAR * _size(magnitude, b, z)
 
 
-def _free_reference(problem: _Problem) -> np.ndarray:
-    """z of the jerk-free optimum (x, and 2 sdd at the grid points), x'' = 0: where the first
-    LP's rows other than the jerk rows are close to binding."""
+def _free_reference(problem: _Problem, p: np.ndarray | None = None) -> np.ndarray:
+    """z of the jerk-free optimum (x, and 2 sdd at the grid points, or p (N,)), x'' = 0:
+    where the first LP's rows other than the jerk rows are close to binding."""
     N = problem.n_points
     z = np.zeros(6 * N - 4)
     z[:N] = problem.x_cap / (1 + 1e-3)
-    z[N:2 * N] = problem.p_free
+    z[N:2 * N] = problem.p_free if p is None else p
     return z
+
+
+def _sdd_range(free: Profile, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Twice the least and the largest sdd (N,) of the jerk-free optimum on its segments
+    within SDD_REACH points of grid s on either side: the jerk-limited profile blends each
+    jump of sdd over a jerk phase, through the values between."""
+    N = len(s)
+    start = s[np.maximum(np.arange(N) - SDD_REACH, 0)]
+    end = s[np.minimum(np.arange(N) + SDD_REACH, N - 1)]
+    last = len(free.sdd) - 1
+    first = np.clip(np.searchsorted(free.s, start, side="right") - 1, 0, last)
+    after = np.clip(np.searchsorted(free.s, end, side="left"), first + 1, last + 1)
+    low = np.array([free.sdd[a:b].min() for a, b in zip(first, after)])
+    high = np.array([free.sdd[a:b].max() for a, b in zip(first, after)])
+    return 2 * low, 2 * high
 
 
 def _reference(x_terms, x_upper, seg, where, z_prev) -> np.ndarray:
