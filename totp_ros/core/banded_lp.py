@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import sparse
-from .kernels import banded_cholesky, banded_normal_matrix, newton_direction, step_to_boundary
+from .kernels import (banded_cholesky, banded_normal_matrix, newton_direction, step_to_boundary,
+                      transposed_product)
 
 # Stop when the rows hold to this (relative to the largest |g|, rows scaled to entries <= 1)
 # and the duality gap s . lambda is this fraction of 1 + |c y|: the simplex's own tolerances
@@ -36,12 +37,11 @@ DROPPED = 1e-12
 
 
 def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidth: int,
-                    start: np.ndarray | None = None,
                     kept: np.ndarray | None = None) -> np.ndarray | None:
     """y (n,) minimising c y (c (n,)) with G y <= g (G (m, n), each row's nonzeros within
-    `bandwidth` + 1 consecutive columns) for the rows `start` (m,) (default all), or None where
-    the method does not converge within MAX_ITERATIONS (infeasible, unbounded, or badly
-    conditioned: the caller decides).
+    `bandwidth` + 1 consecutive columns, its indices sorted), or None where the method does
+    not converge within MAX_ITERATIONS (infeasible, unbounded, or badly conditioned: the
+    caller decides).
 
     Rows far from binding (weight lam / s below DROPPED of the largest) leave the working set
     once they are a quarter of it (constraint reduction: the last iterations keep ~2,000 of
@@ -49,14 +49,14 @@ def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidt
     rows it needs held (rows that left may be violated; a warm restart with them back
     stalled: the iterate is then next to the boundary of the others)."""
     m, n = G.shape
-    work = _Working(G, g, np.arange(m) if start is None else np.flatnonzero(start))
+    work = _Working(G, g, np.arange(m))
     kept = np.zeros(m, dtype=bool) if kept is None else kept
     g_size = 1.0 + float(np.abs(work.g).max(initial=0.0))
     y = np.zeros(n)
     s = np.maximum(work.g, 1.0)
     lam = np.ones(len(s))
     for _ in range(MAX_ITERATIONS):
-        r_dual = c + work.GT @ lam
+        r_dual = c + work.transposed(lam)
         r_primal = work.G @ y + s - work.g
         gap = _dot(s, lam)
         if (np.abs(r_primal).max(initial=0.0) <= TOLERANCE * g_size
@@ -71,7 +71,7 @@ def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidt
             near = ~far
             work = _Working(G, g, work.rows[near])
             s, lam, weight = s[near], lam[near], weight[near]
-            r_dual = c + work.GT @ lam
+            r_dual = c + work.transposed(lam)
             r_primal = work.G @ y + s - work.g
             gap = _dot(s, lam)
         band = banded_normal_matrix(work.indptr, work.indices, work.data, weight, n, bandwidth)
@@ -99,15 +99,18 @@ def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidt
 
 
 class _Working:
-    """The working set of rows (indices into G) with their CSR arrays and transpose."""
+    """The working set of rows (indices into G) with their CSR arrays."""
 
     def __init__(self, G: sparse.csr_matrix, g: np.ndarray, rows: np.ndarray):
         self.rows = rows
         self.G = G[rows]
         self.g = g[rows]
-        self.GT = self.G.T.tocsr()
         self.indptr, self.data = self.G.indptr, self.G.data
         self.indices = self.G.indices.astype(np.int64)
+
+    def transposed(self, v: np.ndarray) -> np.ndarray:
+        """G^T v for the working rows' v."""
+        return transposed_product(self.indptr, self.indices, self.data, v, self.G.shape[1])
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:

@@ -689,21 +689,23 @@ def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, m
         at = np.flatnonzero((lower < upper) & named & np.isfinite(limit))
         bounds.append(side * T[at])
         bounds_rhs.append(side * (limit[at] - z0[at]))
-    G = sparse.vstack([A_ub @ T] + bounds).tocsr()
-    g = np.concatenate([b_ub - A_ub @ z0] + bounds_rhs)
-    G.eliminate_zeros()
-    filled = np.diff(G.indptr) > 0
-    if np.any(g[~filled] < 0):
-        return None
-    # rows scaled to entries and right side at most 1: the method's tolerances are absolute
-    size = np.where(filled, np.maximum(abs(G).max(axis=1).toarray().ravel(), np.abs(g)), 1.0)
-    G = (sparse.diags(1 / size) @ G).tocsr()
     c = T.T @ weights
     c = c / np.abs(c).max()
-    start = np.concatenate([keep, np.ones(len(g) - len(keep), dtype=bool)]) & filled
-    kept = np.zeros(len(g), dtype=bool)
+    rows, kept = keep.copy(), np.zeros(len(keep), dtype=bool)
     for _ in range(INTERIOR_SOLVES):
-        y = solve_banded_lp(c, G, g / size, bandwidth_of(G), start, kept)
+        chosen = np.flatnonzero(rows)
+        G = sparse.vstack([A_ub[chosen] @ T] + bounds).tocsr()
+        g = np.concatenate([b_ub[chosen] - A_ub[chosen] @ z0] + bounds_rhs)
+        G.eliminate_zeros()
+        filled = np.diff(G.indptr) > 0
+        if np.any(g[~filled] < 0):
+            return None
+        G, g = G[filled], g[filled]
+        # rows scaled to entries and right side at most 1: the method's tolerances are absolute
+        size = np.maximum(abs(G).max(axis=1).toarray().ravel(), np.abs(g))
+        G = (sparse.diags(1 / size) @ G).tocsr()
+        protected = np.r_[kept[chosen], np.zeros(len(filled) - len(chosen), dtype=bool)][filled]
+        y = solve_banded_lp(c, G, g / size, bandwidth_of(G), protected)
         if y is None:
             return None
         z = _tightest_bulges(problem, cols, T @ y + z0)
@@ -713,8 +715,8 @@ def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, m
         if not missing.any():
             break
         # solved again from the start with those rows, never left out, and the near ones
-        kept[:len(keep)] |= missing
-        start[:len(keep)] |= missing | (excess >= -NEAR * row_size)
+        kept |= missing
+        rows |= missing | (excess >= -NEAR * row_size)
     else:
         return None
     # the equalities hold by construction, to rounding of the columns' sizes (not of z: on a
@@ -995,9 +997,11 @@ def _sdd_range(free: Profile, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     last = len(free.sdd) - 1
     first = np.clip(np.searchsorted(free.s, start, side="right") - 1, 0, last)
     after = np.clip(np.searchsorted(free.s, end, side="left"), first + 1, last + 1)
-    low = np.array([free.sdd[a:b].min() for a, b in zip(first, after)])
-    high = np.array([free.sdd[a:b].max() for a, b in zip(first, after)])
-    return 2 * low, 2 * high
+    # reduceat over [first, after) at the even places (the odd ones span the gaps between)
+    bounds = np.ravel(np.column_stack([first, after]))
+    padded = np.r_[free.sdd, 0.0]
+    return (2 * np.minimum.reduceat(padded, bounds)[::2],
+            2 * np.maximum.reduceat(padded, bounds)[::2])
 
 
 def _reference(x_terms, x_upper, seg, where, z_prev) -> np.ndarray:

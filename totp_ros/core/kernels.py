@@ -821,3 +821,14 @@ def step_to_boundary(v, dv):
         if dv[k] < 0.0:
             alpha = min(alpha, -v[k] / dv[k])
     return alpha
+
+
+@njit(cache=True)
+def transposed_product(indptr, indices, data, v, n):
+    """G^T v (n,) of a CSR matrix G (m, n) and v (m,), without forming G^T: in numpy
+    G.T @ v."""
+    out = np.zeros(n)
+    for r in range(len(indptr) - 1):
+        for p in range(indptr[r], indptr[r + 1]):
+            out[indices[p]] += data[p] * v[r]
+    return out
