@@ -62,7 +62,10 @@ def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidt
         if (np.abs(r_primal).max(initial=0.0) <= TOLERANCE * g_size
                 and gap <= TOLERANCE * (1.0 + abs(_dot(c, y)))):
             return y
-        weight = lam / s
+        with np.errstate(over="ignore"):  # diverging on an infeasible LP
+            weight = lam / s
+        if not np.all(np.isfinite(weight)):
+            return None
         # rows far from binding: their terms lie below the regularisation by 1e4 and only
         # cost time (their products run into subnormal numbers, 20 times slower)
         weight[weight < NEGLIGIBLE * weight.max()] = 0.0
