@@ -21,7 +21,7 @@ from hypothesis import given, settings, strategies as st
 from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
 from scipy.interpolate import CubicSpline
 
-from robots import load, random_waypoints
+from robots import load, random_waypoints, reversal
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError
 from totp_ros.core.jerk import JerkProfile, jerk_overshoot
@@ -280,3 +280,22 @@ def test_jerk_check_on_a_curved_path_sees_the_largest_jerk():
     assert ratio <= seen.max() + 1e-3
     # several joints run at their jerk limits here: the one named is at the largest ratio
     assert seen[:, joint].max() >= ratio - 1e-3
+
+
+@pytest.mark.parametrize("seed, back, spread, scaling", [
+    (5789, 0.523, 0.05, (0.01, 1.0, 1.0)),  # 1.0054 of an acceleration limit before
+    (9350, 0.052, 0.5, (0.01, 1.0, 1.0)),  # 1.0104
+    (1242, 0.632, 0.5, (0.01, 0.5, 1.0)),  # 1.0032
+])
+def test_jerk_limited_reversals_stay_within_limits_between_the_lps_rows(seed, back, spread,
+                                                                        scaling):
+    """Out and part of the way back, slowly: the acceleration rows' coefficients (q', q'')
+    turn fast at the reversal, and between the LP's rows (frozen at their places) the profile
+    exceeded a limit (fuzzing, 3 of 30 such Panda paths); checked at 1 kHz by check.py."""
+    dynamics, limits = load("panda", 0.8, jerk=True)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    result = retimer.retime(reversal(limits, seed, back, spread), velocity_scaling=scaling[0],
+                            acceleration_scaling=scaling[1], effort_scaling=scaling[2],
+                            sample_period=CHECK_PERIOD, efforts=False)
+    assert isinstance(result.profile, JerkProfile)
+    assert_within_limits(result, limits.scaled(*scaling), dynamics)

@@ -28,7 +28,7 @@ each segment) within a trust region around the previous iterate.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import Callable
 
@@ -65,6 +65,12 @@ TIME_SEGMENTS = 150
 FINE_TIME_SEGMENTS = 400
 JERK_CHECK_POINTS = 9  # every eighth of a segment: the rows sit at 0, 1/2 and 1
 JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itself
+# The velocity, acceleration and Cartesian rows are checked at the same places (_between_rows);
+# where one exceeds its limit by more than this (half the output's promise: the samples between
+# the places and the controller's interpolation take the rest), the row there joins the LPs
+# and the sequence is solved again, at most BETWEEN_ROUNDS times.
+BETWEEN_CHECKED = 5e-4
+BETWEEN_ROUNDS = 3
 # The jerk rows hold at three places of each segment; in between, sd times a linear function
 # of s can exceed them a little where sd changes fast (near a rest end, where sd grows by
 # END_GROWTH^(2/3) per segment: up to 8e-4 of the limit measured). The LP's jerk limit is this
@@ -360,6 +366,8 @@ class _Problem:
     x_cap: np.ndarray  # (N,) upper bound on x: the jerk-free optimum (with margin)
     p_free: np.ndarray  # (N,) dx/ds of the jerk-free optimum (its sdd, times 2)
     p_range: tuple  # (N,) twice its least and largest sdd within SDD_REACH grid points
+    # rows at places inside segments (_between_rows): segment (K,), offset in s (K,), Rows
+    extra: tuple | None = None
 
     @property
     def n_points(self) -> int:
@@ -411,6 +419,20 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
         2 * free.sdd[np.clip(np.searchsorted(free.s, s, side="right") - 1, 0,
                              len(free.sdd) - 1)],
         _sdd_range(free, s))
+    for attempt in range(BETWEEN_ROUNDS + 1):
+        z, rounds = _sequence(problem, free)
+        between = None if attempt == BETWEEN_ROUNDS else _between_rows(problem, path, limits, z)
+        if between is None:
+            break
+        problem = replace(problem, extra=between if problem.extra is None
+                          else _joined(problem.extra, between))
+    parts = _split(problem, z)
+    t = grid_times(s, *parts, rest_start, rest_end)
+    return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
+
+
+def _sequence(problem: _Problem, free: Profile) -> tuple[np.ndarray, int]:
+    """The sequential LP's last iterate z and the LPs solved (module docstring)."""
     z, basis = _lp(problem, None, 0.0)
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
@@ -426,9 +448,58 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
             trust = min(trust * 1.5, TRUST_START)
         else:
             trust *= 0.3
-    parts = _split(problem, z)
-    t = grid_times(s, *parts, rest_start, rest_end)
-    return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
+    return z, rounds
+
+
+def _between_rows(problem: _Problem, path: Path, limits: JointLimits,
+                  z: np.ndarray) -> tuple | None:
+    """The places between the LP's rows (JERK_CHECK_POINTS per regular segment) where a
+    velocity, acceleration or Cartesian row of the path there exceeds its limit by more than
+    BETWEEN_CHECKED on the motion z: the worst of each such segment, as (segment (K,), offset
+    in s (K,), Rows (K, R)) for _lp to hold them as rows too; None where there is none.
+
+    The LP's rows freeze each row's coefficients at its place and bound the bulge of x and sdd
+    between places; where the coefficients turn fast (a joint reversing, q' through 0 with q''
+    large) the row between places can exceed that (1.0055 of an acceleration limit measured on
+    a Panda reversal at velocity scaling 0.01). Effort rows are not checked here (an RNEA per
+    place; the output check covers them)."""
+    seg = np.flatnonzero(problem.regular)
+    if len(seg) == 0:
+        return None
+    fraction = np.linspace(0.0, 1.0, JERK_CHECK_POINTS)[1:-1]
+    h = problem.h[seg]
+    at = np.repeat(seg, len(fraction))
+    offset = (h[:, None] * fraction).ravel()
+    x0, p, m0, m1 = _split(problem, z)
+    x, dx, _ = _cubic((x0[at], p[at], m0[at], m1[at], problem.h[at]), offset)
+    q, dq, ddq = path.derivatives(problem.s[at] + offset)
+    rows = path_rows(limits, None, q, dq, ddq)
+    value = (rows.a * (dx / 2)[:, None] + rows.b * x[:, None] + rows.c
+             + rows.d * np.sqrt(np.maximum(x, 0.0))[:, None])
+    size = np.maximum(np.where(np.isfinite(rows.hi), np.abs(rows.hi), 0.0),
+                      np.where(np.isfinite(rows.lo), np.abs(rows.lo), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        excess = np.nan_to_num(np.maximum(value - rows.hi, rows.lo - value) / size, nan=-np.inf)
+    worst = excess.max(axis=1, initial=-np.inf)
+    over = np.flatnonzero(worst > BETWEEN_CHECKED)
+    if len(over) == 0:
+        return None
+    # the worst place of each segment with one over
+    order = over[np.lexsort((-worst[over], at[over]))]
+    first = order[np.r_[True, at[order][1:] != at[order][:-1]]]
+    return at[first], offset[first], _rows_at(rows, first)
+
+
+def _rows_at(rows: Rows, k: np.ndarray) -> Rows:
+    """The rows at places k of `rows`."""
+    return Rows(rows.a[k], rows.b[k], rows.d[k], rows.c[k], rows.lo[k], rows.hi[k], rows.labels)
+
+
+def _joined(extra: tuple, more: tuple) -> tuple:
+    """Two sets of rows inside segments (_Problem.extra) as one."""
+    return (np.r_[extra[0], more[0]], np.r_[extra[1], more[1]],
+            Rows(*(np.vstack([getattr(extra[2], f), getattr(more[2], f)])
+                   for f in "a b d c lo hi".split()), extra[2].labels))
 
 
 def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]:
@@ -599,6 +670,8 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     _add_limit_rows(build, problem.rows, [(cols.X[:, None], 1.0)], [(cols.P[:, None], 0.5)],
                     np.arange(N), x_upper if x_ref is None else x_ref,
                     *_node_margins(problem, cols))
+    if problem.extra is not None:
+        _add_rows_inside(build, problem, cols, x_upper if z_prev is None else None, z_prev)
     _add_spread_rows(build, cols, seg)
     lower, upper = np.zeros(cols.width), np.full(cols.width, np.inf)
     lower[N:], upper[N:] = -np.inf, np.inf
@@ -1063,6 +1136,25 @@ def _node_margins(problem: _Problem, cols: _Columns) -> list:
             [(cols.U[k][:, None], (hk ** 2 / 32)[:, None]) for k, hk in on])
 
 
+def _add_rows_inside(build, problem: _Problem, cols: _Columns, x_upper, z_prev) -> None:
+    """The rows of problem.extra at their places inside segments, on x and x' there (the
+    segment's cubic at that offset), from the LP's start; the speed-dependent terms by their
+    tangent at the previous iterate's x there (first LP: the cap's, interpolated)."""
+    seg, t, rows = problem.extra
+    h = problem.h[seg]
+    x = [(cols.X[seg], np.ones(len(seg))), (cols.P[seg], t),
+         (cols.M0[seg], t ** 2 / 2 - t ** 3 / (6 * h)), (cols.M1[seg], t ** 3 / (6 * h))]
+    dx = [(cols.P[seg], np.ones(len(seg))), (cols.M0[seg], t - t ** 2 / (2 * h)),
+          (cols.M1[seg], t ** 2 / (2 * h))]
+    if z_prev is None:
+        ref = np.interp(problem.s[seg] + t, problem.s, x_upper)
+    else:
+        ref = np.maximum(_value(x, z_prev), 0.0)
+    _add_limit_rows(build, rows, [(c[:, None], v[:, None]) for c, v in x],
+                    [(c[:, None], v[:, None] / 2) for c, v in dx], np.arange(len(seg)), ref,
+                    [], [], start=True)
+
+
 def _add_spread_rows(build: _Builder, cols: _Columns, seg: np.ndarray) -> None:
     """w >= |m1 - m0| and u >= |m0|, |m1| on each regular segment."""
     one = np.ones(len(seg))
@@ -1075,7 +1167,7 @@ def _add_spread_rows(build: _Builder, cols: _Columns, seg: np.ndarray) -> None:
 
 
 def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins,
-                    x_margins) -> None:
+                    x_margins, start: bool = False) -> None:
     """Every row of `rows` at points `at`: a sdd + b x + d sd + c within [lo, hi], x and sdd
     as term lists; the sd term (speed-dependent effort) by its tangent at x_ref (K,).
 
@@ -1092,8 +1184,8 @@ def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins,
     terms = [(col, val * b) for col, val in x_terms] + [(col, val * a) for col, val in sdd_terms]
     bulge = [(col, val * np.abs(a)) for col, val in margins] \
         + [(col, val * np.abs(b)) for col, val in x_margins]
-    build.add("ub", terms + bulge, rows.hi[at] - c)
-    build.add("ub", [(col, -val) for col, val in terms] + bulge, c - rows.lo[at])
+    build.add("ub", terms + bulge, rows.hi[at] - c, start)
+    build.add("ub", [(col, -val) for col, val in terms] + bulge, c - rows.lo[at], start)
 
 
 def _add_jerk_rows(build, problem: _Problem, seg, where, x, dx, ddx, ref, first) -> None:
