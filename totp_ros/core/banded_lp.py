@@ -8,14 +8,15 @@ factored by a banded Cholesky in linear time, where the simplex needs one pivot 
 tight at the optimum (thousands on a Panda path, jerk.py's docs).
 
 Mehrotra's predictor-corrector (Nocedal & Wright, Numerical Optimization, 2nd ed., 14.2) from
-y = 0 with slacks and multipliers at least 1 (an infeasible start).
+Mehrotra's starting point (an infeasible start; y = 0 with slacks and multipliers at least 1
+where that is undefined).
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy import sparse
-from .kernels import (banded_cholesky, banded_normal_matrix, newton_direction, step_to_boundary,
-                      transposed_product)
+from .kernels import (banded_cholesky, banded_cholesky_solve, banded_normal_matrix,
+                      newton_direction, step_to_boundary, transposed_product)
 
 # Stop when the rows hold to this (relative to 1 + the largest |g|; the caller scales rows to
 # entries and right side <= 1) and the duality gap s . lambda is this fraction of 1 + |c y|:
@@ -53,9 +54,9 @@ def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidt
     work = _Working(G, g, np.arange(m))
     kept = np.zeros(m, dtype=bool) if kept is None else kept
     g_size = 1.0 + float(np.abs(work.g).max(initial=0.0))
-    y = np.zeros(n)
-    s = np.maximum(work.g, 1.0)
-    lam = np.ones(len(s))
+    y, s, lam = _mehrotra_start(work, c, n, bandwidth)
+    if y is None:
+        y, s, lam = np.zeros(n), np.maximum(work.g, 1.0), np.ones(len(work.g))
     for _ in range(MAX_ITERATIONS):
         r_dual = c + work.transposed(lam)
         r_primal = work.G @ y + s - work.g
@@ -115,6 +116,29 @@ class _Working:
     def transposed(self, v: np.ndarray) -> np.ndarray:
         """G^T v for the working rows' v."""
         return transposed_product(self.indptr, self.indices, self.data, v, self.G.shape[1])
+
+
+def _mehrotra_start(work, c: np.ndarray, n: int, bandwidth: int):
+    """Mehrotra's starting point (Nocedal & Wright 14.2): y of least |G y - g|, lam of least
+    norm with G^T lam = -c, both shifted to s, lam > 0 and balanced; (None,) * 3 where G^T G
+    is singular."""
+    band = banded_normal_matrix(work.indptr, work.indices, work.data, np.ones(len(work.g)), n,
+                                bandwidth)
+    band[0] += REGULARISATION * band[0].max()
+    factor = banded_cholesky(band)
+    if factor is None:
+        return None, None, None
+    y = banded_cholesky_solve(factor, work.transposed(work.g))
+    s = work.g - work.G @ y
+    lam = -(work.G @ banded_cholesky_solve(factor, c))
+    s = s + max(-1.5 * float(s.min()), 0.0)
+    lam = lam + max(-1.5 * float(lam.min()), 0.0)
+    product = _dot(s, lam)
+    s = s + 0.5 * product / max(float(lam.sum()), 1e-300)
+    lam = lam + 0.5 * product / max(float(s.sum()), 1e-300)
+    if not (np.all(s > 0) and np.all(lam > 0)):
+        return None, None, None
+    return y, s, lam
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
