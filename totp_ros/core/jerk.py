@@ -28,7 +28,7 @@ each segment) within a trust region around the previous iterate.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import Callable
 
@@ -37,6 +37,7 @@ from scipy import sparse
 # HiGHS as scipy ships it (scipy is pinned): linprog cannot add rows to a solved LP
 import scipy.optimize._highspy._core as _highs
 
+from .banded_lp import bandwidth_of, solve_banded_lp
 from .constraints import Rows, path_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
@@ -64,6 +65,12 @@ TIME_SEGMENTS = 150
 FINE_TIME_SEGMENTS = 400
 JERK_CHECK_POINTS = 9  # every eighth of a segment: the rows sit at 0, 1/2 and 1
 JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itself
+# The velocity, acceleration and Cartesian rows are checked at the same places (_between_rows);
+# where one exceeds its limit by more than this (half the output's promise: the samples between
+# the places and the controller's interpolation take the rest), the row there joins the LPs
+# and the sequence is solved again, at most BETWEEN_ROUNDS times.
+BETWEEN_CHECKED = 5e-4
+BETWEEN_ROUNDS = 3
 # The jerk rows hold at three places of each segment; in between, sd times a linear function
 # of s can exceed them a little where sd changes fast (near a rest end, where sd grows by
 # END_GROWTH^(2/3) per segment: up to 8e-4 of the limit measured). The LP's jerk limit is this
@@ -97,8 +104,17 @@ MAX_ROW_ROUNDS = 6
 # phase just past the rows it was given (one joint with no jerk row at the start: 7 grid points
 # a solve, 6 solves and then all rows; with this, 4 solves)
 NEIGHBOURS = 3
+# The interior point method (_interior_lp) is solved at most this many times, rows of the
+# full LP it violated taken after the first: the simplex costs less than a third solve.
+INTERIOR_SOLVES = 2
 # Below this many rows the selection costs more LP solves than it saves: all rows, at once.
 ALL_ROWS_BELOW = 20000
+# The first LP's rows are those near binding at the jerk-free optimum, with its sdd anywhere
+# within its range over this many grid points on either side (_sdd_range): the jerk phases
+# that blend the jumps of sdd span grid points (with the sdd of its own segment only, 23 rows
+# near a switch were violated by the first interior point solution on the 30-waypoint Panda
+# bench path, which then took a second solve; with 1, none: 65 rows more on 8 waypoints).
+SDD_REACH = 1
 # The first LP's reference has x'' = 0, which says nothing of jerk: it starts with the jerk rows
 # of the joints whose |q'| / J is within this fraction of the largest at that place (the q' x''
 # term dominates the jerk); the other jerk rows come in when violated.
@@ -349,6 +365,9 @@ class _Problem:
     rest_end: bool
     x_cap: np.ndarray  # (N,) upper bound on x: the jerk-free optimum (with margin)
     p_free: np.ndarray  # (N,) dx/ds of the jerk-free optimum (its sdd, times 2)
+    p_range: tuple  # (N,) twice its least and largest sdd within SDD_REACH grid points
+    # rows at places inside segments (_between_rows): segment (K,), offset in s (K,), Rows
+    extra: tuple | None = None
 
     @property
     def n_points(self) -> int:
@@ -398,7 +417,22 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
         # grid points); the rows bound x, this cap only makes the first LP's jerk rows valid
         np.interp(s, free.s, free.x) * (1 + 1e-3),
         2 * free.sdd[np.clip(np.searchsorted(free.s, s, side="right") - 1, 0,
-                             len(free.sdd) - 1)])
+                             len(free.sdd) - 1)],
+        _sdd_range(free, s))
+    for attempt in range(BETWEEN_ROUNDS + 1):
+        z, rounds = _sequence(problem, free)
+        between = None if attempt == BETWEEN_ROUNDS else _between_rows(problem, path, limits, z)
+        if between is None:
+            break
+        problem = replace(problem, extra=between if problem.extra is None
+                          else _joined(problem.extra, between))
+    parts = _split(problem, z)
+    t = grid_times(s, *parts, rest_start, rest_end)
+    return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
+
+
+def _sequence(problem: _Problem, free: Profile) -> tuple[np.ndarray, int]:
+    """The sequential LP's last iterate z and the LPs solved (module docstring)."""
     z, basis = _lp(problem, None, 0.0)
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
@@ -414,9 +448,58 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
             trust = min(trust * 1.5, TRUST_START)
         else:
             trust *= 0.3
-    parts = _split(problem, z)
-    t = grid_times(s, *parts, rest_start, rest_end)
-    return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
+    return z, rounds
+
+
+def _between_rows(problem: _Problem, path: Path, limits: JointLimits,
+                  z: np.ndarray) -> tuple | None:
+    """The places between the LP's rows (JERK_CHECK_POINTS per regular segment) where a
+    velocity, acceleration or Cartesian row of the path there exceeds its limit by more than
+    BETWEEN_CHECKED on the motion z: the worst of each such segment, as (segment (K,), offset
+    in s (K,), Rows (K, R)) for _lp to hold them as rows too; None where there is none.
+
+    The LP's rows freeze each row's coefficients at its place and bound the bulge of x and sdd
+    between places; where the coefficients turn fast (a joint reversing, q' through 0 with q''
+    large) the row between places can exceed that (1.0055 of an acceleration limit measured on
+    a Panda reversal at velocity scaling 0.01). Effort rows are not checked here (an RNEA per
+    place; the output check covers them)."""
+    seg = np.flatnonzero(problem.regular)
+    if len(seg) == 0:
+        return None
+    fraction = np.linspace(0.0, 1.0, JERK_CHECK_POINTS)[1:-1]
+    h = problem.h[seg]
+    at = np.repeat(seg, len(fraction))
+    offset = (h[:, None] * fraction).ravel()
+    x0, p, m0, m1 = _split(problem, z)
+    x, dx, _ = _cubic((x0[at], p[at], m0[at], m1[at], problem.h[at]), offset)
+    q, dq, ddq = path.derivatives(problem.s[at] + offset)
+    rows = path_rows(limits, None, q, dq, ddq)
+    value = (rows.a * (dx / 2)[:, None] + rows.b * x[:, None] + rows.c
+             + rows.d * np.sqrt(np.maximum(x, 0.0))[:, None])
+    size = np.maximum(np.where(np.isfinite(rows.hi), np.abs(rows.hi), 0.0),
+                      np.where(np.isfinite(rows.lo), np.abs(rows.lo), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        excess = np.nan_to_num(np.maximum(value - rows.hi, rows.lo - value) / size, nan=-np.inf)
+    worst = excess.max(axis=1, initial=-np.inf)
+    over = np.flatnonzero(worst > BETWEEN_CHECKED)
+    if len(over) == 0:
+        return None
+    # the worst place of each segment with one over
+    order = over[np.lexsort((-worst[over], at[over]))]
+    first = order[np.r_[True, at[order][1:] != at[order][:-1]]]
+    return at[first], offset[first], _rows_at(rows, first)
+
+
+def _rows_at(rows: Rows, k: np.ndarray) -> Rows:
+    """The rows at places k of `rows`."""
+    return Rows(rows.a[k], rows.b[k], rows.d[k], rows.c[k], rows.lo[k], rows.hi[k], rows.labels)
+
+
+def _joined(extra: tuple, more: tuple) -> tuple:
+    """Two sets of rows inside segments (_Problem.extra) as one."""
+    return (np.r_[extra[0], more[0]], np.r_[extra[1], more[1]],
+            Rows(*(np.vstack([getattr(extra[2], f), getattr(more[2], f)])
+                   for f in "a b d c lo hi".split()), extra[2].labels))
 
 
 def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]:
@@ -552,8 +635,9 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap),
     started from the basis `warm` of an earlier LP on the same grid (its rows are kept too).
 
-    Returns z and a function that reads the final basis (only a next round needs it), or
-    (None, None) when the LP has no solution within the trust region.
+    Returns z and a function that reads the final basis (only a next round needs it; None
+    where the interior point method solved it), or (None, None) when the LP has no solution
+    within the trust region.
     """
     N = problem.n_points
     cols = _Columns(N)
@@ -586,6 +670,8 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     _add_limit_rows(build, problem.rows, [(cols.X[:, None], 1.0)], [(cols.P[:, None], 0.5)],
                     np.arange(N), x_upper if x_ref is None else x_ref,
                     *_node_margins(problem, cols))
+    if problem.extra is not None:
+        _add_rows_inside(build, problem, cols, x_upper if z_prev is None else None, z_prev)
     _add_spread_rows(build, cols, seg)
     lower, upper = np.zeros(cols.width), np.full(cols.width, np.inf)
     lower[N:], upper[N:] = -np.inf, np.inf
@@ -609,12 +695,19 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     reference = z_prev if z_prev is not None else _free_reference(problem)
     magnitude = abs(A_ub)  # |A_ub|, for the rows' relative slack (_size)
     keep = _near(A_ub, b_ub, magnitude, reference) | build.starting("ub")
+    if z_prev is None:  # rows linear in sdd: near binding at one end of its range, if at all
+        for p in problem.p_range:
+            keep |= _near(A_ub, b_ub, magnitude, _free_reference(problem, p))
     if len(keep) < ALL_ROWS_BELOW:
         keep[:] = True
     ids = build.stable_ids("ub")
     if warm is not None:
         keep |= warm.kept(ids)
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
+    z = _interior_lp(problem, cols, weights, A_ub, b_ub, keep, magnitude,
+                     np.maximum(lower, -guard), np.minimum(upper, guard), A_eq, b_eq)
+    if z is not None:
+        return z, lambda: None
     lp = _WarmLP(problem, weights, A_eq, b_eq)
     neighbours = _Neighbours(A_ub, cols, jerk_rows)
     new = keep.copy()
@@ -651,6 +744,145 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     raise RetimingError("internal: the jerk-limited LP kept finding rows it had left out")
 
 
+def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, magnitude,
+                 lower, upper, A_eq, b_eq) -> np.ndarray | None:
+    """The LP's z by the banded interior point method (banded_lp) on the rows `keep` and the
+    column bounds, its equalities eliminated (_free_columns); rows of the full LP its solution
+    violates are added with the rows near binding there and it is solved once more. None
+    where it does not converge, or its z still misses a row of the full LP (all of A_ub, to
+    ROW_TOLERANCE of its size), the equalities or the bounds, or rests on a guard box: the
+    simplex (_WarmLP) then solves the LP."""
+    free = _free_columns(problem, cols, lower, upper)
+    if free is None:
+        return None
+    T, z0 = free
+    named = ~_zero_columns(problem, cols)
+    bounds, bounds_rhs = [], []
+    for side, limit in ((1.0, upper), (-1.0, lower)):
+        at = np.flatnonzero((lower < upper) & named & np.isfinite(limit))
+        bounds.append(side * T[at])
+        bounds_rhs.append(side * (limit[at] - z0[at]))
+    c = T.T @ weights
+    c = c / np.abs(c).max()
+    rows, kept = keep.copy(), np.zeros(len(keep), dtype=bool)
+    for _ in range(INTERIOR_SOLVES):
+        chosen = np.flatnonzero(rows)
+        G = sparse.vstack([A_ub[chosen] @ T] + bounds).tocsr()
+        g = np.concatenate([b_ub[chosen] - A_ub[chosen] @ z0] + bounds_rhs)
+        G.eliminate_zeros()
+        filled = np.diff(G.indptr) > 0
+        if np.any(g[~filled] < 0):
+            return None
+        G, g = G[filled], g[filled]
+        # rows scaled to entries and right side at most 1: the method's tolerances are absolute
+        size = np.maximum(abs(G).max(axis=1).toarray().ravel(), np.abs(g))
+        G = (sparse.diags(1 / size) @ G).tocsr()
+        protected = np.r_[kept[chosen], np.zeros(len(filled) - len(chosen), dtype=bool)][filled]
+        y = solve_banded_lp(c, G, g / size, bandwidth_of(G), protected)
+        if y is None:
+            return None
+        z = _tightest_bulges(problem, cols, T @ y + z0)
+        excess = A_ub @ z - b_ub
+        row_size = _size(magnitude, b_ub, z)
+        missing = excess > ROW_TOLERANCE * row_size
+        if not missing.any():
+            break
+        # solved again from the start with those rows, never left out, and the near ones
+        kept |= missing
+        rows |= missing | (excess >= -NEAR * row_size)
+    else:
+        return None
+    # the equalities hold by construction, to rounding of the columns' sizes (not of z: on a
+    # cruise p and x'' are ~0 and their rounding is all there is)
+    size = abs(A_eq) @ _column_scale(problem) + np.abs(b_eq)
+    if np.any(np.abs(A_eq @ z - b_eq) > ROW_TOLERANCE * size):
+        return None
+    slack = ROW_TOLERANCE * np.maximum(np.abs(lower), np.abs(upper))
+    if np.any(((z < lower - slack) | (z > upper + slack)) & named):
+        return None
+    # p and x'' rest on a guard box: rows were left out that bound them (as in _lp)
+    box = slice(problem.n_points, cols.W[0])
+    held = (lower[box] < upper[box]) & ((z[box] >= upper[box] * (1 - 1e-9))
+                                        | (z[box] <= lower[box] * (1 - 1e-9)))
+    return None if held.any() else z
+
+
+def _tightest_bulges(problem: _Problem, cols: _Columns, z: np.ndarray) -> np.ndarray:
+    """z with w = |m1 - m0| and u = max(|m0|, |m1|) on each regular segment, the least the
+    spread rows allow: they only ever tighten other rows, and an interior point solution has
+    them in the middle of their range (its analytic centre), which a row left out of the LP
+    then sees as a margin it does not meet."""
+    seg = np.flatnonzero(problem.regular)
+    m0, m1 = z[cols.M0[seg]], z[cols.M1[seg]]
+    z = z.copy()
+    z[cols.W[seg]] = np.abs(m1 - m0)
+    z[cols.U[seg]] = np.maximum(np.abs(m0), np.abs(m1))
+    return z
+
+
+def _zero_columns(problem: _Problem, cols: _Columns) -> np.ndarray:
+    """The columns no row names: w and u of the rest segments (their bulge terms are 0)."""
+    zero = np.zeros(cols.width, dtype=bool)
+    rest = np.flatnonzero(~problem.regular)
+    zero[cols.W[rest]] = zero[cols.U[rest]] = True
+    return zero
+
+
+def _free_columns(problem: _Problem, cols: _Columns, lower: np.ndarray,
+                  upper: np.ndarray) -> tuple[sparse.csr_matrix, np.ndarray] | None:
+    """z = T y + z0 for every z that meets the LP's equalities and fixed columns: y (scaled as
+    _column_scale) holds x and p at the points that are not fixed, and w, u of the regular
+    segments, ordered by grid point (so that each row spans a few neighbouring columns of
+    y); a rest segment's inner p follows from x there, and x'' at a regular segment's ends
+    from the Hermite cubic of x and x' at its ends (the continuity rows). None on grids too
+    short for that (the simplex then solves the LP)."""
+    N, h = problem.n_points, problem.h
+    if N < 5:
+        return None
+    fixed = lower == upper
+    follows = {}  # a rest segment's inner p: its x column and factor
+    if problem.rest_start:
+        follows[cols.P[1]] = (cols.X[1], 4 / (3 * h[0]))
+    if problem.rest_end:
+        follows[cols.P[N - 2]] = (cols.X[N - 2], -4 / (3 * h[-1]))
+    if fixed[[x for x, _ in follows.values()]].any():
+        return None
+    point = np.arange(N)
+    segment = np.flatnonzero(problem.regular)
+    candidates = [(cols.X, 4 * point), (cols.P, 4 * point + 1),
+                  (cols.W[segment], 4 * segment + 2), (cols.U[segment], 4 * segment + 3)]
+    column = np.concatenate([c for c, _ in candidates])
+    key = np.concatenate([k for _, k in candidates])
+    chosen = ~fixed[column] & ~np.isin(column, list(follows))
+    column = column[chosen][np.argsort(key[chosen], kind="stable")]
+    y_of = np.full(cols.width, -1)
+    y_of[column] = np.arange(len(column))
+    scale = _column_scale(problem)
+    p_cols = np.array(list(follows), dtype=int)
+    x_cols = np.array([x for x, _ in follows.values()], dtype=int)
+    factors = np.array([f for _, f in follows.values()])
+    at_z, at_y = np.concatenate([column, p_cols]), np.r_[np.arange(len(column)), y_of[x_cols]]
+    base = sparse.csr_matrix((np.concatenate([scale[column], factors * scale[x_cols]]),
+                              (at_z, at_y)), shape=(cols.width, len(column)))
+    z_base = np.where(fixed, lower, 0.0)
+    # x'' at a regular segment's ends from x, p at its ends: with D = x1 - x0,
+    # m0 = 6 D / h^2 - (4 p0 + 2 p1) / h, m1 = -6 D / h^2 + (2 p0 + 4 p1) / h
+    i, hi = segment, h[segment]
+    hermite = [(cols.M0[i], cols.X[i + 1], 6 / hi ** 2), (cols.M0[i], cols.X[i], -6 / hi ** 2),
+               (cols.M0[i], cols.P[i], -4 / hi), (cols.M0[i], cols.P[i + 1], -2 / hi),
+               (cols.M1[i], cols.X[i + 1], -6 / hi ** 2), (cols.M1[i], cols.X[i], 6 / hi ** 2),
+               (cols.M1[i], cols.P[i], 2 / hi), (cols.M1[i], cols.P[i + 1], 4 / hi)]
+    keep = np.ones(cols.width, dtype=bool)
+    keep[cols.M0[i]] = keep[cols.M1[i]] = False
+    identity = np.flatnonzero(keep)
+    L = sparse.csr_matrix(
+        (np.concatenate([np.ones(len(identity))] + [v for _, _, v in hermite]),
+         (np.concatenate([identity] + [r for r, _, _ in hermite]),
+          np.concatenate([identity] + [c for _, c, _ in hermite]))),
+        shape=(cols.width, cols.width))
+    return (L @ base).tocsr(), L @ z_base
+
+
 def _guard(problem: _Problem, reference: np.ndarray) -> np.ndarray:
     """Boxes on p (4 times the largest |p| of the reference) and on x'' (that over h), so
     that an LP with rows left out stays bounded; x itself is not boxed here (inf)."""
@@ -673,11 +905,7 @@ class _WarmLP:
     entry (the jerk rows near a rest end carry J / x^1.5)."""
 
     def __init__(self, problem: _Problem, cost: np.ndarray, A_eq, b_eq):
-        N, h = problem.n_points, problem.h
-        spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
-        level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
-        seg_level = np.maximum(level[:-1], level[1:])
-        self.scale = np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
+        self.scale = _column_scale(problem)
         A, b = self._scaled(A_eq, b_eq)
         A = A.tocsc()
         lp = _highs.HighsLp()
@@ -756,6 +984,16 @@ class _WarmLP:
         return np.array(self.highs.getSolution().col_value) * self.scale, ""
 
 
+def _column_scale(problem: _Problem) -> np.ndarray:
+    """Each column's size (width,): x_cap for x, x_cap / h for p, x_cap / h^2 for x'', w, u
+    (_WarmLP)."""
+    h = problem.h
+    spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
+    level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
+    seg_level = np.maximum(level[:-1], level[1:])
+    return np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
+
+
 @dataclass
 class _Basis:
     """A solved LP's basis statuses (HighsBasisStatus values): columns, equality rows, and the
@@ -812,14 +1050,31 @@ def _near(A, b, magnitude, z) -> np.ndarray:
     return A @ z - b >= -NEAR * _size(magnitude, b, z)
 
 
-def _free_reference(problem: _Problem) -> np.ndarray:
-    """z of the jerk-free optimum (x, and 2 sdd at the grid points), x'' = 0: where the first
-    LP's rows other than the jerk rows are close to binding."""
+def _free_reference(problem: _Problem, p: np.ndarray | None = None) -> np.ndarray:
+    """z of the jerk-free optimum (x, and 2 sdd at the grid points, or p (N,)), x'' = 0:
+    where the first LP's rows other than the jerk rows are close to binding."""
     N = problem.n_points
     z = np.zeros(6 * N - 4)
     z[:N] = problem.x_cap / (1 + 1e-3)
-    z[N:2 * N] = problem.p_free
+    z[N:2 * N] = problem.p_free if p is None else p
     return z
+
+
+def _sdd_range(free: Profile, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Twice the least and the largest sdd (N,) of the jerk-free optimum on its segments
+    within SDD_REACH points of grid s on either side: the jerk-limited profile blends each
+    jump of sdd over a jerk phase, through the values between."""
+    N = len(s)
+    start = s[np.maximum(np.arange(N) - SDD_REACH, 0)]
+    end = s[np.minimum(np.arange(N) + SDD_REACH, N - 1)]
+    last = len(free.sdd) - 1
+    first = np.clip(np.searchsorted(free.s, start, side="right") - 1, 0, last)
+    after = np.clip(np.searchsorted(free.s, end, side="left"), first + 1, last + 1)
+    # reduceat over [first, after) at the even places (the odd ones span the gaps between)
+    bounds = np.ravel(np.column_stack([first, after]))
+    padded = np.r_[free.sdd, 0.0]
+    return (2 * np.minimum.reduceat(padded, bounds)[::2],
+            2 * np.maximum.reduceat(padded, bounds)[::2])
 
 
 def _reference(x_terms, x_upper, seg, where, z_prev) -> np.ndarray:
@@ -881,6 +1136,25 @@ def _node_margins(problem: _Problem, cols: _Columns) -> list:
             [(cols.U[k][:, None], (hk ** 2 / 32)[:, None]) for k, hk in on])
 
 
+def _add_rows_inside(build, problem: _Problem, cols: _Columns, x_upper, z_prev) -> None:
+    """The rows of problem.extra at their places inside segments, on x and x' there (the
+    segment's cubic at that offset), from the LP's start; the speed-dependent terms by their
+    tangent at the previous iterate's x there (first LP: the cap's, interpolated)."""
+    seg, t, rows = problem.extra
+    h = problem.h[seg]
+    x = [(cols.X[seg], np.ones(len(seg))), (cols.P[seg], t),
+         (cols.M0[seg], t ** 2 / 2 - t ** 3 / (6 * h)), (cols.M1[seg], t ** 3 / (6 * h))]
+    dx = [(cols.P[seg], np.ones(len(seg))), (cols.M0[seg], t - t ** 2 / (2 * h)),
+          (cols.M1[seg], t ** 2 / (2 * h))]
+    if z_prev is None:
+        ref = np.interp(problem.s[seg] + t, problem.s, x_upper)
+    else:
+        ref = np.maximum(_value(x, z_prev), 0.0)
+    _add_limit_rows(build, rows, [(c[:, None], v[:, None]) for c, v in x],
+                    [(c[:, None], v[:, None] / 2) for c, v in dx], np.arange(len(seg)), ref,
+                    [], [], start=True)
+
+
 def _add_spread_rows(build: _Builder, cols: _Columns, seg: np.ndarray) -> None:
     """w >= |m1 - m0| and u >= |m0|, |m1| on each regular segment."""
     one = np.ones(len(seg))
@@ -893,7 +1167,7 @@ def _add_spread_rows(build: _Builder, cols: _Columns, seg: np.ndarray) -> None:
 
 
 def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins,
-                    x_margins) -> None:
+                    x_margins, start: bool = False) -> None:
     """Every row of `rows` at points `at`: a sdd + b x + d sd + c within [lo, hi], x and sdd
     as term lists; the sd term (speed-dependent effort) by its tangent at x_ref (K,).
 
@@ -910,8 +1184,8 @@ def _add_limit_rows(build, rows: Rows, x_terms, sdd_terms, at, x_ref, margins,
     terms = [(col, val * b) for col, val in x_terms] + [(col, val * a) for col, val in sdd_terms]
     bulge = [(col, val * np.abs(a)) for col, val in margins] \
         + [(col, val * np.abs(b)) for col, val in x_margins]
-    build.add("ub", terms + bulge, rows.hi[at] - c)
-    build.add("ub", [(col, -val) for col, val in terms] + bulge, c - rows.lo[at])
+    build.add("ub", terms + bulge, rows.hi[at] - c, start)
+    build.add("ub", [(col, -val) for col, val in terms] + bulge, c - rows.lo[at], start)
 
 
 def _add_jerk_rows(build, problem: _Problem, seg, where, x, dx, ddx, ref, first) -> None:
