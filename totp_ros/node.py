@@ -20,6 +20,7 @@ import math
 import signal
 import sys
 import traceback
+from dataclasses import replace
 
 import numpy as np
 import rclpy
@@ -421,18 +422,30 @@ def _coerced(name: str, value):
     return value
 
 
-def warm_up(retimer) -> None:
-    """Retime a short path once so that the first request does not pay for compilation."""
+def warm_up(retimer, every_kernel: bool = False) -> None:
+    """Retime a short path once so that the first request does not pay for compilation; with
+    `every_kernel` (make setup's compile-ahead) also with speed-dependent effort rows and with
+    jerk limits, whose kernels the node's start does not wait for (loaded from numba's cache
+    later, they cost the first such request milliseconds, not a compilation)."""
     middle = (retimer.limits.position_lower + retimer.limits.position_upper) / 2
     middle = np.where(np.isfinite(middle), middle, 0.0)
     span = np.minimum(retimer.limits.position_upper - retimer.limits.position_lower, 1.0)
     span = np.where(np.isfinite(span), span, 1.0)
-    # jerk-free: the jerk-limited solver compiles nothing, and its LPs would only delay 'ready'
-    jerk_free = Retimer(retimer.limits.without_jerk(), retimer.dynamics)
-    for shape in INTERPOLATIONS:  # each path kind has its own compiled evaluation (kernels.py)
+    path = np.array([middle - 0.05 * span, middle + 0.05 * span])
+    # jerk-free: the jerk-limited LPs would only delay 'ready'
+    limits = retimer.limits.without_jerk()
+    kinds = [(limits, shape) for shape in INTERPOLATIONS]  # each path kind has its own kernels
+    if every_kernel:
+        motor = replace(limits, no_load_velocity=2 * limits.velocity,
+                        viscous_friction=0.01 * np.where(np.isfinite(limits.effort),
+                                                         limits.effort, 0.0))
+        # any finite jerk limit where the robot has none: it only has to make the LPs run
+        jerk = replace(retimer.limits, jerk=np.where(np.isfinite(retimer.limits.jerk),
+                                                     retimer.limits.jerk, 5000.0))
+        kinds += [(motor, "spline"), (jerk, "spline")]
+    for kind_limits, shape in kinds:
         try:
-            jerk_free.retime(np.array([middle - 0.05 * span, middle + 0.05 * span]),
-                             path_interpolation=shape)
+            Retimer(kind_limits, retimer.dynamics).retime(path, path_interpolation=shape)
         except RetimingError:
             pass  # a robot that cannot hold this pose; the real requests will say so
 
