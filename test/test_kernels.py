@@ -618,16 +618,20 @@ def segment_elapsed_numpy(x0, mean, bend, ds, h):
     for c in ASINH_SERIES[::-1]:
         F = F * z + c
     t = np.where(closed, Q * F, tau[bent])
-    # kappa < 0: the swing's first rise to h, where the series took the second root
-    past = np.isfinite(Q) & (sd_h[bent] - u0 * Q < 0)
-    swing = (kappa < 0) & ((closed & past) | (
-        ~closed & (-kappa * tau[bent] ** 2 > ELAPSED_SERIES_RANGE)))
+    # kappa < 0: the swing's second root where the series took the first; Newton from its
+    # first rise where the series does not apply and the swing is not small
     with np.errstate(divide="ignore", invalid="ignore"):
-        omega = np.sqrt(-kappa[swing])
-        a, b = sd0[bent][swing] / omega, u0[swing] / omega ** 2
-        t[swing] = (np.arctan2(b, a) + np.arcsin(np.clip((hb[swing] - b) / np.hypot(a, b),
-                                                         -1.0, 1.0))) / omega
-    open_ = ~(closed | swing)
+        omega = np.sqrt(-kappa)
+        r = np.sqrt(1 + np.where(closed, z, 0.0))
+        first_h = sd0[bent] * Q + u0 * Q * Q / (1 + r)
+        second_h = sd0[bent] * Q + u0 * Q * Q * (1 + r) / -z
+        second = closed & (kappa < 0) & (np.abs(second_h - hb) < np.abs(first_h - hb))
+        t[second] = np.pi / omega[second] - t[second]
+        rise = ~closed & (kappa < 0) & (-kappa * tau[bent] ** 2 > ELAPSED_SERIES_RANGE)
+        a, b = sd0[bent][rise] / omega[rise], u0[rise] / omega[rise] ** 2
+        t[rise] = (np.arctan2(b, a) + np.arcsin(np.clip((hb[rise] - b) / np.hypot(a, b),
+                                                        -1.0, 1.0))) / omega[rise]
+    open_ = ~closed
     args = [v[bent][open_] for v in (x0, mean, bend, ds)]
     tt, target = t[open_], hb[open_]
     for _ in range(ELAPSED_NEWTON_STEPS):
@@ -735,3 +739,43 @@ def test_rows_and_lines_at_some_columns_are_the_numpy_ones(seed, middle):
     some = np.flatnonzero(pure_want.any(axis=0))
     np.testing.assert_array_equal(cap, caps[:, some].min(axis=1))
     np.testing.assert_array_equal(row, some[np.argmin(caps[:, some], axis=1)])
+
+
+def jerk_position_after_numpy(seg, tau):
+    """jerk._position_after as it was written in numpy: Newton on the Gauss-Legendre time."""
+    from totp_ros.core.jerk import NEWTON_STEPS, _cubic, _elapsed
+    x0, p, _, _, h = seg
+    sigma = np.clip(np.sqrt(np.maximum(x0, 0.0)) * tau + p * tau ** 2 / 4, 0.0, h)
+    for _ in range(NEWTON_STEPS):
+        x, _, _ = _cubic(seg, sigma)
+        with np.errstate(invalid="ignore"):
+            sigma = np.clip(sigma - (_elapsed(seg, sigma) - tau) * np.sqrt(np.maximum(x, 0.0)),
+                            0.0, h)
+    return sigma
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16))
+def test_jerk_position_after_is_the_numpy_newton(seed):
+    """kernels.cubic_position_after (JerkProfile.state's distance after a time) equals the
+    numpy Newton it replaces, on cubic segments from rest-like to fast, at times inside and
+    past each segment's own; and the time to that distance is tau where it is inside."""
+    from totp_ros.core.jerk import _elapsed, _position_after
+    rng = np.random.default_rng(seed)
+    count = 300
+    h = rng.uniform(1e-5, 1e-2, count)
+    x0 = rng.choice([1e-6, 1e-2, 1.0], count) * rng.uniform(0.1, 1, count)
+    p = rng.normal(0, 1, count) * x0 / h * 0.3
+    m0, m1 = (rng.normal(0, 1, count) * x0 / h ** 2 * 0.1 for _ in range(2))
+    seg = (x0, p, m0, m1, h)
+    duration = _elapsed(seg, h)
+    tau = duration * rng.uniform(0, 1.2, count)
+    got, want = _position_after(seg, tau), jerk_position_after_numpy(seg, tau)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15 * h.max())
+    # where x stays well above 0 on the segment (the random cubics need not)
+    u = h[:, None] * np.linspace(0, 1, 50)
+    lowest = (x0[:, None] + u * (p[:, None] + u * (m0[:, None] / 2 + u * ((m1 - m0) / h)[:, None]
+                                                  / 6))).min(axis=1)
+    inside = (tau < 0.999 * duration) & (tau > 0) & (lowest > 0.1 * x0)
+    np.testing.assert_allclose(_elapsed(tuple(v[inside] for v in seg), got[inside]),
+                               tau[inside], rtol=1e-9)

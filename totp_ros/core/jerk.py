@@ -41,6 +41,7 @@ from .banded_lp import bandwidth_of, solve_banded_lp
 from .constraints import Rows, path_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
+from .kernels import cubic_position_after
 from .limits import JointLimits
 from .path import Path
 from .phase_plane import Profile
@@ -251,15 +252,11 @@ def _elapsed(seg, sigma):
 
 
 def _position_after(seg, tau):
-    """sigma (K,) reached after time tau (K,) on each segment, by Newton on `_elapsed`."""
-    x0, p, _, _, h = seg
-    sigma = np.clip(np.sqrt(np.maximum(x0, 0.0)) * tau + p * tau ** 2 / 4, 0.0, h)
-    for _ in range(NEWTON_STEPS):
-        x, _, _ = _cubic(seg, sigma)
-        with np.errstate(invalid="ignore"):
-            sigma = np.clip(sigma - (_elapsed(seg, sigma) - tau) * np.sqrt(np.maximum(x, 0.0)),
-                            0.0, h)
-    return sigma
+    """sigma (K,) reached after time tau (K,) on each segment, by Newton on `_elapsed`
+    (compiled: kernels.cubic_position_after)."""
+    x0, p, m0, m1, h = (np.ascontiguousarray(v, dtype=float) for v in seg)
+    return cubic_position_after(x0, p, m0, m1, h, np.ascontiguousarray(tau, dtype=float),
+                                GAUSS_X, GAUSS_W, NEWTON_STEPS)
 
 
 def grid_times(s: np.ndarray, x: np.ndarray, p: np.ndarray, m0: np.ndarray, m1: np.ndarray,

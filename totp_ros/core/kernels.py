@@ -874,6 +874,18 @@ def segment_advance_kernel(x0, mean, bend, ds, tau, s_series, c_series, series_r
     return h, sd, sdd
 
 
+@njit(cache=True)
+def _second_root(sd0, u0, Q, z, h):
+    """Whether a swing (kappa < 0, z = kappa Q^2 in [-1, 0)) reaches h at the second root of
+    sin(omega tau) = omega Q (past its fastest point): the distance at each root,
+    sd0 Q + u0 Q^2 / (1 + r) and sd0 Q + u0 Q^2 (1 + r) / -z with r = sqrt(1 + z) (from
+    h = sd0 sin(theta) / omega + u0 (1 - cos(theta)) / omega^2), the closer to h wins."""
+    r = np.sqrt(1 + z)
+    first = sd0 * Q + u0 * Q * Q / (1 + r)
+    second = sd0 * Q + u0 * Q * Q * (1 + r) / -z
+    return abs(second - h) < abs(first - h)
+
+
 @njit(cache=True, error_model="numpy")
 def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, cancellation,
                            newton_steps, s_series, c_series, motion_range):
@@ -884,11 +896,11 @@ def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, ca
     with u0 = mean + bend, kappa = -2 bend / ds, Q = 2 h (u0 + kappa h / 2) / (u0 (sd0 + sd_h)
     + kappa h sd0), z = kappa Q^2: Q F(z), F by Horner on asinh_series (lowest power first),
     where Q is finite and > 0, |z| <= series_range and that denominator is over `cancellation`
-    of its terms' sizes; with kappa < 0, where that holds but sd_h - u0 Q < 0 (the swing's
-    second root) or it does not hold and -kappa tau^2 > series_range, with omega = sqrt(-kappa),
-    a = sd0 / omega, b = u0 / omega^2: (atan2(b, a) + asin(clip((h - b) / hypot(a, b), -1, 1)))
-    / omega; else newton_steps of tau -= (h(tau) - h) / sd(tau) (where sd > 0) from
-    2 h / (sd0 + sd_h) on _advance_one."""
+    of its terms' sizes (pi / omega - Q F(z) there, omega = sqrt(-kappa), where kappa < 0 and
+    _second_root); else newton_steps of tau -= (h(tau) - h) /
+    sd(tau) (where sd > 0) on _advance_one, from 2 h / (sd0 + sd_h), or where kappa < 0 and
+    -kappa tau^2 > series_range from the swing's first rise, with a = sd0 / omega,
+    b = u0 / omega^2: (atan2(b, a) + asin(clip((h - b) / hypot(a, b), -1, 1))) / omega."""
     count = len(x0)
     out = np.empty(count)
     for k in range(count):
@@ -907,19 +919,20 @@ def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, ca
         z = kappa * Q * Q
         closed = np.isfinite(Q) and Q > 0 and abs(z) <= series_range and abs(denominator) > \
             cancellation * (abs(u0) * (sd0 + sd_h) + abs(kappa * hk * sd0))
-        past = np.isfinite(Q) and sd_h - u0 * Q < 0
-        if kappa < 0 and ((closed and past) or (not closed and -kappa * tau * tau > series_range)):
-            omega = np.sqrt(-kappa)
-            a, b = sd0 / omega, u0 / (omega * omega)
-            ratio = min(max((hk - b) / np.hypot(a, b), -1.0), 1.0)
-            out[k] = (np.arctan2(b, a) + np.arcsin(ratio)) / omega
-            continue
         if closed:
             F = 0.0
             for j in range(len(asinh_series) - 1, -1, -1):
                 F = F * z + asinh_series[j]
-            out[k] = Q * F
+            if kappa < 0 and _second_root(sd0, u0, Q, z, hk):
+                out[k] = np.pi / np.sqrt(-kappa) - Q * F
+            else:
+                out[k] = Q * F
             continue
+        if kappa < 0 and -kappa * tau * tau > series_range:  # Newton from the swing's rise
+            omega = np.sqrt(-kappa)
+            a, b = sd0 / omega, u0 / (omega * omega)
+            ratio = min(max((hk - b) / np.hypot(a, b), -1.0), 1.0)
+            tau = (np.arctan2(b, a) + np.arcsin(ratio)) / omega
         for _ in range(newton_steps):  # from the constant-sdd time
             reached, sd, _ = _advance_one(x0[k], mean[k], bend[k], ds[k], tau, s_series,
                                           c_series, motion_range)
@@ -1032,4 +1045,36 @@ def transposed_product(indptr, indices, data, v, n):
     for r in range(len(indptr) - 1):
         for p in range(indptr[r], indptr[r + 1]):
             out[indices[p]] += data[p] * v[r]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _cubic_elapsed(x0, p, m0, slope, sigma, gauss_x, gauss_w):
+    """Time to cover sigma on one segment whose x is x0 + p u + m0 u^2 / 2 + slope u^3 / 6:
+    Gauss-Legendre of 1 / sqrt(max(x, 1e-300)) at sigma (1 + gauss_x) / 2, times sigma / 2."""
+    total = 0.0
+    for g in range(len(gauss_x)):
+        u = sigma * (1 + gauss_x[g]) / 2
+        x = x0 + u * (p + u * (m0 / 2 + u * slope / 6))
+        total += gauss_w[g] / np.sqrt(max(x, 1e-300))
+    return sigma / 2 * total
+
+
+@njit(cache=True, error_model="numpy")
+def cubic_position_after(x0, p, m0, m1, h, tau, gauss_x, gauss_w, steps):
+    """jerk._position_after point by point: the distance sigma (K,) covered after time tau
+    (K,) s on segments whose x = sd^2 is x0 + p u + m0 u^2 / 2 + (m1 - m0) u^3 / (6 h) (each
+    (K,)). In numpy: sigma = clip(sqrt(max(x0, 0)) tau + p tau^2 / 4, 0, h), then `steps`
+    times sigma = clip(sigma - (elapsed(sigma) - tau) sqrt(max(x(sigma), 0)), 0, h), elapsed
+    the Gauss-Legendre rule of _cubic_elapsed."""
+    out = np.empty(len(x0))
+    for k in range(len(x0)):
+        slope = (m1[k] - m0[k]) / h[k]
+        sigma = min(max(np.sqrt(max(x0[k], 0.0)) * tau[k] + p[k] * tau[k] ** 2 / 4, 0.0), h[k])
+        for _ in range(steps):
+            x = x0[k] + sigma * (p[k] + sigma * (m0[k] / 2 + sigma * slope / 6))
+            step = (_cubic_elapsed(x0[k], p[k], m0[k], slope, sigma, gauss_x, gauss_w)
+                    - tau[k]) * np.sqrt(max(x, 0.0))
+            sigma = min(max(sigma - step, 0.0), h[k])
+        out[k] = sigma
     return out

@@ -816,8 +816,11 @@ def segment_elapsed(x0, mean, bend, ds, h):
     The ODE keeps sdd^2 - kappa sd^2 constant, and with omega = sqrt(kappa) the time tau to h
     solves sinh(omega tau) / omega = Q, Q = (x_h - x0) / (sd_h u0 + sdd_h sd0) (sd_h, sdd_h at
     h): tau = Q F(kappa Q^2), F(z) = asinh(sqrt z) / sqrt z (asin for z < 0), a series for
-    |z| <= 1/2. With bend 0 that is 2 h / (sd0 + sd_h); where the denominator cancels, or
-    the sine's branch is passed, Newton on h(tau) takes over.
+    |z| <= 1/2. With bend 0 that is 2 h / (sd0 + sd_h). With kappa < 0 (x bulges between the
+    segment's ends) s swings, and h may be reached at the sine's second root, pi / omega - tau:
+    the series alone gave 0.105 s for a Panda segment that takes 0.407 s, and the motion jumped
+    5.6e-3 rad at its end. Where the denominator cancels or |z| > 1/2, Newton on h(tau) takes
+    over (from the swing's first rise, in closed form, where the swing is not small).
     """
     shape, flat = _flat(x0, mean, bend, ds, h)
     return segment_elapsed_kernel(*flat, ASINH_SERIES, ELAPSED_SERIES_RANGE,
