@@ -43,8 +43,20 @@ class Rows:
 
     @staticmethod
     def stack(parts: list["Rows"]) -> "Rows":
+        """The rows of `parts` side by side, at the same points."""
         return Rows(*(np.hstack([getattr(p, f) for p in parts]) for f in "a b d c lo hi".split()),
                     labels=sum((p.labels for p in parts), ()))
+
+    @staticmethod
+    def joined(parts: list["Rows"]) -> "Rows":
+        """The points of `parts` (the same rows) one after the other."""
+        return Rows(*(np.vstack([getattr(p, f) for p in parts]) for f in "a b d c lo hi".split()),
+                    labels=parts[0].labels)
+
+    def at(self, k: np.ndarray) -> "Rows":
+        """These rows at points k only."""
+        return Rows(self.a[k], self.b[k], self.d[k], self.c[k], self.lo[k], self.hi[k],
+                    self.labels)
 
 
 def velocity_rows(limits: JointLimits, dq: np.ndarray) -> Rows:

@@ -484,19 +484,12 @@ def _between_rows(problem: _Problem, path: Path, limits: JointLimits,
     # the worst place of each segment with one over
     order = over[np.lexsort((-worst[over], at[over]))]
     first = order[np.r_[True, at[order][1:] != at[order][:-1]]]
-    return at[first], offset[first], _rows_at(rows, first)
-
-
-def _rows_at(rows: Rows, k: np.ndarray) -> Rows:
-    """The rows at places k of `rows`."""
-    return Rows(rows.a[k], rows.b[k], rows.d[k], rows.c[k], rows.lo[k], rows.hi[k], rows.labels)
+    return at[first], offset[first], rows.at(first)
 
 
 def _joined(extra: tuple, more: tuple) -> tuple:
     """Two sets of rows inside segments (_Problem.extra) as one."""
-    return (np.r_[extra[0], more[0]], np.r_[extra[1], more[1]],
-            Rows(*(np.vstack([getattr(extra[2], f), getattr(more[2], f)])
-                   for f in "a b d c lo hi".split()), extra[2].labels))
+    return (np.r_[extra[0], more[0]], np.r_[extra[1], more[1]], Rows.joined([extra[2], more[2]]))
 
 
 def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]:

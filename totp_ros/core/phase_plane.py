@@ -251,8 +251,7 @@ class _Rounds:
 
     @cached_property
     def _sd_columns(self) -> np.ndarray:
-        """The one-sided rows (_one_sided's columns) with an sd term at some point."""
-        return np.flatnonzero(np.any(_one_sided(self.rows)[2], axis=0))
+        return _speed_columns(self.rows)
 
     def sided(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The last round's one-sided rows A sdd + B x <= H (N, R), linearised at its x."""
@@ -366,7 +365,7 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     fixed point), starting from the MVC without the sd terms."""
     x, pair = _linear_mvc(_without_speed(rows))
     scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
-    columns = np.flatnonzero(np.any(_one_sided(rows)[2], axis=0))  # the rows with sd terms
+    columns = _speed_columns(rows)
     lines = None
     for _ in range(MAX_LINEARISATION_ROUNDS):
         # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
@@ -419,6 +418,12 @@ def _static_detail(rows: Rows, i: int) -> str:
 
 # ----------------------------------------------------------------------------------------------
 # 2 and 3. Backward and forward integration over the segments
+
+
+def _speed_columns(rows: Rows) -> np.ndarray:
+    """The one-sided rows (_one_sided's columns) with an sd term at some point: the only ones a
+    new tangent point changes."""
+    return np.flatnonzero(np.any(_one_sided(rows)[2], axis=0))
 
 
 def _without_speed(rows: Rows) -> tuple[np.ndarray, ...]:

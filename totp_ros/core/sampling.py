@@ -280,7 +280,7 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
     tight = np.minimum(limits.acceleration, limits.deceleration)
     centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
     for _ in range(MAX_RAMP_HALVINGS + 1):
-        ramps = np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9
+        ramps = _about(centre, half)
         used = placed(ramps, t)
         samples, ours = controller_samples(path, profile, t, used)
         if not len(used):
@@ -402,7 +402,7 @@ def _centred(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
         steps = half - RAMP_CLEARANCE / 2 * np.arange(1, int(half / RAMP_CLEARANCE) * 2)
         widths = np.unique(np.concatenate([np.abs(inside - centre), steps]))[::-1]
         widths = widths[widths >= MIN_SAMPLE_SPACING]
-        ends = np.round(np.stack([centre - widths, centre + widths], axis=1) * 1e9) * 1e-9
+        ends = _about(centre, widths)
         valid = np.flatnonzero(_clear(ends.ravel(), t).reshape(-1, 2).all(axis=1))
         if len(valid):
             out[r] = ends[valid[0]]
@@ -444,7 +444,7 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     half = np.minimum(RAMP_HALF_WIDTH,
                       np.minimum(room[:-1], room[1:]) / 2 - MIN_SAMPLE_SPACING)
     ramps = np.stack([first - half, last + half], axis=1)[half >= MIN_SAMPLE_SPACING]
-    return np.round(_on_velocity(path, profile, ramps, scale) * 1e9) * 1e-9
+    return _on_velocity(path, profile, ramps, scale)
 
 
 # A jump is not always one step of the acceleration: near a bang-bang switch sdd runs through a
@@ -462,17 +462,17 @@ MAX_CENTRE_SHIFT = 0.5
 def _on_velocity(path: Path, profile: Profile, ramps: np.ndarray,
                  scale: np.ndarray) -> np.ndarray:
     """`ramps` (R, 2) s each shifted to where its cubic ends on our velocity (narrowed if it
-    would crowd a neighbour): the shift that zeroes the velocity offsets of all joints in least
-    squares, each joint's offset and jump relative to its `scale` (n,) rad/s^2; kept where it
-    shrinks the largest of them."""
+    would crowd a neighbour), on whole ns: the shift that zeroes the velocity offsets of all
+    joints in least squares, each joint's offset and jump relative to its `scale` (n,)
+    rad/s^2; kept where it shrinks the largest of them."""
     if not len(ramps):
         return ramps
     scale = np.where(scale > 0, scale, np.inf)  # a joint that does not accelerate has no say
-    half = (ramps[:, 1] - ramps[:, 0]) / 2
+    middle, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
     # the step's centre as the narrowest ramp sees it: a wide one's offset also has the bend
     # of the acceleration beside the jump (~w^2), which halving shrinks and a shift would not
     narrow = np.minimum(half, MIN_RAMP_HALF_WIDTH)
-    probe = ramps.mean(axis=1)[:, None] + narrow[:, None] * np.array([-1.0, 1.0])
+    probe = middle[:, None] + narrow[:, None] * np.array([-1.0, 1.0])
 
     def offsets(shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         moved = np.clip((probe + shift[:, None]).ravel(), 0.0, profile.duration)
@@ -495,8 +495,12 @@ def _on_velocity(path: Path, profile: Profile, ramps: np.ndarray,
     gaps = (ramps[1:, 0] + ramps[:-1, 1]) / 2
     low = np.concatenate([[0.0], gaps]) + MIN_SAMPLE_SPACING
     high = np.concatenate([gaps, [profile.duration]]) - MIN_SAMPLE_SPACING
-    centre = ramps.mean(axis=1) + shift
+    centre = middle + shift
     fit = np.minimum(half, np.minimum(centre - low, high - centre))
     keep = gains & (np.abs(shift) <= MAX_CENTRE_SHIFT * narrow) & (fit >= MIN_SAMPLE_SPACING)
-    centre, half = np.where(keep, centre, centre - shift), np.where(keep, fit, half)
-    return np.stack([centre - half, centre + half], axis=1)
+    return _about(np.where(keep, centre, middle), np.where(keep, fit, half))
+
+
+def _about(centre: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """(R, 2) intervals [centre - half, centre + half] s, on whole ns (as spaced's times)."""
+    return np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9

@@ -30,7 +30,6 @@ from typing import Callable
 
 import numpy as np
 
-from .blend import BlendedPath
 from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
@@ -92,11 +91,11 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
     raise AssertionError("unreachable")
 
 
-def _pieces(path: Path | BlendedPath, s: np.ndarray) -> np.ndarray:
+def _pieces(path: Path, s: np.ndarray) -> np.ndarray:
     """The ends of the pieces (P+1,) the grid s (N,) is bounded on: the grid points, the path's
     breakpoints, and BLEND_PIECES evenly inside each half of a blend."""
     breaks = np.union1d(s, path.breakpoints())
-    if not isinstance(path, BlendedPath) or not len(path.blend_intervals):
+    if not len(path.blend_intervals):  # a spline's is (0, 2)
         return breaks
     fractions = np.linspace(0.0, 1.0, 2 * BLEND_PIECES + 1)[1:-1]
     start, end = path.blend_intervals.T
