@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 from .kernels import (banded_cholesky, banded_cholesky_solve, banded_normal_matrix,
-                      newton_direction, step_to_boundary, transposed_product)
+                      csr_rows, equal_rows, interior_residuals, mehrotra_step, slack_products,
+                      slack_sums, tightest_slacks, transposed_product)
 
 # Stop when the rows hold to this (relative to 1 + the largest |g|; the caller scales rows to
 # entries and right side <= 1) and the duality gap s . lambda is this fraction of 1 + |c y|:
@@ -45,21 +46,23 @@ def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidt
     not converge within MAX_ITERATIONS (infeasible, unbounded, or badly conditioned: the
     caller decides).
 
-    Rows far from binding (weight lam / s below DROPPED of the largest) leave the working set
-    once they are a quarter of it (constraint reduction: the last iterations keep ~2,000 of
-    25,000 rows on the Panda bench path), except the rows `kept` (m,); the caller checks the
-    rows it needs held (rows that left may be violated; a warm restart with them back
-    stalled: the iterate is then next to the boundary of the others)."""
-    m, n = G.shape
-    work = _Working(G, g, np.arange(m))
-    kept = np.zeros(m, dtype=bool) if kept is None else kept
-    g_size = 1.0 + float(np.abs(work.g).max(initial=0.0))
+    Rows equal up to sign (a row bounded on both sides) become one row with two slacks
+    (_SignedRows). Slacks far from binding (weight lam / s below DROPPED of the largest) leave
+    the working set once they are a quarter of it (constraint reduction: the last iterations
+    keep ~2,000 of 25,000 on the Panda bench path), except those of the rows `kept` (m,); the
+    caller checks the rows it needs held (rows that left may be violated; a warm restart with
+    them back stalled: the iterate is then next to the boundary of the others)."""
+    n = G.shape[1]
+    lp = _SignedRows.of(G, g, np.zeros(G.shape[0], dtype=bool) if kept is None else kept)
+    if lp is None:
+        return None
+    work = _Working(lp, np.arange(len(lp.b)))
+    g_size = 1.0 + float(np.abs(lp.b).max(initial=0.0))
     y, s, lam = _mehrotra_start(work, c, n, bandwidth)
     if y is None:
-        y, s, lam = np.zeros(n), np.maximum(work.g, 1.0), np.ones(len(work.g))
+        y, s, lam = np.zeros(n), np.maximum(work.b, 1.0), np.ones(len(work.b))
     for _ in range(MAX_ITERATIONS):
-        r_dual = c + work.transposed(lam)
-        r_primal = work.G @ y + s - work.g
+        r_dual, r_primal = work.residuals(c, y, s, lam)
         gap = _dot(s, lam)
         if (np.abs(r_primal).max(initial=0.0) <= TOLERANCE * g_size
                 and gap <= TOLERANCE * (1.0 + abs(_dot(c, y)))):
@@ -68,69 +71,108 @@ def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidt
             weight = lam / s
         if not np.all(np.isfinite(weight)):
             return None
-        # rows far from binding: their terms lie below the regularisation by 1e4 and only
+        # slacks far from binding: their terms lie below the regularisation by 1e4 and only
         # cost time (their products run into subnormal numbers, 20 times slower)
         weight[weight < NEGLIGIBLE * weight.max()] = 0.0
-        far = (weight < DROPPED * weight.max()) & ~kept[work.rows]
+        far = (weight < DROPPED * weight.max()) & ~lp.kept[work.slacks]
         if far.sum() > len(far) / 4:
             near = ~far
-            work = _Working(G, g, work.rows[near])
+            work = _Working(lp, work.slacks[near])
             s, lam, weight = s[near], lam[near], weight[near]
-            r_dual = c + work.transposed(lam)
-            r_primal = work.G @ y + s - work.g
-            gap = _dot(s, lam)
-        band = banded_normal_matrix(work.indptr, work.indices, work.data, weight, n, bandwidth)
+            r_dual, r_primal = work.residuals(c, y, s, lam)
+        band = banded_normal_matrix(work.indptr, work.indices, work.data,
+                                    work.normal_weights(weight), n, bandwidth)
         band[0] += REGULARISATION * band[0].max()
         factor = banded_cholesky(band)
         if factor is None:
             return None
-
-        def direction(r_centre):
-            return newton_direction(work.indptr, work.indices, work.data, factor, r_dual,
-                                    r_primal, r_centre, s, lam)
-
-        dy, ds, dlam = direction(s * lam)  # predictor: the affine-scaling step
-        step_p, step_d = step_to_boundary(s, ds), step_to_boundary(lam, dlam)
-        mu = gap / len(s)
-        mu_affine = _dot(s + step_p * ds, lam + step_d * dlam) / len(s)
-        sigma = (mu_affine / mu) ** 3
-        dy, ds, dlam = direction(s * lam + ds * dlam - sigma * mu)  # corrector
-        step_p = STEP_TO_BOUNDARY * step_to_boundary(s, ds)
-        step_d = STEP_TO_BOUNDARY * step_to_boundary(lam, dlam)
-        y, s, lam = y + step_p * dy, s + step_p * ds, lam + step_d * dlam
+        y, s, lam = mehrotra_step(work.indptr, work.indices, work.data, work.row_of,
+                                  work.coef, factor, r_dual, r_primal, y, s, lam,
+                                  STEP_TO_BOUNDARY)
         if not np.all(np.isfinite(y)):
             return None
     return None
 
 
-class _Working:
-    """The working set of rows (indices into G) with their CSR arrays."""
+class _SignedRows:
+    """G y <= g as distinct rows and scaled slacks: slack k holds coef[k] (G y)[row_of[k]] +
+    s[k] = b[k] (kernels.py, before slack_sums). Rows of G equal up to sign, bit for bit (the
+    two sides of a two-sided bound), share one row; of equal rows on the same side only the
+    tightest stays. Rows are scaled to entries at most 1, and each slack as its own row would
+    be (to entries and right side at most 1: the method's tolerances are absolute)."""
 
-    def __init__(self, G: sparse.csr_matrix, g: np.ndarray, rows: np.ndarray):
-        self.rows = rows
-        self.G = G[rows]
-        self.g = g[rows]
-        self.indptr, self.data = self.G.indptr, self.G.data
-        self.indices = self.G.indices.astype(np.int64)
+    def __init__(self, n, indptr, indices, data, row_of, coef, b, kept):
+        self.n, self.indptr, self.indices, self.data = n, indptr, indices, data
+        self.row_of, self.coef, self.b, self.kept = row_of, coef, b, kept
+
+    @classmethod
+    def of(cls, G: sparse.csr_matrix, g: np.ndarray, kept: np.ndarray) -> _SignedRows | None:
+        """None where a row without entries (0 <= g) does not hold. G's explicit zeros are
+        removed (-0.0 and 0.0 would tell equal rows apart) and its indices sorted, in place."""
+        G.eliminate_zeros()
+        G.sort_indices()
+        if np.any(g[np.diff(G.indptr) == 0] < 0):
+            return None
+        leader, flipped = equal_rows(G.indptr, G.indices, G.data.view(np.int64))
+        leads, row_of, negated, source, kept = tightest_slacks(leader, flipped, g, kept)
+        indptr, indices, data = csr_rows(G.indptr, G.indices, G.data, leads)
+        entries = np.maximum.reduceat(np.abs(data), indptr[:-1])
+        data /= np.repeat(entries, np.diff(indptr))
+        size = np.maximum(entries[row_of], np.abs(g[source]))
+        coef = np.where(negated, -1.0, 1.0) * entries[row_of] / size
+        return cls(G.shape[1], indptr, indices, data, row_of, coef, g[source] / size, kept)
+
+
+class _Working:
+    """The working set: slacks (indices into the _SignedRows' slacks) and their rows' CSR
+    arrays, row_of renumbered over them."""
+
+    def __init__(self, lp: _SignedRows, slacks: np.ndarray):
+        self.slacks, self.n = slacks, lp.n
+        rows = lp.row_of[slacks]  # sorted
+        new_row = np.r_[True, rows[1:] != rows[:-1]]
+        self.row_of = np.cumsum(new_row) - 1
+        self.first_slack = np.flatnonzero(new_row)
+        self.coef, self.b = lp.coef[slacks], lp.b[slacks]
+        self.indptr, self.indices, self.data = csr_rows(lp.indptr, lp.indices, lp.data,
+                                                        rows[new_row])
+
+    def residuals(self, c: np.ndarray, y: np.ndarray, s: np.ndarray,
+                  lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """r_dual = c + A^T lam (n,) and r_primal = A y + s - b over the working slacks."""
+        return interior_residuals(self.indptr, self.indices, self.data, self.row_of,
+                                  self.coef, self.b, c, y, s, lam)
+
+    def normal_weights(self, weight: np.ndarray) -> np.ndarray:
+        """The rows' weights in A^T diag(weight) A = G^T diag(out) G: the sum of
+        coef^2 weight over each row's slacks."""
+        return np.add.reduceat(self.coef * self.coef * weight, self.first_slack)
 
     def transposed(self, v: np.ndarray) -> np.ndarray:
-        """G^T v for the working rows' v."""
-        return transposed_product(self.indptr, self.indices, self.data, v, self.G.shape[1])
+        """A^T v (n,) for the working slacks' v."""
+        return transposed_product(self.indptr, self.indices, self.data,
+                                  slack_sums(self.row_of, self.coef, v, len(self.indptr) - 1),
+                                  self.n)
+
+    def product(self, y: np.ndarray) -> np.ndarray:
+        """A y (slacks,)."""
+        return slack_products(self.indptr, self.indices, self.data, self.row_of, self.coef, y)
 
 
-def _mehrotra_start(work, c: np.ndarray, n: int, bandwidth: int):
-    """Mehrotra's starting point (Nocedal & Wright 14.2): y of least |G y - g|, lam of least
-    norm with G^T lam = -c, both shifted to s, lam > 0 and balanced; (None,) * 3 where G^T G
+def _mehrotra_start(work: _Working, c: np.ndarray, n: int, bandwidth: int):
+    """Mehrotra's starting point (Nocedal & Wright 14.2): y of least |A y - b|, lam of least
+    norm with A^T lam = -c, both shifted to s, lam > 0 and balanced; (None,) * 3 where A^T A
     is singular."""
-    band = banded_normal_matrix(work.indptr, work.indices, work.data, np.ones(len(work.g)), n,
+    band = banded_normal_matrix(work.indptr, work.indices, work.data,
+                                work.normal_weights(np.ones(len(work.b))), n,
                                 bandwidth)
     band[0] += REGULARISATION * band[0].max()
     factor = banded_cholesky(band)
     if factor is None:
         return None, None, None
-    y = banded_cholesky_solve(factor, work.transposed(work.g))
-    s = work.g - work.G @ y
-    lam = -(work.G @ banded_cholesky_solve(factor, c))
+    y = banded_cholesky_solve(factor, work.transposed(work.b))
+    s = work.b - work.product(y)
+    lam = -work.product(banded_cholesky_solve(factor, c))
     s = s + max(-1.5 * float(s.min()), 0.0)
     lam = lam + max(-1.5 * float(lam.min()), 0.0)
     product = _dot(s, lam)

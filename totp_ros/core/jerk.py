@@ -41,7 +41,7 @@ from .banded_lp import bandwidth_of, solve_banded_lp
 from .constraints import Rows, path_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .kernels import cubic_position_after
+from .kernels import cubic_position_after, summed_csr_rows
 from .limits import JointLimits
 from .path import Path
 from .phase_plane import Profile
@@ -118,8 +118,11 @@ ALL_ROWS_BELOW = 20000
 SDD_REACH = 1
 # The first LP's reference has x'' = 0, which says nothing of jerk: it starts with the jerk rows
 # of the joints whose |q'| / J is within this fraction of the largest at that place (the q' x''
-# term dominates the jerk); the other jerk rows come in when violated.
-JERK_START_WEIGHT = 0.3
+# term dominates the jerk); the other jerk rows come in when near binding or violated. 1: the
+# largest only. On 12 random Panda paths 0.3 took 20 % more time (12,600 jerk rows of 19,800
+# on the 8-waypoint bench path, most of them far from binding) for the same durations (to
+# 1e-7) and the same LP solves; above 1 (no jerk row forced in) 39 LPs fell back to HiGHS.
+JERK_START_WEIGHT = 1.0
 # Gauss-Legendre nodes for the time of a segment, the integral of 1 / sqrt(x) over it: x is a
 # cubic bounded away from 0 on every segment but the rest ones (which have a closed form), so
 # 8 nodes are exact to rounding.
@@ -536,7 +539,7 @@ class _Builder:
 
     def __init__(self, width: int):
         self.width = width
-        self.parts = {"ub": [], "eq": []}
+        self.blocks = {"ub": [], "eq": []}  # (columns (K, T), values (K, T), rhs (K,))
         self.count = {"ub": 0, "eq": 0}
         self.start = {"ub": [], "eq": []}
         self.first_only = {"ub": [], "eq": []}
@@ -554,26 +557,25 @@ class _Builder:
             return
         self.start[kind].append(np.broadcast_to(start, rhs.shape)[keep])
         self.first_only[kind].append(np.full(count, first_only))
-        index = self.count[kind] + np.arange(count)
-        for columns, values in terms:
-            self.parts[kind].append((index, np.broadcast_to(columns, rhs.shape)[keep],
-                                     np.broadcast_to(values, rhs.shape)[keep], None))
-        self.parts[kind].append((index, None, None, rhs[keep]))
+        columns = np.stack([np.broadcast_to(c, rhs.shape)[keep] for c, _ in terms], axis=1)
+        values = np.stack([np.broadcast_to(v, rhs.shape)[keep] for _, v in terms], axis=1)
+        self.blocks[kind].append((columns, values.astype(float), rhs[keep]))
         self.count[kind] += count
 
     def matrices(self, kind: str):
-        parts = [p for p in self.parts[kind] if p[1] is not None]
-        if not parts:
+        """A (CSR, its indices sorted, a column named twice in a row summed) and b."""
+        blocks = self.blocks[kind]
+        if not blocks:
             return None, None
-        matrix = sparse.csr_matrix(
-            (np.concatenate([p[2] for p in parts]),
-             (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))),
-            shape=(self.count[kind], self.width))
-        rhs = np.zeros(self.count[kind])
-        for index, _, _, value in self.parts[kind]:
-            if value is not None:
-                rhs[index] = value
-        return matrix, rhs
+        lengths = np.concatenate([np.full(len(rhs), columns.shape[1])
+                                  for columns, _, rhs in blocks])
+        indptr, indices, data = summed_csr_rows(
+            np.r_[0, np.cumsum(lengths)],
+            np.concatenate([columns.ravel() for columns, _, _ in blocks]).astype(np.int64),
+            np.concatenate([values.ravel() for _, values, _ in blocks]))
+        matrix = sparse.csr_matrix((data, indices, indptr), shape=(self.count[kind], self.width))
+        matrix.has_sorted_indices = True
+        return matrix, np.concatenate([rhs for _, _, rhs in blocks])
 
     def two_sided(self, terms, lo, hi, start=False) -> None:
         """lo <= sum of terms <= hi."""
@@ -759,16 +761,8 @@ def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, m
         chosen = np.flatnonzero(rows)
         G = sparse.vstack([A_ub[chosen] @ T] + bounds).tocsr()
         g = np.concatenate([b_ub[chosen] - A_ub[chosen] @ z0] + bounds_rhs)
-        G.eliminate_zeros()
-        filled = np.diff(G.indptr) > 0
-        if np.any(g[~filled] < 0):
-            return None
-        G, g = G[filled], g[filled]
-        # rows scaled to entries and right side at most 1: the method's tolerances are absolute
-        size = np.maximum(abs(G).max(axis=1).toarray().ravel(), np.abs(g))
-        G = (sparse.diags(1 / size) @ G).tocsr()
-        protected = np.r_[kept[chosen], np.zeros(len(filled) - len(chosen), dtype=bool)][filled]
-        y = solve_banded_lp(c, G, g / size, bandwidth_of(G), protected)
+        protected = np.r_[kept[chosen], np.zeros(G.shape[0] - len(chosen), dtype=bool)]
+        y = solve_banded_lp(c, G, g, bandwidth_of(G), protected)
         if y is None:
             return None
         z = _tightest_bulges(problem, cols, T @ y + z0)

@@ -943,6 +943,35 @@ def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, ca
 
 
 @njit(cache=True)
+def summed_csr_rows(indptr, indices, data):
+    """The CSR arrays (indptr, indices, data) of rows given as CSR arrays whose indices are in
+    any order and may repeat: each row's indices sorted, a repeated one's values summed (to
+    0.0 too, kept). In scipy: csr_matrix((data, indices, indptr)) after sum_duplicates(), as
+    csr_matrix((data, (rows, indices))) builds it."""
+    rows = len(indptr) - 1
+    out_ptr = np.zeros(rows + 1, dtype=np.int64)
+    out_idx = np.empty(len(indices), dtype=np.int64)
+    out_val = np.empty(len(data))
+    filled = 0
+    for r in range(rows):
+        first = filled
+        for p in range(indptr[r], indptr[r + 1]):  # insertion into the row's sorted run
+            col, val = indices[p], data[p]
+            k = filled
+            while k > first and out_idx[k - 1] > col:
+                k -= 1
+            if k > first and out_idx[k - 1] == col:
+                out_val[k - 1] += val
+                continue
+            for q in range(filled, k, -1):
+                out_idx[q], out_val[q] = out_idx[q - 1], out_val[q - 1]
+            out_idx[k], out_val[k] = col, val
+            filled += 1
+        out_ptr[r + 1] = filled
+    return out_ptr, out_idx[:filled].copy(), out_val[:filled].copy()
+
+
+@njit(cache=True)
 def banded_normal_matrix(indptr, indices, data, weight, n, bandwidth):
     """G^T diag(weight) G (n, n) of a CSR matrix G (m, n), its indices sorted, whose rows each
     span at most `bandwidth` + 1 neighbouring columns, in LAPACK's lower band storage
@@ -1000,30 +1029,222 @@ def banded_cholesky_solve(L, b):
     return x
 
 
+# The slacks of banded_lp's interior point: slack k belongs to row row_of[k] (sorted) of G
+# (CSR, m rows) with factor coef[k] (its sign and scale), its constraint
+# coef[k] (G y)[row_of[k]] + s[k] = b[k]. In numpy, with A = coef[:, None] * G[row_of] (one row
+# a slack), the kernels below compute the plain interior point's A y, A^T v and A^T diag(w) A
+# through G's m rows, which a row bounded on both sides (lower <= G y <= upper) passes once.
+
+
 @njit(cache=True)
-def newton_direction(indptr, indices, data, factor, r_dual, r_primal, r_centre, s, lam):
-    """The Newton step (dy (n,), ds (m,), dlam (m,)) of the interior point method of
-    banded_lp for min c y, G y + s = g, s, lam >= 0 (G (m, n) in CSR), with residuals
-    r_dual = c + G^T lam, r_primal = G y + s - g, r_centre (the complementarity's, s lam -
-    sigma mu) and the Cholesky factor of G^T diag(lam / s) G: in numpy
-    dy = solve(G^T D G, -r_dual + G^T (r_centre / s - D r_primal)), ds = -r_primal - G dy,
+def slack_sums(row_of, coef, v, m):
+    """A^T v's row part: per row of G, the sum of coef[k] v[k] over its slacks (m,): in numpy
+    np.bincount(row_of, coef * v, minlength=m)."""
+    out = np.zeros(m)
+    for k in range(len(v)):
+        out[row_of[k]] += coef[k] * v[k]
+    return out
+
+
+@njit(cache=True)
+def slack_products(indptr, indices, data, row_of, coef, y):
+    """A y (slacks,): in numpy coef * (G @ y)[row_of]."""
+    g_y = np.empty(len(indptr) - 1)
+    for r in range(len(indptr) - 1):
+        total = 0.0
+        for p in range(indptr[r], indptr[r + 1]):
+            total += data[p] * y[indices[p]]
+        g_y[r] = total
+    out = np.empty(len(row_of))
+    for k in range(len(row_of)):
+        out[k] = coef[k] * g_y[row_of[k]]
+    return out
+
+
+@njit(cache=True)
+def interior_residuals(indptr, indices, data, row_of, coef, b, c, y, s, lam):
+    """The residuals of banded_lp's interior point at (y, s, lam), in one pass over G:
+    r_dual = c + A^T lam (n,) and r_primal = A y + s - b (slacks,), A as above."""
+    per_row = slack_sums(row_of, coef, lam, len(indptr) - 1)
+    r_dual = c.copy()
+    g_y = np.empty(len(indptr) - 1)
+    for r in range(len(indptr) - 1):
+        total = 0.0
+        for p in range(indptr[r], indptr[r + 1]):
+            total += data[p] * y[indices[p]]
+            r_dual[indices[p]] += data[p] * per_row[r]
+        g_y[r] = total
+    r_primal = np.empty(len(s))
+    for k in range(len(s)):
+        r_primal[k] = coef[k] * g_y[row_of[k]] + s[k] - b[k]
+    return r_dual, r_primal
+
+
+@njit(cache=True)
+def newton_direction(indptr, indices, data, row_of, coef, factor, r_dual, r_primal, r_centre,
+                     s, lam):
+    """The Newton step (dy (n,), ds (slacks,), dlam (slacks,)) of banded_lp's interior point
+    for min c y, A y + s = b, s, lam >= 0 (A as above), with residuals r_dual = c + A^T lam,
+    r_primal = A y + s - b, r_centre (the complementarity's, s lam - sigma mu) and the
+    Cholesky factor of A^T diag(lam / s) A: in numpy
+    dy = solve(A^T D A, -r_dual + A^T (r_centre / s - D r_primal)), ds = -r_primal - A dy,
     dlam = -(r_centre + lam ds) / s, D = diag(lam / s)."""
-    m, n = len(s), len(r_dual)
+    m = len(indptr) - 1
+    per_row = slack_sums(row_of, coef, (r_centre - lam * r_primal) / s, m)
     rhs = -r_dual.copy()
     for r in range(m):
-        v = (r_centre[r] - lam[r] * r_primal[r]) / s[r]
         for p in range(indptr[r], indptr[r + 1]):
-            rhs[indices[p]] += data[p] * v
+            rhs[indices[p]] += data[p] * per_row[r]
     dy = banded_cholesky_solve(factor, rhs)
-    ds = np.empty(m)
-    dlam = np.empty(m)
-    for r in range(m):
-        g_dy = 0.0
-        for p in range(indptr[r], indptr[r + 1]):
-            g_dy += data[p] * dy[indices[p]]
-        ds[r] = -r_primal[r] - g_dy
-        dlam[r] = -(r_centre[r] + lam[r] * ds[r]) / s[r]
+    a_dy = slack_products(indptr, indices, data, row_of, coef, dy)
+    ds = np.empty(len(s))
+    dlam = np.empty(len(s))
+    for k in range(len(s)):
+        ds[k] = -r_primal[k] - a_dy[k]
+        dlam[k] = -(r_centre[k] + lam[k] * ds[k]) / s[k]
     return dy, ds, dlam
+
+
+@njit(cache=True)
+def mehrotra_step(indptr, indices, data, row_of, coef, factor, r_dual, r_primal, y, s, lam,
+                  fraction):
+    """(y, s, lam) after one step of Mehrotra's predictor-corrector (Nocedal & Wright 14.2)
+    with the factor of A^T diag(lam / s) A: the affine-scaling direction (newton_direction
+    with r_centre = s lam) and its steps to the boundary give the centring sigma =
+    (mu_affine / mu)^3; the corrector (r_centre = s lam + ds_aff dlam_aff - sigma mu) is taken
+    `fraction` of the way to the boundary of s, lam >= 0, primal and dual steps apart."""
+    m = len(s)
+    centre = s * lam
+    dy, ds, dlam = newton_direction(indptr, indices, data, row_of, coef, factor, r_dual,
+                                    r_primal, centre, s, lam)
+    step_p, step_d = step_to_boundary(s, ds), step_to_boundary(lam, dlam)
+    mu, mu_affine = 0.0, 0.0
+    for k in range(m):
+        mu += centre[k]
+        mu_affine += (s[k] + step_p * ds[k]) * (lam[k] + step_d * dlam[k])
+    sigma = (mu_affine / mu) ** 3
+    for k in range(m):
+        centre[k] += ds[k] * dlam[k] - sigma * mu / m
+    dy, ds, dlam = newton_direction(indptr, indices, data, row_of, coef, factor, r_dual,
+                                    r_primal, centre, s, lam)
+    step_p = fraction * step_to_boundary(s, ds)
+    step_d = fraction * step_to_boundary(lam, dlam)
+    return y + step_p * dy, s + step_p * ds, lam + step_d * dlam
+
+
+_SIGN_BIT = np.int64(-9223372036854775808)  # a float64's sign bit, in its int64 bit pattern
+
+
+@njit(cache=True)
+def equal_rows(indptr, indices, bits):
+    """leader (m,) and flipped (m,) of the rows of a CSR matrix (its indices sorted, no
+    explicit zeros): leader[r] the first row equal to row r up to sign, bit for bit (r itself
+    if none; -1 for an empty row), flipped[r] where r's first value is negative, so that
+    row r = row leader[r] exactly where flipped agrees and its negation where not.
+    bits: the values' float64 bit patterns, data.view(np.int64). A hash table on FNV-1a of
+    each row's (column, value) pairs, the values' sign bits flipped where the row's are."""
+    m = len(indptr) - 1
+    size = 2
+    while size < 2 * m:
+        size *= 2
+    table = np.full(size, -1)
+    hashes = np.empty(m, dtype=np.int64)
+    leader = np.full(m, -1)
+    flipped = np.zeros(m, dtype=np.bool_)
+    for r in range(m):
+        if indptr[r + 1] == indptr[r]:
+            continue
+        flipped[r] = bits[indptr[r]] < 0
+        h = np.int64(-3750763034362895579)
+        for p in range(indptr[r], indptr[r + 1]):
+            value = bits[p] ^ _SIGN_BIT if flipped[r] else bits[p]
+            h = (h ^ indices[p]) * np.int64(1099511628211)
+            h = (h ^ value) * np.int64(1099511628211)
+        hashes[r] = h
+        slot = h & (size - 1)
+        leader[r] = r
+        while table[slot] >= 0:
+            other = table[slot]
+            if hashes[other] == h and _equal_up_to_sign(indptr, indices, bits, flipped, r,
+                                                        other):
+                leader[r] = other
+                break
+            slot = (slot + 1) & (size - 1)
+        if leader[r] == r:
+            table[slot] = r
+    return leader, flipped
+
+
+@njit(cache=True)
+def _equal_up_to_sign(indptr, indices, bits, flipped, r, other):
+    length = indptr[r + 1] - indptr[r]
+    if length != indptr[other + 1] - indptr[other]:
+        return False
+    flip = flipped[r] != flipped[other]
+    for k in range(length):
+        p, q = indptr[r] + k, indptr[other] + k
+        value = bits[p] ^ _SIGN_BIT if flip else bits[p]
+        if indices[p] != indices[q] or value != bits[q]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def tightest_slacks(leader, flipped, g, kept):
+    """The slacks of rows r (G y)_r <= g[r] grouped by equal_rows (leader, flipped): one per
+    leader and side, the least g of its group's rows on that side, ordered by leader (the
+    leader's own side first). Returns leads (distinct rows, their row indices), row_of
+    (slacks,) into leads, negated (slacks,) where the side is the leader's negation, source
+    (slacks,) the row whose g bounds it, kept (slacks,) where any of its rows is kept."""
+    m = len(leader)
+    unique = np.full(m, -1)
+    count = 0
+    for r in range(m):
+        if leader[r] == r:
+            unique[r] = count
+            count += 1
+    best = np.full((count, 2), -1)
+    any_kept = np.zeros((count, 2), dtype=np.bool_)
+    for r in range(m):
+        if leader[r] < 0:
+            continue
+        u, side = unique[leader[r]], 0 if flipped[r] == flipped[leader[r]] else 1
+        if best[u, side] < 0 or g[r] < g[best[u, side]]:
+            best[u, side] = r
+        any_kept[u, side] |= kept[r]
+    slacks = int((best >= 0).sum())
+    leads = np.empty(count, dtype=np.int64)
+    row_of, source = np.empty(slacks, dtype=np.int64), np.empty(slacks, dtype=np.int64)
+    negated, kept_out = np.zeros(slacks, dtype=np.bool_), np.zeros(slacks, dtype=np.bool_)
+    k = 0
+    for r in range(m):
+        if leader[r] != r:
+            continue
+        u = unique[r]
+        leads[u] = r
+        for side in range(2):
+            if best[u, side] >= 0:
+                row_of[k], source[k], negated[k] = u, best[u, side], side == 1
+                kept_out[k] = any_kept[u, side]
+                k += 1
+    return leads, row_of, negated, source, kept_out
+
+
+@njit(cache=True)
+def csr_rows(indptr, indices, data, rows):
+    """The CSR arrays (indptr, indices (int64), data) of rows `rows` of a CSR matrix, in that
+    order: in scipy G[rows]."""
+    out_ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    for k in range(len(rows)):
+        out_ptr[k + 1] = out_ptr[k] + indptr[rows[k] + 1] - indptr[rows[k]]
+    out_idx = np.empty(out_ptr[-1], dtype=np.int64)
+    out_val = np.empty(out_ptr[-1])
+    for k in range(len(rows)):
+        start = indptr[rows[k]]
+        for p in range(out_ptr[k + 1] - out_ptr[k]):
+            out_idx[out_ptr[k] + p] = indices[start + p]
+            out_val[out_ptr[k] + p] = data[start + p]
+    return out_ptr, out_idx, out_val
 
 
 @njit(cache=True)
