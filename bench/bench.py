@@ -257,8 +257,10 @@ def growth_table(output: Path) -> tuple[list[str], dict]:
     return lines, timings
 
 
-def targets(toppra: dict, sparse: dict, speed: dict, growth: dict, ros: dict) -> list[str]:
-    """Issue 12's targets, one line each: what, the figure, the ratio to the target, met."""
+def targets(toppra: dict, sparse: dict, speed: dict, jerk: dict, growth: dict,
+            ros: dict) -> list[str]:
+    """Issue 12's targets and issue 13's time, one line each: what, the figure, the ratio to
+    the target, met."""
     rows = []
 
     def target(what: str, figure: str, ratio: float, limit: float) -> None:
@@ -282,6 +284,8 @@ def targets(toppra: dict, sparse: dict, speed: dict, growth: dict, ros: dict) ->
         low, high = TOTG_REFERENCE_MS[count]
         target(f"Panda vel+acc, {count} random poses: time / TOTG's reference (upper figure)",
                f"{figure:.2f} ms / {low} to {high} ms (issue 12's constants)", figure / high, 1.0)
+    target("Panda jerk+torque limits, 8 waypoints: time (issue 13)",
+           f"{jerk[8] * 1e3:.1f} ms", jerk[8] / 0.1, 1.0)
     target("growth 1,000 -> 10,000 waypoints: time ratio / 10 (linear = 1)",
            f"{growth[1000] * 1e3:.2f} ms -> {growth[10000] * 1e3:.2f} ms",
            growth[10000] / growth[1000] / 10, 1.0)
@@ -301,13 +305,15 @@ def targets(toppra: dict, sparse: dict, speed: dict, growth: dict, ros: dict) ->
     return ["| target | figure | ratio | target | met |", "|---|---|---|---|---|"] + rows
 
 
-def jerk_table(repeats: int = 3) -> list[str]:
+def jerk_table(repeats: int = 3) -> tuple[list[str], dict]:
     """The Panda with Franka's jerk limits and the torque limits (config/panda.yaml, efforts
-    scaled as above): time, duration against the jerk-free optimum, worst ratios at 1 kHz."""
+    scaled as above): time, duration against the jerk-free optimum, worst ratios at 1 kHz;
+    and the times (s) by waypoint count."""
     retimer = robot_retimer("panda", jerk=True)
     lines = ["| problem | ours (ms) | LPs | duration (s) | jerk-free (s) | cost | worst ratio "
              "(1 kHz, jerk included) |", "|---|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
+    timings = {}
     for count in (8, 30):
         waypoints = planner_path(retimer.limits, count, seed=count)
         elapsed, result = median_time(
@@ -319,7 +325,8 @@ def jerk_table(repeats: int = 3) -> list[str]:
                      f"{result.duration / free - 1:+.3%} | "
                      f"{worst_ratio(retimer, fine.t, fine.q, fine.qd, fine.qdd):.4f} |")
         print(lines[-1], flush=True)
-    return lines
+        timings[count] = elapsed
+    return lines, timings
 
 
 def main() -> None:
@@ -339,14 +346,15 @@ def main() -> None:
           f"{VISCOUS_PER_EFFORT:g} x effort limit per rad/s), against the same path without:")
     _, speed = speed_dependent_table()
     print("\nJerk limits (Franka's) with the torque limits, Panda, sampled at 100 Hz:")
-    jerk_table()
+    _, jerk = jerk_table()
     print("\nGrowth with the waypoint count (Panda, planner-like path):")
     _, growth = growth_table(Path(__file__).resolve().parent / "growth.png")
     print("\nwrote bench/growth.png")
     ros = bench_ros.measure()
     print("\n" + "\n".join(bench_ros.report(ros)))
-    print("\nIssue 12's targets (timings are wall-clock on a shared machine; see the header):")
-    print("\n".join(targets(toppra, sparse, speed, growth, ros)))
+    print("\nIssue 12's targets and issue 13's time (timings are wall-clock on a shared machine; "
+          "see the header):")
+    print("\n".join(targets(toppra, sparse, speed, jerk, growth, ros)))
 
 
 if __name__ == "__main__":
