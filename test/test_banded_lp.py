@@ -12,7 +12,7 @@ from scipy.optimize import linprog
 
 import totp_ros.core.jerk as jerk
 from robots import load, random_waypoints
-from test_jerk import CHECK_PERIOD, assert_within_limits
+from test_jerk import CHECK_PERIOD, SHAPES, assert_within_limits, line_limits
 from totp_ros.core.banded_lp import bandwidth_of, solve_banded_lp
 from totp_ros.core.kernels import (banded_cholesky, banded_cholesky_solve,
                                    banded_normal_matrix, csr_rows, equal_rows,
@@ -285,3 +285,20 @@ def test_jerk_lps_interior_point_matches_the_simplex(monkeypatch):
     assert used >= 1
     assert ours.duration == pytest.approx(simplex.duration, rel=SAME_DURATION)
     assert_within_limits(ours, limits, dynamics)
+
+
+@pytest.mark.parametrize("distance, v, a, j", [shape[:4] for shape in SHAPES])
+def test_trust_region_lps_converge_by_the_interior_point(monkeypatch, distance, v, a, j):
+    """The one-joint S-curves take several LPs: the later ones in a trust region, whose
+    two-sided bounds on x are 1e-5 to 1e-3 of their rows' scale wide. Shifted like the other
+    slacks, Mehrotra's start put their slacks far outside those ranges and the method crawled
+    past MAX_ITERATIONS (one LP of each of these went to the simplex); started inside them
+    (banded_lp.PAIR_START), every LP converges."""
+    solved = []
+    interior = jerk._interior_lp
+    monkeypatch.setattr(jerk, "_interior_lp", lambda *a: solved.append(interior(*a)) or solved[-1])
+    result = Retimer(line_limits(v, a, j)).retime(np.array([[0.0], [distance]]),
+                                                  sample_period=CHECK_PERIOD)
+    assert len(solved) >= 3  # the first LP and later ones
+    assert all(z is not None for z in solved)
+    assert_within_limits(result, line_limits(v, a, j))

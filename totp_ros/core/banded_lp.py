@@ -37,6 +37,10 @@ NEGLIGIBLE = 1e-16  # weights below this fraction of the largest are left out of
 # at the end). On the Panda bench paths 1e-12 saves a quarter of the time; from 1e-10 up, rows
 # left out became binding later (hundreds violated) and the iterations did not converge again.
 DROPPED = 1e-12
+# A two-sided row's slacks start at least this (rows scaled to 1), or at half its range's width
+# where that is less (_mehrotra_start). On test_jerk's 122 LPs 1e-3 to 1e-1 all left 3 of
+# them to the simplex (18 with Mehrotra's shift) at 23 to 25 iterations on average (26).
+PAIR_START = 1e-2
 
 
 def solve_banded_lp(c: np.ndarray, G: sparse.csr_matrix, g: np.ndarray, bandwidth: int,
@@ -148,6 +152,17 @@ class _Working:
         coef^2 weight over each row's slacks."""
         return np.add.reduceat(self.coef * self.coef * weight, self.first_slack)
 
+    def room(self) -> np.ndarray:
+        """For each slack of a row with both its slacks in the working set, the width of the
+        row's range in the slack's own units (where the other slack is 0); inf for the
+        others, and where the range is empty."""
+        room = np.full(len(self.b), np.inf)
+        first = np.flatnonzero(self.row_of[1:] == self.row_of[:-1])  # the upper side's
+        width = self.b[first] / self.coef[first] - self.b[first + 1] / self.coef[first + 1]
+        for slack in (first, first + 1):
+            room[slack] = np.where(width > 0, width * np.abs(self.coef[slack]), np.inf)
+        return room
+
     def transposed(self, v: np.ndarray) -> np.ndarray:
         """A^T v (n,) for the working slacks' v."""
         return transposed_product(self.indptr, self.indices, self.data,
@@ -160,9 +175,13 @@ class _Working:
 
 
 def _mehrotra_start(work: _Working, c: np.ndarray, n: int, bandwidth: int):
-    """Mehrotra's starting point (Nocedal & Wright 14.2): y of least |A y - b|, lam of least
-    norm with A^T lam = -c, both shifted to s, lam > 0 and balanced; (None,) * 3 where A^T A
-    is singular."""
+    """Mehrotra's starting point (Nocedal & Wright 14.2), but for the slacks of two-sided rows:
+    y of least |A y - b|, lam of least norm with A^T lam = -c, both shifted to s, lam > 0 and
+    lam balanced with s; (None,) * 3 where A^T A is singular. The two slacks of a row bounded
+    on both sides always sum to the width of its range: shifted like the others (by about the
+    largest violation), a narrow range (a trust region's, 1e-5 to 1e-3 of its row's scale)
+    starts far outside it, and the iterations crawled (64 to 94 where 25 are usual); floored
+    at min(PAIR_START, half the width) instead, they start inside."""
     band = banded_normal_matrix(work.indptr, work.indices, work.data,
                                 work.normal_weights(np.ones(len(work.b))), n,
                                 bandwidth)
@@ -173,11 +192,11 @@ def _mehrotra_start(work: _Working, c: np.ndarray, n: int, bandwidth: int):
     y = banded_cholesky_solve(factor, work.transposed(work.b))
     s = work.b - work.product(y)
     lam = -work.product(banded_cholesky_solve(factor, c))
-    s = s + max(-1.5 * float(s.min()), 0.0)
+    room = work.room()
+    s = np.where(np.isfinite(room), np.maximum(s, np.minimum(PAIR_START, room / 2)),
+                 s + max(-1.5 * float(s.min()), 0.0))
     lam = lam + max(-1.5 * float(lam.min()), 0.0)
-    product = _dot(s, lam)
-    s = s + 0.5 * product / max(float(lam.sum()), 1e-300)
-    lam = lam + 0.5 * product / max(float(s.sum()), 1e-300)
+    lam = lam + 0.5 * _dot(s, lam) / max(float(s.sum()), 1e-300)
     if not (np.all(s > 0) and np.all(lam > 0)):
         return None, None, None
     return y, s, lam
