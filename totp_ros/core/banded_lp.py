@@ -8,8 +8,8 @@ factored by a banded Cholesky in linear time, where the simplex needs one pivot 
 tight at the optimum (thousands on a Panda path, jerk.py's docs).
 
 Mehrotra's predictor-corrector (Nocedal & Wright, Numerical Optimization, 2nd ed., 14.2) from
-Mehrotra's starting point (an infeasible start; y = 0 with slacks and multipliers at least 1
-where that is undefined).
+Mehrotra's starting point, the slacks of two-sided rows started inside their range (an
+infeasible start; y = 0 with slacks and multipliers at least 1 where that is undefined).
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from .kernels import (banded_cholesky, banded_cholesky_solve, banded_normal_matr
                       csr_rows, equal_rows, interior_residuals, mehrotra_step, slack_products,
                       slack_sums, tightest_slacks, transposed_product)
 
-# Stop when the rows hold to this (relative to 1 + the largest |g|; the caller scales rows to
+# Stop when the rows hold to this (relative to 1 + the largest |g|; _SignedRows scales rows to
 # entries and right side <= 1) and the duality gap s . lambda is this fraction of 1 + |c y|:
 # a tenth of HiGHS's primal and dual feasibility tolerances (1e-7). On the Panda bench paths
 # the durations agree to 1e-7 at 1e-7, 1e-8 and 1e-9 (26 iterations at 1e-9, 2 fewer here).
@@ -136,7 +136,6 @@ class _Working:
         rows = lp.row_of[slacks]  # sorted
         new_row = np.r_[True, rows[1:] != rows[:-1]]
         self.row_of = np.cumsum(new_row) - 1
-        self.first_slack = np.flatnonzero(new_row)
         self.coef, self.b = lp.coef[slacks], lp.b[slacks]
         self.indptr, self.indices, self.data = csr_rows(lp.indptr, lp.indices, lp.data,
                                                         rows[new_row])
@@ -150,7 +149,7 @@ class _Working:
     def normal_weights(self, weight: np.ndarray) -> np.ndarray:
         """The rows' weights in A^T diag(weight) A = G^T diag(out) G: the sum of
         coef^2 weight over each row's slacks."""
-        return np.add.reduceat(self.coef * self.coef * weight, self.first_slack)
+        return slack_sums(self.row_of, self.coef, self.coef * weight, len(self.indptr) - 1)
 
     def room(self) -> np.ndarray:
         """For each slack of a row with both its slacks in the working set, the width of the
