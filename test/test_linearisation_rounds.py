@@ -30,8 +30,11 @@ def motor_panda():
     the paths tried) and viscous friction of 2 % of the effort limit per rad/s."""
     retimer = load_retimer(CONFIG)
     limits = retimer.limits.scaled(effort=0.8).without_jerk()
+    # refine_overshoot: a spline through random poses can leave a position limit (seed 555,
+    # 8 poses: panda_joint4), which would refuse the path before the rounds are reached
     return Retimer(replace(limits, no_load_velocity=1.5 * limits.velocity,
-                           viscous_friction=0.02 * limits.effort), retimer.dynamics)
+                           viscous_friction=0.02 * limits.effort), retimer.dynamics,
+                   refine_overshoot=True)
 
 
 def grid_rows(retimer: Retimer, seed: int, count: int):
@@ -50,6 +53,7 @@ def grid_rows(retimer: Retimer, seed: int, count: int):
 @given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([3, 8, 20]),
        fraction=st.sampled_from([0.0, 0.3, 1.0, 2.0]))
 @example(seed=130, count=3, fraction=0.3)
+@example(seed=555, count=8, fraction=0.0)
 def test_segments_are_under_the_linearised_mvc_without_it_as_a_cap(motor_panda, seed, count,
                                                                    fraction):
     """At tangent points `fraction` of the MVC (0: the floor at rest; 2: above the MVC), the
