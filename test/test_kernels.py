@@ -11,7 +11,8 @@ from scipy.interpolate import PPoly
 from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
-from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
+from totp_ros.core.kernels import (PIECE_SAMPLES, PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
+                                   PIECE_VELOCITY_SAMPLES, add_weighted_rows,
                                    backward_pass, bent_segment_gammas, forward_pass,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
                                    segment_rows_at,
@@ -206,7 +207,7 @@ def test_segment_rows_are_the_numpy_sums(seed, middle):
 def test_bent_segment_gammas_are_the_numpy_bend(seed):
     """kernels.bent_segment_gammas equals the bend's gammas in numpy: end rows tightened by
     the Bernstein excess, the middle control value's row ds bend, the midpoint rows by Bm
-    times ds bend / 2 (bend >= 0) or 3/8 (bend < 0); bends of both signs and zero."""
+    times their weight times ds bend; bends of both signs and zero."""
     rng = np.random.default_rng(seed)
     points, width, middle = 25, 5, 3
     A, H = rng.normal(size=(points, width)), rng.normal(size=(points, width))
@@ -214,6 +215,7 @@ def test_bent_segment_gammas_are_the_numpy_bend(seed):
     ds = rng.uniform(1e-3, 1e-2, points - 1)
     bend = rng.normal(size=points - 1) * (rng.random(points - 1) > 0.2)
     Bm = rng.normal(size=(points - 1, middle))
+    Wm = rng.uniform(0.0, 0.5, size=(points - 1, middle))
     gamma = rng.normal(size=(points - 1, 2 * width + 2 + middle))
     b = bend[:, None]
     excess = np.maximum(0.0, 2 / 3 * b * (A[1:] - A[:-1] + ds[:, None] * np.where(
@@ -222,8 +224,8 @@ def test_bent_segment_gammas_are_the_numpy_bend(seed):
     want[:, :width] = H[:-1] - A[:-1] * b - excess
     want[:, width:2 * width] = H[1:] + A[1:] * b - excess
     want[:, 2 * width + 1] = ds * bend
-    want[:, 2 * width + 2:] -= Bm * (ds[:, None] * b * np.where(b >= 0, 0.5, 3 / 8))
-    got = bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm)
+    want[:, 2 * width + 2:] -= Bm * Wm * ds[:, None] * b
+    got = bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm, Wm)
     np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)
     assert got is not gamma and not np.shares_memory(got, gamma)
 
@@ -378,14 +380,15 @@ def numpy_directions(dq, ddq, h):
 
 
 def pieces(rng, count, n):
-    """Random theta', theta'' (P, 4, n) with exact zeros and sign changes, x >= 0 with zeros,
+    """Random theta', theta'' (P, 6, n) with exact zeros and sign changes, x >= 0 with zeros,
     sdd, piece lengths with zeros: the cases the directions and bounds tell apart."""
-    dq = rng.normal(size=(count, 4, n)) * (rng.random((count, 4, n)) > 0.15)
-    ddq = rng.normal(size=(count, 4, n)) * (rng.random((count, 4, n)) > 0.15)
+    k = PIECE_SAMPLES
+    dq = rng.normal(size=(count, k, n)) * (rng.random((count, k, n)) > 0.15)
+    ddq = rng.normal(size=(count, k, n)) * (rng.random((count, k, n)) > 0.15)
     dq[rng.random(count) < 0.2] = 0.0  # a joint at rest over a whole piece
-    x = rng.uniform(0, 4, (count, 4)) * (rng.random((count, 4)) > 0.1)
+    x = rng.uniform(0, 4, (count, k)) * (rng.random((count, k)) > 0.1)
     h = rng.uniform(0, 0.01, count) * (rng.random(count) > 0.1)
-    return dq, ddq, x, rng.normal(size=(count, 4)) * 3, h
+    return dq, ddq, x, rng.normal(size=(count, k)) * 3, h
 
 
 @settings(max_examples=30, deadline=None)
@@ -404,7 +407,7 @@ def test_piece_kinematic_ratios_are_numpys(seed):
     np.testing.assert_array_equal(direction, want)
     qd = dq * np.sqrt(x)[..., None]
     qdd = ddq * x[..., None] + dq * sdd[..., None]
-    low, high = numpy_range(qd[:, PIECE_SAMPLES_IN_TIME])
+    low, high = numpy_range(qd[:, PIECE_VELOCITY_SAMPLES])
     np.testing.assert_allclose(v_ratio, np.maximum(high, -low) / velocity, rtol=1e-14)
     low, high = numpy_range(qdd[:, PIECE_SAMPLES_IN_S])
     a_want = np.select([want == 1, want == -1, want == 2],

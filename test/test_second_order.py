@@ -204,3 +204,29 @@ def test_segment_time_is_the_integral_of_ds_over_sd(x0, end, bulge, ds):
         assert tau == pytest.approx(reference, rel=1e-8)
         reached, _, _ = segment_advance(x0, mean, bend, ds, tau)
         assert reached == pytest.approx(h, rel=1e-8, abs=1e-12 * ds)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([5, 8]))
+def test_velocity_limited_arcs_have_no_acceleration_ripple(seed, count):
+    """Along the velocity-limit curve the joint accelerations are continuous at the grid
+    points to 0.5 % of their limits, but for the switches at the arcs' ends. The curve sags
+    between grid points; with x linear on a segment the passes alternated between the points'
+    and the middles' caps, and sdd with them: jumps of 2 % to 3 % of a Panda joint's
+    acceleration at nearly every grid point of such an arc, a ripple at the grid's 200 Hz
+    (phase_plane._curve_bends)."""
+    dynamics, limits = load("panda", effort_scale=0.8)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    rng = np.random.default_rng(seed)
+    result = retimer.retime(random_waypoints(limits, count, rng, spread=0.5), efforts=False)
+    profile, path = result.profile, result.path
+    _, dq, _ = path.derivatives(profile.s[1:-1])
+    jump = np.abs(dq * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])
+    # x within 1e-3 of the velocity rows' own curve at a point and both its neighbours
+    near = profile.x >= (1 - 1e-3) * profile.mvc_velocity
+    riding = near[:-2] & near[1:-1] & near[2:]
+    assert riding.sum() >= 20, "no velocity-limited arc on this path"
+    rippled = (jump[riding] / np.minimum(limits.acceleration, limits.deceleration)).max(
+        axis=1) > 5e-3
+    # an arc is entered and left at a switch: a few points each, not every other one
+    assert rippled.sum() <= 0.1 * riding.sum(), (rippled.sum(), riding.sum())

@@ -98,6 +98,19 @@ BRACKET_MARGIN = 1e-3
 # (a zero between them, or within about three segments: a ratio k / (k + 1) <= 3/4).
 ZERO_INERTIA_RATIO = 0.75
 
+# A profile whose x at a segment's middle is within this fraction of a midpoint row's cap rides
+# it (_curve_bends): the passes meet a binding row to INCONSISTENCY_TOLERANCE.
+CURVE_CONTACT = INCONSISTENCY_TOLERANCE
+# How far, as a fraction of its cap, x may miss the curve inside a segment that follows it
+# (_curve_bends): a tenth of verify.VERIFY_TOLERANCE in velocity (x is its square). The
+# quadratic through a segment's ends and middle misses a smooth curve by up to CUBIC_PEAK ds^3
+# times the curve's third divided difference there, the peak of |f (f - 1/2) (f - 1)| on
+# [0, 1]. Near a reversal a Panda joint's velocity curve doubled along one segment, and a
+# profile through both ends and the middle passed it by 0.4 % at three quarters of the segment,
+# where the verification's samples (verify.py) did not look.
+CURVE_MISS = 1e-4
+CUBIC_PEAK = 1 / (12 * np.sqrt(3))
+
 # A contact with the MVC closer than this fraction is a switch point: the discrete profile runs
 # below the exact MVC by O(ds^2) at a tangent point, well under 1e-3 on any grid we build.
 CONTACT_FRACTION = 1e-3
@@ -217,7 +230,8 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
         # first-order profile (_bends); where it cannot be met the first-order profile stands
         try:
             A, B, H = rounds.sided()
-            bend = _bends(s, A, B, H, x, scale)
+            bend = _curve_bends(s, x, mvc_velocity, midpoint_rows,
+                                _bends(s, A, B, H, x, scale))
             x, controllable = rounds.solve(x, bend)
         except RetimingError:
             return unbent
@@ -482,7 +496,7 @@ class _Segments:
         self.alpha, self.beta, gamma = segment_rows(A, B, H, ds, Am, Bm, Hm, CANCELLATION,
                                                     UNINVERTIBLE)
         self.rows = rows  # for messages: real torques
-        self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
+        self._parts = (A, B, H, ds, Am, Bm, gamma, point_mvc)
         # x_{i+1} <= (gamma - beta x_i) / alpha on upper rows, >= on lower rows
         self._lines = _Lines(self.alpha, self.beta)
         self._set_gamma(gamma)
@@ -494,23 +508,23 @@ class _Segments:
         (kernels.segment_rows_at, lines_at), the same numbers as _Segments(sides) has. The
         segments bent from these (bent) share their arrays: they are this round's only."""
         A, B, H, _ = sides
-        _, _, _, ds, Bm, gamma, point_mvc = self._parts
+        _, _, _, ds, Am, Bm, gamma, point_mvc = self._parts
         segment_rows_at(self.alpha, self.beta, gamma, A, B, H, ds, columns, CANCELLATION,
                         UNINVERTIBLE)
         both = np.concatenate([columns, A.shape[1] + columns])  # at a segment's start, end
         self._gamma_lines.renew(self.beta, gamma, both)  # its slopes are self._lines' too
-        self._parts = (A, B, H, ds, Bm, gamma, point_mvc)
+        self._parts = (A, B, H, ds, Am, Bm, gamma, point_mvc)
         self.hi, _, _ = self._gamma_lines.largest_feasible(point_mvc[:-1], near=self.hi)
 
     def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
         """These segments with sdd = mean + bend at each one's start, mean - bend at its end
         (bend (N-1,)): only the gammas change (_bend_rows)."""
-        A, B, H, ds, Bm, gamma, point_mvc = self._parts
+        A, B, H, ds, Am, Bm, gamma, point_mvc = self._parts
         out = copy.copy(self)
         # Newton from the unbent bound: where the bend moves it down Newton finds it from
         # there; where up, the unbent one is admissible still and stands (the bend moves it by
         # O(ds bend), and only where the profile touches the MVC does it matter)
-        out._set_gamma(_bend_rows(A, B, H, ds, Bm, gamma, bend, self.rows, x_lin),
+        out._set_gamma(_bend_rows(A, B, H, ds, Am, Bm, gamma, bend, self.rows, x_lin),
                        np.minimum(point_mvc[:-1], self.hi))
         return out
 
@@ -521,7 +535,7 @@ class _Segments:
         lines = self._gamma_lines = self._lines.with_h(gamma)
         self._up0, self._low0 = lines.up_icpt, lines.low_icpt
         # Largest x_i with any admissible x_{i+1} >= 0; point i's own MVC bounds it from above.
-        self.hi, _, _ = lines.largest_feasible(self._parts[6][:-1] if cap is None else cap)
+        self.hi, _, _ = lines.largest_feasible(self._parts[7][:-1] if cap is None else cap)
 
     def backward(self, x_end: float) -> np.ndarray:
         """Largest x_i from which x_end at the last grid point is reachable, (N,)."""
@@ -598,7 +612,58 @@ def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.nda
     return np.where(keep, np.maximum(bend, -(x[:-1] + x[1:]) / (2 * ds)), 0.0)
 
 
-def _bend_rows(A, B, H, ds, Bm, gamma, bend, physical: Rows, x_lin) -> np.ndarray:
+def _curve_bends(s: np.ndarray, x: np.ndarray, curve: np.ndarray, midpoint_rows: Rows | None,
+                 bend: np.ndarray) -> np.ndarray:
+    """`bend` (N-1,) with the segments where the profile x (N,) rides a midpoint row of x
+    alone bent to follow the curve of those rows instead: (2 cap - curve_i - curve_i+1) / ds,
+    cap the midpoint rows' smallest bound on x, curve (N,) the points' (the MVC of their rows
+    of x alone), where the curve sags below its chord between the points and a quadratic
+    follows it to CURVE_MISS (its third divided differences about the segment).
+
+    Along the velocity-limit curve no cone edge binds (_bends' lambda is inside (0, 1)), and
+    with x linear on a segment its middle meets the curve only below the ends': the passes then
+    alternate, x_i on the curve and x_i+1 2 delta under it (delta the sag), sdd alternating by
+    about 2 delta / ds from segment to segment (on Panda paths 2 % to 3 % of a joint's
+    acceleration every 5 ms or so: a ripple the controller feels, and an acceleration ramp at
+    almost every grid point, sampling.py). The bend that takes x through both ends and the
+    middle's cap follows the curve to O(ds^2), as _bends does a binding cone's edge.
+    """
+    if midpoint_rows is None or len(s) < 3:
+        return bend
+    Am, Bm, _, Hm, _ = _one_sided(midpoint_rows)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # Bm tiny: no cap
+        caps = np.where((Am == 0) & (Bm > 0), Hm / Bm, np.inf)
+        cap = caps.min(axis=1, initial=np.inf)
+        ds = np.diff(s)
+        curved = (2 * cap - (curve[:-1] + curve[1:])) / ds
+    riding = (x[:-1] + x[1:]) / 2 >= cap * (1 - CURVE_CONTACT)
+    # the first-order profile rides every other middle (x_i+1 capped at its point the next
+    # segment's middle is below its cap): a segment between two that ride is on the arc too
+    riding[1:-1] |= riding[:-2] & riding[2:]
+    use = riding & np.isfinite(curved) & (curved < 0) & (
+        CUBIC_PEAK * ds ** 3 * _third_differences(s, curve) <= CURVE_MISS * cap)
+    # sdd_start >= -x_i / ds keeps the control value, and with it x, positive in the segment
+    return np.where(use, np.maximum(curved, -(x[:-1] + x[1:]) / (2 * ds)), bend)
+
+
+def _third_differences(s: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(N-1,) per segment of the grid s (N,), the largest |third divided difference| of f
+    (N,) over the windows of four consecutive points that hold both its ends (f''' / 6 where f
+    is smooth); inf where there is none (a grid of fewer than four points)."""
+    out = np.full(len(s) - 1, np.inf)
+    if len(s) < 4:
+        return out
+    d = f
+    for k in (1, 2, 3):
+        with np.errstate(invalid="ignore"):
+            d = np.diff(d) / (s[k:] - s[:-k])
+    d = np.abs(np.nan_to_num(d, nan=np.inf))  # window j: points j .. j+3, (N-3,)
+    # segment i lies in windows i-2, i-1 and i
+    padded = np.concatenate([[0.0, 0.0], d, [0.0, 0.0]])
+    return np.maximum(np.maximum(padded[:-2], padded[1:-1]), padded[2:])[: len(s) - 1]
+
+
+def _bend_rows(A, B, H, ds, Am, Bm, gamma, bend, physical: Rows, x_lin) -> np.ndarray:
     """The segments' gamma (_Segments) with sdd = mean + bend at a segment's start and
     mean - bend at its end (bend (N-1,)): the rows of both ends, of the row w >= 0 (the middle
     control value) and of the midpoint rows (their B: Bm) change.
@@ -611,10 +676,10 @@ def _bend_rows(A, B, H, ds, Bm, gamma, bend, physical: Rows, x_lin) -> np.ndarra
     tightened by that excess: then the whole segment meets the row (up to the rows' own
     curvature, which the grid bounds). For rows with sd terms, B is the physical b plus the
     tangent slope d / (2 sd) at the segment's faster end (the tangent there is above sqrt on
-    the whole segment). The midpoint rows are given x = (x_i + x_i+1) / 2 + ds bend / 2; x at
-    their fractions of a segment (1/4, 1/2, 3/4) is at most that for bend >= 0 (the middle is
-    the highest), ds |bend| / 8 more at 1/4 and 3/4 for bend < 0: they are tightened by Bm
-    times that. Computed by kernels.bent_segment_gammas.
+    the whole segment). A midpoint row holds at a fraction f of its segment, written at the
+    middle (Am = (2 f - 1) ds Bm: constraints.cartesian_segment_rows; f = 1/2 for Am = 0), where
+    the bend adds 2 f (1 - f) ds bend to x: it is tightened by Bm times that, exactly.
+    Computed by kernels.bent_segment_gammas.
     """
     if np.any(physical.d):
         _, Bp, Dp, _, _ = _one_sided(physical)
@@ -624,7 +689,10 @@ def _bend_rows(A, B, H, ds, Bm, gamma, bend, physical: Rows, x_lin) -> np.ndarra
         B_start, B_end = Bp[:-1] + Dp[:-1] * slope, Bp[1:] + Dp[1:] * slope
     else:
         B_start, B_end = B[:-1], B[1:]
-    return bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.where(Bm != 0, Am / (ds[:, None] * Bm), 0.0)  # 2 f - 1
+    weight = (1 - np.minimum(offset ** 2, 1.0)) / 2
+    return bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm, weight)
 
 
 def largest_feasible(A: np.ndarray, B: np.ndarray, H: np.ndarray,

@@ -135,10 +135,11 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
 
 def _samples(profile: Profile, segment: np.ndarray,
              breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Path positions s, and x = sd^2 and sdd there, (P, 4) each, at the samples of the pieces
+    """Path positions s, and x = sd^2 and sdd there, (P, 6) each, at the samples of the pieces
     [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), in the order of
-    kernels.PIECE_SAMPLES_IN_S and _IN_TIME: the start, the middle in s, the end, the middle in
-    time (Profile.elapsed and .advance: the motion within a segment, bent or not). A piece's end
+    kernels.PIECE_SAMPLES_IN_S and _IN_TIME: the start, the middle in s, the end, the middle,
+    first and third quarter in time (Profile.elapsed and .advance: the motion within a
+    segment, bent or not). A piece's end
     is taken just before it, where the spline is still the piece's own cubic (theta'' jumps at a
     knot where a joint stops)."""
     start, end = breaks[:-1], breaks[1:]
@@ -146,9 +147,11 @@ def _samples(profile: Profile, segment: np.ndarray,
     base = profile.s[segment]
     pair = np.stack([segment, segment], axis=1)
     tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
-    middle_time = base + profile.advance(segment, tau[:, 0] + (tau[:, 1] - tau[:, 0]) * 0.5)[0]
-    s = np.stack([start, np.minimum(start + (end - start) * 0.5, last), last,
-                  np.clip(middle_time, start, last)], axis=1)
+    fractions = np.array([0.5, 0.25, 0.75])
+    in_time = base[:, None] + profile.advance(
+        pair[:, :1], tau[:, :1] + (tau[:, 1:] - tau[:, :1]) * fractions)[0]
+    s = np.concatenate([np.stack([start, np.minimum(start + (end - start) * 0.5, last), last],
+                                 axis=1), np.clip(in_time, start[:, None], last[:, None])], axis=1)
     i = segment[:, None]
     x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
     return s, x, profile.sdd_within(i, s - profile.s[i])
