@@ -11,8 +11,7 @@ from scipy.interpolate import PPoly
 from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
-from totp_ros.core.kernels import (PIECE_SAMPLES, PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
-                                   PIECE_VELOCITY_SAMPLES, add_weighted_rows,
+from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
                                    backward_pass, bent_segment_gammas, forward_pass,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
                                    segment_rows_at,
@@ -380,15 +379,14 @@ def numpy_directions(dq, ddq, h):
 
 
 def pieces(rng, count, n):
-    """Random theta', theta'' (P, 6, n) with exact zeros and sign changes, x >= 0 with zeros,
+    """Random theta', theta'' (P, 4, n) with exact zeros and sign changes, x >= 0 with zeros,
     sdd, piece lengths with zeros: the cases the directions and bounds tell apart."""
-    k = PIECE_SAMPLES
-    dq = rng.normal(size=(count, k, n)) * (rng.random((count, k, n)) > 0.15)
-    ddq = rng.normal(size=(count, k, n)) * (rng.random((count, k, n)) > 0.15)
+    dq = rng.normal(size=(count, 4, n)) * (rng.random((count, 4, n)) > 0.15)
+    ddq = rng.normal(size=(count, 4, n)) * (rng.random((count, 4, n)) > 0.15)
     dq[rng.random(count) < 0.2] = 0.0  # a joint at rest over a whole piece
-    x = rng.uniform(0, 4, (count, k)) * (rng.random((count, k)) > 0.1)
+    x = rng.uniform(0, 4, (count, 4)) * (rng.random((count, 4)) > 0.1)
     h = rng.uniform(0, 0.01, count) * (rng.random(count) > 0.1)
-    return dq, ddq, x, rng.normal(size=(count, k)) * 3, h
+    return dq, ddq, x, rng.normal(size=(count, 4)) * 3, h
 
 
 @settings(max_examples=30, deadline=None)
@@ -407,7 +405,7 @@ def test_piece_kinematic_ratios_are_numpys(seed):
     np.testing.assert_array_equal(direction, want)
     qd = dq * np.sqrt(x)[..., None]
     qdd = ddq * x[..., None] + dq * sdd[..., None]
-    low, high = numpy_range(qd[:, PIECE_VELOCITY_SAMPLES])
+    low, high = numpy_range(qd[:, PIECE_SAMPLES_IN_TIME])
     np.testing.assert_allclose(v_ratio, np.maximum(high, -low) / velocity, rtol=1e-14)
     low, high = numpy_range(qdd[:, PIECE_SAMPLES_IN_S])
     a_want = np.select([want == 1, want == -1, want == 2],

@@ -375,3 +375,25 @@ def test_refine_overshoot_always_succeeds_on_admissible_waypoints(data, count, j
     retimer = Retimer(kinematic, refine_overshoot=True, path_interpolation="spline")
     result = retimer.retime(points, sample_period=1e-3)
     assert_within_limits(retimer, result, kinematic, periods=(1e-3,))
+
+
+@settings(max_examples=4, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), back=st.sampled_from([0.3, 0.5, 0.8]))
+def test_the_velocity_bound_holds_where_the_profile_follows_the_velocity_curve(seed, back):
+    """verify.segment_bounds is above the profile's velocity ratio evaluated every 0.3 ms, on
+    every segment of slow reversals (velocity scaled to 0.01: long arcs on the velocity-limit
+    curve, which the profile follows through each segment's ends and middle). From three
+    samples in time alone the bound fell 2.4e-4 short on such segments."""
+    dynamics, limits = PANDA
+    scaled = limits.scaled(0.01, 0.5, 1.0)
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
+    result = retimer.retime(reversal(limits, seed, back, 0.5), velocity_scaling=0.01,
+                            acceleration_scaling=0.5, efforts=False)
+    profile = result.profile
+    t = np.linspace(0.0, profile.duration, int(profile.duration / 3e-4))
+    ratio = (np.abs(evaluate(result.path, profile, t).qd) / scaled.velocity).max(axis=1)
+    segment = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
+    dense = np.zeros(len(profile.s) - 1)
+    np.maximum.at(dense, segment, ratio)
+    bound, _, _ = verify.segment_bounds(result.path, profile, scaled, dynamics)
+    assert np.all(dense <= bound + 1e-12), (dense - bound).max()

@@ -236,18 +236,14 @@ def sampled_range(samples):
 
 
 # -- verify.segment_bounds: the bounds on each piece between grid points and path breakpoints ----
-# Each piece p is sampled at six path positions, in this order: its start, its middle in s,
-# its end (just before it), its middle, first quarter and third quarter in time. Acceleration
-# is bounded from the samples in s (start, middle in s, end), effort from three samples in time
-# (start, middle in time, end) and velocity from all five in time; each through the range
-# widened by an eighth of the largest second difference (sampled_range: exact for quadratics).
-# Velocity takes the quarters too: where the profile follows the velocity-limit curve (its x
-# through a segment's ends and middle) the velocity is not quadratic in time, and the three
-# samples saw 1.0002 of a Panda limit that peaked at 1.00066 three quarters into the segment.
+# Each piece p is sampled at four path positions (three in s and three in time, one second
+# difference each: exact for quadratics), in this order: its start, its middle in s,
+# its end (just before it), its middle in time. Acceleration is bounded from the samples in s
+# (start, middle in s, end), velocity and effort from the samples in time (start, middle in
+# time, end); both through the range widened by an eighth of the second difference
+# (sampled_range).
 PIECE_SAMPLES_IN_S = (0, 1, 2)
 PIECE_SAMPLES_IN_TIME = (0, 3, 2)
-PIECE_VELOCITY_SAMPLES = (0, 4, 3, 5, 2)
-PIECE_SAMPLES = 6
 
 
 @njit(cache=True)
@@ -264,27 +260,20 @@ def _widened(v0, v1, v2):
 
 
 @njit(cache=True)
-def _widened_five(v0, v1, v2, v3, v4):
-    """sampled_range of five even samples (the largest |second difference| / 8 either side)."""
-    second = max(abs(v2 - 2 * v1 + v0), abs(v3 - 2 * v2 + v1), abs(v4 - 2 * v3 + v2)) / 8
-    return min(v0, v1, v2, v3, v4) - second, max(v0, v1, v2, v3, v4) + second
-
-
-@njit(cache=True)
 def piece_kinematic_ratios(dq, ddq, dq_last, ddq_last, x, sdd, h, velocity, acceleration,
                            deceleration):
     """Per piece and joint (P, n): each joint's direction, the bounds on its velocity ratio and
-    on its acceleration ratio; and qd, qdd (P, 3, n) at the samples PIECE_SAMPLES_IN_TIME.
+    on its acceleration ratio; and qd, qdd (P, 3, n) at the samples in time.
 
-    dq, ddq (P, 6, n) theta', theta'' and x = sd^2, sdd (P, 6) at the six samples of each piece
-    (PIECE_SAMPLES_IN_S, PIECE_VELOCITY_SAMPLES); dq_last, ddq_last (n,) at the last piece's end
+    dq, ddq (P, 4, n) theta', theta'' and x = sd^2, sdd (P, 4) at the four samples of each piece
+    (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME); dq_last, ddq_last (n,) at the last piece's end
     (its start is the next piece's start otherwise); h (P,) the pieces' lengths in s; limits (n,).
     In numpy, with qd = dq sqrt(x), qdd = ddq x + dq sdd at every sample and
     a, b, ca, cb = theta' and theta'' at the pieces' starts and at the next ones (or the last end):
       vertex = where((ca cb < 0) & (h > 0), a - ca^2 h / (2 (cb - ca)), a)
       low, high = min(a, b, vertex), max(a, b, vertex)
       direction = select([(low == 0) & (high == 0), low >= 0, high <= 0], [0, 1, -1], 2)
-      lo, hi = sampled_range(qd[:, PIECE_VELOCITY_SAMPLES]); velocity = max(hi, -lo) / velocity
+      lo, hi = sampled_range(qd[:, PIECE_SAMPLES_IN_TIME]); velocity = max(hi, -lo) / velocity
       lo, hi = sampled_range(qdd[:, PIECE_SAMPLES_IN_S])
       acceleration = select([direction == 1, direction == -1, direction == 2],
                             [max(hi / acc, -lo / dec), max(hi / dec, -lo / acc),
@@ -317,17 +306,16 @@ def piece_kinematic_ratios(dq, ddq, dq_last, ddq_last, x, sdd, h, velocity, acce
             else:
                 d = 2
             direction[p, j] = d
-            # the samples: start, middle in s, end, middle, first and third quarter in time
+            # the four samples: start, middle in s, end, middle in time
             qd0, qd2, qd3 = (dq[p, 0, j] * root[p, 0], dq[p, 2, j] * root[p, 2],
                              dq[p, 3, j] * root[p, 3])
-            qd4, qd5 = dq[p, 4, j] * root[p, 4], dq[p, 5, j] * root[p, 5]
             qdd0 = ddq[p, 0, j] * x[p, 0] + dq[p, 0, j] * sdd[p, 0]
             qdd1 = ddq[p, 1, j] * x[p, 1] + dq[p, 1, j] * sdd[p, 1]
             qdd2 = ddq[p, 2, j] * x[p, 2] + dq[p, 2, j] * sdd[p, 2]
             qdd3 = ddq[p, 3, j] * x[p, 3] + dq[p, 3, j] * sdd[p, 3]
             qd_time[p, 0, j], qd_time[p, 1, j], qd_time[p, 2, j] = qd0, qd3, qd2
             qdd_time[p, 0, j], qdd_time[p, 1, j], qdd_time[p, 2, j] = qdd0, qdd3, qdd2
-            lo, hi = _widened_five(qd0, qd4, qd3, qd5, qd2)
+            lo, hi = _widened(qd0, qd3, qd2)
             velocity_ratio[p, j] = _nan_max(hi, -lo) / velocity[j]
             lo, hi = _widened(qdd0, qdd1, qdd2)
             acc, dec = acceleration[j], deceleration[j]

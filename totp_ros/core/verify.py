@@ -16,6 +16,7 @@ difference. A failing segment is cut evenly, and at the breakpoints inside it.
   third difference is O(ds bend), which the bound leaves out as it does for velocity.
 - Velocity and effort (one RNEA per sample) are sampled in time, in which sd is linear and every
   quantity smooth even where sd = 0: the bound is exact up to the samples' third differences.
+  Velocity within VELOCITY_RECHECK of its limit is sampled at the quarters in time too.
 - The limit that applies follows the joint's direction on the piece, from the exact range of
   theta' there: acceleration or deceleration, kinetic Coulomb friction of that sign, both where
   the joint reverses on the piece, static friction where it does not move.
@@ -35,7 +36,7 @@ from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MAX_GRID_POINTS, distinct
 from .kernels import (PIECE_SAMPLES_IN_TIME, piece_effort_ratios, piece_kinematic_ratios,
-                      worst_per_segment)
+                      sampled_range, worst_per_segment)
 from .limits import JointLimits
 from .path import Path
 from .phase_plane import Profile
@@ -54,6 +55,12 @@ MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge f
 # one grid segment over most of a half blend reached 1.0016 of an acceleration limit where
 # the bound on the whole segment said 1.0004).
 BLEND_PIECES = 4
+# Pieces whose velocity bound from three samples in time is above 1 - this are bounded again
+# from five (the quarters in time added: _velocity_from_five). Where the profile follows the
+# velocity-limit curve (phase_plane._curve_bends: x through a segment's ends and middle) the
+# velocity is not quadratic in time, and three samples saw 1.0002 of a Panda limit that
+# peaked at 1.00066 three quarters into the segment; 1e-2 is twenty times that miss.
+VELOCITY_RECHECK = 1e-2
 
 
 def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray], tuple],
@@ -123,6 +130,10 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     direction, velocity, acceleration, qd, qdd = piece_kinematic_ratios(
         dq[:-1].reshape(shape), ddq[:-1].reshape(shape), dq[-1], ddq[-1], x, sdd,
         np.diff(breaks), limits.velocity, limits.acceleration, limits.deceleration)
+    near = np.flatnonzero(velocity.max(axis=1) > 1 - VELOCITY_RECHECK)
+    if len(near):
+        velocity[near] = _velocity_from_five(path, profile, segment[near], breaks[near],
+                                             breaks[near + 1], qd[near], limits.velocity)
     effort = np.zeros(direction.shape)
     if dynamics is not None and np.isfinite(limits.effort).any():
         q = q[:-1].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
@@ -135,11 +146,10 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
 
 def _samples(profile: Profile, segment: np.ndarray,
              breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Path positions s, and x = sd^2 and sdd there, (P, 6) each, at the samples of the pieces
+    """Path positions s, and x = sd^2 and sdd there, (P, 4) each, at the samples of the pieces
     [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), in the order of
-    kernels.PIECE_SAMPLES_IN_S and _IN_TIME: the start, the middle in s, the end, the middle,
-    first and third quarter in time (Profile.elapsed and .advance: the motion within a
-    segment, bent or not). A piece's end
+    kernels.PIECE_SAMPLES_IN_S and _IN_TIME: the start, the middle in s, the end, the middle in
+    time (Profile.elapsed and .advance: the motion within a segment, bent or not). A piece's end
     is taken just before it, where the spline is still the piece's own cubic (theta'' jumps at a
     knot where a joint stops)."""
     start, end = breaks[:-1], breaks[1:]
@@ -147,14 +157,31 @@ def _samples(profile: Profile, segment: np.ndarray,
     base = profile.s[segment]
     pair = np.stack([segment, segment], axis=1)
     tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
-    fractions = np.array([0.5, 0.25, 0.75])
-    in_time = base[:, None] + profile.advance(
-        pair[:, :1], tau[:, :1] + (tau[:, 1:] - tau[:, :1]) * fractions)[0]
-    s = np.concatenate([np.stack([start, np.minimum(start + (end - start) * 0.5, last), last],
-                                 axis=1), np.clip(in_time, start[:, None], last[:, None])], axis=1)
+    middle_time = base + profile.advance(segment, tau[:, 0] + (tau[:, 1] - tau[:, 0]) * 0.5)[0]
+    s = np.stack([start, np.minimum(start + (end - start) * 0.5, last), last,
+                  np.clip(middle_time, start, last)], axis=1)
     i = segment[:, None]
     x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
     return s, x, profile.sdd_within(i, s - profile.s[i])
+
+
+def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, start: np.ndarray,
+                        end: np.ndarray, qd: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Velocity ratios (P, n) of the pieces [start, end] (P,) of grid segments `segment`
+    bounded from five samples evenly in time: `qd` (P, 3, n) at the start, middle and end
+    in time (kernels.PIECE_SAMPLES_IN_TIME) and the quarters evaluated here."""
+    last = np.maximum(start, np.nextafter(end, -np.inf))
+    base = profile.s[segment]
+    pair = np.stack([segment, segment], axis=1)
+    tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
+    quarters = tau[:, :1] + (tau[:, 1:] - tau[:, :1]) * np.array([0.25, 0.75])
+    s = np.clip(base[:, None] + profile.advance(pair, quarters)[0], start[:, None], last[:, None])
+    x = np.maximum(profile.x_within(pair, s - base[:, None]), 0.0)
+    _, dq, _ = path.derivatives(s.ravel())
+    at = dq.reshape(s.shape + (-1,)) * np.sqrt(x)[..., None]
+    low, high = sampled_range(np.stack([qd[:, 0], at[:, 0], qd[:, 1], at[:, 1], qd[:, 2]],
+                                       axis=1))
+    return np.maximum(high, -low) / limit
 
 
 def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
