@@ -27,6 +27,7 @@ round's profile (exact there), starting from rest, until the profile stops movin
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -633,7 +634,8 @@ def _curve_bends(s: np.ndarray, x: np.ndarray, curve: np.ndarray, midpoint_rows:
     Am, Bm, _, Hm, _ = _one_sided(midpoint_rows)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # Bm tiny: no cap
         caps = np.where((Am == 0) & (Bm > 0), Hm / Bm, np.inf)
-        cap = caps.min(axis=1, initial=np.inf)
+        # column by column: numpy's min along a row of a few entries costs ~70 ns a row
+        cap = functools.reduce(np.minimum, caps.T, np.full(len(s) - 1, np.inf))
         ds = np.diff(s)
         curved = (2 * cap - (curve[:-1] + curve[1:])) / ds
     riding = (x[:-1] + x[1:]) / 2 >= cap * (1 - CURVE_CONTACT)
