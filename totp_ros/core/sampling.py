@@ -279,11 +279,10 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
     jumps: `placed` anew among the next round's samples)."""
     tight = np.minimum(limits.acceleration, limits.deceleration)
     centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
-    at_t = evaluate(path, profile, t)  # the same in every halving: only the ramps move
     for _ in range(MAX_RAMP_HALVINGS + 1):
         ramps = _about(centre, half)
         used = placed(ramps, t)
-        samples, ours = controller_samples(path, profile, t, used, at_t)
+        samples, ours = controller_samples(path, profile, t, used)
         if not len(used):
             return samples, ramps
         # inside a ramp the acceleration runs from one side's to the other's by design
@@ -321,18 +320,17 @@ def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
     return ramps[ramps[:, 1] - ramps[:, 0] >= 2 * MIN_SAMPLE_SPACING]
 
 
-def controller_samples(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
-                       at_t: Trajectory | None = None) -> tuple[Trajectory, Trajectory]:
-    """The samples at times t (s, sorted, distinct) and at the acceleration `ramps` (R, 2) s,
-    as `placed` among t: on a ramp, on its cubic; from the end of a ramp on (before its start,
-    near the end of the motion), with its fading offset (the offsets of ramps close together
-    add up). Also our trajectory at the samples' times, unchanged. `at_t`: our trajectory at
-    t (evaluate), where the caller has it."""
-    ours = evaluate(path, profile, t) if at_t is None else at_t
+def controller_samples(path: Path, profile: Profile, t: np.ndarray,
+                       ramps: np.ndarray) -> tuple[Trajectory, Trajectory]:
+    """The samples at times t (s) and at the acceleration `ramps` (R, 2) s, as `placed` among
+    t: on a ramp, on its cubic; from the end of a ramp on (before its start, near the end of
+    the motion), with its fading offset (the offsets of ramps close together add up). Also our
+    trajectory at the samples' times, unchanged."""
     if not len(ramps):
+        ours = evaluate(path, profile, t)
         return ours, ours
-    base = _with_times(path, profile, ours, ramps.ravel())
-    times = base.t
+    times = np.unique(np.concatenate([t, ramps.ravel()]))
+    base = evaluate(path, profile, times)
     q, qd, qdd = base.q.copy(), base.qd.copy(), base.qdd.copy()
     k0, k1 = np.searchsorted(times, ramps[:, 0]), np.searchsorted(times, ramps[:, 1])
     w = (ramps[:, 1] - ramps[:, 0])[:, None]
@@ -380,21 +378,6 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
         add_weighted_rows(target, sample, ramp, weights[:, 0], weights[:, 1] * sign * length,
                           offset_q, offset_qd)
     return Trajectory(times, q, qd, qdd), base
-
-
-def _with_times(path: Path, profile: Profile, trajectory: Trajectory,
-                times: np.ndarray) -> Trajectory:
-    """Our `trajectory` (at sorted, distinct times) with its state at `times` (s) added where
-    it has none, in time order: evaluate at the union of both, evaluating only the new ones."""
-    new = np.setdiff1d(times, trajectory.t)  # sorted, distinct
-    if not len(new):
-        return trajectory
-    added = evaluate(path, profile, new)
-    at = np.searchsorted(trajectory.t, new)
-    return Trajectory(np.insert(trajectory.t, at, new),
-                      *(np.insert(ours, at, theirs, axis=0) for ours, theirs in (
-                          (trajectory.q, added.q), (trajectory.qd, added.qd),
-                          (trajectory.qdd, added.qdd))))
 
 
 def _inside(ramps: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
