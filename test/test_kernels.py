@@ -213,8 +213,9 @@ def test_bent_segment_gammas_are_the_numpy_bend(seed):
     B_start, B_end = rng.normal(size=(2, points - 1, width))
     ds = rng.uniform(1e-3, 1e-2, points - 1)
     bend = rng.normal(size=points - 1) * (rng.random(points - 1) > 0.2)
-    Bm = rng.normal(size=(points - 1, middle))
-    Wm = rng.uniform(0.0, 0.5, size=(points - 1, middle))
+    Bm = rng.normal(size=(points - 1, middle)) * (rng.random((points - 1, middle)) > 0.1)
+    # rows at fractions 1/4, 1/2 and 3/4 of their segments, written at the middle
+    fraction = rng.choice([0.25, 0.5, 0.75], size=(points - 1, middle))
     gamma = rng.normal(size=(points - 1, 2 * width + 2 + middle))
     b = bend[:, None]
     excess = np.maximum(0.0, 2 / 3 * b * (A[1:] - A[:-1] + ds[:, None] * np.where(
@@ -223,8 +224,9 @@ def test_bent_segment_gammas_are_the_numpy_bend(seed):
     want[:, :width] = H[:-1] - A[:-1] * b - excess
     want[:, width:2 * width] = H[1:] + A[1:] * b - excess
     want[:, 2 * width + 1] = ds * bend
-    want[:, 2 * width + 2:] -= Bm * Wm * ds[:, None] * b
-    got = bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm, Wm)
+    Am = (2 * fraction - 1) * ds[:, None] * Bm
+    want[:, 2 * width + 2:] -= Bm * 2 * fraction * (1 - fraction) * ds[:, None] * b
+    got = bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Am, Bm)
     np.testing.assert_allclose(got, want, rtol=1e-15, atol=1e-15)
     assert got is not gamma and not np.shares_memory(got, gamma)
 

@@ -588,17 +588,18 @@ def segment_rows_at(alpha, beta, gamma, A, B, H, ds, columns, cancellation, unin
 
 
 @njit(cache=True)
-def bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm, Wm):
+def bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Am, Bm):
     """segment_rows' gamma (N-1, 2R + 2 + Rm) for a segment whose sdd runs from mean + bend at
     its start to mean - bend at its end (phase_plane._bend_rows, _midpoint_bend), a new array.
 
     A, H (N, R) the points' one-sided rows, B_start, B_end (N-1, R) the segments' B at their
-    two ends, ds, bend (N-1,), Bm (N-1, Rm) the midpoint rows' B and Wm (N-1, Rm) what a
-    unit of ds bend adds to x where each holds (2 f (1 - f) at fraction f of the segment). In
-    numpy, with change = A[1:] - A[:-1] and
+    two ends, ds, bend (N-1,), Am, Bm (N-1, Rm) the midpoint rows' A and B, each row holding
+    at a fraction f of its segment written at the middle (Am = (2 f - 1) ds Bm, f = 1/2 where
+    Am = 0), where a unit of ds bend adds W = 2 f (1 - f) = (1 - min(1, (Am / (ds Bm))^2)) / 2
+    to x (1/2 where Bm = 0). In numpy, with change = A[1:] - A[:-1] and
     excess = max(0, 2/3 bend (change + ds max(B_start, B_end))) (min for bend <= 0): columns
     [0, R) H[:-1] - A[:-1] bend - excess, [R, 2R) H[1:] + A[1:] bend - excess, 2R + 1
-    ds bend, [2R + 2, ...) gamma - Bm Wm ds bend; column 2R as it was.
+    ds bend, [2R + 2, ...) gamma - Bm W ds bend; column 2R as it was.
     """
     segments, width = B_start.shape
     out = gamma.copy()
@@ -613,7 +614,11 @@ def bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm, Wm):
             out[i, width + j] = H[i + 1, j] + A[i + 1, j] * b - excess
         out[i, 2 * width + 1] = ds[i] * b
         for j in range(Bm.shape[1]):
-            out[i, 2 * width + 2 + j] -= Bm[i, j] * Wm[i, j] * ds[i] * b
+            weight = 0.5
+            if Bm[i, j] != 0:
+                offset = Am[i, j] / (ds[i] * Bm[i, j])  # 2 f - 1
+                weight = (1.0 - min(offset * offset, 1.0)) / 2
+            out[i, 2 * width + 2 + j] -= Bm[i, j] * weight * ds[i] * b
     return out
 
 

@@ -27,7 +27,6 @@ round's profile (exact there), starting from rest, until the profile stops movin
 from __future__ import annotations
 
 import copy
-import functools
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -631,19 +630,19 @@ def _curve_bends(s: np.ndarray, x: np.ndarray, curve: np.ndarray, midpoint_rows:
     """
     if midpoint_rows is None or len(s) < 3:
         return bend
-    Am, Bm, _, Hm, _ = _one_sided(midpoint_rows)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # Bm tiny: no cap
-        caps = np.where((Am == 0) & (Bm > 0), Hm / Bm, np.inf)
-        # column by column: numpy's min along a row of a few entries costs ~70 ns a row
-        cap = functools.reduce(np.minimum, caps.T, np.full(len(s) - 1, np.inf))
-        ds = np.diff(s)
+    rows = midpoint_rows
+    cap = velocity_limit_curve(rows.a, rows.b, rows.d, rows.c, rows.hi)  # at the middles
+    ds = np.diff(s)
+    with np.errstate(invalid="ignore"):  # inf - inf where nothing caps x
         curved = (2 * cap - (curve[:-1] + curve[1:])) / ds
     riding = (x[:-1] + x[1:]) / 2 >= cap * (1 - CURVE_CONTACT)
     # the first-order profile rides every other middle (x_i+1 capped at its point the next
     # segment's middle is below its cap): a segment between two that ride is on the arc too
     riding[1:-1] |= riding[:-2] & riding[2:]
-    use = riding & np.isfinite(curved) & (curved < 0) & (
-        CUBIC_PEAK * ds ** 3 * _third_differences(s, curve) <= CURVE_MISS * cap)
+    use = riding & (curved < 0)  # (nan < 0 is False)
+    if not use.any():
+        return bend
+    use &= CUBIC_PEAK * ds ** 3 * _third_differences(s, curve) <= CURVE_MISS * cap
     # sdd_start >= -x_i / ds keeps the control value, and with it x, positive in the segment
     return np.where(use, np.maximum(curved, -(x[:-1] + x[1:]) / (2 * ds)), bend)
 
@@ -691,10 +690,7 @@ def _bend_rows(A, B, H, ds, Am, Bm, gamma, bend, physical: Rows, x_lin) -> np.nd
         B_start, B_end = Bp[:-1] + Dp[:-1] * slope, Bp[1:] + Dp[1:] * slope
     else:
         B_start, B_end = B[:-1], B[1:]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        offset = np.where(Bm != 0, Am / (ds[:, None] * Bm), 0.0)  # 2 f - 1
-    weight = (1 - np.minimum(offset ** 2, 1.0)) / 2
-    return bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Bm, weight)
+    return bent_segment_gammas(gamma, A, B_start, B_end, H, ds, bend, Am, Bm)
 
 
 def largest_feasible(A: np.ndarray, B: np.ndarray, H: np.ndarray,
