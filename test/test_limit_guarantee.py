@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
@@ -382,9 +382,8 @@ def test_refine_overshoot_always_succeeds_on_admissible_waypoints(data, count, j
 def test_the_velocity_bound_holds_where_the_profile_follows_the_velocity_curve(seed, back):
     """verify.segment_bounds is above the profile's velocity ratio evaluated every 0.3 ms, on
     every segment of slow reversals (velocity scaled to 0.01: long arcs on the velocity-limit
-    curve, which the profile follows through each segment's ends and middle), to 1e-5: the
-    sampled bound leaves out third differences, 3e-6 of the limit here. From three samples in
-    time alone the bound fell 2.4e-4 short on such segments."""
+    curve, which the profile follows through each segment's ends and middle). From three
+    samples in time alone the bound fell 2.4e-4 short on such segments."""
     dynamics, limits = PANDA
     scaled = limits.scaled(0.01, 0.5, 1.0)
     retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="spline")
@@ -397,4 +396,23 @@ def test_the_velocity_bound_holds_where_the_profile_follows_the_velocity_curve(s
     dense = np.zeros(len(profile.s) - 1)
     np.maximum.at(dense, segment, ratio)
     bound, _, _ = verify.segment_bounds(result.path, profile, scaled, dynamics)
-    assert np.all(dense <= bound + 1e-5), (dense - bound).max()
+    assert np.all(dense <= bound + 1e-12), (dense - bound).max()
+
+
+@settings(max_examples=4, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000))
+@example(seed=19)
+def test_slow_noisy_lines_from_rest_are_not_refused(seed):
+    """Blended noisy lines at velocity scaling 0.01: the first segment from rest reaches the
+    (low) velocity limit within it. The verification's velocity recheck sampled in s saw
+    sqrt(x) there, 3.7 % over the limit, however fine the grid, and refused seed 19 (found by
+    fuzzing); in time the velocity is smooth and the bound exact."""
+    dynamics, limits = PANDA
+    retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation="blend")
+    result = retimer.retime(noisy_lines(limits, 4, 5, seed, 1e-5, spread=0.5),
+                            velocity_scaling=0.01, effort_scaling=0.66, sample_period=0.004,
+                            efforts=False)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(0.01, 1.0, 0.66),
+                              dynamics)
+    assert report.worst <= PROMISE and report.feasible, report.violations()

@@ -16,7 +16,7 @@ difference. A failing segment is cut evenly, and at the breakpoints inside it.
   third difference is O(ds bend), which the bound leaves out as it does for velocity.
 - Velocity and effort (one RNEA per sample) are sampled in time, in which sd is linear and every
   quantity smooth even where sd = 0: the bound is exact up to the samples' third differences.
-  Velocity within VELOCITY_RECHECK of its limit is bounded again from five samples in s.
+  Velocity within VELOCITY_RECHECK of its limit is bounded again from five samples in time.
 - The limit that applies follows the joint's direction on the piece, from the exact range of
   theta' there: acceleration or deceleration, kinetic Coulomb friction of that sign, both where
   the joint reverses on the piece, static friction where it does not move.
@@ -36,8 +36,8 @@ from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MAX_GRID_POINTS, distinct
-from .kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, piece_effort_ratios,
-                      piece_kinematic_ratios, sampled_range, worst_per_segment)
+from .kernels import (PIECE_SAMPLES_IN_TIME, piece_effort_ratios, piece_kinematic_ratios,
+                      sampled_range, worst_per_segment)
 from .limits import JointLimits
 from .path import Path
 from .phase_plane import Profile
@@ -57,7 +57,7 @@ MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge f
 # the bound on the whole segment said 1.0004).
 BLEND_PIECES = 4
 # Pieces whose velocity bound from three samples in time is above 1 - this are bounded again
-# from five in s (the quarters added: _velocity_from_five). Where the profile follows the
+# from five in time (the quarters added: _velocity_from_five). Where the profile follows the
 # velocity-limit curve (phase_plane._curve_bends: x through a segment's ends and middle) the
 # velocity is not quadratic in time, and three samples saw 1.0002 of a Panda limit that
 # peaked at 1.00066 three quarters into the segment; 1e-2 is twenty times that miss.
@@ -134,10 +134,8 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     # column by column: numpy's max along a row of a few entries costs ~70 ns a row
     near = np.flatnonzero(functools.reduce(np.maximum, velocity.T) > 1 - VELOCITY_RECHECK)
     if len(near):
-        at = dq[:-1].reshape(shape)[near][:, list(PIECE_SAMPLES_IN_S)]
-        velocity[near] = _velocity_from_five(path, profile, segment[near], s[near], at,
-                                             x[near][:, list(PIECE_SAMPLES_IN_S)],
-                                             limits.velocity)
+        velocity[near] = _velocity_from_five(path, profile, segment[near], breaks[near],
+                                             breaks[near + 1], qd[near], limits.velocity)
     effort = np.zeros(direction.shape)
     if dynamics is not None and np.isfinite(limits.effort).any():
         q = q[:-1].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
@@ -169,22 +167,23 @@ def _samples(profile: Profile, segment: np.ndarray,
     return s, x, profile.sdd_within(i, s - profile.s[i])
 
 
-def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
-                        dq: np.ndarray, x: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """Velocity ratios (P, n) of the pieces of grid segments `segment` (P,) bounded from five
-    samples evenly in s: theta' (P, 3, n) and x (P, 3) at the start, middle and end in s
-    (kernels.PIECE_SAMPLES_IN_S; their places among the pieces' samples s (P, 4)), and the
-    quarters evaluated here. (In s, not in time: these pieces run near a velocity limit, fast,
-    where sd = sqrt(x) is as smooth in s as in time.)"""
-    start, end = s[:, 0], s[:, 2]
-    quarters = start[:, None] + (end - start)[:, None] * np.array([0.25, 0.75])
-    i = segment[:, None]
-    xq = np.maximum(profile.x_within(i, quarters - profile.s[i]), 0.0)
-    _, dqq, _ = path.derivatives(quarters.ravel())
-    dqq = dqq.reshape(quarters.shape + (-1,))
-    qd = dq * np.sqrt(x)[..., None]
-    qdq = dqq * np.sqrt(xq)[..., None]
-    low, high = sampled_range(np.stack([qd[:, 0], qdq[:, 0], qd[:, 1], qdq[:, 1], qd[:, 2]],
+def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, start: np.ndarray,
+                        end: np.ndarray, qd: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Velocity ratios (P, n) of the pieces [start, end] (P,) of grid segments `segment`
+    bounded from five samples evenly in time: `qd` (P, 3, n) at the start, middle and end in
+    time (kernels.PIECE_SAMPLES_IN_TIME) and the quarters evaluated here. (In time, not in s:
+    a piece from rest reaches a low velocity limit within it, and sqrt(x) in s overstated its
+    velocity by 3.7 %.)"""
+    last = np.maximum(start, np.nextafter(end, -np.inf))
+    base = profile.s[segment]
+    pair = np.stack([segment, segment], axis=1)
+    tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
+    quarters = tau[:, :1] + (tau[:, 1:] - tau[:, :1]) * np.array([0.25, 0.75])
+    h, sd, _ = profile.advance(pair, quarters)
+    s = np.clip(base[:, None] + h, start[:, None], last[:, None])
+    _, dq, _ = path.derivatives(s.ravel())
+    at = dq.reshape(s.shape + (-1,)) * sd[..., None]
+    low, high = sampled_range(np.stack([qd[:, 0], at[:, 0], qd[:, 1], at[:, 1], qd[:, 2]],
                                        axis=1))
     return np.maximum(high, -low) / limit
 
