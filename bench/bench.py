@@ -60,6 +60,22 @@ def median_time(function, repeats: int = REPEATS) -> tuple[float, object]:
     return statistics.median(times), result
 
 
+def paired_times(first, second, repeats: int = REPEATS) -> tuple[float, float, float]:
+    """Medians (s) of `first` and `second`, called alternately `repeats` times after one
+    warm-up call each, and the median of their ratios pair by pair (second / first). One after
+    the other, this machine's drift moved such a ratio from 1.96 to 2.82 between two runs of the
+    same code; alternated, both see the same machine."""
+    first(), second()
+    a, b = [], []
+    for _ in range(repeats):
+        for function, times in ((first, a), (second, b)):
+            started = time.perf_counter()
+            function()
+            times.append(time.perf_counter() - started)
+    ratios = [y / x for x, y in zip(a, b)]
+    return statistics.median(a), statistics.median(b), statistics.median(ratios)
+
+
 def worst_ratio(retimer, t, q, qd, qdd) -> float:
     return check_trajectory(t, q, qd, qdd, retimer.limits, retimer.dynamics).worst
 
@@ -156,7 +172,8 @@ def with_motor_lines(retimer: Retimer) -> Retimer:
 
 
 def speed_dependent_table() -> tuple[list[str], dict]:
-    """The Panda path with and without speed-dependent effort rows."""
+    """The Panda path with and without speed-dependent effort rows, timed alternately
+    (paired_times: the ratio is the median of the pairs')."""
     plain = robot_retimer("panda")
     motor = with_motor_lines(plain)
     lines = ["| Panda, waypoints | without (ms) | with motor lines and viscous friction (ms) | "
@@ -165,8 +182,10 @@ def speed_dependent_table() -> tuple[list[str], dict]:
     figures = {}
     for count in (8, 30):
         waypoints = planner_path(plain.limits, count, seed=count)
-        without, with_ = ours(plain, waypoints), ours(motor, waypoints)
-        figures[count] = with_["time"] / without["time"]
+        without, with_ = ours(plain, waypoints, repeats=1), ours(motor, waypoints, repeats=1)
+        without["time"], with_["time"], figures[count] = paired_times(
+            *(lambda r=r: r.retime(waypoints, sample_period=PERIOD, efforts=False)
+              for r in (plain, motor)))
         lines.append(f"| {count} | {without['time'] * 1e3:.2f} | {with_['time'] * 1e3:.2f} | "
                      f"{figures[count]:.2f} | {without['duration']:.4f}, "
                      f"{with_['duration']:.4f} | {with_['worst']:.4f} |")
