@@ -124,7 +124,7 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     breaks = _pieces(path, profile.s)
     segment = np.clip(np.searchsorted(profile.s, breaks[:-1], side="right") - 1, 0,
                       len(profile.s) - 2)
-    s, x, sdd = _samples(profile, segment, breaks)
+    s, x, sdd, tau = _samples(profile, segment, breaks)
     # one evaluation of the path: the samples, and the last break for the joints' directions
     q, dq, ddq = path.derivatives(np.append(s.ravel(), breaks[-1]))
     shape = s.shape + (path.dof,)
@@ -134,8 +134,8 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     # column by column: numpy's max along a row of a few entries costs ~70 ns a row
     near = np.flatnonzero(functools.reduce(np.maximum, velocity.T) > 1 - VELOCITY_RECHECK)
     if len(near):
-        velocity[near] = _velocity_from_five(path, profile, segment[near], breaks[near],
-                                             breaks[near + 1], qd[near], limits.velocity)
+        velocity[near] = _velocity_from_five(path, profile, segment[near], s[near], tau[near],
+                                             qd[near], limits.velocity)
     effort = np.zeros(direction.shape)
     if dynamics is not None and np.isfinite(limits.effort).any():
         q = q[:-1].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
@@ -147,13 +147,14 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
 
 
 def _samples(profile: Profile, segment: np.ndarray,
-             breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             breaks: np.ndarray) -> tuple[np.ndarray, ...]:
     """Path positions s, and x = sd^2 and sdd there, (P, 4) each, at the samples of the pieces
     [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), in the order of
     kernels.PIECE_SAMPLES_IN_S and _IN_TIME: the start, the middle in s, the end, the middle in
     time (Profile.elapsed and .advance: the motion within a segment, bent or not). A piece's end
     is taken just before it, where the spline is still the piece's own cubic (theta'' jumps at a
-    knot where a joint stops)."""
+    knot where a joint stops). Also the times (P, 2) s from each segment's start to its piece's
+    start and end."""
     start, end = breaks[:-1], breaks[1:]
     last = np.maximum(start, np.nextafter(end, -np.inf))
     base = profile.s[segment]
@@ -164,25 +165,22 @@ def _samples(profile: Profile, segment: np.ndarray,
                   np.clip(middle_time, start, last)], axis=1)
     i = segment[:, None]
     x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
-    return s, x, profile.sdd_within(i, s - profile.s[i])
+    return s, x, profile.sdd_within(i, s - profile.s[i]), tau
 
 
-def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, start: np.ndarray,
-                        end: np.ndarray, qd: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """Velocity ratios (P, n) of the pieces [start, end] (P,) of grid segments `segment`
-    bounded from five samples evenly in time: `qd` (P, 3, n) at the start, middle and end in
-    time (kernels.PIECE_SAMPLES_IN_TIME) and the quarters evaluated here. (In time, not in s:
-    a piece from rest reaches a low velocity limit within it, and sqrt(x) in s overstated its
-    velocity by 3.7 %.)"""
-    last = np.maximum(start, np.nextafter(end, -np.inf))
-    base = profile.s[segment]
-    pair = np.stack([segment, segment], axis=1)
-    tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
+def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
+                        tau: np.ndarray, qd: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Velocity ratios (P, n) of pieces of grid segments `segment` (P,) bounded from five
+    samples evenly in time: `qd` (P, 3, n) at the start, middle and end in time
+    (kernels.PIECE_SAMPLES_IN_TIME) and the quarters evaluated here, from the pieces' samples s
+    (P, 4) and the times tau (P, 2) to their ends (_samples). (In time, not in s: a piece from
+    rest reaches a low velocity limit within it, and sqrt(x) in s overstated its velocity by
+    3.7 %.)"""
     quarters = tau[:, :1] + (tau[:, 1:] - tau[:, :1]) * np.array([0.25, 0.75])
-    h, sd, _ = profile.advance(pair, quarters)
-    s = np.clip(base[:, None] + h, start[:, None], last[:, None])
-    _, dq, _ = path.derivatives(s.ravel())
-    at = dq.reshape(s.shape + (-1,)) * sd[..., None]
+    h, sd, _ = profile.advance(segment[:, None], quarters)
+    at_s = np.clip(profile.s[segment][:, None] + h, s[:, :1], s[:, 2:3])  # start .. last
+    _, dq, _ = path.derivatives(at_s.ravel())
+    at = dq.reshape(at_s.shape + (-1,)) * sd[..., None]
     low, high = sampled_range(np.stack([qd[:, 0], at[:, 0], qd[:, 1], at[:, 1], qd[:, 2]],
                                        axis=1))
     return np.maximum(high, -low) / limit
