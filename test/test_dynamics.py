@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from robots import load
 from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.errors import ConfigurationError
 
 # Absolute agreement per unit of the largest term: float64 rounding through a chain of ~10
 # bodies (~1e3 operations of terms up to ~1e2 N*m) stays near 1e-13; 1e-12 leaves margin while
@@ -42,6 +43,17 @@ def random_states(rng, count, n, speed=3.0):
 def test_real_robots(robot):
     dynamics, _ = load(robot)
     assert_agrees(dynamics, *random_states(np.random.default_rng(1), 300, dynamics.dof))
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_threads_agree_point_by_point(threads):
+    """The batched RNEA on any number of threads (more than the batch's points too)."""
+    model = load("panda")[0].model
+    dynamics = RobotDynamics(model, threads)
+    for count in (2, 301):
+        assert_agrees(dynamics, *random_states(np.random.default_rng(count), count, 7))
+    with pytest.raises(ConfigurationError, match="at least 1"):
+        RobotDynamics(model, 0)
 
 
 def synthetic_tree(rng, kinds, parents, armature: bool) -> pin.Model:

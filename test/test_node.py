@@ -379,6 +379,8 @@ BAD_PARAMS = {
         "joint_limits.panda_joint6.max_velocity"),
     "scaling factor 0 (excluded)": (_mistake(lambda p: p.update(velocity_scaling_factor=0.0)),
                                     "velocity_scaling_factor must be in (0.0, 1.0]"),
+    "no dynamics threads": (_mistake(lambda p: p.update(dynamics_threads=0)),
+                            "dynamics_threads must be in [1, 64], got 0"),
 }
 
 

@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from .core.dynamics import RobotDynamics
+from .core.dynamics import DEFAULT_THREADS, RobotDynamics
 from .core.errors import ConfigurationError
 from .core.limits import parse_cartesian_limits, parse_joint_limits
 from .core.retimer import DEFAULT_MAX_DEVIATION, INTERPOLATIONS, Retimer
@@ -52,6 +52,9 @@ PARAMETERS = (
     ParameterSpec("jerk_scaling_factor", 1.0, "scales every jerk limit", 0.0, 1.0, True),
     ParameterSpec("use_dynamics", True, "apply effort limits through the rigid-body dynamics",
                   read_only=True),
+    ParameterSpec("dynamics_threads", DEFAULT_THREADS, "threads of the batched inverse "
+                  "dynamics (Pinocchio's rneaInParallel) in a retime; 1 keeps a retime on one "
+                  "core", 1, 64, read_only=True),
     ParameterSpec("sample_period", 0.01, "output sample period in s; 0: an output point at "
                   "every input waypoint (either way with the points joint_trajectory_controller's "
                   "interpolation needs in between)", 0.0, 10.0),
@@ -94,6 +97,7 @@ class Settings:
     path_interpolation: str = "blend"
     max_deviation: float = DEFAULT_MAX_DEVIATION
     jerk_scaling_factor: float = 1.0
+    dynamics_threads: int = DEFAULT_THREADS
 
 
 def check_value(name: str, value: Any) -> str | None:
@@ -103,9 +107,10 @@ def check_value(name: str, value: Any) -> str | None:
         return None if isinstance(value, bool) else f"{name} must be true or false"
     if spec.choices and value not in spec.choices:
         return f"{name} must be one of {', '.join(spec.choices)}, got {value!r}"
-    if isinstance(spec.default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"{name} must be a number, got {value!r}"
+    if isinstance(spec.default, (int, float)):  # bool is handled above
+        whole = isinstance(spec.default, int)
+        if isinstance(value, bool) or not isinstance(value, int if whole else (int, float)):
+            return f"{name} must be a {'whole ' if whole else ''}number, got {value!r}"
         low_ok = spec.minimum is None or (value > spec.minimum if spec.exclusive_minimum
                                           else value >= spec.minimum)
         if not low_ok or (spec.maximum is not None and value > spec.maximum):
@@ -148,7 +153,8 @@ def settings_from_parameters(values: Mapping[str, Any]) -> Settings:
         grouped[JOINT_LIMITS_PREFIX], cartesian_limits=grouped[CARTESIAN_LIMITS_PREFIX],
         path_interpolation=plain["path_interpolation"],
         max_deviation=float(plain["max_deviation"]),
-        jerk_scaling_factor=float(plain["jerk_scaling_factor"]))
+        jerk_scaling_factor=float(plain["jerk_scaling_factor"]),
+        dynamics_threads=int(plain["dynamics_threads"]))
 
 
 def load_params_file(path: str | os.PathLike, node_name: str = NODE_NAME) -> dict[str, Any]:
@@ -223,7 +229,8 @@ def robot_xml(settings: Settings) -> str | None:
 def build_retimer(settings: Settings, urdf_xml: str) -> Retimer:
     """The Retimer for `settings` and a URDF: reduced model, limits (unscaled), dynamics."""
     dynamics = RobotDynamics.from_urdf(urdf_xml, list(settings.joints) or None,
-                                       list(settings.locked_joint_positions) or None)
+                                       list(settings.locked_joint_positions) or None,
+                                       settings.dynamics_threads)
     lower, upper = dynamics.position_limits
     limits = parse_joint_limits(list(dynamics.names), dynamics.urdf_velocity_limit,
                                 dynamics.urdf_effort_limit, lower, upper, settings.joint_limits,

@@ -25,7 +25,8 @@ from dataclasses import replace
 import numpy as np
 import rclpy
 import rclpy.logging
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -130,17 +131,20 @@ class RetimerNode(Node):
         """Re-declare the overrides with descriptors: PARAMETERS, joint_limits.*,
         cartesian_limits.*."""
         for spec in config.PARAMETERS:
-            range_ = []
-            if spec.minimum is not None or spec.maximum is not None:
-                range_ = [FloatingPointRange(from_value=float(spec.minimum), step=0.0,
-                                             to_value=float(spec.maximum))]
+            ranges = {}
+            if isinstance(spec.default, int) and not isinstance(spec.default, bool):
+                ranges["integer_range"] = [IntegerRange(from_value=int(spec.minimum), step=1,
+                                                        to_value=int(spec.maximum))]
+            elif spec.minimum is not None or spec.maximum is not None:
+                ranges["floating_point_range"] = [FloatingPointRange(
+                    from_value=float(spec.minimum), step=0.0, to_value=float(spec.maximum))]
             text = spec.description
             if spec.choices:
                 text += f" (one of: {', '.join(spec.choices)})"
             if spec.exclusive_minimum:
                 text += f" (range ({spec.minimum:g}, {spec.maximum:g}]: {spec.minimum:g} excluded)"
             descriptor = ParameterDescriptor(description=text, read_only=spec.read_only,
-                                             floating_point_range=range_)
+                                             **ranges)
             self._redeclare(spec.name, values.get(spec.name, spec.default), descriptor)
         for name, value in values.items():
             if name.startswith(config.JOINT_LIMITS_PREFIX):

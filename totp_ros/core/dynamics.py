@@ -5,27 +5,40 @@ reduced model's joint order (the URDF's order of the retimed joints).
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pinocchio as pin
 
 from .errors import ConfigurationError
 
 
+# Threads of Pinocchio's batched RNEA (rneaInParallel, OpenMP). A retime's grid of 700 to 1,400
+# points takes 2.3 ms on one thread and 1.2 ms on two (Panda, three calls a point); more
+# threads than cores only contend.
+DEFAULT_THREADS = min(2, os.cpu_count() or 1)
+
+
 class RobotDynamics:
     """Inverse dynamics of a reduced Pinocchio model; efforts in N*m (N)."""
 
-    def __init__(self, model: pin.Model):
+    def __init__(self, model: pin.Model, threads: int = DEFAULT_THREADS):
+        if threads < 1:
+            raise ConfigurationError(f"dynamics threads must be at least 1, got {threads}")
         self.model = model
         self.data = model.createData()
-        self._pool = pin.ModelPool(model, 1)
+        self.threads = threads
+        self._pool = pin.ModelPool(model, threads)
         self.names: tuple[str, ...] = tuple(model.names[1:])
 
     @classmethod
     def from_urdf(cls, urdf_xml: str, joints: list[str] | None = None,
-                  locked_positions: list[float] | None = None) -> "RobotDynamics":
+                  locked_positions: list[float] | None = None,
+                  threads: int = DEFAULT_THREADS) -> "RobotDynamics":
         """Load `urdf_xml`, keep `joints` (default: every movable joint), lock the others.
 
-        `locked_positions` are the locked joints' positions in the URDF's order (default zeros).
+        `locked_positions` are the locked joints' positions in the URDF's order (default zeros);
+        `threads`, those of the batched RNEA.
         """
         try:
             full = pin.buildModelFromXML(urdf_xml)
@@ -55,12 +68,12 @@ class RobotDynamics:
                 f"locked_joint_positions has {len(values)} values for {len(locked)} locked "
                 f"joints ({', '.join(locked)})")
         if not locked:
-            return cls(full)
+            return cls(full, threads)
         reference = pin.neutral(full)
         for name, value in zip(locked, values):
             reference[full.joints[full.getJointId(name)].idx_q] = value
         ids = [full.getJointId(name) for name in locked]
-        return cls(pin.buildReducedModel(full, ids, reference))
+        return cls(pin.buildReducedModel(full, ids, reference), threads)
 
     @property
     def dof(self) -> int:
@@ -81,7 +94,7 @@ class RobotDynamics:
     def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Rigid-body effort M(q) qdd + C(q, qd) qd + g(q) for K states, arrays (K, n)."""
         q, qd, qdd = (np.asfortranarray(np.asarray(x, dtype=float).T) for x in (q, qd, qdd))
-        tau = pin.rneaInParallel(1, self._pool, q, qd, qdd)  # (n, K); (n,) when K == 1
+        tau = pin.rneaInParallel(self.threads, self._pool, q, qd, qdd)  # (n, K); (n,) when K == 1
         return np.array(tau).reshape(self.dof, -1).T
 
     def path_terms(self, dq: np.ndarray, ddq: np.ndarray,
