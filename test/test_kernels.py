@@ -1,5 +1,5 @@
 """The compiled kernels (totp_ros/core/kernels.py) against what they stand for: scipy's PPoly
-for the spline, the blended path's numpy evaluation, numpy's add.at for the scatter-add, the
+for the spline, the blended path's numpy evaluation, sampling's ramps and fades, the
 phase plane's numpy lines and Newton iteration, its rows, segments and backward pass as they
 were computed in numpy, verify's bounds per piece and sampling's test of the controller's
 quintic (each written in numpy here)."""
@@ -11,15 +11,16 @@ from scipy.interpolate import PPoly
 from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
-from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, add_weighted_rows,
+from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
                                    backward_pass, bent_segment_gammas, forward_pass,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
                                    segment_rows_at,
                                    piece_effort_ratios, piece_kinematic_ratios,
                                    one_per_run, quintic_deviations, quintic_peak_accelerations,
-                                   sampled_range, segment_rows, smoothstep_inverse,
+                                   ramped_states, sampled_range, segment_rows, smoothstep_inverse,
                                    tangent_rows, velocity_limit_curve, worst_per_segment)
 from totp_ros.core.path import build_path
+from totp_ros.core.sampling import _BASIS, _BASIS_1, _BASIS_2, _FADE_BASIS, CATCH_UP_TIME
 from totp_ros.core.phase_plane import (ASINH_SERIES, C_SERIES, CANCELLATION,
                                        ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS,
                                        ELAPSED_SERIES_RANGE, S_SERIES, SDD_ROUNDING,
@@ -76,15 +77,71 @@ def test_blend_derivatives_are_the_numpy_evaluation(count, seed, deviation, reve
         assert len(got) == orders and all(close(g, w) for g, w in zip(got, want))
 
 
-def test_add_weighted_rows_is_numpys_add_at():
-    rng = np.random.default_rng(0)
-    target, x, y = rng.normal(size=(20, 4)), rng.normal(size=(6, 4)), rng.normal(size=(6, 4))
-    at, row = rng.integers(0, 20, 50), rng.integers(0, 6, 50)
-    a, b = rng.normal(size=50), rng.normal(size=50)
-    want = target.copy()
-    np.add.at(want, at, a[:, None] * x[row] + b[:, None] * y[row])
-    add_weighted_rows(target, at, row, a, b, x, y)
-    np.testing.assert_allclose(target, want, rtol=1e-13, atol=1e-13)
+def ramped_states_numpy(times, q, qd, qdd, ramps, duration, catch_up):
+    """kernels.ramped_states as sampling.controller_samples computed it in numpy."""
+    q, qd, qdd = q.copy(), qd.copy(), qdd.copy()
+    k0, k1 = np.searchsorted(times, ramps[:, 0]), np.searchsorted(times, ramps[:, 1])
+    w = (ramps[:, 1] - ramps[:, 0])[:, None]
+    after = duration - ramps[:, 1] >= np.minimum(catch_up, ramps[:, 0])
+    a0, a1 = qdd[k0], qdd[k1]
+    forward_q = q[k0] + qd[k0] * w + (2 * a0 + a1) * w ** 2 / 6 - q[k1]
+    forward_qd = qd[k0] + (a0 + a1) * w / 2 - qd[k1]
+    backward_q = q[k1] - qd[k1] * w + (a0 + 2 * a1) * w ** 2 / 6 - q[k0]
+    backward_qd = qd[k1] - (a0 + a1) * w / 2 - qd[k0]
+    offset_q = np.where(after[:, None], forward_q, backward_q)
+    offset_qd = np.where(after[:, None], forward_qd, backward_qd)
+    r = np.searchsorted(ramps[:, 0], times, side="right") - 1
+    within = (r >= 0) & (times > ramps[np.maximum(r, 0), 0]) & (times < ramps[np.maximum(r, 0), 1])
+    if within.any():
+        r = r[within]
+        start_q = q[k0[r]] + np.where(after[r, None], 0.0, offset_q[r])
+        start_qd = qd[k0[r]] + np.where(after[r, None], 0.0, offset_qd[r])
+        tau = (times[within] - ramps[r, 0])[:, None]
+        jerk = (a1[r] - a0[r]) / w[r]
+        q[within] = start_q + start_qd * tau + a0[r] * tau ** 2 / 2 + jerk * tau ** 3 / 6
+        qd[within] = start_qd + a0[r] * tau + jerk * tau ** 2 / 2
+        qdd[within] = a0[r] + jerk * tau
+    anchor = np.where(after, ramps[:, 1], ramps[:, 0])
+    fade = np.where(after, np.minimum(catch_up, duration - ramps[:, 1]),
+                    np.minimum(catch_up, ramps[:, 0]))
+    i0 = np.where(after, k1, np.searchsorted(times, anchor - fade, side="right"))
+    i1 = np.where(after, np.searchsorted(times, anchor + fade, side="left"), k0 + 1)
+    count = np.maximum(i1 - i0, 0)
+    ramp = np.repeat(np.arange(len(ramps)), count)
+    sample = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count) + \
+        np.repeat(i0, count)
+    length = fade[ramp]
+    sign = np.where(after[ramp], 1.0, -1.0)
+    tau = sign * (times[sample] - anchor[ramp]) / length
+    powers = tau[:, None] ** np.arange(6)
+    for target, basis, scale in ((q, _BASIS, np.ones_like(length)), (qd, _BASIS_1, sign / length),
+                                 (qdd, _BASIS_2, 1 / length ** 2)):
+        weights = (powers @ basis[:2].T) * scale[:, None]
+        np.add.at(target, sample, weights[:, :1] * offset_q[ramp]
+                  + (weights[:, 1] * sign * length)[:, None] * offset_qd[ramp])
+    return q, qd, qdd
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.integers(1, 6), spread=st.sampled_from([0.02, 1.0]))
+def test_ramped_states_is_the_numpy_fade(seed, count, spread):
+    """ramped_states equals its numpy form on random states and ramps: ramps close together
+    (fades that add up, a sample in one ramp and another's fade), ramps near either end (the
+    offset fading before the ramp, a ramp ending at the end: no room to fade)."""
+    rng = np.random.default_rng(seed)
+    duration = spread * rng.uniform(0.5, 2.0)
+    t = np.unique(np.r_[0.0, rng.uniform(0, duration, 60), duration])
+    edges = np.sort(rng.choice(np.linspace(0, duration, 4 * count + 3)[1:], 2 * count,
+                               replace=False))
+    if rng.random() < 0.3:
+        edges[-1] = duration
+    ramps = edges.reshape(-1, 2)
+    times = np.unique(np.r_[t, edges])
+    q, qd, qdd = rng.normal(size=(3, len(times), 3))
+    want = ramped_states_numpy(times, q, qd, qdd, ramps, duration, CATCH_UP_TIME)
+    got = ramped_states(times, q, qd, qdd, ramps, duration, CATCH_UP_TIME, _FADE_BASIS)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-11, atol=1e-11 * (1 + np.abs(w).max()))
 
 
 @settings(max_examples=30, deadline=None)
@@ -517,7 +574,6 @@ def test_quintic_peak_accelerations_are_the_dense_maximum(seed):
     samples, where the quintic overshoots): equal to 1e-6 relative (the acceleration's
     coefficients cancel positions of size 1 against h^2 qdd of size 1e-7 at h = 0.1 ms: up to
     1.8e-7 relative measured, in either the kernel or the reference)."""
-    from totp_ros.core.sampling import _BASIS_2
     rng = np.random.default_rng(seed)
     count, n = 12, 3
     t = np.cumsum(np.r_[0.0, rng.uniform(1e-4, 0.02, count - 1)])

@@ -138,17 +138,6 @@ def one_per_run(points, fixed, spacing):
 
 
 @njit(cache=True)
-def add_weighted_rows(target, at, row, a, b, x, y):
-    """target[at[p]] += a[p] x[row[p]] + b[p] y[row[p]] for every p, repeated `at` adding up:
-    in numpy np.add.at(target, at, a[:, None] * x[row] + b[:, None] * y[row]). target (K, n)
-    is changed in place; at, row, a, b (P,); x, y (R, n)."""
-    for p in range(len(at)):
-        i, r = at[p], row[p]
-        for j in range(target.shape[1]):
-            target[i, j] += a[p] * x[r, j] + b[p] * y[r, j]
-
-
-@njit(cache=True)
 def _gap(low_icpt, up_icpt, slope, g, x):
     """phi(x) = max_r (low_icpt + slope x) - min_r (up_icpt + slope x) at point g, its
     binding lower and upper rows (the first of ties, as numpy's argmax and argmin), and
@@ -469,6 +458,76 @@ def quintic_peak_accelerations(h, q, qd, qdd, acceleration_basis, tight):
             worst = _nan_max(worst, peak / (step * step) / tight[j])
         out[k] = worst
     return out
+
+
+@njit(cache=True)
+def ramped_states(times, q, qd, qdd, ramps, duration, catch_up, basis):
+    """The states at sample times (K,) s with acceleration ramps (R, 2) s, from our states q,
+    qd, qdd (K, n) there (each ramp's ends among the times; in time order, apart), as
+    sampling.controller_samples defines them: strictly inside a ramp on its cubic, and each
+    ramp's offset fading over catch_up s after it (or before it, near the end of the motion)
+    by the quintic Hermite basis (3, 2, 6): the weights of the offset and of fade times its
+    velocity, in tau^0 .. tau^5, for position, velocity and acceleration (sampling._BASIS,
+    _BASIS_1, _BASIS_2, their first two rows). New arrays (K, n) each; fades add up."""
+    count, n = q.shape
+    out_q, out_qd, out_qdd = q.copy(), qd.copy(), qdd.copy()
+    offsets = np.empty((len(ramps), 2, n))
+    after = np.empty(len(ramps), dtype=np.bool_)
+    for r in range(len(ramps)):
+        k0 = np.searchsorted(times, ramps[r, 0])
+        k1 = np.searchsorted(times, ramps[r, 1])
+        w = ramps[r, 1] - ramps[r, 0]
+        after[r] = duration - ramps[r, 1] >= min(catch_up, ramps[r, 0])
+        for j in range(n):
+            a0, a1 = qdd[k0, j], qdd[k1, j]
+            if after[r]:  # the cubic starts on our state
+                offsets[r, 0, j] = q[k0, j] + qd[k0, j] * w + (2 * a0 + a1) * w * w / 6 - q[k1, j]
+                offsets[r, 1, j] = qd[k0, j] + (a0 + a1) * w / 2 - qd[k1, j]
+            else:  # it ends on our state
+                offsets[r, 0, j] = q[k1, j] - qd[k1, j] * w + (a0 + 2 * a1) * w * w / 6 - q[k0, j]
+                offsets[r, 1, j] = qd[k1, j] - (a0 + a1) * w / 2 - qd[k0, j]
+        # on the cubic, from its start state
+        for k in range(k0 + 1, k1):
+            tau = times[k] - ramps[r, 0]
+            for j in range(n):
+                a0 = qdd[k0, j]
+                jerk = (qdd[k1, j] - a0) / w
+                start_q, start_qd = q[k0, j], qd[k0, j]
+                if not after[r]:
+                    start_q += offsets[r, 0, j]
+                    start_qd += offsets[r, 1, j]
+                out_q[k, j] = start_q + start_qd * tau + a0 * tau * tau / 2 + \
+                    jerk * tau * tau * tau / 6
+                out_qd[k, j] = start_qd + a0 * tau + jerk * tau * tau / 2
+                out_qdd[k, j] = a0 + jerk * tau
+    powers = np.empty(6)
+    for r in range(len(ramps)):
+        if after[r]:
+            anchor, fade, sign = ramps[r, 1], min(catch_up, duration - ramps[r, 1]), 1.0
+            first = np.searchsorted(times, anchor)
+            stop = np.searchsorted(times, anchor + fade)
+        else:
+            anchor, fade, sign = ramps[r, 0], min(catch_up, ramps[r, 0]), -1.0
+            first = np.searchsorted(times, anchor - fade, side="right")
+            stop = np.searchsorted(times, anchor) + 1
+        if stop <= first:  # no room to fade (a ramp at the very end: fade 0)
+            continue
+        scales = (1.0, sign / fade, 1.0 / (fade * fade))
+        for k in range(first, stop):
+            tau = sign * (times[k] - anchor) / fade
+            powers[0] = 1.0
+            for e in range(1, 6):
+                powers[e] = powers[e - 1] * tau
+            for d, target in enumerate((out_q, out_qd, out_qdd)):
+                w0 = w1 = 0.0
+                for e in range(6):
+                    w0 += powers[e] * basis[d, 0, e]
+                    w1 += powers[e] * basis[d, 1, e]
+                w0 *= scales[d]
+                w1 *= scales[d] * sign * fade
+                for j in range(n):
+                    target[k, j] += w0 * offsets[r, 0, j] + w1 * offsets[r, 1, j]
+    return out_q, out_qd, out_qdd
 
 
 # ----------------------------------------------------------------------------------------------

@@ -9,7 +9,7 @@ from .errors import RetimingError
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import add_weighted_rows, quintic_deviations, quintic_peak_accelerations
+from .kernels import quintic_deviations, quintic_peak_accelerations, ramped_states
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -125,6 +125,9 @@ _BASIS_1 = np.hstack([_BASIS[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d/d
 _BASIS_2 = np.hstack([_BASIS_1[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d^2/dtau^2
 
 
+# The weights of an offset and of its velocity (rows 0 and 1) in position, velocity and
+# acceleration, (3, 2, 6): how a ramp's offset fades (kernels.ramped_states)
+_FADE_BASIS = np.stack([_BASIS[:2], _BASIS_1[:2], _BASIS_2[:2]])
 # The basis and its derivative at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
 _TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
                       for basis in (_BASIS, _BASIS_1))
@@ -331,52 +334,8 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
         return ours, ours
     times = np.unique(np.concatenate([t, ramps.ravel()]))
     base = evaluate(path, profile, times)
-    q, qd, qdd = base.q.copy(), base.qd.copy(), base.qdd.copy()
-    k0, k1 = np.searchsorted(times, ramps[:, 0]), np.searchsorted(times, ramps[:, 1])
-    w = (ramps[:, 1] - ramps[:, 0])[:, None]
-    # Each ramp's offset fades where there is more room: after it (the cubic starts on our
-    # state, with our acceleration at the ramp's end), or before it, near the end of the motion
-    # (the cubic ends on our state, with our acceleration at the ramp's start).
-    after = profile.duration - ramps[:, 1] >= np.minimum(CATCH_UP_TIME, ramps[:, 0])
-    a0, a1 = qdd[k0], qdd[k1]
-    forward_q = q[k0] + qd[k0] * w + (2 * a0 + a1) * w ** 2 / 6 - q[k1]
-    forward_qd = qd[k0] + (a0 + a1) * w / 2 - qd[k1]
-    backward_q = q[k1] - qd[k1] * w + (a0 + 2 * a1) * w ** 2 / 6 - q[k0]
-    backward_qd = qd[k1] - (a0 + a1) * w / 2 - qd[k0]
-    offset_q = np.where(after[:, None], forward_q, backward_q)
-    offset_qd = np.where(after[:, None], forward_qd, backward_qd)
-    # samples inside a ramp (a waypoint's, a period's) are on its cubic, from its start state
-    r, within = _inside(ramps, times)
-    if within.any():
-        r = r[within]
-        start_q = q[k0[r]] + np.where(after[r, None], 0.0, offset_q[r])
-        start_qd = qd[k0[r]] + np.where(after[r, None], 0.0, offset_qd[r])
-        tau = (times[within] - ramps[r, 0])[:, None]
-        jerk = (a1[r] - a0[r]) / w[r]
-        q[within] = start_q + start_qd * tau + a0[r] * tau ** 2 / 2 + jerk * tau ** 3 / 6
-        qd[within] = start_qd + a0[r] * tau + jerk * tau ** 2 / 2
-        qdd[within] = a0[r] + jerk * tau
-    # the offset fades over [end, end + fade) or (start - fade, start]: a quintic from
-    # (offset, its velocity, 0) at the ramp to 0 at the far end of the window
-    anchor = np.where(after, ramps[:, 1], ramps[:, 0])
-    fade = np.where(after, np.minimum(CATCH_UP_TIME, profile.duration - ramps[:, 1]),
-                    np.minimum(CATCH_UP_TIME, ramps[:, 0]))
-    i0 = np.where(after, k1, np.searchsorted(times, anchor - fade, side="right"))
-    i1 = np.where(after, np.searchsorted(times, anchor + fade, side="left"), k0 + 1)
-    count = np.maximum(i1 - i0, 0)
-    ramp = np.repeat(np.arange(len(ramps)), count)
-    sample = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count) + \
-        np.repeat(i0, count)
-    length = fade[ramp]
-    sign = np.where(after[ramp], 1.0, -1.0)  # d tau / d t, times length
-    tau = sign * (times[sample] - anchor[ramp]) / length
-    powers = tau[:, None] ** np.arange(6)  # tau^0 .. tau^5, (P, 6)
-    for target, basis, scale in ((q, _BASIS, np.ones_like(length)), (qd, _BASIS_1, sign / length),
-                                 (qdd, _BASIS_2, 1 / length ** 2)):
-        weights = (powers @ basis[:2].T) * scale[:, None]  # of the offset, of fade * its velocity
-        # the fades of ramps close together add up
-        add_weighted_rows(target, sample, ramp, weights[:, 0], weights[:, 1] * sign * length,
-                          offset_q, offset_qd)
+    q, qd, qdd = ramped_states(times, base.q, base.qd, base.qdd, ramps, profile.duration,
+                               CATCH_UP_TIME, _FADE_BASIS)
     return Trajectory(times, q, qd, qdd), base
 
 
