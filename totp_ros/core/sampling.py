@@ -1,6 +1,7 @@
 """From a phase-plane profile to a timed joint trajectory: t -> s(t) -> q, qd, qdd."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -273,28 +274,48 @@ MAX_RAMP_HALVINGS = 10
 MIN_RAMP_HALF_WIDTH = 5e-5
 
 
+# A halving that leaves a sample's change above this share of what it was did not make it:
+# a ramp's own offsets fall about four-fold with each halving, so such a change comes from
+# elsewhere (the fades of ramps crowding one window, a jump off its ramp's centre) and halving
+# on cannot shrink it. A sample so stuck no longer narrows the ramps that reach it (on a
+# 30-waypoint Panda path four halvings of nine ramps took a change from 2.29 to 2.26 of
+# RAMP_SHARE, each a round of samples).
+HALVING_GAIN = 0.5
+
+
 def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
                        limits: JointLimits) -> tuple[Trajectory, np.ndarray]:
     """controller_samples at times t (s) with the acceleration `ramps` (R, 2) s, every ramp whose
     fade (or cubic, in velocity) changes a sample outside the ramps by more than RAMP_SHARE of
-    the joint's velocity or acceleration limit halved about its jump until none does, or until
-    it is MIN_RAMP_HALF_WIDTH either side; (samples, the ramps so narrowed, centred on their
-    jumps: `placed` anew among the next round's samples)."""
-    tight = np.minimum(limits.acceleration, limits.deceleration)
+    the joint's velocity or acceleration limit halved about its jump until none does, until it
+    is MIN_RAMP_HALF_WIDTH either side, or until halving no longer shrinks the changes it
+    reaches (HALVING_GAIN); (samples, the ramps so narrowed, centred on their jumps: `placed`
+    anew among the next round's samples)."""
+    velocity_share = RAMP_SHARE * limits.velocity
+    acceleration_share = RAMP_SHARE * np.minimum(limits.acceleration, limits.deceleration)
     centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
+    before_t, before = np.zeros(0), np.zeros(0)  # the last round's changed samples
     for _ in range(MAX_RAMP_HALVINGS + 1):
         ramps = _about(centre, half)
         used = placed(ramps, t)
         samples, ours = controller_samples(path, profile, t, used)
         if not len(used):
             return samples, ramps
-        # inside a ramp the acceleration runs from one side's to the other's by design
-        changed = samples.t[~_inside(used, samples.t)[1] & np.any(
-            (np.abs(samples.qd - ours.qd) > RAMP_SHARE * limits.velocity)
-            | (np.abs(samples.qdd - ours.qdd) > RAMP_SHARE * tight), axis=1)]
+        # the change as a share of RAMP_SHARE, joint by joint (inside a ramp the acceleration
+        # runs from one side's to the other's by design)
+        change = functools.reduce(np.maximum, np.concatenate([
+            np.abs(samples.qd - ours.qd) / velocity_share,
+            np.abs(samples.qdd - ours.qdd) / acceleration_share], axis=1).T)
+        over = (change > 1) & ~_inside(used, samples.t)[1]
+        changed_t, changed = samples.t[over], change[over]
+        k = np.clip(np.searchsorted(before_t, changed_t), 0, max(len(before_t) - 1, 0))
+        stuck = (before_t[k] == changed_t) & (changed > HALVING_GAIN * before[k]) \
+            if len(before_t) else np.zeros(len(changed_t), dtype=bool)
+        before_t, before = changed_t, changed
+        moving = changed_t[~stuck]
         # the ramps whose cubic or fade reaches a changed sample, and can still be narrowed
-        reach = np.searchsorted(changed, centre + half + CATCH_UP_TIME, side="right") \
-            - np.searchsorted(changed, centre - half - CATCH_UP_TIME)
+        reach = np.searchsorted(moving, centre + half + CATCH_UP_TIME, side="right") \
+            - np.searchsorted(moving, centre - half - CATCH_UP_TIME)
         narrower = (reach > 0) & (half > MIN_RAMP_HALF_WIDTH)
         if not narrower.any():
             return samples, ramps
