@@ -3,7 +3,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from totp_ros.core.grid import MIN_SPACING, SQUARED_FRACTION, _squared_ends, distinct
+from totp_ros.core.grid import (MIN_SPACING, SQUARED_FRACTION, TRANSITION_SPACINGS, _squared_ends,
+                               _with_transitions, distinct)
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
@@ -43,3 +44,40 @@ def test_a_rest_end_is_graded_from_the_grid_spacing_not_a_close_pair_of_points()
     # 2 R / h points in each squared part, h the grid's 1/400: about 40, not 1e15
     assert len(graded) < len(s) + 2 * 2 * SQUARED_FRACTION * 400
     assert np.all(np.diff(graded) > 0) and graded[0] == 0.0 and graded[-1] == 1.0
+
+
+def _density_at(edges, values, s):
+    """The piecewise-constant density (values on [edges[k], edges[k+1])) at points s."""
+    widths = np.diff(edges)
+    k = np.searchsorted(edges, s, side="right") - 1
+    # an empty zone (width 0) is no interval: take the next one with width
+    nonempty = np.flatnonzero(widths > 0)
+    k = nonempty[np.clip(np.searchsorted(nonempty, k), 0, len(nonempty) - 1)]
+    return values[k]
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(data=st.data(), count=st.integers(1, 12))
+def test_transition_zones_give_a_break_the_denser_side_and_no_more(data, count):
+    """Around every break, within TRANSITION_SPACINGS spacings of the denser side (in the two
+    intervals that meet there), the density is the denser one; elsewhere an interval keeps its
+    own (or, too short for its zones, the densest of it and its neighbours): never coarser than
+    asked, never denser than the old whole-interval maximum of the neighbours."""
+    widths = np.array(data.draw(st.lists(st.floats(1e-4, 1.0), min_size=count, max_size=count)))
+    breaks = np.concatenate([[0.0], np.cumsum(widths)]) / widths.sum()
+    density = np.array(data.draw(st.lists(st.floats(10.0, 1e5), min_size=count,
+                                          max_size=count)))
+    edges, values = _with_transitions(breaks, density)
+    assert edges[0] == 0.0 and edges[-1] == breaks[-1] and np.all(np.diff(edges) >= 0)
+    neighbours = np.max([density, np.r_[density[1:], 0.0], np.r_[0.0, density[:-1]]], axis=0)
+    probe = np.sort(np.random.default_rng(count).uniform(0, 1, 2000))
+    k = np.clip(np.searchsorted(breaks, probe, side="right") - 1, 0, count - 1)
+    got = _density_at(edges, values, probe)
+    assert np.all(got >= density[k]) and np.all(got <= neighbours[k])
+    for j in range(1, count):
+        dense = max(density[j - 1], density[j])
+        near = (np.abs(probe - breaks[j]) < TRANSITION_SPACINGS / dense) & (
+            (k == j - 1) | (k == j))
+        assert np.all(got[near] >= dense)
+    # the grid's total count is at most the old one's
+    assert np.sum(np.diff(edges) * values) <= np.sum(widths / widths.sum() * neighbours) * (1 + 1e-12)

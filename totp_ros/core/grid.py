@@ -34,6 +34,10 @@ SLOW_FRACTION = 1e-2
 # spline bends within one interval, beyond what the interval's third derivative tells. A dense,
 # smooth planner path turns by a fraction of a degree per waypoint and keeps none.
 TURN_COSINE = np.cos(np.radians(10.0))
+# Grid spacings of the denser side over which an interval next to a denser one takes its density
+# (_with_transitions): a grid segment straddling the break lies within one of them; two leave a
+# spacing's margin for where the points fall.
+TRANSITION_SPACINGS = 2.0
 # The part of s at a rest end graded quadratically when a bound depends on speed
 # (_squared_ends): 5 % of the path, with twice the grid's points there (10 % more in all).
 SQUARED_FRACTION = 0.05
@@ -71,9 +75,8 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS,
     slowest = np.maximum(speed.min(axis=1), SLOW_FRACTION * length)
     least = max(min_points, MIN_POINTS_PER_RADIAN * length)
     density = np.maximum(least, np.sqrt(5 * jerk / (8 * GRID_EXCESS * slowest)))
-    # a segment may reach into the neighbouring intervals: take their density too
-    density = np.max([density, np.r_[density[1:], 0.0], np.r_[0.0, density[:-1]]], axis=0)
-    cumulative = np.concatenate(([0.0], np.cumsum(density * h)))
+    breaks, density = _with_transitions(breaks, density)
+    cumulative = np.concatenate(([0.0], np.cumsum(density * np.diff(breaks))))
     count = int(np.ceil(cumulative[-1]))
     if count > MAX_GRID_POINTS:
         k = int(np.searchsorted(path.knots, breaks[np.argmax(density)], side="right")) - 1
@@ -93,6 +96,32 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS,
     grid = distinct(grid, keep=corners)  # a knot can fall next to a point of the grid
     grid[0], grid[-1] = 0.0, 1.0
     return distinct(_graded_ends(_squared_ends(grid, square_ends)))
+
+
+def _with_transitions(breaks: np.ndarray,
+                      density: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Breakpoints and densities (points per unit s) of the intervals `breaks` (P+1,) with
+    `density` (P,), each interval's ends within TRANSITION_SPACINGS grid spacings of a denser
+    neighbour taking that neighbour's density; an interval too short for its zones takes the
+    densest of itself and its neighbours throughout.
+
+    A grid segment may straddle a break, and its bulge then follows the larger third
+    derivative of the two: it must be as short as the denser side asks. Taking the denser
+    density over the whole neighbouring interval did that too, but then a blended path's
+    straight segments, where the third derivative is 0, took the blends' density end to end.
+    """
+    h = np.diff(breaks)
+    before = np.r_[0.0, density[:-1]]
+    after = np.r_[density[1:], 0.0]
+    with np.errstate(divide="ignore"):
+        left = np.where(before > density, TRANSITION_SPACINGS / before, 0.0)
+        right = np.where(after > density, TRANSITION_SPACINGS / after, 0.0)
+    short = left + right >= h
+    density = np.where(short, np.maximum(density, np.maximum(before, after)), density)
+    left, right = np.where(short, 0.0, left), np.where(short, 0.0, right)
+    edges = np.stack([breaks[:-1], breaks[:-1] + left, breaks[1:] - right], axis=1).ravel()
+    values = np.stack([before, density, after], axis=1).ravel()
+    return np.append(edges, breaks[-1]), values
 
 
 def distinct(s: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
