@@ -101,7 +101,18 @@ def test_derivatives_are_those_of_the_positions():
     breaks, bound = path.third_derivative_bounds()
     fine = np.linspace(0, 1, 200001)
     piece = np.clip(np.searchsorted(breaks, fine, side="right") - 1, 0, len(bound) - 1)
-    assert np.all(np.abs(path.spline(fine, 3)).max(axis=1) <= bound[piece] * (1 + 1e-9))
+    largest = np.abs(path.spline(fine, 3)).max(axis=1)
+    assert np.all(largest <= bound[piece] * (1 + 1e-9))
+    # and tight, piece by piece (each half blend in JERK_PIECES): the grid's density follows it
+    reached = np.zeros(len(bound))
+    np.maximum.at(reached, piece, largest)
+    sampled = np.bincount(piece, minlength=len(bound)) >= 50
+    assert np.all(reached[sampled] >= 0.97 * bound[sampled])
+    # the grid's count goes as the integral of sqrt |q'''|: one bound per half blend asked 41 %
+    # more than the curve itself on this path, these 24 %
+    inside = bound[piece] > 0
+    asked = np.sqrt(bound[piece][inside]).sum() / np.sqrt(largest[inside]).sum()
+    assert asked < 1.3, asked
 
 
 def test_sample_period_zero_gives_the_path_point_closest_to_each_kept_waypoint():

@@ -72,10 +72,15 @@ MAX_SHRINK_ROUNDS = 60
 
 # w(tau) = 10 t^3 - 15 t^4 + 6 t^5 and W = integral of w: W(1/2) = 5/64
 _W_HALF = 5.0 / 64.0
-# max |w''(tau)| on [0, 1], at tau = (3 - sqrt 3) / 6: 10 / sqrt(3)
-_W2_MAX = 10.0 / np.sqrt(3.0)
-# max |r'''(z)| on [-1, 1], at z = +-1
-_R3_MAX = 15.0
+# w''(tau) = 60 tau (1 - tau) (1 - 2 tau) is largest in size at tau = (3 -+ sqrt 3) / 6
+# (10 / sqrt 3); r'''(z) = 45 z^3 - 30 z at z = -+1 (15) and, inside, at z = -+sqrt(2) / 3
+_W2_EXTREMA = np.array([(3 - np.sqrt(3)) / 6, (3 + np.sqrt(3)) / 6])
+_R3_EXTREMA = np.array([-np.sqrt(2) / 3, np.sqrt(2) / 3])
+# Pieces per half blend (and half reversal) on which the third derivative is bounded: |w''|
+# runs from 0 at a blend's ends and middle to 10 / sqrt 3 between, and one bound per half gave
+# the grid the peak's density all over it (sparse Panda paths: 604 to 1,113 grid points, were
+# 676 to 1,363).
+JERK_PIECES = 4
 # Bisection steps of kernels.smoothstep_inverse: each halves [0, 1], 53 reach float64's resolution
 SMOOTHSTEP_HALVINGS = 53
 
@@ -129,23 +134,16 @@ class BlendedPath:
 
     @cached_property
     def _breakpoints(self) -> np.ndarray:
-        """s (P+1,) of the pieces: knots, both ends of every blend, and a point d/4 beyond each
-        end on the straight part (within the segment's half): the solver grid spreads each
-        piece's density into its neighbours (grid.py), and a whole straight segment should not
-        get a blend's. (A margin of d cost 30 % more grid points than d/4 on sparse Panda
-        paths, for durations within 5e-5 of each other and the same worst limit ratio.)"""
-        k = np.flatnonzero(self.half_length > 0)
-        d = self.half_length[k] / self.length
-        middles = (self.knots[1:] + self.knots[:-1]) / 2
-        margin = np.concatenate([np.maximum(self.knots[k] - 1.25 * d, middles[k - 1]),
-                                 np.minimum(self.knots[k] + 1.25 * d, middles[k])])
-        return _read_only(np.union1d(np.union1d(self.knots, self.blend_intervals.ravel()),
-                                     margin))
+        """s (P+1,) of the pieces: the knots and both ends of every blend and reversal."""
+        return _read_only(np.union1d(self.knots, self.blend_intervals.ravel()))
 
     def third_derivative_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Breakpoints (P+1,) and max_j |theta_j'''| (rad per unit s^3) on each piece (P,)."""
-        s = self.breakpoints()
-        middle = (s[:-1] + s[1:]) / 2
+        """Breakpoints (P+1,) and max_j |theta_j'''| (rad per unit s^3) on each piece (P,): the
+        breakpoints with each half blend cut into JERK_PIECES, and on each piece the largest
+        |w''| (|r'''| on a reversal) there, in closed form."""
+        s = self._jerk_breakpoints
+        start, end = s[:-1], s[1:]
+        middle = (start + end) / 2
         k = self._nearest_knot(middle)
         d = np.where(self.half_length[k] > 0, self.half_length[k], 1.0)
         inside = np.abs(middle - self.knots[k]) * self.length < self.half_length[k]
@@ -156,8 +154,21 @@ class BlendedPath:
         v = np.abs(self.directions[index]).max(axis=1)
         change = np.abs(self.directions[np.clip(k, 1, len(self.directions) - 1)]
                         - self.directions[np.clip(k - 1, 0, len(self.directions) - 1)]).max(axis=1)
-        bound = np.where(turn, _R3_MAX * v / d ** 2, _W2_MAX * change / (4 * d ** 2))
+        # the piece's ends in the corner's z = (sigma - sigma_P) / d in [-1, 1]; tau = (z + 1) / 2
+        z0, z1 = (np.clip((at - self.knots[k]) * self.length / d, -1.0, 1.0) for at in (start, end))
+        w2 = _largest_on(lambda tau: 60 * tau * (1 - tau) * (1 - 2 * tau), _W2_EXTREMA,
+                         (z0 + 1) / 2, (z1 + 1) / 2)
+        r3 = _largest_on(lambda z: 45 * z ** 3 - 30 * z, _R3_EXTREMA, z0, z1)
+        bound = np.where(turn, r3 * v / d ** 2, w2 * change / (4 * d ** 2))
         return s, np.where(inside, bound * self.length ** 3, 0.0)
+
+    @cached_property
+    def _jerk_breakpoints(self) -> np.ndarray:
+        """The breakpoints, each blend and reversal cut into 2 JERK_PIECES even pieces."""
+        start, end = self.blend_intervals.T
+        fractions = np.linspace(0.0, 1.0, 2 * JERK_PIECES + 1)
+        return np.union1d(self.breakpoints(),
+                          (start[:, None] + (end - start)[:, None] * fractions).ravel())
 
     def spline(self, s: np.ndarray, nu: int = 0) -> np.ndarray:
         """theta (nu = 0) or its nu-th derivative in s (nu <= 3) at s (K,), (K, n)."""
@@ -336,3 +347,11 @@ def _corner_range(p: np.ndarray, u1: np.ndarray, u2: np.ndarray,
     W = tau ** 4 * (2.5 + tau * (-3 + tau))
     stop = np.where(np.isfinite(w_stop), a + 2 * d * ((tau - W) * u1 + W * u2), a)
     return np.minimum.reduce([a, b, stop]), np.maximum.reduce([a, b, stop])
+
+def _largest_on(f, extrema: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """max |f| over each [a, b] (arrays of one shape) for a polynomial f whose interior
+    extrema are `extrema`: at the ends and at the extrema between them."""
+    largest = np.maximum(np.abs(f(a)), np.abs(f(b)))
+    for e in extrema:
+        largest = np.where((a < e) & (e < b), np.maximum(largest, abs(f(e))), largest)
+    return largest
