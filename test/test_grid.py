@@ -80,4 +80,5 @@ def test_transition_zones_give_a_break_the_denser_side_and_no_more(data, count):
             (k == j - 1) | (k == j))
         assert np.all(got[near] >= dense)
     # the grid's total count is at most the old one's
-    assert np.sum(np.diff(edges) * values) <= np.sum(widths / widths.sum() * neighbours) * (1 + 1e-12)
+    old = np.sum(widths / widths.sum() * neighbours)
+    assert np.sum(np.diff(edges) * values) <= old * (1 + 1e-12)

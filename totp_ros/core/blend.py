@@ -155,7 +155,8 @@ class BlendedPath:
         change = np.abs(self.directions[np.clip(k, 1, len(self.directions) - 1)]
                         - self.directions[np.clip(k - 1, 0, len(self.directions) - 1)]).max(axis=1)
         # the piece's ends in the corner's z = (sigma - sigma_P) / d in [-1, 1]; tau = (z + 1) / 2
-        z0, z1 = (np.clip((at - self.knots[k]) * self.length / d, -1.0, 1.0) for at in (start, end))
+        z0, z1 = (np.clip((at - self.knots[k]) * self.length / d, -1.0, 1.0)
+                  for at in (start, end))
         w2 = _largest_on(lambda tau: 60 * tau * (1 - tau) * (1 - 2 * tau), _W2_EXTREMA,
                          (z0 + 1) / 2, (z1 + 1) / 2)
         r3 = _largest_on(lambda z: 45 * z ** 3 - 30 * z, _R3_EXTREMA, z0, z1)
