@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from robots import load
 from totp_ros.core.dynamics import RobotDynamics
 from totp_ros.core.errors import ConfigurationError
+from totp_ros.core.retimer import grid_terms
 
 # Absolute agreement per unit of the largest term: float64 rounding through a chain of ~10
 # bodies (~1e3 operations of terms up to ~1e2 N*m) stays near 1e-13; 1e-12 leaves margin while
@@ -96,3 +97,30 @@ def test_zero_and_one_point():
         q = np.zeros((count, dynamics.dof))
         assert all(term.shape == (count, dynamics.dof) for term in dynamics.path_terms(q, q, q))
     assert_agrees(dynamics, *random_states(np.random.default_rng(4), 1, dynamics.dof))
+
+
+def test_grid_terms_reuse_the_known_points_and_compute_the_others():
+    """retimer.grid_terms on a refined grid (verify.py's: points added, the old ones kept) is
+    path_terms on the whole grid, bit for bit, with RNEA run only at the added points."""
+    dynamics, _ = load("panda")
+    rng = np.random.default_rng(7)
+    coarse = np.linspace(0.0, 1.0, 41)
+    fine = np.union1d(coarse, rng.uniform(0.0, 1.0, 25))
+    q, dq, ddq = random_states(rng, len(fine), 7)
+    kept = np.isin(fine, coarse)
+    known = dynamics.path_terms(dq[kept], ddq[kept], q[kept])
+    points = []
+    rnea = dynamics.rnea
+
+    def counting(*args):
+        points.append(len(args[0]))
+        return rnea(*args)
+
+    dynamics.rnea = counting
+    try:
+        got = grid_terms(dynamics, fine, q, dq, ddq, coarse, known)
+    finally:
+        del dynamics.rnea
+    for g, want in zip(got, dynamics.path_terms(dq, ddq, q)):
+        np.testing.assert_array_equal(g, want)
+    assert points == [len(fine) - len(coarse)] * 3

@@ -123,9 +123,14 @@ class Retimer:
             (limits.viscous_friction > 0) | np.isfinite(limits.no_load_velocity))
         where = lambda value: _where(path, value)  # noqa: E731
 
+        known = {"s": None, "terms": None}  # the last solve's grid and its path terms
+
         def solve_on(s: np.ndarray) -> tuple[Profile, tuple | None]:
             q, dq, ddq = path.derivatives(s)
-            terms = None if self.dynamics is None else self.dynamics.path_terms(dq, ddq, q)
+            terms = None
+            if self.dynamics is not None:
+                terms = grid_terms(self.dynamics, s, q, dq, ddq, known["s"], known["terms"])
+                known.update(s=s, terms=terms)
             rows = path_rows(limits, self.dynamics, q, dq, ddq, terms)
             if path.stops is not None:  # theta'' jumps there: the rows of both sides
                 before = path.derivatives(np.maximum(np.nextafter(s, -np.inf), 0.0))
@@ -140,6 +145,26 @@ class Retimer:
         if path.stops is not None:
             s = distinct(s, keep=path.knots[path.stops.any(axis=1)])
         return verified_profile(path, s, solve_on, limits, self.dynamics, where)
+
+
+def grid_terms(dynamics: RobotDynamics, s: np.ndarray, q: np.ndarray, dq: np.ndarray,
+               ddq: np.ndarray, known_s: np.ndarray | None,
+               known: tuple[np.ndarray, ...] | None) -> tuple[np.ndarray, ...]:
+    """dynamics.path_terms (m, c, g, (N, n) each) on the grid s (N,) with the path's q, dq, ddq
+    there, taken from `known` (at the grid known_s) where s has the same point and computed by
+    RNEA at the others: verify.py's refinements add points and keep the old ones, whose three
+    RNEA calls each are most of a re-solve's dynamics."""
+    if known_s is None:
+        return dynamics.path_terms(dq, ddq, q)
+    at = np.clip(np.searchsorted(known_s, s), 0, len(known_s) - 1)
+    same = known_s[at] == s
+    new = np.flatnonzero(~same)
+    fresh = dynamics.path_terms(dq[new], ddq[new], q[new])
+    out = tuple(np.empty(q.shape) for _ in range(3))
+    for term, old, computed in zip(out, known, fresh):
+        term[same] = old[at[same]]
+        term[new] = computed
+    return out
 
 
 def _where(path: Path | BlendedPath, s: float) -> str:
