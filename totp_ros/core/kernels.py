@@ -924,16 +924,19 @@ def _advance_one(x0, mean, bend, ds, tau, s_series, c_series, series_range):
 
 
 @njit(cache=True, error_model="numpy")
-def segment_advance_kernel(x0, mean, bend, ds, tau, s_series, c_series, series_range):
-    """Distance h clipped to [0, ds], sd >= 0 and sdd (K,) each a time tau into segments whose
-    x0, mean sdd, bend, ds and tau are given (K,) each: _advance_one at every k, then in numpy
-    clip(h, 0, ds) and maximum(sd, 0)."""
-    count = len(x0)
+def segment_advance_kernel(segment, x0, mean, bend, ds, tau, s_series, c_series,
+                           series_range):
+    """Distance h clipped to [0, ds], sd >= 0 and sdd (K,) each a time tau (K,) into segments
+    `segment` (K,) of those whose x0, mean sdd, bend and ds are given (M,) each: with
+    i = segment[k], _advance_one(x0[i], mean[i], bend[i], ds[i], tau[k]) at every k, then in
+    numpy clip(h, 0, ds[segment]) and maximum(sd, 0)."""
+    count = len(segment)
     h, sd, sdd = np.empty(count), np.empty(count), np.empty(count)
     for k in range(count):
-        hk, sdk, sdd[k] = _advance_one(x0[k], mean[k], bend[k], ds[k], tau[k], s_series,
+        i = segment[k]
+        hk, sdk, sdd[k] = _advance_one(x0[i], mean[i], bend[i], ds[i], tau[k], s_series,
                                        c_series, series_range)
-        h[k] = min(_floor(hk, 0.0), ds[k]) if hk == hk else hk
+        h[k] = min(_floor(hk, 0.0), ds[i]) if hk == hk else hk
         sd[k] = _floor(sdk, 0.0)
     return h, sd, sdd
 
@@ -951,10 +954,11 @@ def _second_root(sd0, u0, Q, z, h):
 
 
 @njit(cache=True, error_model="numpy")
-def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, cancellation,
-                           newton_steps, s_series, c_series, motion_range):
-    """Time (K,) from a segment's start to distance h into it, segments given by x0, mean sdd,
-    bend and ds (K,) each: phase_plane.segment_elapsed's closed form point by point. With
+def segment_elapsed_kernel(segment, x0, mean, bend, ds, h, asinh_series, series_range,
+                           cancellation, newton_steps, s_series, c_series, motion_range):
+    """Time (K,) from a segment's start to distance h (K,) into it, for segments `segment` (K,)
+    of those given by x0, mean sdd, bend and ds (M,) each (below x0 stands for
+    x0[segment[k]], and so on): phase_plane.segment_elapsed's closed form point by point. With
     x_h = max(x0 + 2 h (mean + bend (1 - h / ds)), 0), sd0, sd_h their roots:
     tau = 2 h / (sd0 + sd_h) (0 at h <= 0), and where bend != 0, h > 0 and tau is finite,
     with u0 = mean + bend, kappa = -2 bend / ds, Q = 2 h (u0 + kappa h / 2) / (u0 (sd0 + sd_h)
@@ -965,18 +969,18 @@ def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, ca
     sd(tau) (where sd > 0) on _advance_one, from 2 h / (sd0 + sd_h), or where kappa < 0 and
     -kappa tau^2 > series_range from the swing's first rise, with a = sd0 / omega,
     b = u0 / omega^2: (atan2(b, a) + asin(clip((h - b) / hypot(a, b), -1, 1))) / omega."""
-    count = len(x0)
+    count = len(segment)
     out = np.empty(count)
     for k in range(count):
-        hk = h[k]
-        x_h = _floor(x0[k] + 2 * hk * (mean[k] + bend[k] * (1 - hk / ds[k])), 0.0)
-        sd0, sd_h = np.sqrt(_floor(x0[k], 0.0)), np.sqrt(x_h)
+        i, hk = segment[k], h[k]
+        x_h = _floor(x0[i] + 2 * hk * (mean[i] + bend[i] * (1 - hk / ds[i])), 0.0)
+        sd0, sd_h = np.sqrt(_floor(x0[i], 0.0)), np.sqrt(x_h)
         tau = 2 * hk / (sd0 + sd_h) if hk > 0 else 0.0
-        if not (bend[k] != 0 and hk > 0 and np.isfinite(tau)):
+        if not (bend[i] != 0 and hk > 0 and np.isfinite(tau)):
             out[k] = tau
             continue
-        u0 = mean[k] + bend[k]
-        kappa = -2 * bend[k] / ds[k]
+        u0 = mean[i] + bend[i]
+        kappa = -2 * bend[i] / ds[i]
         numerator = 2 * hk * (u0 + kappa * hk / 2)
         denominator = u0 * (sd0 + sd_h) + kappa * hk * sd0
         Q = numerator / denominator
@@ -998,7 +1002,7 @@ def segment_elapsed_kernel(x0, mean, bend, ds, h, asinh_series, series_range, ca
             ratio = min(max((hk - b) / np.hypot(a, b), -1.0), 1.0)
             tau = (np.arctan2(b, a) + np.arcsin(ratio)) / omega
         for _ in range(newton_steps):  # from the constant-sdd time
-            reached, sd, _ = _advance_one(x0[k], mean[k], bend[k], ds[k], tau, s_series,
+            reached, sd, _ = _advance_one(x0[i], mean[i], bend[i], ds[i], tau, s_series,
                                           c_series, motion_range)
             if sd > 0:
                 tau = tau - (reached - hk) / sd

@@ -170,8 +170,9 @@ class Profile:
         """(N-1,) the grid's segment lengths."""
         return np.diff(self.s)
 
-    @property
+    @cached_property
     def bends(self) -> np.ndarray:
+        """(N-1,) 1/s^2: bend, zeros where there is none."""
         return np.zeros(len(self.sdd)) if self.bend is None else self.bend
 
     @property
@@ -193,12 +194,16 @@ class Profile:
         return self.sdd[i] + self.bends[i] * (1 - 2 * h / self.ds[i])
 
     def elapsed(self, i: np.ndarray, h: np.ndarray) -> np.ndarray:
-        """Time (s) from the start of segment i to distance h into it."""
-        return segment_elapsed(self.x[i], self.sdd[i], self.bends[i], self.ds[i], h)
+        """Time (s) from the start of segment i to distance h into it (i and h broadcast)."""
+        shape, (i, h) = _paired(i, h)
+        return _elapsed(i, self.x, self.sdd, self.bends, self.ds, h).reshape(shape)
 
     def advance(self, i: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Distance h into segment i, sd and sdd, a time tau (s) after its start."""
-        return segment_advance(self.x[i], self.sdd[i], self.bends[i], self.ds[i], tau)
+        """Distance h into segment i, sd and sdd, a time tau (s) after its start (i and tau
+        broadcast): segment_advance of the segment's own x, sdd, bend and ds."""
+        shape, (i, tau) = _paired(i, tau)
+        return tuple(v.reshape(shape) for v in segment_advance_kernel(
+            i, self.x, self.sdd, self.bends, self.ds, tau, S_SERIES, C_SERIES, SERIES_RANGE))
 
     @property
     def duration(self) -> float:
@@ -882,6 +887,15 @@ def segment_x(x0, mean, bend, ds, h):
     return x0 + 2 * h * (mean + bend * (1 - h / ds))
 
 
+def _paired(index: np.ndarray, values: np.ndarray) -> tuple[tuple, tuple[np.ndarray, ...]]:
+    """Segment indices and values broadcast together: their shape, and each flat."""
+    index, values = np.asarray(index), np.asarray(values, dtype=float)
+    if index.shape != values.shape:
+        index, values = np.broadcast_arrays(index, values)
+    return index.shape, (np.ascontiguousarray(index).ravel(),
+                         np.ascontiguousarray(values).ravel())
+
+
 def _flat(*values) -> tuple[tuple, list[np.ndarray]]:
     """The common shape of `values` broadcast together, and each as a flat float array."""
     arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values))
@@ -894,7 +908,7 @@ def segment_advance(x0, mean, bend, ds, tau):
     comment above (kernels.segment_advance_kernel)."""
     shape, flat = _flat(x0, mean, bend, ds, tau)
     return tuple(v.reshape(shape) for v in segment_advance_kernel(
-        *flat, S_SERIES, C_SERIES, SERIES_RANGE))
+        np.arange(len(flat[0])), *flat, S_SERIES, C_SERIES, SERIES_RANGE))
 
 
 def segment_elapsed(x0, mean, bend, ds, h):
@@ -911,9 +925,14 @@ def segment_elapsed(x0, mean, bend, ds, h):
     over (from the swing's first rise, in closed form, where the swing is not small).
     """
     shape, flat = _flat(x0, mean, bend, ds, h)
-    return segment_elapsed_kernel(*flat, ASINH_SERIES, ELAPSED_SERIES_RANGE,
-                                  ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS, S_SERIES,
-                                  C_SERIES, SERIES_RANGE).reshape(shape)
+    return _elapsed(np.arange(len(flat[0])), *flat).reshape(shape)
+
+
+def _elapsed(segment, x0, mean, bend, ds, h) -> np.ndarray:
+    """kernels.segment_elapsed_kernel with this module's series and tolerances."""
+    return segment_elapsed_kernel(segment, x0, mean, bend, ds, h, ASINH_SERIES,
+                                  ELAPSED_SERIES_RANGE, ELAPSED_CANCELLATION,
+                                  ELAPSED_NEWTON_STEPS, S_SERIES, C_SERIES, SERIES_RANGE)
 
 
 # ----------------------------------------------------------------------------------------------
