@@ -3,7 +3,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from totp_ros.core.grid import (MIN_SPACING, SQUARED_FRACTION, TRANSITION_SPACINGS, _squared_ends,
+from totp_ros.core.grid import (KNOT_SNAP, MIN_SPACING, SQUARED_FRACTION, TRANSITION_SPACINGS,
+                               _snapped, _squared_ends,
                                _with_transitions, distinct)
 
 
@@ -82,3 +83,29 @@ def test_transition_zones_give_a_break_the_denser_side_and_no_more(data, count):
     # the grid's total count is at most the old one's
     old = np.sum(widths / widths.sum() * neighbours)
     assert np.sum(np.diff(edges) * values) <= old * (1 + 1e-12)
+
+
+@settings(max_examples=100, deadline=None, derandomize=True)
+@given(data=st.data(), count=st.integers(3, 200))
+def test_a_point_near_a_knot_moves_onto_it(data, count):
+    """_snapped: a knot kept in the grid leaves no segment under KNOT_SNAP of the spacing
+    beside it (a knot 6e-7 from a grid point made a segment whose sdd spiked; a point that
+    close moves to halfway to the point beyond the knot), nor longer than the spacing; the
+    grid's ends stay, and no point moves that is not that close to a knot."""
+    grid = np.linspace(0.0, 1.0, count)
+    h = grid[1]
+    offsets = np.array(data.draw(st.lists(st.sampled_from([1e-9, 1e-6, 0.1, 0.3, 0.6, -1e-7,
+                                                           -0.2]), min_size=1, max_size=5)))
+    at = np.array(data.draw(st.lists(st.integers(1, count - 2), min_size=len(offsets),
+                                     max_size=len(offsets))))
+    knots = np.unique(grid[at] + offsets * h)
+    out = distinct(_snapped(grid, knots), keep=knots)
+    assert out[0] == 0.0 and out[-1] == 1.0 and set(knots) <= set(out)
+    beside = np.searchsorted(out, knots)
+    short = np.minimum(np.diff(out)[beside - 1], np.diff(out)[np.minimum(beside, len(out) - 2)])
+    lone = np.array([np.sum(np.abs(knots - k) < 2 * h) == 1 for k in knots])  # no knot beside
+    long = np.maximum(np.diff(out)[beside - 1], np.diff(out)[np.minimum(beside, len(out) - 2)])
+    assert np.all(short[lone] >= KNOT_SNAP * h * (1 - 1e-9))
+    assert np.all(long[lone] <= h * (1 + 1e-9))
+    moved = np.setdiff1d(grid, out)
+    assert all(np.min(np.abs(knots - m)) < KNOT_SNAP * h for m in moved)

@@ -8,6 +8,7 @@ and 10 kHz), and waypoints on and near the position limits with refine_overshoot
 import ast
 import inspect
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -416,3 +417,21 @@ def test_slow_noisy_lines_from_rest_are_not_refused(seed):
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(0.01, 1.0, 0.66),
                               dynamics)
     assert report.worst <= PROMISE and report.feasible, report.violations()
+
+
+def test_a_knot_beside_a_grid_point_makes_no_spike_the_samples_cannot_follow():
+    """A dense noisy line at velocity scaling 0.01 (fuzzing): a knot 6e-7 in s beside a grid
+    point made a segment whose sdd spiked to 40 times the profile's elsewhere, and the
+    controller samples' ramps, unable to follow it, reached 1.0019 of a velocity limit at
+    1 kHz. The grid point now moves onto the knot (grid._snapped)."""
+    dynamics, limits = PANDA
+    waypoints = np.loadtxt(Path(__file__).parent / "data" / "noisy_slow_panda_path.csv",
+                           delimiter=",")
+    scalings = (0.01, 0.5, 0.9)
+    result = Retimer(limits, dynamics, refine_overshoot=True).retime(
+        waypoints, velocity_scaling=scalings[0], acceleration_scaling=scalings[1],
+        effort_scaling=scalings[2], sample_period=0.001, path_interpolation="spline",
+        sd_start=0.008244093642641458, efforts=False)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(*scalings), dynamics)
+    assert report.worst <= PROMISE, report.violations()

@@ -48,6 +48,14 @@ SQUARED_FRACTION = 0.05
 # acceleration limit on a 30-waypoint UR5 path, refined by verify.py). Dense paths keep the
 # grid independent of their waypoints, and verify.py cuts at their knots where needed.
 KNOT_SHARE = 0.25
+# A grid point closer than this share of the spacing to a knot kept in the grid moves away
+# (_snapped): the knot beside it made a segment of a tiny fraction of the spacing (6e-7 of s on
+# a noisy dense Panda path), whose sdd, a change of x over twice that length, spiked to 40
+# times the profile's elsewhere; the controller samples' ramps cannot follow such a spike
+# (their fades carried 8.7 x sampling.RAMP_SHARE, 1.0019 of a velocity limit at 1 kHz).
+# (Moved onto the knot instead, the segments beside it grew to 1.25 of the spacing, and 11 of
+# 48 random paths needed a verification round, 7 before.)
+KNOT_SNAP = 0.25
 # Halvings of the first and last grid segment (_graded_ends): 2 x 8 more points.
 END_GRADING = 8
 # Grid points closer than this (in s, of [0, 1]) are one point. In a shorter segment the
@@ -93,7 +101,7 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS,
     corners = path.knots[1:-1][turn < TURN_COSINE]
     if len(path.knots) <= KNOT_SHARE * len(grid):
         corners = path.knots[1:-1]
-    grid = distinct(grid, keep=corners)  # a knot can fall next to a point of the grid
+    grid = distinct(_snapped(grid, corners), keep=corners)
     grid[0], grid[-1] = 0.0, 1.0
     return distinct(_graded_ends(_squared_ends(grid, square_ends)))
 
@@ -122,6 +130,23 @@ def _with_transitions(breaks: np.ndarray,
     edges = np.stack([breaks[:-1], breaks[:-1] + left, breaks[1:] - right], axis=1).ravel()
     values = np.stack([before, density, after], axis=1).ravel()
     return np.append(edges, breaks[-1]), values
+
+
+def _snapped(grid: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """`grid` (sorted) with each inner point closer than KNOT_SNAP of the spacing to one of
+    `knots` (which join the grid after) moved to halfway between the knot and the point on
+    its other side: the segments there then hold between half the spacing and all of it."""
+    if not len(knots) or len(grid) < 3:
+        return grid
+    j = np.clip(np.searchsorted(grid, knots), 1, len(grid) - 1)
+    nearest = np.where(knots - grid[j - 1] < grid[j] - knots, j - 1, j)
+    close = (np.abs(grid[nearest] - knots) < KNOT_SNAP * (grid[j] - grid[j - 1])) & (
+        nearest > 0) & (nearest < len(grid) - 1)
+    g, k = nearest[close], knots[close]
+    beyond = np.where(grid[g] < k, grid[g - 1], grid[np.minimum(g + 1, len(grid) - 1)])
+    out = grid.copy()
+    out[g] = (beyond + k) / 2
+    return np.sort(out)
 
 
 def distinct(s: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
