@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from totp_ros.config import load_retimer
 from totp_ros.core.constraints import path_rows
 from totp_ros.core.grid import solver_grid
-from totp_ros.core.phase_plane import (CANCELLATION, LINEARISATION_TOLERANCE,
+from totp_ros.core.phase_plane import (CANCELLATION, LINEARISATION_TOLERANCE, converged,
                                        MAX_LINEARISATION_ROUNDS, _linear_mvc, _linearised,
                                        _Rounds, _Segments, max_velocity_curve)
 from totp_ros.core.retimer import Retimer
@@ -174,3 +174,26 @@ def test_rounds_from_the_profile_without_sd_terms_reach_the_profile_from_rest(
     assert np.max(np.abs(x - reference)) <= 10 * LINEARISATION_TOLERANCE * scale
     if no_load == 1.5:
         assert from_free < from_rest, (from_free, from_rest)
+
+
+def test_the_rounds_end_where_the_next_change_would_be_under_the_tolerance():
+    """phase_plane.converged: on the bench's motor-line changes (quadratic convergence) the
+    rounds end one round before the change itself is under LINEARISATION_TOLERANCE; never on
+    the first round's change, nor earlier than the tolerance while the changes fall only
+    linearly, nor on a change above 1e-3."""
+    def rounds(changes):
+        previous = np.inf
+        for k, change in enumerate(changes, 1):
+            if converged(change, previous):
+                return k
+            previous = change
+        return None
+
+    assert rounds([5.8e-3, 1.9e-6, 1.3e-11]) == 2  # measured, 30 waypoints, bent
+    assert rounds([0.5, 2.1e-2, 2.3e-5, 1.9e-11]) == 3  # unbent
+    assert rounds([0.34, 1.6e-2, 4.8e-5, 2.1e-10]) == 4  # 8 waypoints: 4.3e-10 predicted
+    assert rounds([1e-12]) == 1 and rounds([1e-5, 1e-5]) is None  # no rate from one round
+    linear = [1e-4 * 0.5 ** k for k in range(30)]  # only the tolerance ends these
+    assert rounds(linear) == next(k for k, c in enumerate(linear, 1)
+                                  if c <= LINEARISATION_TOLERANCE)
+    assert rounds([0.9, 0.5, 2e-3]) is None  # changes over 1e-3 tell no quadratic rate

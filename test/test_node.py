@@ -384,29 +384,35 @@ BAD_PARAMS = {
 }
 
 
+# Bad params files started at once (they only parse, load and exit). All eleven at once on the
+# loaded 2-core machine, none had exited 120 s after its error line in one full run (one had
+# taken over 60 s before, with ten): a few at a time keep each start's share of the machine.
+BAD_STARTS_AT_ONCE = 4
+
+
 @pytest.fixture(scope="module")
 def bad_starts(ros_env, tmp_path_factory):
-    """Every bad params file started at once (they only parse, load and exit)."""
+    """Every bad params file started, BAD_STARTS_AT_ONCE at a time: (returncode, out, err)."""
     folder = tmp_path_factory.mktemp("bad_params")
-    procs = {}
-    for k, (case, (document, _)) in enumerate(BAD_PARAMS.items()):
-        params = folder / f"bad{k}.yaml"
-        params.write_text(yaml.safe_dump(document))
-        procs[case] = subprocess.Popen(
-            node_args(params), env=ros_env.env,
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(REPO))
+    cases = list(BAD_PARAMS.items())
     results = {}
-    try:
-        for case, proc in procs.items():
-            # (120 s: ten nodes at once on the loaded 2-core machine; one took over 60 s to exit
-            # after its error line once, in a full run beside other work)
-            out, err = proc.communicate(timeout=120)
-            results[case] = (proc.returncode, out, err)
-    finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+    for first in range(0, len(cases), BAD_STARTS_AT_ONCE):
+        procs = {}
+        try:
+            for k, (case, (document, _)) in enumerate(cases[first:first + BAD_STARTS_AT_ONCE]):
+                params = folder / f"bad{first + k}.yaml"
+                params.write_text(yaml.safe_dump(document))
+                procs[case] = subprocess.Popen(
+                    node_args(params), env=ros_env.env,
+                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(REPO))
+            for case, proc in procs.items():
+                out, err = proc.communicate(timeout=120)
+                results[case] = (proc.returncode, out, err)
+        finally:
+            for proc in procs.values():
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
     return results
 
 

@@ -61,6 +61,12 @@ MAX_LINEARISATION_ROUNDS = 30
 # last rounds, a round trip of the passes each, only confirmed it. The rows hold at the tangent
 # point to the square of its distance from x (the tangent's error), far below any tolerance.
 LINEARISATION_TOLERANCE = 1e-8
+# A round whose change of x is `change` (of the scale), after one of `previous`, ends the rounds
+# when the change after it would be under this share of LINEARISATION_TOLERANCE by quadratic
+# convergence (change = C previous^2, so next = C change^2 = change^3 / previous^2): that
+# round would only confirm it. The constant C moved by up to 40x from round to round on the
+# bench's motor-line paths (a next change predicted at 1.2e-11 was 4.7e-10), under this margin.
+CONVERGENCE_MARGIN = 1e-2
 # The rounds' first tangent point, as a fraction of the profile without the sd terms (under the
 # MVC; _Rounds.first). Measured on 18 random Panda paths (3 to 20 poses) each with motor lines
 # of no-load speed 2, 1.5 and 0.6 times the velocity limit: the rounds from rest took 135, 147
@@ -326,6 +332,7 @@ class _Rounds:
     def solve(self, x_lin: np.ndarray, bend: np.ndarray | None):
         """(x (N,), the backward envelope (N,)) with the segments' sdd slopes `bend`."""
         has_sd_terms = bool(np.any(self.rows.d))
+        previous = np.inf  # the last round's change of x, of the scale
         for _ in range(MAX_LINEARISATION_ROUNDS):
             if has_sd_terms and self._segments is not None:
                 # only the rows with sd terms move with the tangent point
@@ -344,10 +351,12 @@ class _Rounds:
                 bend, x_lin, self._speed_sides)
             controllable = segments.backward(self.x_end)
             x = segments.forward(self.x_start, self.x_end, controllable, self.scale, self.where)
-            if not has_sd_terms or (np.max(np.abs(x - x_lin))
-                                    <= LINEARISATION_TOLERANCE * self.scale):
+            if not has_sd_terms:
                 break
-            x_lin = x
+            change = float(np.max(np.abs(x - x_lin))) / self.scale
+            if converged(change, previous):
+                break
+            x_lin, previous = x, change
         return x, controllable
 
 
@@ -391,6 +400,19 @@ def _linear_mvc(sides: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
     A, B, H, source = sides
     x, k, m = largest_feasible(A, B, H, np.full(len(A), np.inf))
     return x, np.stack([source[k], source[m]], axis=1)
+
+
+def converged(change: float, previous: float) -> bool:
+    """Whether linearisation rounds that changed x by `previous`, then by `change` (each of
+    the scale), have converged: the change is under LINEARISATION_TOLERANCE, or the next one
+    would be under CONVERGENCE_MARGIN of it (quadratic convergence, in its regime: the changes
+    falling, the last under 1e-3; `previous` inf after the first round)."""
+    if change <= LINEARISATION_TOLERANCE:
+        return True
+    if not np.isfinite(previous):  # the first round: nothing to tell the rate from
+        return False
+    return change < min(previous, 1e-3) and change ** 3 / previous ** 2 <= (
+        CONVERGENCE_MARGIN * LINEARISATION_TOLERANCE)
 
 
 def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
