@@ -87,7 +87,7 @@ def test_transition_zones_give_a_break_the_denser_side_and_no_more(data, count):
 
 @settings(max_examples=100, deadline=None, derandomize=True)
 @given(data=st.data(), count=st.integers(3, 200))
-def test_a_point_near_a_knot_moves_onto_it(data, count):
+def test_a_point_near_a_knot_moves_away_from_it(data, count):
     """_snapped: a knot kept in the grid leaves no segment under KNOT_SNAP of the spacing
     beside it (a knot 6e-7 from a grid point made a segment whose sdd spiked; a point that
     close moves to halfway to the point beyond the knot), nor longer than the spacing; the
