@@ -283,15 +283,6 @@ class _Rounds:
     def _sd_columns(self) -> np.ndarray:
         return _speed_columns(self.rows)
 
-    @cached_property
-    def _speed_sides(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """B and D of the rows' one-sided form (_one_sided) if they have sd terms, for the
-        bends of every round (_bend_rows); None if they have none."""
-        if not np.any(self.rows.d):
-            return None
-        _, B, D, _, _ = _one_sided(self.rows)
-        return B, D
-
     def sided(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The last round's one-sided rows A sdd + B x <= H (N, R), linearised at its x."""
         return self._segments._parts[:3]
@@ -347,8 +338,7 @@ class _Rounds:
                 point_mvc = np.full(len(self.s), np.inf) if has_sd_terms else self.mvc
                 self._segments = _Segments(self.s, sides, self.rows, point_mvc,
                                            self.midpoint_rows)
-            segments = self._segments if bend is None else self._segments.bent(
-                bend, x_lin, self._speed_sides)
+            segments = self._segments if bend is None else self._segments.bent(bend, x_lin)
             controllable = segments.backward(self.x_end)
             x = segments.forward(self.x_start, self.x_end, controllable, self.scale, self.where)
             if not has_sd_terms:
@@ -558,16 +548,15 @@ class _Segments:
         self._parts = (A, B, H, ds, Am, Bm, gamma, point_mvc)
         self.hi, _, _ = self._gamma_lines.largest_feasible(point_mvc[:-1], near=self.hi)
 
-    def bent(self, bend: np.ndarray, x_lin: np.ndarray,
-             speed: tuple[np.ndarray, np.ndarray] | None) -> "_Segments":
+    def bent(self, bend: np.ndarray, x_lin: np.ndarray) -> "_Segments":
         """These segments with sdd = mean + bend at each one's start, mean - bend at its end
-        (bend (N-1,)): only the gammas change (_bend_rows; `speed` as it takes it)."""
+        (bend (N-1,)): only the gammas change (_bend_rows)."""
         A, B, H, ds, Am, Bm, gamma, point_mvc = self._parts
         out = copy.copy(self)
         # Newton from the unbent bound: where the bend moves it down Newton finds it from
         # there; where up, the unbent one is admissible still and stands (the bend moves it by
         # O(ds bend), and only where the profile touches the MVC does it matter)
-        out._set_gamma(_bend_rows(A, B, H, ds, Am, Bm, gamma, bend, speed, x_lin),
+        out._set_gamma(_bend_rows(A, B, H, ds, Am, Bm, gamma, bend, self.rows, x_lin),
                        np.minimum(point_mvc[:-1], self.hi))
         return out
 
@@ -707,7 +696,7 @@ def _third_differences(s: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.maximum(np.maximum(padded[:-2], padded[1:-1]), padded[2:])[: len(s) - 1]
 
 
-def _bend_rows(A, B, H, ds, Am, Bm, gamma, bend, speed, x_lin) -> np.ndarray:
+def _bend_rows(A, B, H, ds, Am, Bm, gamma, bend, physical: Rows, x_lin) -> np.ndarray:
     """The segments' gamma (_Segments) with sdd = mean + bend at a segment's start and
     mean - bend at its end (bend (N-1,)): the rows of both ends, of the row w >= 0 (the middle
     control value) and of the midpoint rows (their B: Bm) change.
@@ -718,16 +707,16 @@ def _bend_rows(A, B, H, ds, Am, Bm, gamma, bend, speed, x_lin) -> np.ndarray:
     the end values by 2/3 (A_i+1 - A_i + ds B_k) bend (k = i, i+1), plus a term without bend
     that the constant-sdd scheme has too (a product of two O(ds) changes). Both end rows are
     tightened by that excess: then the whole segment meets the row (up to the rows' own
-    curvature, which the grid bounds). For rows with sd terms (`speed`: b and d of the physical
-    rows' one-sided form; None without), B is the physical b plus the tangent slope d / (2 sd)
-    at the segment's faster end (the tangent there is above sqrt on the whole segment). A
+    curvature, which the grid bounds). For rows with sd terms, B is the physical b plus the
+    tangent slope d / (2 sd) at the segment's faster end (the tangent there is above sqrt on
+    the whole segment). A
     midpoint row holds at a fraction f of its segment, written at the middle (Am = (2 f - 1) ds
     Bm: constraints.cartesian_segment_rows; f = 1/2 for Am = 0), where the bend adds
     2 f (1 - f) ds bend to x: it is tightened by Bm times that, exactly.
     Computed by kernels.bent_segment_gammas.
     """
-    if speed is not None:
-        Bp, Dp = speed
+    if np.any(physical.d):
+        _, Bp, Dp, _, _ = _one_sided(physical)  # kept on the rows: taken apart once
         sd_fast = np.sqrt(np.maximum(np.maximum(x_lin[:-1], x_lin[1:]), 0.0))[:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
             slope = np.where(sd_fast > 0, 1 / (2 * sd_fast), 0.0)
