@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 
 from totp_ros.core.errors import RetimingError
-from totp_ros.core.path import MERGE_TOLERANCE, build_path
+from scipy.interpolate import CubicSpline
+
+from totp_ros.core.path import MERGE_TOLERANCE, build_path, not_a_knot_spline
 
 NAMES = ["a", "b"]
 LOWER, UPPER = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
@@ -66,3 +68,52 @@ def test_overshoot_between_waypoints_is_detected_or_refined():
     assert q.max() <= 1.0 and q.min() >= -1.0
     given = path.source_index >= 0
     assert np.allclose(path.waypoints[given], points)  # still through every waypoint
+
+
+@pytest.mark.parametrize("count", [2, 3, 4, 5, 8, 60])
+@pytest.mark.parametrize("seed", range(8))
+def test_the_spline_is_scipys_not_a_knot_cubic(count, seed):
+    """not_a_knot_spline against scipy's CubicSpline (an independent solver of the same
+    conditions), and against the conditions themselves: through every point, C2, and the third
+    derivative continuous at the second and the last but one knot. Knots by chord length, as
+    _spline places them; odd seeds move one waypoint to 1e-7 rad from the one before (a
+    near-duplicate: the end rows' pivots shrink with its interval)."""
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(count, 7))
+    if seed % 2:
+        k = rng.integers(1, count)
+        points[k] = points[k - 1] + 1e-7 * rng.normal(size=7) / np.sqrt(7)
+    chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    knots = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+    knots[-1] = 1.0
+    ours, scipys = not_a_knot_spline(knots, points), CubicSpline(knots, points, axis=0)
+    s = np.sort(np.concatenate([rng.random(300), knots]))
+    # relative rounding allowed in each derivative: q'' (a difference of slopes over an
+    # interval) loses the digits the shortest interval takes, eps / h_min, in any solver (both
+    # reach ~15 eps / h_min beside the near-duplicate; 1e3 x is the margin)
+    tolerance = {0: 1e-12, 1: 1e-12, 2: 1e3 * np.finfo(float).eps / np.diff(knots).min()}
+    for order in (0, 1, 2):
+        reference = scipys(s, order)
+        error = np.abs(ours(s, order) - reference).max()
+        assert error <= tolerance[order] * np.abs(reference).max()
+    # through the points: each cubic starts on its own (exactly), the last ends on the last
+    assert np.abs(ours(knots) - points).max() <= 1e-12 * np.abs(points).max()
+    inner = knots[1:-1]
+    for order in (1, 2) if count > 2 else ():  # each cubic's value at a knot, its neighbour's
+        left = _piece_value(ours, np.arange(count - 2), inner, order)
+        right = _piece_value(ours, np.arange(1, count - 1), inner, order)
+        assert np.abs(left - right).max() <= tolerance[order] * np.abs(right).max()
+    # not-a-knot: one cubic over the first two intervals, one over the last two (where no
+    # near-duplicate is: q''' loses eps / h_min^2, 2 % of it at 1e-7)
+    if count >= 4 and seed % 2 == 0:
+        third = 6 * ours.c[0]
+        for a, b in ((0, 1), (-2, -1)):
+            assert np.abs(third[a] - third[b]).max() <= 1e-9 * np.abs(third).max()
+
+
+def _piece_value(spline, piece: np.ndarray, s: np.ndarray, order: int) -> np.ndarray:
+    """d^order/ds^order of cubic `piece` (K,) of a PPoly at s (K,), each cubic on its own."""
+    t = (s - spline.x[piece])[:, None]
+    a3, a2, a1, a0 = (c[piece] for c in spline.c)
+    return [((a3 * t + a2) * t + a1) * t + a0, (3 * a3 * t + 2 * a2) * t + a1,
+            6 * a3 * t + 2 * a2][order]

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
+from scipy.linalg.lapack import dgtsv
 
 from .errors import RetimingError
 from .kernels import cubic_derivatives
@@ -28,8 +29,9 @@ class Path:
     Knots are placed by chord length (cumulative joint-space distance between waypoints,
     normalised to 1): the path speed |theta'(s)| is then close to constant, so a grid uniform in s
     spreads evenly over the motion, and uneven waypoint spacing does not make the spline overshoot
-    the way uniform knots do. The spline is scipy's not-a-knot cubic: C2, through every waypoint,
-    a straight line for two waypoints (the same spline toppra's SplineInterpolator builds).
+    the way uniform knots do. The spline is the not-a-knot cubic (not_a_knot_spline): C2, through
+    every waypoint, a straight line for two waypoints, a parabola for three (the spline scipy's
+    CubicSpline and so toppra's SplineInterpolator build).
     """
 
     knots: np.ndarray  # (M,) s of each kept waypoint, 0 ... 1
@@ -167,7 +169,7 @@ def _spline(points: np.ndarray, source: np.ndarray, stops: np.ndarray | None = N
     chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
     knots = np.concatenate(([0.0], np.cumsum(chord))) / chord.sum()
     knots[-1] = 1.0
-    spline = CubicSpline(knots, points, axis=0, bc_type="not-a-knot")
+    spline = not_a_knot_spline(knots, points)
     if stops is None or not stops.any():
         return Path(knots, points, source, spline)
     c = spline.c.copy()
@@ -179,6 +181,49 @@ def _spline(points: np.ndarray, source: np.ndarray, stops: np.ndarray | None = N
             c[:, first:last, j] = CubicSpline(knots[first:last + 1], points[first:last + 1, j],
                                            bc_type=bc).c
     return Path(knots, points, source, PPoly(c, knots), stops.copy())
+
+
+def not_a_knot_spline(knots: np.ndarray, points: np.ndarray) -> PPoly:
+    """The C2 cubic through `points` (M, n) at increasing `knots` (M,) whose third derivative
+    is also continuous at the second and the last but one knot (not-a-knot ends); the line for
+    M = 2, the parabola for M = 3.
+
+    The slopes m at the knots solve one tridiagonal system, by LAPACK's dgtsv (partial
+    pivoting: the end rows are not diagonally dominant where neighbouring intervals differ much
+    in length, as beside a near-duplicate waypoint). An interior row makes q'' continuous at its
+    knot; an end row makes q''' equal on the two intervals at that end, with the second knot's
+    slope eliminated by its own row. scipy's CubicSpline builds the same spline, in ~0.25 ms
+    against ~0.03 ms here for 8 Panda waypoints (test_path compares the two).
+    """
+    h = np.diff(knots)
+    chord = np.diff(points, axis=0) / h[:, None]  # (M-1, n) each interval's chord slope
+    count = len(knots)
+    if count == 2:
+        m = np.vstack([chord, chord])
+    elif count == 3:  # the two end conditions are one, q'' constant: the parabola's slopes
+        curvature = (chord[1] - chord[0]) / (h[0] + h[1])  # q'' / 2
+        m = np.stack([chord[0] - h[0] * curvature, chord[0] + h[0] * curvature,
+                      chord[1] + h[1] * curvature])
+    else:
+        lower, diagonal, upper = np.empty(count - 1), np.empty(count), np.empty(count - 1)
+        rhs = np.empty(points.shape)
+        diagonal[1:-1] = 2 * (h[:-1] + h[1:])
+        upper[1:], lower[:-1] = h[:-1], h[1:]
+        rhs[1:-1] = 3 * (h[1:, None] * chord[:-1] + h[:-1, None] * chord[1:])
+        first, last = knots[2] - knots[0], knots[-1] - knots[-3]
+        diagonal[0], upper[0] = h[1], first
+        rhs[0] = ((h[0] + 2 * first) * h[1] * chord[0] + h[0] ** 2 * chord[1]) / first
+        diagonal[-1], lower[-1] = h[-2], last
+        rhs[-1] = (h[-1] ** 2 * chord[-2] + (2 * last + h[-1]) * h[-2] * chord[-1]) / last
+        *_, m, info = dgtsv(lower, diagonal, upper, rhs)
+        if info != 0:  # a zero pivot: only knots that coincide, which _distinct rules out
+            raise RetimingError(f"the spline's system is singular (LAPACK dgtsv info {info}) "
+                                "(internal)")
+    # each interval's Hermite cubic in s - knot, highest power first (PPoly's layout)
+    bend = (m[:-1] + m[1:] - 2 * chord) / h[:, None]
+    coefficients = np.stack([bend / h[:, None], (chord - m[:-1]) / h[:, None] - bend,
+                             m[:-1], points[:-1]])
+    return PPoly.construct_fast(coefficients, knots)
 
 
 def _overshoot(path: Path, names, lower, upper) -> tuple[int, int, str] | None:
