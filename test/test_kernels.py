@@ -16,7 +16,8 @@ from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
                                    segment_rows_at,
                                    piece_effort_ratios, piece_kinematic_ratios,
-                                   one_per_run, quintic_deviations, quintic_peak_accelerations,
+                                   one_per_run, profile_motion_kernel, quintic_deviations,
+                                   quintic_peak_accelerations,
                                    ramped_states, sampled_range, segment_rows, smoothstep_inverse,
                                    tangent_rows, velocity_limit_curve, worst_per_segment)
 from totp_ros.core.path import build_path
@@ -738,6 +739,26 @@ def test_segment_motion_is_the_numpy_motion(seed):
     inside = (hn > 0) & (hn < ds) & (sdn > 0) & turning
     back = segment_elapsed(x0[inside], mean[inside], bend[inside], ds[inside], hn[inside])
     np.testing.assert_allclose(back, tau[inside], rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16))
+def test_profile_motion_is_the_segment_motion_at_each_time(seed):
+    """kernels.profile_motion_kernel (Profile.motion) is segment_advance in the segment each
+    time falls in, found by numpy's searchsorted: times before the start, after the end, on
+    grid times and between them."""
+    rng = np.random.default_rng(seed)
+    x0, mean, bend, ds = random_segments(rng, 60)
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(1e-4, 0.05, 60))])
+    times = np.concatenate([rng.uniform(-0.01, t[-1] + 0.01, 300), t, [t[-1] + 1.0]])
+    i = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(s) - 2)
+    h, sd, sdd = segment_advance(x0[i], mean[i], bend[i], ds[i], times - t[i])
+    at, sd_got, sdd_got = profile_motion_kernel(t, s, x0, mean, bend, ds, times, S_SERIES,
+                                                C_SERIES, SERIES_RANGE)
+    np.testing.assert_array_equal(at, np.clip(s[i] + h, s[i], s[i + 1]))
+    np.testing.assert_array_equal(sd_got, sd)
+    np.testing.assert_array_equal(sdd_got, sdd)
 
 
 @settings(max_examples=30, deadline=None)

@@ -941,6 +941,27 @@ def segment_advance_kernel(segment, x0, mean, bend, ds, tau, s_series, c_series,
     return h, sd, sdd
 
 
+@njit(cache=True, error_model="numpy")
+def profile_motion_kernel(t, s, x0, mean, bend, ds, times, s_series, c_series, series_range):
+    """s, sd and sdd (K,) of a profile at `times` (K,) s, its grid s and the times t at its
+    points (N,), its segments' x0, mean sdd, bend and ds (N-1,): with i the last segment
+    starting at or before the time (np.searchsorted(t, times, 'right') - 1, clipped to
+    [0, N-2]), segment_advance_kernel's h, sd, sdd a time times - t[i] into it, and
+    s = clip(s[i] + h, s[i], s[i + 1])."""
+    count, last = len(times), len(s) - 2
+    at, sd, sdd = np.empty(count), np.empty(count), np.empty(count)
+    segments = np.searchsorted(t, times, side="right") - 1
+    for k in range(count):
+        i = min(max(segments[k], 0), last)
+        hk, sdk, sdd[k] = _advance_one(x0[i], mean[i], bend[i], ds[i], times[k] - t[i],
+                                       s_series, c_series, series_range)
+        if hk == hk:
+            hk = min(_floor(hk, 0.0), ds[i])
+        at[k] = min(max(s[i] + hk, s[i]), s[i + 1])
+        sd[k] = _floor(sdk, 0.0)
+    return at, sd, sdd
+
+
 @njit(cache=True)
 def _second_root(sd0, u0, Q, z, h):
     """Whether a swing (kappa < 0, z = kappa Q^2 in [-1, 0)) reaches h at the second root of

@@ -37,7 +37,8 @@ from .constraints import Rows
 from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
                       largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
-                      lines_at, near_zero_inertia, one_sided_rows, pure_caps,
+                      lines_at, near_zero_inertia, one_sided_rows, profile_motion_kernel,
+                      pure_caps,
                       segment_advance_kernel, segment_elapsed_kernel, segment_rows,
                       segment_rows_at, tangent_rows, velocity_limit_curve)
 
@@ -210,6 +211,13 @@ class Profile:
         shape, (i, tau) = _paired(i, tau)
         return tuple(v.reshape(shape) for v in segment_advance_kernel(
             i, self.x, self.sdd, self.bends, self.ds, tau, S_SERIES, C_SERIES, SERIES_RANGE))
+
+    def motion(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """s, sd (1/s) and sdd (1/s^2) at `times` (K,) s: `advance` in the segment each time
+        falls in (the first before the start, the last after the end), s within it."""
+        times = np.ascontiguousarray(times, dtype=float).ravel()
+        return profile_motion_kernel(self.t, self.s, self.x, self.sdd, self.bends, self.ds,
+                                     times, S_SERIES, C_SERIES, SERIES_RANGE)
 
     @property
     def duration(self) -> float:

@@ -82,9 +82,7 @@ def _path_motion(profile: Profile, t: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """s, sd (1/s) and sdd (1/s^2) of the profile at times t (K,) s."""
     if isinstance(profile, JerkProfile):
         return profile.state(t)
-    i = np.clip(np.searchsorted(profile.t, t, side="right") - 1, 0, len(profile.s) - 2)
-    h, sd, u = profile.advance(i, t - profile.t[i])
-    return np.clip(profile.s[i] + h, profile.s[i], profile.s[i + 1]), sd, u
+    return profile.motion(t)
 
 
 # -- what joint_trajectory_controller makes of the samples --------------------------------------
