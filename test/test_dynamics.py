@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots import load
-from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.dynamics import (MAX_PAUSE, PAUSE, WINDOW, RobotDynamics,
+                                    ThreadChoice)
 from totp_ros.core.errors import ConfigurationError
 from totp_ros.core.retimer import grid_terms
 
@@ -55,6 +56,40 @@ def test_threads_agree_point_by_point(threads):
         assert_agrees(dynamics, *random_states(np.random.default_rng(count), count, 7))
     with pytest.raises(ConfigurationError, match="at least 1"):
         RobotDynamics(model, 0)
+
+
+def test_the_threads_give_way_to_one_while_they_lose_to_it():
+    """ThreadChoice on batch times as an idle and a loaded 2-core machine gave them (597-point
+    batches: 0.36 ms on two threads, 0.69 ms on one; loaded, every fourth on two threads waits a
+    4 ms time slice): the threads stay while one slow batch comes alone, give way for PAUSE
+    batches at SLOW_BATCHES in WINDOW, for twice as long each time they lose again (to
+    MAX_PAUSE), and the pause is back to PAUSE after WINDOW batches in a row that are not slow."""
+    points, fast, single, slow = 597, 0.36e-3, 0.69e-3, 4.4e-3
+    choice = ThreadChoice(2)
+
+    def run(times_on_threads) -> list[int]:
+        """Batches until each of `times_on_threads` (s) has been a batch on the threads (one
+        thread takes `single`); the threads each batch ran on."""
+        picked, times = [], list(times_on_threads)
+        while times:
+            threads = choice.pick()
+            picked.append(threads)
+            choice.record(threads, times.pop(0) if threads == 2 else single, points)
+        return picked
+
+    # the first batch on the threads, the second on one (its time per point), then the threads
+    assert run([fast, fast] + [fast] * 20) == [2, 1] + [2] * 21
+    assert run([slow] + [fast] * 10) == [2] * 11  # one slow batch alone
+    pauses = []
+    for _ in range(8):  # loaded: two slow in a window, each time the threads come back
+        picked = run([slow, fast, slow])
+        pauses.append(picked.count(1))  # the pause the last two slow batches started
+        assert picked[-3:] == [2, 2, 2]
+    assert pauses == [0] + [min(PAUSE * 2 ** k, MAX_PAUSE) for k in range(7)]
+    assert run([fast]) == [1] * MAX_PAUSE + [2]  # the eighth pause, at its longest
+    run([fast] * WINDOW)  # WINDOW batches that are not slow: the next pause is PAUSE again
+    run([slow, slow])
+    assert run([fast]).count(1) == PAUSE
 
 
 def synthetic_tree(rng, kinds, parents, armature: bool) -> pin.Model:

@@ -53,8 +53,9 @@ PARAMETERS = (
     ParameterSpec("use_dynamics", True, "apply effort limits through the rigid-body dynamics",
                   read_only=True),
     ParameterSpec("dynamics_threads", DEFAULT_THREADS, "threads of the batched inverse "
-                  "dynamics (Pinocchio's rneaInParallel) in a retime; 1 keeps a retime on one "
-                  "core", 1, 64, read_only=True),
+                  "dynamics (Pinocchio's rneaInParallel) in a retime, each batch on these or "
+                  "on one while they are slower (another process busy on a core); 1 keeps a "
+                  "retime on one core", 1, 64, read_only=True),
     ParameterSpec("sample_period", 0.01, "output sample period in s; 0: an output point at "
                   "every input waypoint (either way with the points joint_trajectory_controller's "
                   "interpolation needs in between)", 0.0, 10.0),

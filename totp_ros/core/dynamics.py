@@ -5,7 +5,9 @@ reduced model's joint order (the URDF's order of the retimed joints).
 """
 from __future__ import annotations
 
+import math
 import os
+import time
 
 import numpy as np
 import pinocchio as pin
@@ -17,6 +19,63 @@ from .errors import ConfigurationError
 # points takes 2.3 ms on one thread and 1.2 ms on two (Panda, three calls a point); more
 # threads than cores only contend.
 DEFAULT_THREADS = min(2, os.cpu_count() or 1)
+# But the batch is split evenly and waits for its slowest thread: with another process busy on
+# one of the 2 cores, one batch in ten waited a scheduler time slice (597 points: median
+# 0.35 ms, 90th percentile 4.4 ms; on one thread 0.69 ms either way), and a Panda retime took
+# 16 ms (95th percentile 32 ms) on two threads against 9 ms on one. So the batches leave the
+# threads for one while they lose to it (ThreadChoice); the results are the same bit for bit.
+# A batch on the threads is slow when it takes SLOW_FACTOR times longer per point than one
+# thread does (a time slice's wait makes it 5 to 10 times; waking the threads, between Python
+# work, makes a batch of 128 to 512 points take 0.6 to 0.8 times). At SLOW_BATCHES slow among
+# the last WINDOW the batches go on one thread: for PAUSE of them the first time, twice as many
+# each time the threads lose again, up to MAX_PAUSE (a machine that stays loaded pays a time
+# slice every few thousand batches, not every few dozen). One slow batch alone (an idle
+# machine's odd time slice) changes nothing.
+SLOW_FACTOR = 1.5
+WINDOW = 8
+SLOW_BATCHES = 2
+PAUSE = 64
+MAX_PAUSE = 4096
+# Batches of fewer points run on one thread and are not timed: waking the threads costs about
+# what they save there (64 points: 54 us on two threads, 74 on one).
+MIN_PARALLEL_POINTS = 128
+
+
+class ThreadChoice:
+    """Which batches of the batched RNEA run on `threads` threads and which on one, from their
+    times (record): the threads, until SLOW_BATCHES of the last WINDOW on them took SLOW_FACTOR
+    times longer per point than one thread (timed on the second batch, and on every batch on
+    one thread after); then one thread for a pause (PAUSE, doubling to MAX_PAUSE while the threads
+    keep losing, back to PAUSE once WINDOW batches in a row were not slow)."""
+
+    def __init__(self, threads: int):
+        self.threads = threads
+        self.single = math.nan  # s per point on one thread, the latest batch's
+        self.outcomes: list[bool] = []  # slow or not, the last WINDOW batches on the threads
+        self.paused = 0  # batches left on one thread
+        self.pause = PAUSE  # the next pause's length
+
+    def pick(self) -> int:
+        """Threads for the next batch."""
+        if self.paused > 0:
+            self.paused -= 1
+            return 1
+        if math.isnan(self.single) and self.outcomes:  # one thread's time, once
+            return 1
+        return self.threads
+
+    def record(self, threads: int, seconds: float, points: int) -> None:
+        """A batch of `points` points took `seconds` (s) on `threads` threads."""
+        per_point = seconds / points
+        if threads == 1:
+            self.single = per_point
+            return
+        self.outcomes = (self.outcomes + [per_point > SLOW_FACTOR * self.single])[-WINDOW:]
+        if sum(self.outcomes) >= SLOW_BATCHES:
+            self.paused, self.outcomes = self.pause, []
+            self.pause = min(2 * self.pause, MAX_PAUSE)
+        elif len(self.outcomes) == WINDOW and not any(self.outcomes):
+            self.pause = PAUSE
 
 
 class RobotDynamics:
@@ -29,6 +88,7 @@ class RobotDynamics:
         self.data = model.createData()
         self.threads = threads
         self._pool = pin.ModelPool(model, threads)
+        self._choice = ThreadChoice(threads)
         self.names: tuple[str, ...] = tuple(model.names[1:])
 
     @classmethod
@@ -92,9 +152,16 @@ class RobotDynamics:
         return self.model.effortLimit.copy()
 
     def rnea(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Rigid-body effort M(q) qdd + C(q, qd) qd + g(q) for K states, arrays (K, n)."""
+        """Rigid-body effort M(q) qdd + C(q, qd) qd + g(q) for K states, arrays (K, n); on
+        `threads` threads or one (ThreadChoice)."""
         q, qd, qdd = (np.asfortranarray(np.asarray(x, dtype=float).T) for x in (q, qd, qdd))
-        tau = pin.rneaInParallel(self.threads, self._pool, q, qd, qdd)  # (n, K); (n,) when K == 1
+        points = q.shape[1]
+        chosen = self.threads > 1 and points >= MIN_PARALLEL_POINTS
+        threads = self._choice.pick() if chosen else 1
+        started = time.perf_counter()
+        tau = pin.rneaInParallel(threads, self._pool, q, qd, qdd)  # (n, K); (n,) when K == 1
+        if chosen:
+            self._choice.record(threads, time.perf_counter() - started, points)
         return np.array(tau).reshape(self.dof, -1).T
 
     def path_terms(self, dq: np.ndarray, ddq: np.ndarray,
