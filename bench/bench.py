@@ -2,7 +2,7 @@
 
 Prints, in one run: the table against toppra (medians over repeated runs after a warm-up),
 velocity and acceleration only on sparse paths against TOTG's reference figures, speed-dependent
-effort rows against the same path without them, the growth of our time with the waypoint count
+effort rows against the same path without them, the Panda with one core busy, the growth of our time with the waypoint count
 (and bench/growth.png), the ~/retime round trip through DDS with its parts and the node's
 start-up (bench_ros.py), and last the targets with their figures and ratios.
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -30,6 +31,7 @@ from toppra_user import toppra_retime  # noqa: E402
 
 from totp_ros.config import load_retimer  # noqa: E402
 from totp_ros.core.check import check_trajectory  # noqa: E402
+from totp_ros.core.dynamics import ThreadChoice  # noqa: E402
 from totp_ros.core.retimer import Retimer  # noqa: E402
 from totp_ros.memory import keep_freed_memory  # noqa: E402
 
@@ -324,6 +326,40 @@ def targets(toppra: dict, sparse: dict, speed: dict, jerk: dict, growth: dict,
     return ["| target | figure | ratio | target | met |", "|---|---|---|---|---|"] + rows
 
 
+def loaded_table(repeats: int = 60) -> list[str]:
+    """The Panda at 8 waypoints (torque limits) while another process keeps one core busy (a
+    Python busy loop): ours as shipped (the batched RNEA on two threads or one,
+    dynamics.ThreadChoice), ours held on two threads, and toppra; median and p95 (ms)."""
+    waypoints = planner_path(robot_retimer("panda").limits, 8, seed=8)
+    shipped, held = robot_retimer("panda"), robot_retimer("panda")
+
+    class Held(ThreadChoice):  # always the threads: what the RNEA did before ThreadChoice
+        def pick(self) -> int:
+            return self.threads
+
+    held.dynamics._choice = Held(held.dynamics.threads)
+    path = shipped.retime(waypoints).path
+    model = shipped.dynamics.model
+    runs = {"ours": lambda: shipped.retime(waypoints, sample_period=PERIOD, efforts=False),
+            "ours, RNEA held on two threads": lambda: held.retime(
+                waypoints, sample_period=PERIOD, efforts=False),
+            "toppra": lambda: toppra_retime(path.knots, path.waypoints, shipped.limits, model,
+                                            PERIOD)}
+    lines = ["| with one core busy | median (ms) | p95 (ms) |", "|---|---|---|"]
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        for label, function in runs.items():
+            times = bench_ros.timed(function, repeats)
+            median, p95 = bench_ros.summary(times)
+            lines.append(f"| {label} | {median:.2f} | {p95:.2f} |")
+    finally:
+        busy.kill()
+        busy.wait()
+    print("\n".join(lines), flush=True)
+    return lines
+
+
 def jerk_table(repeats: int = 3) -> tuple[list[str], dict]:
     """The Panda with Franka's jerk limits and the torque limits (config/panda.yaml, efforts
     scaled as above): time, duration against the jerk-free optimum, worst ratios at 1 kHz;
@@ -364,6 +400,9 @@ def main() -> None:
           f"{NO_LOAD_OVER_VELOCITY:g}x the velocity limit, viscous friction "
           f"{VISCOUS_PER_EFFORT:g} x effort limit per rad/s), against the same path without:")
     _, speed = speed_dependent_table()
+    print(f"\nPanda, 8 waypoints, torque limits, while another process keeps one of the "
+          f"{os.cpu_count()} cores busy:")
+    loaded_table()
     print("\nJerk limits (Franka's) with the torque limits, Panda, sampled at 100 Hz:")
     _, jerk = jerk_table()
     print("\nGrowth with the waypoint count (Panda, planner-like path):")
