@@ -8,18 +8,24 @@ below the peak adds a cruise. These were refused with 'gravity and friction alon
 from the sd linearisation when the speed at the first tangent point was high.
 """
 import re
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
+from robots import load
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core.check import check_trajectory
+from totp_ros.core.constraints import Rows
 from totp_ros.core.dynamics import RobotDynamics
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.limits import JointLimits
+from totp_ros.core.phase_plane import _mvc_by_bisection, max_velocity_curve
 from totp_ros.core.retimer import Retimer
 
 MASS, ARM, IYY, EFFORT, NO_LOAD = 1.0, 0.4, 0.02, 4.0, 3.0
@@ -100,3 +106,52 @@ def test_a_refusal_quotes_the_torque_rnea_gives():
     q = top - float(re.search(r"\(s=([0-9.]+)\)", message).group(1))  # the path is 1 rad long
     assert quoted == pytest.approx(MASS * g * ARM * np.cos(q), rel=2e-3)
     assert quoted > effort
+
+
+def test_gravity_above_a_scaled_effort_limit_with_motor_lines_is_refused_by_name():
+    """A Panda path (fuzzing) with motor lines at 1.1 x the velocity limits and efforts scaled
+    to 0.4 x Franka's: gravity on panda_joint2 needs up to 1.02 x that effort limit. The MVC's
+    tangent rounds swung between 0 and 3e-4 there for all their rounds and the request was
+    refused as 'internal: ... did not converge'; now the refusal names the joint, the limit and
+    the place, and quotes a gravity torque that Pinocchio's own computeGeneralizedGravity at
+    that place confirms is above the limit."""
+    dynamics, limits = load("panda", effort_scale=0.8)
+    motor = replace(limits, no_load_velocity=1.1 * limits.velocity)
+    waypoints = np.loadtxt(Path(__file__).parent / "data" / "panda_gravity_edge_path.csv",
+                           delimiter=",")
+    retimer = Retimer(motor, dynamics, refine_overshoot=True, path_interpolation="spline")
+    with pytest.raises(RetimingError) as refused:
+        retimer.retime(waypoints, acceleration_scaling=0.05, effort_scaling=0.5, sd_end=0.3)
+    message = str(refused.value)
+    assert "internal" not in message and "panda_joint2" in message
+    assert "gravity and friction alone need" in message
+    s = float(re.search(r"\(s=([0-9.]+)\)", message).group(1))
+    q = retimer.build(waypoints, motor).derivatives(np.array([s]))[0][0]
+    gravity = pin.computeGeneralizedGravity(dynamics.model, dynamics.model.createData(), q)
+    limit = 0.5 * motor.effort[1]
+    quoted = float(re.search(r"need ([0-9.]+) on panda_joint2", message).group(1))
+    assert quoted == pytest.approx(abs(gravity[1]), rel=1e-3) and quoted > limit
+
+
+@pytest.mark.parametrize("drag", [-3.0, -0.5, 0.0, 0.5, 3.0])
+def test_the_mvc_by_bisection_is_the_closed_form(drag):
+    """phase_plane._mvc_by_bisection (where the tangent rounds do not settle) on two rows with
+    sd terms, sdd + 0.5 x + d1 sd and -sdd + 0.3 x + d2 sd each within [-E, E]: their cones
+    meet while 0.8 y^2 + D y - 2 E <= 0 and 0.8 y^2 + D y + 2 E >= 0 (y = sd, D = d1 + d2),
+    so the admissible x from rest end at the square of the first positive root of either
+    (the second one's only for D^2 > 6.4 E: at drag -3 x is admissible again above a gap, and
+    the MVC here is the top of the stretch from rest); the rounds' MVC where they settle."""
+    E, d1, d2 = 2.0, drag, 0.25 * drag
+    rows = Rows(np.array([[1.0, -1.0]]), np.array([[0.5, 0.3]]), np.array([[d1, d2]]),
+                np.zeros((1, 2)), np.full((1, 2), -E), np.full((1, 2), E), ("a", "b"))
+    D = d1 + d2
+    ends = [(-D + np.sqrt(D * D + 6.4 * E)) / 1.6]
+    if D < 0 and D * D > 6.4 * E:
+        ends.append((-D - np.sqrt(D * D - 6.4 * E)) / 1.6)
+    exact = min(ends) ** 2
+    x, pair = _mvc_by_bisection(rows, np.array([0]), np.array([1.0]))
+    assert x[0] == pytest.approx(exact, rel=1e-12)
+    assert sorted(pair[0]) == [0, 1]  # the two rows bind
+    if len(ends) == 1:
+        mvc, _, _ = max_velocity_curve(rows)
+        assert mvc[0] == pytest.approx(exact, rel=1e-8)

@@ -100,6 +100,11 @@ UNINVERTIBLE = 1 / np.finfo(float).max
 MAX_NEWTON_STEPS = 100
 # Doublings from x = 1 when nothing caps x: 2^200 (1e60) is beyond any physical sd^2.
 MAX_BRACKET_DOUBLINGS = 200
+# _mvc_by_bisection: doublings of its bracket's top (from twice the largest x the tangent rounds
+# reached: one is enough wherever those were above the MVC), and halvings of the bracket, 60
+# taking it to 1e-18 of itself.
+MVC_BRACKET_DOUBLINGS = 60
+MVC_BISECTION_STEPS = 60
 # A bracket started near a known root starts this fraction above it (_Lines.largest_feasible):
 # the next linearisation round's root moves by less where the rounds converge (1e-6 and less
 # of x in the last rounds), and a root above it costs one doubling more.
@@ -416,11 +421,12 @@ def converged(change: float, previous: float) -> bool:
 def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     """MVC of rows with sd terms, by Newton's method on sqrt: each round takes the linear MVC
     of the rows with sd replaced by its tangent at the previous round's MVC (exact at its
-    fixed point), starting from the MVC without the sd terms."""
+    fixed point), starting from the MVC without the sd terms; at the points where
+    MAX_LINEARISATION_ROUNDS do not settle it, by bisection (_mvc_by_bisection)."""
     x, pair = _linear_mvc(_without_speed(rows))
     scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
     columns = _speed_columns(rows)
-    lines = None
+    lines, history = None, [x]
     for _ in range(MAX_LINEARISATION_ROUNDS):
         # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
         A, B, H, source = _linearised(rows, np.where(np.isfinite(x), x, scale), scale)
@@ -434,9 +440,60 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
             same = (new == x) | (np.abs(new - x) <= LINEARISATION_TOLERANCE * scale)
         if np.all(same):
             return new, pair
+        history.append(new)
         x = new
-    raise RetimingError("internal: the maximum velocity curve with speed-dependent effort "
-                        "limits did not converge")
+    unsettled = np.flatnonzero(~same)
+    x, pair = new.copy(), pair.copy()
+    x[unsettled], pair[unsettled] = _mvc_by_bisection(rows, unsettled,
+                                                      np.max(history, axis=0)[unsettled])
+    return x, pair
+
+
+def _mvc_by_bisection(rows: Rows, at: np.ndarray,
+                      above: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The MVC (P,) at the points `at` (P,) of rows with sd terms, and its binding pair (P, 2),
+    by bisection on x with sd = sqrt(x) exact (_admissible), between 0 and a bracket from
+    `above` (P,), the largest x the tangent rounds reached there; 0 where x = 0 admits no sdd.
+
+    Where an effort limit is barely above what gravity and friction need, the MVC is tiny and
+    the tangent rounds swing: the tangent at one round's x overstates sd so much near rest that
+    the next round's x is 0, and the tangent at 0 puts the one after back up (a Panda with
+    motor lines at effort scaling 0.5: 35 points swung between 0 and up to 3.2e-4 for 30
+    rounds). The set of admissible x here is taken to be an interval from 0, as the MVC is
+    defined (the largest x with a nonempty cone) wherever it is.
+    """
+    low = np.zeros(len(at))
+    feasible, _ = _admissible(rows, at, low)
+    high = np.where(np.isfinite(above) & (above > 0), 2 * above, 1.0)
+    for _ in range(MVC_BRACKET_DOUBLINGS):
+        still, _ = _admissible(rows, at, high)
+        if not still.any():
+            break
+        high = np.where(still, 2 * high, high)
+    for _ in range(MVC_BISECTION_STEPS):
+        middle = (low + high) / 2
+        fits, _ = _admissible(rows, at, middle)
+        low, high = np.where(fits, middle, low), np.where(fits, high, middle)
+    low = np.where(feasible, low, 0.0)
+    _, pair = _admissible(rows, at, low)
+    return low, pair
+
+
+def _admissible(rows: Rows, at: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whether the rows at the points `at` (P,) leave some sdd at x (P,) with sd = sqrt(x),
+    and the Rows columns (P, 2) of the tightest lower and upper bound on sdd there."""
+    A, B, D, H, source = _one_sided(rows)
+    A, B, D, H = A[at], B[at], D[at], H[at]
+    room = H - B * x[:, None] - D * np.sqrt(x)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = room / A
+    upper = np.where(A > 0, bound, np.inf)
+    lower = np.where(A < 0, bound, -np.inf)
+    k, m = np.argmax(lower, axis=1), np.argmin(upper, axis=1)
+    points = np.arange(len(at))
+    pure = np.all((A != 0) | (room >= 0), axis=1)
+    return (lower[points, k] <= upper[points, m]) & pure, np.stack([source[k], source[m]],
+                                                                    axis=1)
 
 
 def _pair_label(rows: Rows, pair: np.ndarray) -> str:
