@@ -19,12 +19,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
+from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
 from robots import load, random_waypoints, reversal
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError
-from totp_ros.core.jerk import JerkProfile, jerk_overshoot
+from totp_ros.core.jerk import JerkProfile, _elapsed, _position_after, jerk_overshoot
 from totp_ros.core.limits import JointLimits, parse_joint_limits
 from totp_ros.core.phase_plane import Profile
 from totp_ros.core.retimer import Retimer
@@ -299,3 +300,26 @@ def test_jerk_limited_reversals_stay_within_limits_between_the_lps_rows(seed, ba
                             sample_period=CHECK_PERIOD, efforts=False)
     assert isinstance(result.profile, JerkProfile)
     assert_within_limits(result, limits.scaled(*scaling), dynamics)
+
+
+def test_a_segment_time_is_its_integral_where_x_swings_within_it():
+    """The time of a jerk-limited segment (jerk._elapsed, the rule s(t) inverts) against
+    scipy's adaptive quad of 1 / sqrt(x) on the segment fuzzing found after a near-duplicate
+    Panda waypoint: x = sd^2 swings 4.5-fold inside it (5.1e-7 up to 1.0e-6, down to 2.3e-7,
+    up to 7.6e-7). With 8 Gauss-Legendre nodes the time was 7.2e-4 off, positions and
+    velocities disagreed, and JTC's quintic between two 1 kHz samples reached 62 x an
+    acceleration limit. Also s(t) inverts it: _position_after at the quad's times."""
+    x0, p, m0, m1, h = 5.068675402675567e-07, 0.09012110311099736, -9229.7817961862, \
+        9292.130413242956, 5.6040873036899974e-05
+    seg = tuple(np.full(9, value) for value in (x0, p, m0, m1, h))
+    sigma = np.linspace(0.0, h, 9)
+
+    def x(u):
+        return x0 + u * (p + u * (m0 / 2 + u * (m1 - m0) / (6 * h)))
+
+    assert min(x(u) for u in np.linspace(0, h, 1001)) > 2e-7  # away from rest, as the rule needs
+    exact = np.array([quad(lambda u: 1 / np.sqrt(x(u)), 0.0, b, epsabs=0, epsrel=1e-13)[0]
+                      for b in sigma])
+    # 1e-10: rounding of 32 terms is ~1e-15; the quadrature's own error here is 1.7e-12
+    assert np.allclose(_elapsed(seg, sigma), exact, rtol=1e-10, atol=0)
+    assert np.allclose(_position_after(seg, exact), sigma, rtol=0, atol=1e-10 * h)

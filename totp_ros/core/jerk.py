@@ -123,10 +123,14 @@ SDD_REACH = 1
 # on the 8-waypoint bench path, most of them far from binding) for the same durations (to
 # 1e-7) and the same LP solves; above 1 (no jerk row forced in) 39 LPs fell back to HiGHS.
 JERK_START_WEIGHT = 1.0
-# Gauss-Legendre nodes for the time of a segment, the integral of 1 / sqrt(x) over it: x is a
-# cubic bounded away from 0 on every segment but the rest ones (which have a closed form), so
-# 8 nodes are exact to rounding.
-GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(8)
+# Gauss-Legendre nodes for the time of a segment, the integral of 1 / sqrt(x) over it (and so
+# for s(t), state and time_at: all from the one rule, or s(t) would stall at segment ends). x is
+# a cubic bounded away from 0 on every segment but the rest ones (which have a closed form),
+# but not always by much: after a near-duplicate waypoint x swung 4.5-fold inside one Panda
+# segment, and 8 nodes missed its time by 7.2e-4 of itself (16: 1e-6; 32: 1.7e-12). Positions
+# then disagreed with velocities by 1.6 %, 1.3e-9 rad over 15.6 us between two 1 kHz samples,
+# and joint_trajectory_controller's quintic between them reached 62 x an acceleration limit.
+GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(32)
 # HiGHS's option value for Devex dual pricing (simplex_dual_edge_weight_strategy).
 DEVEX = 1
 # A segment's ends take q''' this fraction of the segment inside it (_third_derivative): on the
