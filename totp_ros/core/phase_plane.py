@@ -652,12 +652,14 @@ class _Segments:
             raise RetimingError(self._stuck_message(stuck, x[stuck], where))
         # relative to the end's own x, not to the largest on the path: near a reversal's turn
         # the MVC reaches ~1e3, and 1e-6 of it let an end speed 4 % beyond reach be met by a
-        # jump of x in the last segment (refused later as 1e9 x an acceleration limit)
-        if x[-1] < x_end * (1 - INCONSISTENCY_TOLERANCE):
+        # jump of x in the last segment (refused later as 1e9 x an acceleration limit); but
+        # for an end at rest x's own rounding (X_RELATIVE_TOLERANCE) is no shortfall (a 1e-7
+        # rad Panda motion ended at x = -2e-22 and was refused as 'sd=nan')
+        if x[-1] < x_end * (1 - INCONSISTENCY_TOLERANCE) - X_RELATIVE_TOLERANCE * scale:
             raise RetimingError(
                 f"the end path velocity sd={np.sqrt(x_end):.6g} 1/s cannot be reached: "
                 f"accelerating at the limits all the way gives at most "
-                f"sd={np.sqrt(x[-1]):.6g} 1/s at the end")
+                f"sd={np.sqrt(max(x[-1], 0.0)):.6g} 1/s at the end")
         x[-1] = max(x[-1], x_end)
         return x
 
