@@ -271,3 +271,26 @@ def test_a_motion_that_ends_moving_is_followed_to_its_end(retimers, seed, name, 
     assert result.trajectory.t[-1] <= result.duration
     # (JTC takes a moving end with allow_nonzero_velocity_at_trajectory_end)
     assert_followed(result, retimer.limits.scaled(0.3, 0.5), retimer.dynamics, ends_moving=True)
+
+
+@settings(max_examples=24, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), length=st.sampled_from([1e-5, 1e-4, 3e-4, 1e-3]),
+       interpolation=st.sampled_from(["blend", "spline"]), count=st.integers(2, 5))
+def test_a_short_motion_is_within_the_limits_at_the_samples(seed, length, interpolation, count):
+    """Moves of 1e-5 to 1e-3 rad (the joints' steps summed; 2 to 5 waypoints, 0.6 to 15 ms
+    long, at the acceleration limits from start to end): no acceleration ramp's offset has
+    sampling.CATCH_UP_TIME to fade in, and the samples reached 1.09 x a Panda acceleration
+    limit (the node refused them as an internal error). They are now checked and, over the
+    limits, solved again under tighter acceleration and effort limits
+    (retimer.SHORT_MOTION): within 1.001 by check.py, efforts by RNEA. (JTC's quintic between
+    them still reached 1.06 x on 3 of 20 moves of 1e-5 rad, and 1.04 x on 1 of 20 at 3e-4.)"""
+    dynamics, limits = load("panda", 0.8)
+    rng = np.random.default_rng(seed)
+    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3, 7)
+    steps = rng.normal(size=(count, 7))
+    points = start + np.cumsum(steps, axis=0) * length / np.abs(steps).sum()
+    result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(points)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= 1.001, report.violations()
+    assert np.abs(tr.q[-1] - points[-1]).max() < 1e-9  # still to the last waypoint

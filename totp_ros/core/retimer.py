@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .blend import BlendedPath, build_blended_path
+from .check import FEASIBILITY_TOLERANCE, check_trajectory
 from .constraints import Rows, cartesian_segment_rows, path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
@@ -15,14 +16,22 @@ from .limits import JointLimits
 from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
-from .sampling import (Trajectory, at_rest_end, controller_trajectory, times_at,
-                       uniform_times, with_jerk_jumps)
+from .sampling import (CATCH_UP_TIME, Trajectory, at_rest_end, controller_trajectory,
+                       times_at, uniform_times, with_jerk_jumps)
 from .verify import verified_profile
 
 # How the path runs through the waypoints: straight segments with C2 corner blends within
 # max_deviation (blend.py), or the C2 cubic spline through every waypoint (path.py).
 INTERPOLATIONS = ("blend", "spline")
 DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
+# Motions shorter than this (s) have no room for the controller samples' fades (each ramp's
+# offset fades over sampling.CATCH_UP_TIME, after it or before it): at the limits from start to
+# end, moves of 1e-5 to 3e-4 rad (1 to 8 ms) sampled at up to 1.09 x a Panda acceleration limit.
+# Their samples are checked (check.py), and over the limits the motion is solved again under
+# limits tighter by each kind's excess, which the fades' share of the acceleration then fits
+# into (on 48 such Panda moves one round was enough; SHORT_MOTION_ROUNDS at most).
+SHORT_MOTION = 2 * CATCH_UP_TIME
+SHORT_MOTION_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -66,7 +75,9 @@ class Retimer:
         joint_trajectory_controller's quintic between them would leave the trajectory or the
         limits, and acceleration jumps become short ramps (sampling.controller_trajectory); a
         trajectory that ends at rest gets a last point with acceleration 0
-        (sampling.at_rest_end). sd_start, sd_end: path velocity ds/dt (1/s) at the
+        (sampling.at_rest_end); a motion shorter than SHORT_MOTION whose samples leave the
+        limits is solved again under tighter ones (_short_motion). sd_start, sd_end: path
+        velocity ds/dt (1/s) at the
         ends, s in [0, 1]. efforts: also predict the joint efforts at the samples (one RNEA
         per sample). path_interpolation ('blend' or 'spline') and max_deviation (rad, > 0, for
         'blend'): None takes the Retimer's own. Raises RetimingError naming the problem.
@@ -85,13 +96,10 @@ class Retimer:
             # and from the bent one a first LP was infeasible on a Panda path with a hand limit)
             free = profile.unbent or profile
             profile = solve_jerk(path, limits, self.dynamics, free, sd_start, sd_end)
-        if sample_period > 0:
-            t = uniform_times(profile.duration, sample_period)
-            if isinstance(profile, JerkProfile):  # samples where the jerk jumps, too
-                t = with_jerk_jumps(t, profile, path)
-        else:
-            t = times_at(profile, path.knots[path.source_index >= 0])
-        trajectory = controller_trajectory(path, profile, t, limits)
+        trajectory = self._samples(path, profile, limits, sample_period)
+        if not isinstance(profile, JerkProfile) and profile.duration < SHORT_MOTION:
+            profile, trajectory = self._short_motion(path, profile, trajectory, limits,
+                                                     sample_period, sd_start, sd_end)
         if sd_end == 0:
             trajectory = at_rest_end(trajectory)
         if efforts and self.dynamics is not None:
@@ -99,6 +107,49 @@ class Retimer:
             trajectory = replace(trajectory,
                                  effort=rigid + limits.friction(trajectory.qd, rigid))
         return RetimeResult(path, profile, trajectory, time.perf_counter() - started)
+
+    def _short_motion(self, path: Path | BlendedPath, profile: Profile, trajectory: Trajectory,
+                      limits: JointLimits, sample_period: float, sd_start: float,
+                      sd_end: float) -> tuple[Profile, Trajectory]:
+        """The profile and samples of a motion shorter than SHORT_MOTION whose samples are
+        within `limits` by check.py: as they are, or solved again under limits tighter by each
+        kind's excess (velocity, acceleration, effort) until they are. RetimingError when
+        SHORT_MOTION_ROUNDS do not get there or the tighter limits admit no motion."""
+        tight = limits
+        for round_ in range(SHORT_MOTION_ROUNDS + 1):
+            report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd,
+                                      trajectory.qdd, limits, self.dynamics)
+            excess = [float(getattr(report, f"{kind}_ratio").max())
+                      for kind in ("velocity", "acceleration", "effort")]
+            if max(excess) <= 1 + FEASIBILITY_TOLERANCE / 2:
+                return profile, trajectory
+            too_short = (f"this {profile.duration * 1e3:.3g} ms motion is too short for the "
+                         f"controller's samples (at {max(excess):.4g} x a limit")
+            if round_ == SHORT_MOTION_ROUNDS:
+                break
+            # the ramps' fades add acceleration in proportion to it
+            tight = tight.scaled(*(1 / max(ratio, 1.0) for ratio in excess))
+            try:
+                profile = self.solve(path, tight, sd_start, sd_end)
+            except RetimingError as error:
+                raise RetimingError(f"{too_short}, and under limits tighter by that: "
+                                    f"{error}); join it to a longer motion") from None
+            trajectory = self._samples(path, profile, tight, sample_period)
+        raise RetimingError(f"{too_short} after {SHORT_MOTION_ROUNDS} rounds of tighter "
+                            "limits); join it to a longer motion")
+
+    @staticmethod
+    def _samples(path: Path | BlendedPath, profile: Profile | JerkProfile, limits: JointLimits,
+                 sample_period: float) -> Trajectory:
+        """controller_trajectory at uniform times of `sample_period` (s; and where the jerk
+        jumps), or at the waypoints for 0."""
+        if sample_period > 0:
+            t = uniform_times(profile.duration, sample_period)
+            if isinstance(profile, JerkProfile):  # samples where the jerk jumps, too
+                t = with_jerk_jumps(t, profile, path)
+        else:
+            t = times_at(profile, path.knots[path.source_index >= 0])
+        return controller_trajectory(path, profile, t, limits)
 
     def build(self, waypoints: np.ndarray, limits: JointLimits,
               path_interpolation: str | None = None,
