@@ -155,3 +155,22 @@ def test_the_mvc_by_bisection_is_the_closed_form(drag):
     if len(ends) == 1:
         mvc, _, _ = max_velocity_curve(rows)
         assert mvc[0] == pytest.approx(exact, rel=1e-8)
+
+
+def test_a_second_order_step_below_zero_falls_back_to_the_first_order_profile():
+    """A Panda reversal (fuzzing) with motor lines at 1.02 x the velocity limits, velocity
+    scaling 0.05, acceleration and effort 0.5, on the blended path: the second-order re-solve
+    put x = sd^2 at -4.6e-6 at one grid point (7e-4 of the largest x), the time of its segments
+    came out inf, and the retime ended in an OverflowError, not a RetimingError. Now the
+    first-order profile stands there, retimed within every limit (RNEA, check.py)."""
+    dynamics, limits = load("panda", effort_scale=0.8)
+    motor = replace(limits, no_load_velocity=1.02 * limits.velocity)
+    waypoints = np.loadtxt(Path(__file__).parent / "data" / "panda_motor_slow_reversal_path.csv",
+                           delimiter=",")
+    retimer = Retimer(motor, dynamics, refine_overshoot=True, path_interpolation="blend")
+    result = retimer.retime(waypoints, velocity_scaling=0.05, acceleration_scaling=0.5,
+                            effort_scaling=0.5)
+    tr = result.trajectory
+    assert np.all(np.isfinite(tr.t)) and np.isfinite(result.duration)
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, motor.scaled(0.05, 0.5, 0.5), dynamics)
+    assert report.worst <= 1.001, report.violations()

@@ -264,6 +264,10 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
             x, controllable = rounds.solve(x, bend)
         except RetimingError:
             return unbent
+        if np.any(x < -X_RELATIVE_TOLERANCE * scale):
+            # the bent rows let x below 0 (a Panda path with motor lines at velocity scaling
+            # 0.05: -4.6e-6 at one point, 7e-4 of the largest x): no second-order step here
+            return unbent
     return replace(_profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, bend, where),
                    unbent=unbent)
 
@@ -923,9 +927,10 @@ def _times(s: np.ndarray, x: np.ndarray, sdd: np.ndarray, bend: np.ndarray | Non
            where) -> np.ndarray:
     """Time (s) at each grid point: with constant sdd each segment takes 2 ds / (sd_i + sd_i+1),
     with a bend segment_elapsed over it."""
-    speed = np.sqrt(x[:-1]) + np.sqrt(x[1:])
-    if np.any(speed <= 0):
-        i = int(np.flatnonzero(speed <= 0)[0])
+    with np.errstate(invalid="ignore"):  # x below 0 is no motion either (nan: not > 0)
+        speed = np.sqrt(x[:-1]) + np.sqrt(x[1:])
+    if not np.all(speed > 0):
+        i = int(np.flatnonzero(~(speed > 0))[0])
         raise RetimingError(f"the limits allow no motion {where(s[i])}: the path velocity is "
                             "zero over a whole segment")
     ds = np.diff(s)
