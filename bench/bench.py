@@ -2,9 +2,10 @@
 
 Prints, in one run: the table against toppra (medians over repeated runs after a warm-up),
 velocity and acceleration only on sparse paths against TOTG's reference figures, speed-dependent
-effort rows against the same path without them, the Panda with one core busy, the growth of our time with the waypoint count
-(and bench/growth.png), the ~/retime round trip through DDS with its parts and the node's
-start-up (bench_ros.py), and last the targets with their figures and ratios.
+effort rows against the same path without them, the Panda with one core busy, the growth of
+our time with the waypoint count (and bench/growth.png), the ~/retime round trip through DDS
+with its parts and the node's start-up (bench_ros.py), and last the targets with their figures
+and ratios.
 """
 from __future__ import annotations
 

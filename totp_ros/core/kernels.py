@@ -933,12 +933,18 @@ def segment_advance_kernel(segment, x0, mean, bend, ds, tau, s_series, c_series,
     count = len(segment)
     h, sd, sdd = np.empty(count), np.empty(count), np.empty(count)
     for k in range(count):
-        i = segment[k]
-        hk, sdk, sdd[k] = _advance_one(x0[i], mean[i], bend[i], ds[i], tau[k], s_series,
-                                       c_series, series_range)
-        h[k] = min(_floor(hk, 0.0), ds[i]) if hk == hk else hk
-        sd[k] = _floor(sdk, 0.0)
+        h[k], sd[k], sdd[k] = _advance_in(segment[k], x0, mean, bend, ds, tau[k], s_series,
+                                          c_series, series_range)
     return h, sd, sdd
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_in(i, x0, mean, bend, ds, tau, s_series, c_series, series_range):
+    """_advance_one on segment i a time tau into it, h clipped to [0, ds[i]] (nan kept) and
+    sd to >= 0: one point of segment_advance_kernel and profile_motion_kernel."""
+    h, sd, sdd = _advance_one(x0[i], mean[i], bend[i], ds[i], tau, s_series, c_series,
+                              series_range)
+    return (min(_floor(h, 0.0), ds[i]) if h == h else h), _floor(sd, 0.0), sdd
 
 
 @njit(cache=True, error_model="numpy")
@@ -953,12 +959,9 @@ def profile_motion_kernel(t, s, x0, mean, bend, ds, times, s_series, c_series, s
     segments = np.searchsorted(t, times, side="right") - 1
     for k in range(count):
         i = min(max(segments[k], 0), last)
-        hk, sdk, sdd[k] = _advance_one(x0[i], mean[i], bend[i], ds[i], times[k] - t[i],
-                                       s_series, c_series, series_range)
-        if hk == hk:
-            hk = min(_floor(hk, 0.0), ds[i])
-        at[k] = min(max(s[i] + hk, s[i]), s[i + 1])
-        sd[k] = _floor(sdk, 0.0)
+        h, sd[k], sdd[k] = _advance_in(i, x0, mean, bend, ds, times[k] - t[i], s_series,
+                                       c_series, series_range)
+        at[k] = min(max(s[i] + h, s[i]), s[i + 1])
     return at, sd, sdd
 
 

@@ -38,8 +38,7 @@ from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
                       largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
                       lines_at, near_zero_inertia, one_sided_rows, profile_motion_kernel,
-                      pure_caps,
-                      segment_advance_kernel, segment_elapsed_kernel, segment_rows,
+                      pure_caps, segment_advance_kernel, segment_elapsed_kernel, segment_rows,
                       segment_rows_at, tangent_rows, velocity_limit_curve)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
@@ -430,7 +429,7 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     x, pair = _linear_mvc(_without_speed(rows))
     scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
     columns = _speed_columns(rows)
-    lines, history = None, [x]
+    lines, highest = None, x  # the largest x of any round, a bracket for _mvc_by_bisection
     for _ in range(MAX_LINEARISATION_ROUNDS):
         # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
         A, B, H, source = _linearised(rows, np.where(np.isfinite(x), x, scale), scale)
@@ -444,12 +443,11 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
             same = (new == x) | (np.abs(new - x) <= LINEARISATION_TOLERANCE * scale)
         if np.all(same):
             return new, pair
-        history.append(new)
+        highest = np.maximum(highest, new)
         x = new
     unsettled = np.flatnonzero(~same)
     x, pair = new.copy(), pair.copy()
-    x[unsettled], pair[unsettled] = _mvc_by_bisection(rows, unsettled,
-                                                      np.max(history, axis=0)[unsettled])
+    x[unsettled], pair[unsettled] = _mvc_by_bisection(rows, unsettled, highest[unsettled])
     return x, pair
 
 
