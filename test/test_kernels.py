@@ -19,7 +19,8 @@ from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
                                    one_per_run, profile_motion_kernel, quintic_deviations,
                                    quintic_peak_accelerations,
                                    ramped_states, sampled_range, segment_rows, smoothstep_inverse,
-                                   tangent_rows, velocity_limit_curve, worst_per_segment)
+                                   sorted_index, tangent_rows, true_indices, velocity_limit_curve,
+                                   worst_per_segment)
 from totp_ros.core.path import build_path
 from totp_ros.core.sampling import _BASIS, _BASIS_1, _BASIS_2, _FADE_BASIS, CATCH_UP_TIME
 from totp_ros.core.phase_plane import (ASINH_SERIES, C_SERIES, CANCELLATION,
@@ -759,6 +760,24 @@ def test_profile_motion_is_the_segment_motion_at_each_time(seed):
     np.testing.assert_array_equal(at, np.clip(s[i] + h, s[i], s[i + 1]))
     np.testing.assert_array_equal(sd_got, sd)
     np.testing.assert_array_equal(sdd_got, sdd)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), size=st.integers(0, 12))
+def test_sorted_index_and_true_indices_are_numpys(seed, size):
+    """kernels.sorted_index is np.searchsorted on either side and true_indices np.flatnonzero,
+    on sorted arrays with ties, infinities and NaN (numpy sorts it last), for values on, between
+    and beyond them, NaN and the infinities too; and on empty arrays."""
+    rng = np.random.default_rng(seed)
+    pool = np.array([-np.inf, -1.0, -0.0, 0.0, 0.5, 1.0, np.inf, np.nan])
+    a = np.sort(rng.choice(pool, size) + rng.integers(0, 2, size) * rng.random(size))
+    values = np.concatenate([a, pool, rng.normal(size=5), np.nextafter(a, np.inf)])
+    for right in (False, True):
+        side = "right" if right else "left"
+        got = [sorted_index(a, value, right) for value in values]
+        np.testing.assert_array_equal(got, np.searchsorted(a, values, side=side))
+    mask = rng.random(size) < 0.5
+    np.testing.assert_array_equal(true_indices(mask), np.flatnonzero(mask))
 
 
 @settings(max_examples=30, deadline=None)

@@ -10,6 +10,49 @@ import numpy as np
 from numba import njit
 
 
+# -- what the kernels share ---------------------------------------------------------------------
+# Compile time matters too: a node started on an empty cache (a colcon install's first start)
+# compiles every kernel before it is ready. numba's own np.searchsorted and np.flatnonzero cost
+# about 0.5 s each to compile, these a fifth of that; and an array expression inside a kernel
+# (out[k] *= factor, a + b of arrays) costs seconds where the loop it stands for costs a tenth
+# (blend_derivatives: 6.1 s with one, 1.6 s without), so the kernels write loops.
+
+
+@njit(cache=True)
+def _before(x, y):
+    """Whether float x sorts before y in numpy's order (NaN last)."""
+    return x < y or (y != y and x == x)
+
+
+@njit(cache=True)
+def sorted_index(a, value, right):
+    """np.searchsorted(a, value, side="right" if right else "left") for a sorted (K,) and a
+    scalar value: numpy's binary search, in numpy's order of floats."""
+    lo, hi = 0, len(a)
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if _before(value, a[mid]) if right else not _before(a[mid], value):
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@njit(cache=True)
+def true_indices(mask):
+    """np.flatnonzero(mask) of a boolean (K,)."""
+    count = 0
+    for i in range(len(mask)):
+        count += mask[i]
+    out = np.empty(count, dtype=np.int64)
+    k = 0
+    for i in range(len(mask)):
+        if mask[i]:
+            out[k] = i
+            k += 1
+    return out
+
+
 @njit(cache=True)
 def cubic_derivatives(breaks, coefficients, s):
     """theta, theta', theta'' (3, K, n) of a piecewise cubic at s (K,), in one pass.
@@ -23,7 +66,7 @@ def cubic_derivatives(breaks, coefficients, s):
     n = coefficients.shape[2]
     out = np.empty((3, len(s), n))
     for k in range(len(s)):
-        i = np.searchsorted(breaks, s[k], side="right") - 1
+        i = sorted_index(breaks, s[k], True) - 1
         i = min(max(i, 0), pieces - 1)
         h = s[k] - breaks[i]
         for j in range(n):
@@ -50,7 +93,7 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
     out = np.zeros((orders, len(s), n))
     for p in range(len(s)):
         here = min(max(s[p], 0.0), 1.0)
-        k = min(max(np.searchsorted(knots, here), 1), m - 1)  # nearest knot, ties to the left
+        k = min(max(sorted_index(knots, here, False), 1), m - 1)  # nearest knot, ties to the left
         if abs(here - knots[k - 1]) <= abs(knots[k] - here):
             k -= 1
         offset = here * length - knots[k] * length
@@ -94,7 +137,10 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
                 if orders > 1:
                     out[1, p, j] = u
     for nu in range(1, orders):
-        out[nu] *= length ** nu
+        factor = length ** nu
+        for p in range(len(s)):
+            for j in range(n):
+                out[nu, p, j] *= factor
     return out
 
 
@@ -474,8 +520,8 @@ def ramped_states(times, q, qd, qdd, ramps, duration, catch_up, basis):
     offsets = np.empty((len(ramps), 2, n))
     after = np.empty(len(ramps), dtype=np.bool_)
     for r in range(len(ramps)):
-        k0 = np.searchsorted(times, ramps[r, 0])
-        k1 = np.searchsorted(times, ramps[r, 1])
+        k0 = sorted_index(times, ramps[r, 0], False)
+        k1 = sorted_index(times, ramps[r, 1], False)
         w = ramps[r, 1] - ramps[r, 0]
         after[r] = duration - ramps[r, 1] >= min(catch_up, ramps[r, 0])
         for j in range(n):
@@ -504,12 +550,12 @@ def ramped_states(times, q, qd, qdd, ramps, duration, catch_up, basis):
     for r in range(len(ramps)):
         if after[r]:
             anchor, fade, sign = ramps[r, 1], min(catch_up, duration - ramps[r, 1]), 1.0
-            first = np.searchsorted(times, anchor)
-            stop = np.searchsorted(times, anchor + fade)
+            first = sorted_index(times, anchor, False)
+            stop = sorted_index(times, anchor + fade, False)
         else:
             anchor, fade, sign = ramps[r, 0], min(catch_up, ramps[r, 0]), -1.0
-            first = np.searchsorted(times, anchor - fade, side="right")
-            stop = np.searchsorted(times, anchor) + 1
+            first = sorted_index(times, anchor - fade, True)
+            stop = sorted_index(times, anchor, False) + 1
         if stop <= first:  # no room to fade (a ramp at the very end: fade 0)
             continue
         scales = (1.0, sign / fade, 1.0 / (fade * fade))
@@ -554,9 +600,11 @@ def one_sided_rows(a, b, d, c, lo, hi, rounding, uninvertible):
             keep[j] = keep[j] and np.isfinite(hi[i, j] - c[i, j])
             keep[width + j] = keep[width + j] and np.isfinite(c[i, j] - lo[i, j])
             largest[j] = max(largest[j], abs(a[i, j]))
-    side = np.flatnonzero(keep)  # < width: the upper side hi of row side % width
+    side = true_indices(keep)  # < width: the upper side hi of row side % width
     kept = len(side)
-    source = np.where(side < width, side, side - width)
+    source = np.empty(kept, dtype=np.int64)
+    for r in range(kept):
+        source[r] = side[r] if side[r] < width else side[r] - width
     A = np.empty((points, kept))
     B = np.empty((points, kept))
     D = np.empty((points, kept))
@@ -725,7 +773,7 @@ def pure_caps(B, H, pure):
     for i in range(points):
         for j in range(width):
             columns[j] = columns[j] or pure[i, j]
-    some = np.flatnonzero(columns)
+    some = true_indices(columns)
     pure_cap = np.full(points, np.inf)
     pure_row = np.zeros(points, dtype=np.int64)
     if len(some):
@@ -861,7 +909,7 @@ def velocity_limit_curve(a, b, d, c, hi):
     for i in range(points):
         for j in range(width):
             alone[j] = alone[j] and a[i, j] == 0 and d[i, j] == 0 and np.isfinite(hi[i, j])
-    columns = np.flatnonzero(alone)
+    columns = true_indices(alone)
     out = np.full(points, np.inf)
     for i in range(points):
         for j in columns:
@@ -956,9 +1004,8 @@ def profile_motion_kernel(t, s, x0, mean, bend, ds, times, s_series, c_series, s
     s = clip(s[i] + h, s[i], s[i + 1])."""
     count, last = len(times), len(s) - 2
     at, sd, sdd = np.empty(count), np.empty(count), np.empty(count)
-    segments = np.searchsorted(t, times, side="right") - 1
     for k in range(count):
-        i = min(max(segments[k], 0), last)
+        i = min(max(sorted_index(t, times[k], True) - 1, 0), last)
         h, sd[k], sdd[k] = _advance_in(i, x0, mean, bend, ds, times[k] - t[i], s_series,
                                        c_series, series_range)
         at[k] = min(max(s[i] + h, s[i]), s[i + 1])
@@ -1182,8 +1229,13 @@ def newton_direction(indptr, indices, data, row_of, coef, factor, r_dual, r_prim
     dy = solve(A^T D A, -r_dual + A^T (r_centre / s - D r_primal)), ds = -r_primal - A dy,
     dlam = -(r_centre + lam ds) / s, D = diag(lam / s)."""
     m = len(indptr) - 1
-    per_row = slack_sums(row_of, coef, (r_centre - lam * r_primal) / s, m)
-    rhs = -r_dual.copy()
+    weighted = np.empty(len(s))
+    for k in range(len(s)):
+        weighted[k] = (r_centre[k] - lam[k] * r_primal[k]) / s[k]
+    per_row = slack_sums(row_of, coef, weighted, m)
+    rhs = np.empty(len(r_dual))
+    for i in range(len(r_dual)):
+        rhs[i] = -r_dual[i]
     for r in range(m):
         for p in range(indptr[r], indptr[r + 1]):
             rhs[indices[p]] += data[p] * per_row[r]
@@ -1206,7 +1258,9 @@ def mehrotra_step(indptr, indices, data, row_of, coef, factor, r_dual, r_primal,
     (mu_affine / mu)^3; the corrector (r_centre = s lam + ds_aff dlam_aff - sigma mu) is taken
     `fraction` of the way to the boundary of s, lam >= 0, primal and dual steps apart."""
     m = len(s)
-    centre = s * lam
+    centre = np.empty(m)
+    for k in range(m):
+        centre[k] = s[k] * lam[k]
     dy, ds, dlam = newton_direction(indptr, indices, data, row_of, coef, factor, r_dual,
                                     r_primal, centre, s, lam)
     step_p, step_d = step_to_boundary(s, ds), step_to_boundary(lam, dlam)
@@ -1221,7 +1275,13 @@ def mehrotra_step(indptr, indices, data, row_of, coef, factor, r_dual, r_primal,
                                     r_primal, centre, s, lam)
     step_p = fraction * step_to_boundary(s, ds)
     step_d = fraction * step_to_boundary(lam, dlam)
-    return y + step_p * dy, s + step_p * ds, lam + step_d * dlam
+    y_out, s_out, lam_out = np.empty(len(y)), np.empty(m), np.empty(m)
+    for i in range(len(y)):
+        y_out[i] = y[i] + step_p * dy[i]
+    for k in range(m):
+        s_out[k] = s[k] + step_p * ds[k]
+        lam_out[k] = lam[k] + step_d * dlam[k]
+    return y_out, s_out, lam_out
 
 
 _SIGN_BIT = np.int64(-9223372036854775808)  # a float64's sign bit, in its int64 bit pattern
@@ -1304,7 +1364,9 @@ def tightest_slacks(leader, flipped, g, kept):
         if best[u, side] < 0 or g[r] < g[best[u, side]]:
             best[u, side] = r
         any_kept[u, side] |= kept[r]
-    slacks = int((best >= 0).sum())
+    slacks = 0
+    for u in range(count):
+        slacks += (best[u, 0] >= 0) + (best[u, 1] >= 0)
     leads = np.empty(count, dtype=np.int64)
     row_of, source = np.empty(slacks, dtype=np.int64), np.empty(slacks, dtype=np.int64)
     negated, kept_out = np.zeros(slacks, dtype=np.bool_), np.zeros(slacks, dtype=np.bool_)
