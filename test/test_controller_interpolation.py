@@ -8,6 +8,7 @@ densely (16 per segment and a 1 kHz controller's ticks) and compare them with ou
 acceleration, effort by Pinocchio's RNEA through check.py: within 1.01).
 """
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,12 +21,15 @@ from robots import load, noisy_lines, random_waypoints, reversal
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
-from totp_ros.core.sampling import (MIN_SAMPLE_SPACING, REST_TAIL, controller_trajectory,
-                                    evaluate, spaced, times_at, uniform_times)
+from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_TAIL,
+                                    TEST_FRACTIONS, _effort_off, controller_samples,
+                                    controller_trajectory, evaluate, spaced, times_at,
+                                    uniform_times)
 
 POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
 RATIO = 1.01  # the controller's setpoints may reach this ratio to any limit (issue 14)
 ROBOTS = {"panda": 0.8, "ur5": 0.5}  # effort scaling: velocity, acceleration and effort bind
+DATA = Path(__file__).parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -210,6 +214,73 @@ def test_noisy_dense_lines_are_followed_with_coulomb_friction(seed, jitter, peri
     points = noisy_lines(limits, 6, 50, seed, jitter)
     result = retimer.retime(points, acceleration_scaling=0.5, sample_period=period)
     assert_followed(result, limits.scaled(1.0, 0.5, 1.0), dynamics)
+
+
+# Noisy dense Panda paths from fuzzing what JTC executes (effort limits at 0.8): JTC's quintic kept
+# within 1.005 of the acceleration limits and 2e-5 rad of our positions, but over intervals of 8
+# to 15 ms where the trajectory rides an effort limit its acceleration strayed from ours by up to
+# 1 rad/s^2, and its effort reached 1.011 to 1.039 of a limit (sampling._effort_off).
+NOISY_EFFORT_PATHS = [(1, "blend", 0.01), (2, "spline", 0.01), (3, "spline", 0.0),
+                      (4, "blend", 0.01)]
+
+
+@pytest.mark.parametrize("number, interpolation, period", NOISY_EFFORT_PATHS)
+def test_the_controllers_effort_is_within_the_limits_on_noisy_dense_paths(number,
+                                                                          interpolation,
+                                                                          period):
+    """JTC's motion on these four paths (efforts by RNEA in check.py, densely) within 1.01 of
+    every limit; 1.011 to 1.039 of panda_joint2's effort limit before the effort test."""
+    dynamics, limits = load("panda", 0.8)
+    waypoints = np.loadtxt(DATA / f"panda_noisy_effort_path_{number}.csv", delimiter=",")
+    retimer = Retimer(limits, dynamics, path_interpolation=interpolation)
+    result = retimer.retime(waypoints, sample_period=period, efforts=False)
+    report = assert_followed(result, limits, dynamics)
+    assert "panda_joint2 effort" in report.binding()  # what the quintic had gone over
+
+
+@pytest.mark.parametrize("number, interpolation, period", NOISY_EFFORT_PATHS)
+def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, interpolation,
+                                                                        period):
+    """sampling._effort_off runs RNEA only where the quintic's acceleration strays enough from
+    ours to matter: on the first round of samples of the paths above, every interval it skips
+    has the quintic's effort (RNEA at every test fraction, independently) within
+    INTERPOLATION_LIMIT_RATIO. (Samples without ramps: the screen rules out few intervals of
+    these, and the exact test finds some over.)"""
+    dynamics, limits = load("panda", 0.8)
+    waypoints = np.loadtxt(DATA / f"panda_noisy_effort_path_{number}.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
+        waypoints, sample_period=period, efforts=False)
+    t = result.trajectory.t[:-1]  # the first round's times: the final ones without their rest
+    samples = controller_samples(result.path, result.profile, t[::2], np.zeros((0, 2)))[0]
+    h = np.diff(samples.t)
+    times = (samples.t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel()
+    ours = evaluate(result.path, result.profile, times).qdd.reshape(len(h), len(TEST_FRACTIONS), -1)
+    none = np.zeros(len(h), dtype=bool)
+    screened = _effort_off(samples, h, ours, limits, dynamics, none)
+    # the exact test, here with the model's own quintic (jtc_model) at the same fractions
+    points = jtc_model.from_samples(samples.t, samples.q, samples.qd, samples.qdd)
+    q, qd, qdd = jtc_model.sample(points, times)
+    report = [check_trajectory(times[k * 7:(k + 1) * 7], q[k * 7:(k + 1) * 7],
+                               qd[k * 7:(k + 1) * 7], qdd[k * 7:(k + 1) * 7], limits,
+                               dynamics).effort_ratio.max() for k in range(len(h))]
+    exact = np.array(report) > INTERPOLATION_LIMIT_RATIO
+    assert exact.any()  # these samples alone would take JTC over
+    assert not (exact & ~screened).any(), np.flatnonzero(exact & ~screened)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), jitter=st.sampled_from([1e-3, 1e-2]),
+       period=st.sampled_from([0.0, 0.01]), interpolation=st.sampled_from(["blend", "spline"]))
+def test_noisy_dense_lines_with_binding_efforts_are_followed(seed, jitter, period,
+                                                            interpolation):
+    """The class of the paths above: 2 to 4 poses, 5 to 60 noisy waypoints a line, effort
+    limits at 0.8 of the datasheet's, 100 Hz or one sample per waypoint."""
+    dynamics, limits = load("panda", 0.8)
+    rng = np.random.default_rng(seed)
+    points = noisy_lines(limits, int(rng.integers(2, 5)), int(rng.integers(5, 61)), seed, jitter)
+    result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
+        points, sample_period=period, efforts=False)
+    assert_followed(result, limits, dynamics)
 
 
 @settings(max_examples=8, deadline=None, derandomize=True)

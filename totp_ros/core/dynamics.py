@@ -164,6 +164,13 @@ class RobotDynamics:
             self._choice.record(threads, time.perf_counter() - started, points)
         return np.array(tau).reshape(self.dof, -1).T
 
+    def mass_matrices(self, q: np.ndarray) -> np.ndarray:
+        """The joint-space inertia matrices M(q) (K, n, n) (kg m^2 for revolute joints) at
+        positions q (K, n), by Pinocchio's CRBA (its upper triangle, mirrored)."""
+        out = np.stack([pin.crba(self.model, self.data, configuration) for configuration in q])
+        upper = np.triu(out)
+        return upper + np.triu(out, 1).swapaxes(1, 2)
+
     def path_terms(self, dq: np.ndarray, ddq: np.ndarray,
                    q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """m(s), c(s), g(s) of tau = m sdd + c sd^2 + g along a path, each (K, n).

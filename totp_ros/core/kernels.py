@@ -458,6 +458,31 @@ def quintic_deviations(h, q, qd, qdd, ours, w0, w1, velocity):
 
 
 @njit(cache=True)
+def quintic_acceleration_strays(h, q, qd, qdd, ours, w2):
+    """For each of K-1 intervals of h (K-1,) s between samples q, qd, qdd (K, n) and each
+    joint: the largest distance of the quintic's acceleration from ours (K-1, m, n) at m
+    fractions of the interval, (K-1, n). w2 (m, 6): the basis' second derivative in tau at the
+    fractions (powers @ sampling._BASIS_2.T). In numpy, with terms (6, K-1, n) as in
+    quintic_deviations: abs((w2 @ terms) / h^2 - ours).max(axis=0) ((m, K-1, n) against ours
+    by interval)."""
+    intervals, fractions, n = ours.shape
+    out = np.zeros((intervals, n))
+    terms = np.empty(6)
+    for k in range(intervals):
+        step = h[k]
+        for j in range(n):
+            _hermite_terms(q, qd, qdd, k, j, step, terms)
+            worst = 0.0
+            for f in range(fractions):
+                a = 0.0
+                for r in range(6):
+                    a += w2[f, r] * terms[r]
+                worst = _nan_max(worst, abs(a / (step * step) - ours[k, f, j]))
+            out[k, j] = worst
+    return out
+
+
+@njit(cache=True)
 def quintic_peak_accelerations(h, q, qd, qdd, acceleration_basis, tight):
     """For each of K-1 intervals of h (K-1,) s between samples q, qd, qdd (K, n): the largest
     ratio of the |acceleration| of the quintic through both ends' q, qd, qdd to `tight` (n,)

@@ -138,9 +138,8 @@ class Retimer:
         raise RetimingError(f"{too_short} after {SHORT_MOTION_ROUNDS} rounds of tighter "
                             "limits); join it to a longer motion")
 
-    @staticmethod
-    def _samples(path: Path | BlendedPath, profile: Profile | JerkProfile, limits: JointLimits,
-                 sample_period: float) -> Trajectory:
+    def _samples(self, path: Path | BlendedPath, profile: Profile | JerkProfile,
+                 limits: JointLimits, sample_period: float) -> Trajectory:
         """controller_trajectory at uniform times of `sample_period` (s; and where the jerk
         jumps), or at the waypoints for 0."""
         if sample_period > 0:
@@ -149,7 +148,7 @@ class Retimer:
                 t = with_jerk_jumps(t, profile, path)
         else:
             t = times_at(profile, path.knots[path.source_index >= 0])
-        return controller_trajectory(path, profile, t, limits)
+        return controller_trajectory(path, profile, t, limits, self.dynamics)
 
     def build(self, waypoints: np.ndarray, limits: JointLimits,
               path_interpolation: str | None = None,

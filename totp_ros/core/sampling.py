@@ -6,11 +6,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dynamics import RobotDynamics
+from .check import FEASIBILITY_TOLERANCE
 from .errors import RetimingError
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import quintic_deviations, quintic_peak_accelerations, ramped_states
+from .kernels import (quintic_acceleration_strays, quintic_deviations,
+                      quintic_peak_accelerations, ramped_states)
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -130,26 +133,29 @@ _FADE_BASIS = np.stack([_BASIS[:2], _BASIS_1[:2], _BASIS_2[:2]])
 # The basis and its derivative at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
 _TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
                       for basis in (_BASIS, _BASIS_1))
+# ... and the second derivative's, for the quintic's states there (_quintic_states)
+_TEST_WEIGHTS_2 = TEST_FRACTIONS[:, None] ** np.arange(6) @ _BASIS_2.T
 
 
-def controller_trajectory(path: Path, profile: Profile, t: np.ndarray,
-                          limits: JointLimits) -> Trajectory:
+def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: JointLimits,
+                          dynamics: RobotDynamics | None = None) -> Trajectory:
     """The samples to send: at times `t` (s), at the acceleration ramps (controller_samples),
     and as many more as JTC's quintic needs to follow us.
 
     The quintic between consecutive samples is tested at TEST_FRACTIONS: it must stay within
     INTERPOLATION_POSITION_TOLERANCE of the trajectory and within INTERPOLATION_LIMIT_RATIO of
-    the (already scaled) velocity and acceleration limits. An interval that does not gets a
-    sample at its middle.
+    the (already scaled) velocity and acceleration limits, and of the effort limits with
+    `dynamics` (None: no effort test). An interval that does not gets a sample at its middle.
     Times closer than MIN_SAMPLE_SPACING to the one before are dropped first (the last one is
     kept).
     """
     t = spaced(t)
     ramps = _ramps(path, profile)
     for _ in range(MAX_INTERPOLATION_ROUNDS):
-        samples, ramps = _within_ramp_share(path, profile, t, ramps, limits)
+        samples, ramps, used = _within_ramp_share(path, profile, t, ramps, limits)
         times = samples.t
-        off = _interpolation_off(path, profile, samples, limits)
+        on_ramp = _inside(used, 0.5 * (times[:-1] + times[1:]))[1] if len(used) else None
+        off = _interpolation_off(path, profile, samples, limits, dynamics, on_ramp)
         off &= np.diff(times) >= 2 * RAMP_CLEARANCE  # shorter ones are not split
         if not off.any():
             return samples
@@ -190,26 +196,88 @@ def spaced(t: np.ndarray) -> np.ndarray:
     return np.array(keep)
 
 
-def _interpolation_off(path: Path, profile: Profile, samples: Trajectory,
-                       limits: JointLimits) -> np.ndarray:
+def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits: JointLimits,
+                       dynamics: RobotDynamics | None = None,
+                       on_ramp: np.ndarray | None = None) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
-    limits at TEST_FRACTIONS, or the acceleration limits anywhere?"""
+    limits at TEST_FRACTIONS, the acceleration limits anywhere, or with `dynamics` the effort
+    limits at TEST_FRACTIONS (_effort_off; not on the intervals `on_ramp`, where the quintic
+    is a ramp's cubic, its acceleration between the two sides' and its effort with it)?"""
     t = samples.t
     h = np.diff(t)
     times = (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel()
-    ours = path.derivatives(_path_motion(profile, times)[0])[0]
+    ours = evaluate(path, profile, times)
     # and the acceleration limits (the tighter side): the second-order profile runs on them
     # over whole arcs, where a quintic over sparse samples bulged 2.5 % over (UR5, waypoint
     # mode); the first-order profile's slack under them had hidden that
     tight = np.minimum(limits.acceleration, limits.deceleration)
     off_path, too_fast = quintic_deviations(
-        h, samples.q, samples.qd, samples.qdd, ours.reshape(len(h), len(TEST_FRACTIONS), -1),
+        h, samples.q, samples.qd, samples.qdd, ours.q.reshape(len(h), len(TEST_FRACTIONS), -1),
         *_TEST_WEIGHTS, limits.velocity)
     # the acceleration exactly: its peak can fall between the fractions (1.014 of a Panda
     # limit on a 4 ms interval of a noisy path, where the fractions saw under 1.005)
     too_fast = np.maximum(too_fast, quintic_peak_accelerations(
         h, samples.q, samples.qd, samples.qdd, _BASIS_2, tight))
-    return (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
+    off = (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
+    if dynamics is not None and np.isfinite(limits.effort).any():
+        ramp = np.zeros(len(h), dtype=bool) if on_ramp is None else on_ramp
+        off |= _effort_off(samples, h, ours.qdd.reshape(len(h), len(TEST_FRACTIONS), -1),
+                           limits, dynamics, ramp)
+    return off
+
+
+# What the effort test (_effort_off) leaves to our own samples' FEASIBILITY_TOLERANCE on the way
+# to INTERPOLATION_LIMIT_RATIO, as a share of each effort limit.
+EFFORT_SLACK = INTERPOLATION_LIMIT_RATIO - 1 - FEASIBILITY_TOLERANCE
+# Mass matrices along the trajectory whose entries bound its inertia for that test (evenly
+# among the samples; the bound is doubled for the configurations between them).
+INERTIA_SAMPLES = 16
+
+
+def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits: JointLimits,
+                dynamics: RobotDynamics, on_ramp: np.ndarray) -> np.ndarray:
+    """For each interval of h (K-1,) s between samples: is the effort of the quintic's motion
+    (RNEA and friction, as check.py takes it) over INTERPOLATION_LIMIT_RATIO of an effort
+    limit at TEST_FRACTIONS? ours_qdd (K-1, m, n): our accelerations there; on_ramp (K-1,):
+    intervals not tested.
+
+    Within its position tolerance the quintic's acceleration may stray from ours where the
+    trajectory rides an effort limit, and the effort with it: over intervals of 8 to 15 ms on
+    noisy dense Panda paths JTC's motion reached 1.011 to 1.039 of an effort limit (4 of 2,558
+    fuzz requests) while the quintic kept within 1.005 of the acceleration limits.
+    RNEA at every fraction would add 30 % to a Panda retime; it runs on the intervals where the
+    quintic's acceleration strays enough to matter: where |M| |qdd_quintic - qdd_ours| (|M| the
+    entrywise largest of INERTIA_SAMPLES mass matrices, doubled) can reach EFFORT_SLACK / 2 of a
+    limit (the other half for the effort that its position and velocity, within their own
+    tolerances, move).
+    """
+    stray = quintic_acceleration_strays(h, samples.q, samples.qd, samples.qdd, ours_qdd,
+                                        _TEST_WEIGHTS_2)
+    pick = np.unique(np.linspace(0, len(samples.q) - 1, INERTIA_SAMPLES).astype(int))
+    inertia = 2 * np.abs(dynamics.mass_matrices(samples.q[pick])).max(axis=0)
+    reach = (stray @ inertia.T) / limits.effort  # (K-1, n)
+    test = np.flatnonzero((reach.max(axis=1) > EFFORT_SLACK / 2) & ~on_ramp)
+    off = np.zeros(len(h), dtype=bool)
+    if len(test):
+        n = samples.q.shape[1]
+        q, qd, qdd = (state.reshape(-1, n) for state in _quintic_states(samples, h, test))
+        rigid = dynamics.rnea(q, qd, qdd)
+        ratio = limits.effort_ratio(rigid + limits.friction(qd, rigid), qd)
+        off[test] = ratio.reshape(len(test), -1).max(axis=1) > INTERPOLATION_LIMIT_RATIO
+    return off
+
+
+def _quintic_states(samples: Trajectory, h: np.ndarray,
+                    intervals: np.ndarray) -> tuple[np.ndarray, ...]:
+    """q, qd, qdd (I, m, n) of the quintic through consecutive samples' q, qd, qdd at
+    TEST_FRACTIONS of the `intervals` (I,) (indices into h (K-1,) s)."""
+    step = h[intervals, None]
+    start, end = intervals, intervals + 1
+    terms = np.stack([samples.q[start], step * samples.qd[start], step ** 2 * samples.qdd[start],
+                      samples.q[end], step * samples.qd[end], step ** 2 * samples.qdd[end]])
+    q, qd, qdd = (np.tensordot(weights, terms, axes=1).swapaxes(0, 1)
+                  for weights in (*_TEST_WEIGHTS, _TEST_WEIGHTS_2))
+    return q, qd / step[:, None], qdd / step[:, None] ** 2
 
 
 def at_rest_end(trajectory: Trajectory) -> Trajectory:
@@ -282,13 +350,13 @@ HALVING_GAIN = 0.5
 
 
 def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
-                       limits: JointLimits) -> tuple[Trajectory, np.ndarray]:
+                       limits: JointLimits) -> tuple[Trajectory, np.ndarray, np.ndarray]:
     """controller_samples at times t (s) with the acceleration `ramps` (R, 2) s, every ramp whose
     fade (or cubic, in velocity) changes a sample outside the ramps by more than RAMP_SHARE of
     the joint's velocity or acceleration limit halved about its jump until none does, until it
     is MIN_RAMP_HALF_WIDTH either side, or until halving no longer shrinks the changes it
     reaches (HALVING_GAIN); (samples, the ramps so narrowed, centred on their jumps: `placed`
-    anew among the next round's samples)."""
+    anew among the next round's samples, and as placed among these)."""
     velocity_share = RAMP_SHARE * limits.velocity
     acceleration_share = RAMP_SHARE * np.minimum(limits.acceleration, limits.deceleration)
     centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
@@ -298,7 +366,7 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
         used = placed(ramps, t)
         samples, ours = controller_samples(path, profile, t, used)
         if not len(used):
-            return samples, ramps
+            return samples, ramps, used
         # the change as a share of RAMP_SHARE, joint by joint (inside a ramp the acceleration
         # runs from one side's to the other's by design)
         change = functools.reduce(np.maximum, np.concatenate([
@@ -316,9 +384,9 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
             - np.searchsorted(moving, centre - half - CATCH_UP_TIME)
         narrower = (reach > 0) & (half > MIN_RAMP_HALF_WIDTH)
         if not narrower.any():
-            return samples, ramps
+            return samples, ramps, used
         half = np.where(narrower, np.maximum(half / 2, MIN_RAMP_HALF_WIDTH), half)
-    return samples, ramps
+    return samples, ramps, used
 
 
 def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
