@@ -344,6 +344,20 @@ def test_a_motion_that_ends_moving_is_followed_to_its_end(retimers, seed, name, 
     assert_followed(result, retimer.limits.scaled(0.3, 0.5), retimer.dynamics, ends_moving=True)
 
 
+def test_a_ramp_is_not_halved_off_the_jumps_it_covers():
+    """A 19 ms Panda move (fuzzing): its bang-bang switch runs over three grid segments, and its
+    ramp, halved about its centre to sampling.MIN_RAMP_HALF_WIDTH, left the first of those jumps
+    0.1 us outside; JTC's quintic over the 11.6 us interval before it, too short to split,
+    reached 1.022 of an acceleration limit. Ramps now keep their jumps inside."""
+    dynamics, limits = load("panda", 0.8)
+    waypoints = np.loadtxt(DATA / "panda_short_switch_path.csv", delimiter=",")
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    result = retimer.retime(waypoints, velocity_scaling=0.3, acceleration_scaling=0.3,
+                            sample_period=0.0, efforts=False)
+    assert result.duration < 0.05
+    assert_followed(result, limits.scaled(0.3, 0.3), dynamics)
+
+
 @settings(max_examples=24, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2 ** 16), length=st.sampled_from([1e-5, 1e-4, 3e-4, 1e-3]),
        interpolation=st.sampled_from(["blend", "spline"]), count=st.integers(2, 5))
@@ -353,8 +367,9 @@ def test_a_short_motion_is_within_the_limits_at_the_samples(seed, length, interp
     sampling.CATCH_UP_TIME to fade in, and the samples reached 1.09 x a Panda acceleration
     limit (the node refused them as an internal error). They are now checked and, over the
     limits, solved again under tighter acceleration and effort limits
-    (retimer.SHORT_MOTION): within 1.001 by check.py, efforts by RNEA. (JTC's quintic between
-    them still reached 1.06 x on 3 of 20 moves of 1e-5 rad, and 1.04 x on 1 of 20 at 3e-4.)"""
+    (retimer.SHORT_MOTION): within 1.001 by check.py, efforts by RNEA; and JTC's quintic
+    between them within 1.01 (it reached 1.06 x on moves of 1e-5 rad where a ramp had been
+    halved off one of its jumps: test_a_ramp_is_not_halved_off_the_jumps_it_covers)."""
     dynamics, limits = load("panda", 0.8)
     rng = np.random.default_rng(seed)
     start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3, 7)
@@ -365,3 +380,4 @@ def test_a_short_motion_is_within_the_limits_at_the_samples(seed, length, interp
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
     assert report.worst <= 1.001, report.violations()
     assert np.abs(tr.q[-1] - points[-1]).max() < 1e-9  # still to the last waypoint
+    assert_followed(result, limits, dynamics)

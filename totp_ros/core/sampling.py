@@ -150,9 +150,9 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
     kept).
     """
     t = spaced(t)
-    ramps = _ramps(path, profile)
+    ramps, jumps = _ramps(path, profile)
     for _ in range(MAX_INTERPOLATION_ROUNDS):
-        samples, ramps, used = _within_ramp_share(path, profile, t, ramps, limits)
+        samples, ramps, used = _within_ramp_share(path, profile, t, ramps, jumps, limits)
         times = samples.t
         on_ramp = _inside(used, 0.5 * (times[:-1] + times[1:]))[1] if len(used) else None
         off = _interpolation_off(path, profile, samples, limits, dynamics, on_ramp)
@@ -338,6 +338,13 @@ RAMP_SHARE = 3e-4
 # to 1.0017 of a UR5 acceleration limit (3 of 370 fuzz paths; 1.0005 at 50 us).
 MAX_RAMP_HALVINGS = 10
 MIN_RAMP_HALF_WIDTH = 5e-5
+# Nor is a ramp halved off any of the jumps it covers: a run of jumps (RAMP_CLUSTER) spreads a
+# bang-bang switch over a few grid segments, and halving it about its centre to
+# MIN_RAMP_HALF_WIDTH left the run's first jump 0.1 us outside, unramped (a 19 ms Panda move at
+# scaling 0.3: JTC's quintic at 1.022 of an acceleration limit, over an interval too short to
+# split). Each of them stays this far inside its ramp: twice what `placed` and `_centred` may
+# move an end by.
+RAMP_COVER_MARGIN = 2 * RAMP_CLEARANCE
 
 
 # A halving that leaves a sample's change above this share of what it was did not make it:
@@ -350,16 +357,21 @@ HALVING_GAIN = 0.5
 
 
 def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
+                       jumps: np.ndarray,
                        limits: JointLimits) -> tuple[Trajectory, np.ndarray, np.ndarray]:
     """controller_samples at times t (s) with the acceleration `ramps` (R, 2) s, every ramp whose
     fade (or cubic, in velocity) changes a sample outside the ramps by more than RAMP_SHARE of
     the joint's velocity or acceleration limit halved about its jump until none does, until it
-    is MIN_RAMP_HALF_WIDTH either side, or until halving no longer shrinks the changes it
+    is MIN_RAMP_HALF_WIDTH either side (and its `jumps` (R, 2), the first and last it covers,
+    RAMP_COVER_MARGIN inside), or until halving no longer shrinks the changes it
     reaches (HALVING_GAIN); (samples, the ramps so narrowed, centred on their jumps: `placed`
     anew among the next round's samples, and as placed among these)."""
     velocity_share = RAMP_SHARE * limits.velocity
     acceleration_share = RAMP_SHARE * np.minimum(limits.acceleration, limits.deceleration)
     centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
+    # the narrowest each may become: MIN_RAMP_HALF_WIDTH, and its jumps RAMP_COVER_MARGIN inside
+    cover = np.maximum(centre - jumps[:, 0], jumps[:, 1] - centre) + RAMP_COVER_MARGIN
+    least = np.minimum(half, np.maximum(MIN_RAMP_HALF_WIDTH, cover))
     before_t, before = np.zeros(0), np.zeros(0)  # the last round's changed samples
     for _ in range(MAX_RAMP_HALVINGS + 1):
         ramps = _about(centre, half)
@@ -382,10 +394,10 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
         # the ramps whose cubic or fade reaches a changed sample, and can still be narrowed
         reach = np.searchsorted(moving, centre + half + CATCH_UP_TIME, side="right") \
             - np.searchsorted(moving, centre - half - CATCH_UP_TIME)
-        narrower = (reach > 0) & (half > MIN_RAMP_HALF_WIDTH)
+        narrower = (reach > 0) & (half > least)
         if not narrower.any():
             return samples, ramps, used
-        half = np.where(narrower, np.maximum(half / 2, MIN_RAMP_HALF_WIDTH), half)
+        half = np.where(narrower, np.maximum(half / 2, least), half)
     return samples, ramps, used
 
 
@@ -462,16 +474,18 @@ def _clear(times: np.ndarray, t: np.ndarray) -> np.ndarray:
     return (gap == 0) | (gap >= RAMP_CLEARANCE)
 
 
-def _ramps(path: Path, profile: Profile) -> np.ndarray:
+def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     """(R, 2) start and end times (s, on whole ns) of the acceleration ramps, in time order:
     one on each marked jump (or run of jumps closer than RAMP_CLUSTER), RAMP_HALF_WIDTH either
     side or less, so that it stays clear of the neighbouring jumps and of the ends, centred
-    where its cubic keeps our velocity (_on_velocity)."""
+    where its cubic keeps our velocity (_on_velocity); and (R, 2) the times (s) of the first
+    and last jump each covers."""
+    none = np.zeros((0, 2))
     if isinstance(profile, JerkProfile):  # continuous acceleration: nothing to ramp
-        return np.zeros((0, 2))
+        return none, none
     s, t = profile.s, profile.t
     if len(s) < 3:
-        return np.zeros((0, 2))
+        return none, none
     # one evaluation of the path: theta' at the inner grid points, qdd at each segment's middle
     inner = len(s) - 2
     middle, sd, sdd = _path_motion(profile, t[:-1] + 0.5 * np.diff(t))
@@ -481,7 +495,7 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     scale = np.abs(qdd).max(axis=0)
     marked = t[1:-1][np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)]
     if not len(marked):
-        return np.zeros((0, 2))
+        return none, none
     # jumps closer than RAMP_CLUSTER share one ramp, from its first to its last
     apart = np.diff(marked) > RAMP_CLUSTER
     first, last = marked[np.r_[True, apart]], marked[np.r_[apart, True]]
@@ -489,8 +503,9 @@ def _ramps(path: Path, profile: Profile) -> np.ndarray:
     room = np.concatenate([[first[0]], first[1:] - last[:-1], [profile.duration - last[-1]]])
     half = np.minimum(RAMP_HALF_WIDTH,
                       np.minimum(room[:-1], room[1:]) / 2 - MIN_SAMPLE_SPACING)
-    ramps = np.stack([first - half, last + half], axis=1)[half >= MIN_SAMPLE_SPACING]
-    return _on_velocity(path, profile, ramps, scale)
+    fits = half >= MIN_SAMPLE_SPACING
+    ramps = np.stack([first - half, last + half], axis=1)[fits]
+    return _on_velocity(path, profile, ramps, scale), np.stack([first, last], axis=1)[fits]
 
 
 # A jump is not always one step of the acceleration: near a bang-bang switch sdd runs through a
