@@ -1,0 +1,124 @@
+"""Fuzz what joint_trajectory_controller executes: not part of `make test`, run by hand.
+
+    .venv/bin/python test/fuzz_jtc.py SEED SECONDS [--jerk]
+
+Random requests on the Panda and the UR5 (effort limits at 0.8): sparse poses, noisy dense
+lines, reversals, near-duplicate waypoints, tiny moves and planner-like splines; `blend` or
+`spline`; 100 Hz, 1 kHz or one point per waypoint; velocity and acceleration scaling 1 or 0.3;
+plain limits, motor lines with viscous friction, or Coulomb friction (and with --jerk, jerk limits
+of 5000 rad/s^3 too). Each answer is checked twice by check.py (efforts by RNEA): its points
+(within 1.001) and JTC's motion between them from jtc_model.py, densely (within 1.01 of every
+limit; with --jerk, of every limit but jerk, which JTC's quintic is not held to: README, Jerk).
+One line per request that goes over, is refused, or raises; the same SEED gives the same requests.
+"""
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+from dataclasses import replace
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+import jtc_model
+from robots import load, noisy_lines, random_waypoints, reversal
+from totp_ros.core.check import check_trajectory
+from totp_ros.core.errors import RetimingError
+from totp_ros.core.retimer import Retimer
+
+KINDS = ("sparse", "noisy", "reversal", "dupes", "tiny", "planner")
+VARIANTS = ("plain", "motor", "coulomb")
+
+
+def waypoints(kind: str, limits, rng: np.random.Generator) -> np.ndarray:
+    """One path of `kind` (KINDS) for `limits`."""
+    seed = int(rng.integers(0, 2 ** 31))
+    if kind == "sparse":
+        return random_waypoints(limits, int(rng.integers(2, 9)), np.random.default_rng(seed))
+    if kind == "noisy":
+        return noisy_lines(limits, int(rng.integers(2, 5)), int(rng.integers(5, 60)), seed,
+                           float(rng.choice([1e-4, 1e-3, 1e-2])))
+    if kind == "reversal":
+        return reversal(limits, seed, float(rng.uniform(0.2, 1.0)), 0.5)
+    if kind == "dupes":
+        points = random_waypoints(limits, int(rng.integers(3, 8)), np.random.default_rng(seed))
+        k = int(rng.integers(0, len(points)))
+        step = rng.uniform(-1, 1, limits.dof) * float(rng.choice([1e-9, 1e-6, 1e-4]))
+        return np.insert(points, k, points[k] + step, axis=0)
+    if kind == "tiny":
+        start = random_waypoints(limits, 1, np.random.default_rng(seed))[0]
+        steps = rng.normal(size=(int(rng.integers(2, 5)), limits.dof))
+        return start + np.cumsum(steps, axis=0) * float(rng.choice([1e-4, 1e-3, 1e-2]))
+    poses = random_waypoints(limits, 4, np.random.default_rng(seed))
+    return CubicSpline(np.linspace(0, 1, 4), poses, axis=0)(
+        np.linspace(0, 1, int(rng.integers(8, 40))))
+
+
+def variant_limits(variant: str, limits):
+    """`limits` with motor lines and viscous friction, Coulomb friction, jerk limits, or plain."""
+    if variant == "motor":
+        return replace(limits, no_load_velocity=2.0 * limits.velocity,
+                       viscous_friction=0.02 * limits.effort)
+    if variant == "coulomb":
+        return replace(limits, coulomb_friction=0.05 * limits.effort)
+    if variant == "jerk":
+        return replace(limits, jerk=np.full(limits.dof, 5000.0))
+    return limits
+
+
+def worst(report, skip_jerk: bool) -> tuple[float, str]:
+    """The largest ratio of a check report and its '<kind>' (jerk left out if skip_jerk)."""
+    kinds = ("velocity", "acceleration", "effort") + (() if skip_jerk else ("jerk",))
+    ratios = {kind: float(getattr(report, f"{kind}_ratio").max(initial=0)) for kind in kinds}
+    kind = max(ratios, key=ratios.get)
+    return ratios[kind], kind
+
+
+def main(seed: int, seconds: float, jerk: bool) -> dict:
+    rng = np.random.default_rng(seed)
+    robots = {name: load(name, 0.8) for name in ("panda", "ur5")}
+    variants = VARIANTS + (("jerk",) if jerk else ())
+    counts: dict[str, int] = {}
+    end = time.time() + seconds
+    request = 0
+    while time.time() < end:
+        request += 1
+        name = str(rng.choice(list(robots)))
+        dynamics, base = robots[name]
+        kind, variant = str(rng.choice(KINDS)), str(rng.choice(variants))
+        points = waypoints(kind, base, rng)
+        limits = variant_limits(variant, base)
+        shape = str(rng.choice(["spline", "blend"]))
+        period, scale = float(rng.choice([0.01, 0.001, 0.0])), float(rng.choice([1.0, 0.3]))
+        what = f"{request}: {name} {kind} {variant} {shape} period {period} scaling {scale}"
+        try:
+            trajectory = Retimer(limits, dynamics, path_interpolation=shape).retime(
+                points, velocity_scaling=scale, acceleration_scaling=scale,
+                sample_period=period, efforts=False).trajectory
+            scaled = limits.scaled(scale, scale)
+            tr = trajectory
+            own = worst(check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics), False)
+            model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+            times = jtc_model.dense_times(model)
+            jtc = worst(check_trajectory(times, *jtc_model.sample(model, times), scaled,
+                                         dynamics), variant == "jerk")
+            outcome = "points over" if own[0] > 1.001 else "JTC over" if jtc[0] > 1.01 else "ok"
+            if outcome != "ok":
+                print(f"{outcome} {what}: points {own[0]:.5f} ({own[1]}), JTC {jtc[0]:.5f} "
+                      f"({jtc[1]})", flush=True)
+        except RetimingError as error:
+            outcome = "internal" if "internal" in str(error) else "refused"
+            print(f"{outcome} {what}: {str(error)[:200]}", flush=True)
+        except Exception as error:  # a crash: the point of fuzzing
+            outcome = "crash"
+            where = traceback.extract_tb(error.__traceback__)[-1]
+            print(f"crash {what}: {type(error).__name__}: {error} at "
+                  f"{where.filename.split('/')[-1]}:{where.lineno}", flush=True)
+        counts[outcome] = counts.get(outcome, 0) + 1
+    print(f"{request} requests: {counts}", flush=True)
+    return counts
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]), float(sys.argv[2]), "--jerk" in sys.argv[3:])
