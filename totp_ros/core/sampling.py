@@ -229,8 +229,8 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits
 # What the effort test (_effort_off) leaves to our own samples' FEASIBILITY_TOLERANCE on the way
 # to INTERPOLATION_LIMIT_RATIO, as a share of each effort limit.
 EFFORT_SLACK = INTERPOLATION_LIMIT_RATIO - 1 - FEASIBILITY_TOLERANCE
-# Mass matrices along the trajectory whose entries bound its inertia for that test (evenly
-# among the samples; the bound is doubled for the configurations between them).
+# Mass matrices along the trajectory whose entries bound its inertia for that test (about this
+# many, evenly among the samples; the bound is doubled for the configurations between them).
 INERTIA_SAMPLES = 16
 
 
@@ -253,8 +253,8 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     """
     stray = quintic_acceleration_strays(h, samples.q, samples.qd, samples.qdd, ours_qdd,
                                         _TEST_WEIGHTS_2)
-    pick = np.unique(np.linspace(0, len(samples.q) - 1, INERTIA_SAMPLES).astype(int))
-    inertia = 2 * np.abs(dynamics.mass_matrices(samples.q[pick])).max(axis=0)
+    every = max(1, len(samples.q) // INERTIA_SAMPLES)
+    inertia = 2 * np.abs(dynamics.mass_matrices(samples.q[::every])).max(axis=0)
     reach = (stray @ inertia.T) / limits.effort  # (K-1, n)
     test = np.flatnonzero((reach.max(axis=1) > EFFORT_SLACK / 2) & ~on_ramp)
     off = np.zeros(len(h), dtype=bool)
@@ -275,7 +275,8 @@ def _quintic_states(samples: Trajectory, h: np.ndarray,
     start, end = intervals, intervals + 1
     terms = np.stack([samples.q[start], step * samples.qd[start], step ** 2 * samples.qdd[start],
                       samples.q[end], step * samples.qd[end], step ** 2 * samples.qdd[end]])
-    q, qd, qdd = (np.tensordot(weights, terms, axes=1).swapaxes(0, 1)
+    flat = terms.reshape(6, -1)
+    q, qd, qdd = ((weights @ flat).reshape(len(weights), *terms.shape[1:]).swapaxes(0, 1)
                   for weights in (*_TEST_WEIGHTS, _TEST_WEIGHTS_2))
     return q, qd / step[:, None], qdd / step[:, None] ** 2
 
