@@ -268,6 +268,20 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
     assert not (exact & ~screened).any(), np.flatnonzero(exact & ~screened)
 
 
+def test_the_controllers_effort_is_within_the_limits_where_coulomb_friction_flips():
+    """A 17 ms Panda move with Coulomb friction at 5 % of the effort limits (fuzzing): a joint
+    reverses inside an acceleration ramp, where the effort test had trusted the ramp's cubic,
+    and JTC's motion reached 1.059 of its effort limit; intervals where a joint with Coulomb
+    friction reverses are tested now, however little the quintic strays."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    waypoints = np.loadtxt(DATA / "panda_coulomb_reversal_path.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        waypoints, sample_period=0.0, efforts=False)
+    assert result.duration < 0.05
+    assert_followed(result, limits, dynamics)
+
+
 @settings(max_examples=6, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2 ** 16), jitter=st.sampled_from([1e-3, 1e-2]),
        period=st.sampled_from([0.0, 0.01]), interpolation=st.sampled_from(["blend", "spline"]))

@@ -249,14 +249,20 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     quintic's acceleration strays enough to matter: where |M| |qdd_quintic - qdd_ours| (|M| the
     entrywise largest of INERTIA_SAMPLES mass matrices, doubled) can reach EFFORT_SLACK / 2 of a
     limit (the other half for the effort that its position and velocity, within their own
-    tolerances, move).
+    tolerances, move); and where a joint with Coulomb friction reverses.
     """
     stray = quintic_acceleration_strays(h, samples.q, samples.qd, samples.qdd, ours_qdd,
                                         _TEST_WEIGHTS_2)
     every = max(1, len(samples.q) // INERTIA_SAMPLES)
     inertia = 2 * np.abs(dynamics.mass_matrices(samples.q[::every])).max(axis=0)
     reach = (stray @ inertia.T) / limits.effort  # (K-1, n)
-    test = np.flatnonzero((reach.max(axis=1) > EFFORT_SLACK / 2) & ~on_ramp)
+    # and every interval where a joint with Coulomb friction may reverse: its sign jumps there,
+    # by 2 coulomb, wherever the quintic reverses (a 17 ms Panda move at 5 % Coulomb friction,
+    # the reversal inside a ramp: JTC at 1.059 of an effort limit)
+    sign = np.sign(samples.qd[:, limits.coulomb_friction > 0])
+    reverses = (sign[:-1] != sign[1:]).any(axis=1) | (sign[:-1] == 0).any(axis=1) | (
+        sign[1:] == 0).any(axis=1)
+    test = np.flatnonzero(((reach.max(axis=1) > EFFORT_SLACK / 2) & ~on_ramp) | reverses)
     off = np.zeros(len(h), dtype=bool)
     if len(test):
         n = samples.q.shape[1]
