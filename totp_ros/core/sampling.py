@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import RobotDynamics
 from .check import FEASIBILITY_TOLERANCE
+from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .limits import JointLimits
 from .path import Path
@@ -201,8 +201,9 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits
                        on_ramp: np.ndarray | None = None) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
     limits at TEST_FRACTIONS, the acceleration limits anywhere, or with `dynamics` the effort
-    limits at TEST_FRACTIONS (_effort_off; not on the intervals `on_ramp`, where the quintic
-    is a ramp's cubic, its acceleration between the two sides' and its effort with it)?"""
+    limits at TEST_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
+    ramp's cubic, its acceleration between the two sides' and its effort with it, only where a
+    joint with Coulomb friction reverses)?"""
     t = samples.t
     h = np.diff(t)
     times = (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel()
@@ -239,7 +240,7 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     """For each interval of h (K-1,) s between samples: is the effort of the quintic's motion
     (RNEA and friction, as check.py takes it) over INTERPOLATION_LIMIT_RATIO of an effort
     limit at TEST_FRACTIONS? ours_qdd (K-1, m, n): our accelerations there; on_ramp (K-1,):
-    intervals not tested.
+    the intervals on a ramp (tested only where a joint with Coulomb friction reverses).
 
     Within its position tolerance the quintic's acceleration may stray from ours where the
     trajectory rides an effort limit, and the effort with it: over intervals of 8 to 15 ms on
