@@ -1,6 +1,6 @@
 """Fuzz what joint_trajectory_controller executes: not part of `make test`, run by hand.
 
-    .venv/bin/python test/fuzz_jtc.py SEED SECONDS [--jerk]
+    python3 test/fuzz_jtc.py SEED SECONDS [--jerk]    (with totp_ros importable)
 
 Random requests on the Panda and the UR5 (effort limits at 0.8): sparse poses, noisy dense
 lines, reversals, near-duplicate waypoints, tiny moves and planner-like splines; `blend` or
@@ -93,11 +93,10 @@ def main(seed: int, seconds: float, jerk: bool) -> dict:
         period, scale = float(rng.choice([0.01, 0.001, 0.0])), float(rng.choice([1.0, 0.3]))
         what = f"{request}: {name} {kind} {variant} {shape} period {period} scaling {scale}"
         try:
-            trajectory = Retimer(limits, dynamics, path_interpolation=shape).retime(
+            tr = Retimer(limits, dynamics, path_interpolation=shape).retime(
                 points, velocity_scaling=scale, acceleration_scaling=scale,
                 sample_period=period, efforts=False).trajectory
             scaled = limits.scaled(scale, scale)
-            tr = trajectory
             own = worst(check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics), False)
             model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
             times = jtc_model.dense_times(model)

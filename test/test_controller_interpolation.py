@@ -260,9 +260,9 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
     # the exact test, here with the model's own quintic (jtc_model) at the same fractions
     points = jtc_model.from_samples(samples.t, samples.q, samples.qd, samples.qdd)
     q, qd, qdd = jtc_model.sample(points, times)
-    report = [check_trajectory(times[k * 7:(k + 1) * 7], q[k * 7:(k + 1) * 7],
-                               qd[k * 7:(k + 1) * 7], qdd[k * 7:(k + 1) * 7], limits,
-                               dynamics).effort_ratio.max() for k in range(len(h))]
+    each = [slice(k * len(TEST_FRACTIONS), (k + 1) * len(TEST_FRACTIONS)) for k in range(len(h))]
+    report = [check_trajectory(times[k], q[k], qd[k], qdd[k], limits,
+                               dynamics).effort_ratio.max() for k in each]
     exact = np.array(report) > INTERPOLATION_LIMIT_RATIO
     assert exact.any()  # these samples alone would take JTC over
     assert not (exact & ~screened).any(), np.flatnonzero(exact & ~screened)

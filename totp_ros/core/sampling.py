@@ -154,8 +154,8 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
     for _ in range(MAX_INTERPOLATION_ROUNDS):
         samples, ramps, used = _within_ramp_share(path, profile, t, ramps, jumps, limits)
         times = samples.t
-        on_ramp = _inside(used, 0.5 * (times[:-1] + times[1:]))[1] if len(used) else None
-        off = _interpolation_off(path, profile, samples, limits, dynamics, on_ramp)
+        on_ramp = _inside(used, 0.5 * (times[:-1] + times[1:]))[1]
+        off = _interpolation_off(path, profile, samples, limits, on_ramp, dynamics)
         off &= np.diff(times) >= 2 * RAMP_CLEARANCE  # shorter ones are not split
         if not off.any():
             return samples
@@ -197,8 +197,7 @@ def spaced(t: np.ndarray) -> np.ndarray:
 
 
 def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits: JointLimits,
-                       dynamics: RobotDynamics | None = None,
-                       on_ramp: np.ndarray | None = None) -> np.ndarray:
+                       on_ramp: np.ndarray, dynamics: RobotDynamics | None = None) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
     limits at TEST_FRACTIONS, the acceleration limits anywhere, or with `dynamics` the effort
     limits at TEST_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
@@ -221,9 +220,8 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits
         h, samples.q, samples.qd, samples.qdd, _BASIS_2, tight))
     off = (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
     if dynamics is not None and np.isfinite(limits.effort).any():
-        ramp = np.zeros(len(h), dtype=bool) if on_ramp is None else on_ramp
         off |= _effort_off(samples, h, ours.qdd.reshape(len(h), len(TEST_FRACTIONS), -1),
-                           limits, dynamics, ramp)
+                           limits, dynamics, on_ramp)
     return off
 
 
@@ -449,6 +447,8 @@ def controller_samples(path: Path, profile: Profile, t: np.ndarray,
 def _inside(ramps: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each of `times` (K,) s, the index of the last of `ramps` (R, 2) s (in time order,
     apart) that starts before it (-1: none), and whether it lies strictly inside that ramp."""
+    if not len(ramps):
+        return np.full(len(times), -1), np.zeros(len(times), dtype=bool)
     r = np.searchsorted(ramps[:, 0], times, side="right") - 1
     within = (r >= 0) & (times > ramps[np.maximum(r, 0), 0]) & (times < ramps[np.maximum(r, 0), 1])
     return r, within
