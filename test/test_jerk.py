@@ -24,7 +24,7 @@ from scipy.interpolate import CubicSpline
 
 from robots import load, random_waypoints, reversal
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
-from totp_ros.core.errors import ConfigurationError
+from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.jerk import JerkProfile, _elapsed, _position_after, jerk_overshoot
 from totp_ros.core.limits import JointLimits, parse_joint_limits
 from totp_ros.core.phase_plane import Profile
@@ -168,6 +168,42 @@ def test_blended_path_jerk_uses_the_third_derivative_where_each_row_is():
     assert report.jerk_ratio.max() >= 0.99, "the jerk limits should bind on this path"
     ratio, _, _ = jerk_overshoot(result.profile, result.path)
     assert ratio <= 1 + 1e-3  # the solver's own check agrees
+
+
+def test_a_blend_end_inside_a_jerk_segment_is_a_grid_point():
+    """A blend's end is a breakpoint of the path where q''' jumps (here from -3479 to 0 rad
+    per unit s^3 on UR5 joint 5). Inside an LP segment, the jerk rows at its ends and middle
+    missed the jump: this reversal (fuzz_jtc.py 6 30 --jerk, request 58) reached 1.15 x the
+    jerk limit in the representation and 1.030 x between its 1 kHz samples. The grid now holds
+    every breakpoint where the jerk jumps; checked by check.py's finite differences at 1 kHz."""
+    dynamics, limits = load("ur5", 0.8)
+    limits = replace(limits, jerk=np.full(limits.dof, 5000.0))  # UR publish none
+    waypoints = reversal(limits, 922465335, 0.8370830185065092, 0.5)
+    retimer = Retimer(limits, dynamics, path_interpolation="blend")
+    result = retimer.retime(waypoints, sample_period=CHECK_PERIOD, efforts=False)
+    assert isinstance(result.profile, JerkProfile)
+    inside = result.path.breakpoints()[1:-1]
+    jump = np.abs(result.path.spline(inside + 1e-9, 3) - result.path.spline(inside - 1e-9, 3))
+    assert (jump.max(axis=1) > 1000).any()  # rad per unit s^3: the blends' ends
+    assert np.isin(inside[jump.max(axis=1) > 1000], result.profile.s).all()
+    report = assert_within_limits(result, limits, dynamics)
+    assert report.jerk_ratio.max() >= 0.99, "the jerk limits should bind on this path"
+
+
+def test_jerk_over_between_rows_after_refinement_is_refused_by_name(monkeypatch):
+    """Where refining the grid does not bring the jerk between the LP's rows within
+    JERK_CHECKED, the path is refused, naming the joint, the limit and the place, and no
+    trajectory comes back (every segment counts as over here)."""
+    import totp_ros.core.jerk as jerk_module
+
+    monkeypatch.setattr(jerk_module, "JERK_CHECKED", -1.0)
+    monkeypatch.setattr(jerk_module, "JERK_REFINE_ROUNDS", 1)
+    dynamics, limits = load("ur5", 0.8)
+    limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
+    waypoints = reversal(limits, 922465335, 0.8370830185065092, 0.5)
+    with pytest.raises(RetimingError, match=r"the \w+ jerk limit would be exceeded "
+                                            r"(at|between) waypoint.*refined 1 times"):
+        Retimer(limits, dynamics).retime(waypoints, sample_period=CHECK_PERIOD)
 
 
 def quintic_between(t0, t1, p0, v0, a0, p1, v1, a1, tau):

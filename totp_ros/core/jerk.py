@@ -41,6 +41,7 @@ from .banded_lp import bandwidth_of, solve_banded_lp
 from .constraints import Rows, path_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
+from .grid import distinct
 from .kernels import cubic_position_after, summed_csr_rows
 from .limits import JointLimits
 from .path import Path
@@ -66,6 +67,20 @@ TIME_SEGMENTS = 150
 FINE_TIME_SEGMENTS = 400
 JERK_CHECK_POINTS = 9  # every eighth of a segment: the rows sit at 0, 1/2 and 1
 JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itself
+# Where the fine grid still leaves segments over JERK_CHECKED, they are cut into JERK_SPLIT and
+# the LP solved again, at most JERK_REFINE_ROUNDS times; then the path is refused, naming the
+# joint and the place. (Before the path's breakpoints joined the grid, a blend's end inside a
+# segment, where q''' jumps, let a UR5 reversal's representation reach 1.15 x a jerk limit.)
+JERK_SPLIT = 4
+# A breakpoint of the path inside an LP segment, where q''' jumps, is missed by the jerk rows
+# at the segment's ends and middle by up to the jump. Breakpoints where the jerk jumps by more
+# than BREAK_JUMP of a limit (a fifth of the JERK_MARGIN the rows keep for their bulges) are
+# grid points; the others are not, as they would only cut slivers (two blend ends 1.4e-6 apart
+# on a line, q''' = 0 on both sides, made a Panda LP stiff enough to miss its jerk rows 3-fold).
+# q''' on each side is taken BREAK_PROBE (s) away, or a quarter of the way to the next one.
+BREAK_JUMP = 1e-4
+BREAK_PROBE = 1e-9
+JERK_REFINE_ROUNDS = 2
 # The velocity, acceleration and Cartesian rows are checked at the same places (_between_rows);
 # where one exceeds its limit by more than this (half the output's promise: the samples between
 # the places and the controller's interpolation take the rest), the row there joins the LPs
@@ -287,12 +302,13 @@ def grid_times(s: np.ndarray, x: np.ndarray, p: np.ndarray, m0: np.ndarray, m1: 
 
 def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
               limits: JointLimits, time_segments: int, end_near: float = np.inf) -> np.ndarray:
-    """Every other point of the free profile's grid, the path's knots (where q''' jumps),
+    """Every other point of the free profile's grid, the path's knots and breakpoints where
+    q''' jumps (_jerk_breaks),
     the places the free profile passes at `time_segments` equal steps of its time, and
     geometric refinement towards each end at rest (END_FIRST_FRACTION, END_GROWTH)."""
     # every other point of the free grid: the rows here hold at each segment's middle too, so
     # they are checked as densely as the free solver checks them on its own grid
-    base = _merged(path.knots, np.union1d(free.s[::2], free.s[-1:]))
+    base = _merged(_jerk_breaks(path, free, limits), np.union1d(free.s[::2], free.s[-1:]))
     in_time = np.interp(np.linspace(0, free.duration, time_segments + 1), free.t, free.s)
     s = _merged(base, in_time)
     for at_start in (True, False):
@@ -324,13 +340,27 @@ def jerk_grid(free: Profile, path: Path, rest_start: bool, rest_end: bool,
     return s
 
 
+def _jerk_breaks(path: Path, free: Profile, limits: JointLimits) -> np.ndarray:
+    """The path's knots, and its other breakpoints (a blend's ends) where a joint's jerk jumps
+    by more than BREAK_JUMP of its limit at the free profile's speed: sd^3 |jump of q'''|."""
+    breaks = distinct(path.breakpoints())
+    inner = breaks[1:-1]
+    if not len(inner) or not np.isfinite(limits.jerk).any():
+        return path.knots
+    gap = np.diff(breaks)
+    left = path.spline(inner - np.minimum(BREAK_PROBE, gap[:-1] / 4), 3)
+    right = path.spline(inner + np.minimum(BREAK_PROBE, gap[1:] / 4), 3)
+    sd = np.sqrt(np.maximum(np.interp(inner, free.s, free.x), 0.0))
+    with np.errstate(invalid="ignore"):  # an infinite limit: no jump counts
+        jump = (sd ** 3)[:, None] * np.abs(right - left) / limits.jerk
+    return np.union1d(path.knots, inner[np.nan_to_num(jump).max(axis=1) > BREAK_JUMP])
+
+
 def _third_derivative(path: Path, s: np.ndarray, start: np.ndarray,
                       end: np.ndarray) -> np.ndarray:
     """q''' (K, n) at s (K,), each in its segment [start, end] (K,): at a segment's end, the
-    value on the segment's own side (taken INSIDE of it within the segment). q''' jumps at a
-    spline's knots, which are grid points (jerk_grid); on a blended path it varies inside each
-    blend and jumps only at a reversal's ends, which can fall inside a segment (jerk_overshoot
-    evaluates the jerk there as it is)."""
+    value on the segment's own side (taken INSIDE of it within the segment). q''' jumps at the
+    path's breakpoints (a spline's knots, a blend's ends), which are grid points (jerk_grid)."""
     nudge = INSIDE * (end - start)
     return path.spline(np.clip(s, start + nudge, end - nudge), 3)
 
@@ -380,25 +410,46 @@ class _Problem:
 
 def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, free: Profile,
                sd_start: float = 0.0, sd_end: float = 0.0,
-               time_segments: int | None = None) -> JerkProfile:
+               time_segments: int | None = None,
+               where: Callable[[float], str] | None = None) -> JerkProfile:
     """The jerk-limited time scaling of `path` under `limits` (scaled), from the jerk-free
-    optimum `free` of the same path and limits; `time_segments`: see jerk_grid.
+    optimum `free` of the same path and limits; `time_segments`: see jerk_grid; `where(s)` a
+    path position in words for error messages.
 
     Raises RetimingError when no jerk-limited motion joins the requested end velocities.
     """
+    where = where or (lambda value: f"at s={value:.4f}")
     rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
     s = jerk_grid(free, path, rest_start, rest_end, limits, time_segments or TIME_SEGMENTS,
                   END_NEAR)
     profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
-    if jerk_overshoot(profile, path)[0] <= 1 + JERK_CHECKED:
-        return profile
-    # the finer grid (the one JERK_MARGIN was measured on): more points in time, and growth
-    # END_GROWTH towards the rest ends all the way
-    fine = jerk_grid(free, path, rest_start, rest_end, limits,
-                     max(time_segments or 0, FINE_TIME_SEGMENTS))
-    if np.array_equal(fine, s):
-        return profile
-    return _solve_on(fine, path, limits, dynamics, free, sd_start, sd_end)
+    fine_tried, refinements = False, 0
+    while True:
+        ratio, joint, at = segment_jerk_ratios(profile, path)
+        over = np.flatnonzero(ratio > 1 + JERK_CHECKED)
+        if not len(over):
+            return profile
+        if not fine_tried:
+            # the finer grid (the one JERK_MARGIN was measured on): more points in time, and
+            # growth END_GROWTH towards the rest ends all the way
+            fine_tried = True
+            fine = jerk_grid(free, path, rest_start, rest_end, limits,
+                             max(time_segments or 0, FINE_TIME_SEGMENTS))
+            if not np.array_equal(fine, s):
+                s = fine
+                profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
+                continue
+        if refinements == JERK_REFINE_ROUNDS:
+            worst = over[np.argmax(ratio[over])]
+            raise RetimingError(
+                f"the {limits.names[joint[worst]]} jerk limit would be exceeded "
+                f"{where(at[worst])} (s={at[worst]:.4f}): {ratio[worst]:.5g} x the limit "
+                f"between the solver's rows even on a grid of {len(s)} points refined "
+                f"{refinements} times there; smooth the waypoints there")
+        refinements += 1
+        s = np.union1d(s, (s[over][:, None] + (s[over + 1] - s[over])[:, None]
+                           * np.arange(1, JERK_SPLIT) / JERK_SPLIT).ravel())
+        profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
 
 
 def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
@@ -500,16 +551,26 @@ def _joined(extra: tuple, more: tuple) -> tuple:
 
 
 def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]:
-    """(largest |jerk| / limit, its joint's index, its s) at JERK_CHECK_POINTS places along
-    every cubic segment (the LP holds the jerk rows at three), from the representation's own x,
-    x', x'' and the path's q', q'', q''' there. Rest segments are bounded whole
-    (_add_rest_caps)."""
-    seg = np.arange(len(profile.s) - 1)
+    """(largest |jerk| / limit, its joint's index, its s) of segment_jerk_ratios."""
+    ratio, joint, at = segment_jerk_ratios(profile, path)
+    k = int(np.argmax(ratio))
+    return float(ratio[k]), int(joint[k]), float(at[k])
+
+
+def segment_jerk_ratios(profile: JerkProfile,
+                        path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per grid segment (N-1,): the largest |jerk| / limit at JERK_CHECK_POINTS places along
+    it (the LP holds the jerk rows at three), its joint's index and its s, from the
+    representation's own x, x', x'' and the path's q', q'', q''' there. Rest segments are
+    bounded whole (_add_rest_caps) and get 0 here, as every segment does without jerk limits."""
+    count = len(profile.s) - 1
+    ratio, joint, where = np.zeros(count), np.zeros(count, dtype=int), profile.s[:-1].copy()
+    seg = np.arange(count)
     seg = seg[((seg > 0) | (not profile.rest_start))
               & ((seg < len(profile.s) - 2) | (not profile.rest_end))]
     joints = np.flatnonzero(np.isfinite(profile.limits_jerk))
     if len(seg) == 0 or len(joints) == 0:
-        return 0.0, 0, 0.0
+        return ratio, joint, where
     fraction = np.linspace(0.0, 1.0, JERK_CHECK_POINTS)
     start, end = profile.s[seg], profile.s[seg + 1]
     sigma = ((end - start)[:, None] * fraction).ravel()
@@ -520,9 +581,13 @@ def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]
     q1, q2 = path.spline(at, 1)[:, joints], path.spline(at, 2)[:, joints]
     jerk = np.sqrt(np.maximum(x, 0.0))[:, None] * np.abs(
         q3 * x[:, None] + 1.5 * q2 * dx[:, None] + 0.5 * q1 * ddx[:, None])
-    ratio = jerk / profile.limits_jerk[joints]
-    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-    return float(ratio[k, j]), int(joints[j]), float(at[k])
+    places = len(fraction) * len(joints)  # per segment, place-major as jerk's rows and columns
+    per_segment = (jerk / profile.limits_jerk[joints]).reshape(len(seg), places)
+    worst = np.argmax(per_segment, axis=1)
+    ratio[seg] = per_segment[np.arange(len(seg)), worst]
+    joint[seg] = joints[worst % len(joints)]
+    where[seg] = at.reshape(len(seg), len(fraction))[np.arange(len(seg)), worst // len(joints)]
+    return ratio, joint, where
 
 
 def _split(problem: _Problem, z: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -95,7 +95,8 @@ class Retimer:
             # (its first-order form: jerk.py caps and seeds with x linear between grid points,
             # and from the bent one a first LP was infeasible on a Panda path with a hand limit)
             free = profile.unbent or profile
-            profile = solve_jerk(path, limits, self.dynamics, free, sd_start, sd_end)
+            profile = solve_jerk(path, limits, self.dynamics, free, sd_start, sd_end,
+                                 where=lambda value: _where(path, value))
         trajectory = self._samples(path, profile, limits, sample_period)
         if not isinstance(profile, JerkProfile) and profile.duration < SHORT_MOTION:
             profile, trajectory = self._short_motion(path, profile, trajectory, limits,
