@@ -103,16 +103,15 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
         rigid = dynamics.rnea(q, qd, qdd)
         tau = rigid + limits.friction(qd, rigid)
         effort = limits.effort_ratio(tau, qd)
-    worst = [(r.max(axis=0, initial=0), t[np.argmax(r, axis=0)] if len(t) else np.zeros(n))
-             for r in (velocity, acceleration, effort)]
+    worst = [_worst(r, t) for r in (velocity, acceleration, effort)]
+    outside = (q < limits.position_lower - POSITION_TOLERANCE) | (
+        q > limits.position_upper + POSITION_TOLERANCE)
     positions = []
-    for j in range(n):
-        off = np.flatnonzero((q[:, j] < limits.position_lower[j] - POSITION_TOLERANCE)
-                             | (q[:, j] > limits.position_upper[j] + POSITION_TOLERANCE))
-        if len(off):
-            positions.append(f"{limits.names[j]} position {q[off[0], j]:.6g} outside "
-                             f"[{limits.position_lower[j]:.6g}, {limits.position_upper[j]:.6g}]"
-                             f" at t={t[off[0]]:.4g} s")
+    for j in np.flatnonzero(outside.any(axis=0)):
+        k = int(np.argmax(outside[:, j]))  # the first sample outside
+        positions.append(f"{limits.names[j]} position {q[k, j]:.6g} outside "
+                         f"[{limits.position_lower[j]:.6g}, {limits.position_upper[j]:.6g}]"
+                         f" at t={t[k]:.4g} s")
     jerk_ratio, jerk_time = _jerk(t, qdd, limits.jerk)
     labels, cartesian = cartesian_ratios(limits.cartesian, q, qd, qdd)
     return CheckReport(limits.names, worst[0][0], worst[0][1], worst[1][0], worst[1][1],
@@ -143,12 +142,20 @@ def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.nd
     return tuple(labels), np.stack(ratios, axis=1) if ratios else np.zeros((len(q), 0))
 
 
+def _worst(ratio: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The largest of ratios (K, n) per joint (n,) (0 for K = 0) and the time (s) of each."""
+    if not len(t):
+        return np.zeros(ratio.shape[1]), np.zeros(ratio.shape[1])
+    k = np.argmax(ratio, axis=0)
+    return np.maximum(ratio[k, np.arange(ratio.shape[1])], 0.0), t[k]
+
+
 def _jerk(t: np.ndarray, qdd: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Worst |finite-difference jerk| / limit per joint (n,), and the time (s) between the two
-    samples where it occurs; zeros for fewer than two samples. Two samples at the same time
-    with different accelerations are an infinite jerk."""
+    samples where it occurs; zeros for fewer than two samples or without a finite limit. Two
+    samples at the same time with different accelerations are an infinite jerk."""
     n = qdd.shape[1]
-    if len(t) < 2:
+    if len(t) < 2 or not np.isfinite(limit).any():
         return np.zeros(n), np.zeros(n)
     dt = np.diff(t)[:, None]
     step = np.abs(np.diff(qdd, axis=0))
