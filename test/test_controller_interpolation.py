@@ -381,7 +381,7 @@ def test_a_short_motion_is_within_the_limits_at_the_samples(seed, length, interp
     sampling.CATCH_UP_TIME to fade in, and the samples reached 1.09 x a Panda acceleration
     limit (the node refused them as an internal error). They are now checked and, over the
     limits, solved again under tighter acceleration and effort limits
-    (retimer.SHORT_MOTION): within 1.001 by check.py, efforts by RNEA; and JTC's quintic
+    (Retimer._checked): within 1.001 by check.py, efforts by RNEA; and JTC's quintic
     between them within 1.01 (it reached 1.06 x on moves of 1e-5 rad where a ramp had been
     halved off one of its jumps: test_a_ramp_is_not_halved_off_the_jumps_it_covers)."""
     dynamics, limits = load("panda", 0.8)

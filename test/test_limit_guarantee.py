@@ -210,6 +210,33 @@ def test_the_samples_sent_stay_within_limits_on_short_noisy_lines(seed, poses, i
     assert report.worst <= PROMISE and report.feasible, report.violations()
 
 
+def test_samples_over_a_limit_are_solved_again_under_tighter_limits():
+    """A UR5 path with a near-duplicate waypoint at 1 kHz, velocity and acceleration at 0.3
+    (fuzz_jtc.py 21, request 2523): a ramp's fade changed a sample by 21 times RAMP_SHARE next
+    to an arc that rides the acceleration limit, halving the ramp did not take it down, and the
+    samples went to 1.0021 of that limit (the node refused them as an internal error). Every
+    answer's samples are now checked, and over a limit solved again under limits tighter by
+    the excess (Retimer._checked): within 1.001 by check.py here, and the result's report is
+    that of its own samples against the scaled limits."""
+    dynamics, limits = load("ur5", 0.8)
+    points = np.loadtxt(Path(__file__).parent / "data" / "ur5_near_duplicate_path.csv",
+                        delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        points, velocity_scaling=0.3, acceleration_scaling=0.3, sample_period=1e-3,
+        efforts=False)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(0.3, 0.3), dynamics)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+    for kind in ("velocity", "acceleration", "effort", "jerk"):
+        assert np.array_equal(getattr(result.report, f"{kind}_ratio"),
+                              getattr(report, f"{kind}_ratio"))
+    # solved under tighter limits than asked: slower than the optimum by less than the excess
+    optimum = Retimer(limits.scaled(0.3, 0.3), dynamics, path_interpolation="spline")
+    first = optimum.optimal_profile(optimum.build(points, limits.scaled(0.3, 0.3)),
+                                    limits.scaled(0.3, 0.3))
+    assert first.duration < result.profile.duration < first.duration * 1.003
+
+
 def samples_sent_checked(points: np.ndarray, interpolation: str, scaling: tuple, period: float,
                          robot=PANDA):
     """The independent check of the samples the retimer of `robot` (dynamics, limits) sends for

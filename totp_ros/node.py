@@ -285,9 +285,7 @@ class RetimerNode(Node):
                        "points (one per waypoint)")
                     + f", more than the {MAX_OUTPUT_POINTS} the node sends in one message: "
                     + ("use a longer sample_period" if period else "send fewer waypoints"))
-            limits = retimer.limits.scaled(*(factors[name] for name in SCALING))
-            report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
-                                      limits, retimer.dynamics)
+            report = result.report  # check.py's, against the limits as scaled here
             if not report.feasible:  # never sent: a defect of ours, named for the report
                 raise Refusal("internal error: the retimed trajectory would exceed "
                               + "; ".join(report.violations()) + "; please report it with the "

@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .blend import BlendedPath, build_blended_path
-from .check import FEASIBILITY_TOLERANCE, check_trajectory
+from .check import FEASIBILITY_TOLERANCE, KINDS, CheckReport, check_trajectory
 from .constraints import Rows, cartesian_segment_rows, path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
@@ -16,7 +16,7 @@ from .limits import JointLimits
 from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
-from .sampling import (CATCH_UP_TIME, Trajectory, at_rest_end, controller_trajectory,
+from .sampling import (Trajectory, at_rest_end, controller_trajectory,
                        times_at, uniform_times, with_jerk_jumps)
 from .verify import verified_profile
 
@@ -24,14 +24,14 @@ from .verify import verified_profile
 # max_deviation (blend.py), or the C2 cubic spline through every waypoint (path.py).
 INTERPOLATIONS = ("blend", "spline")
 DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
-# Motions shorter than this (s) have no room for the controller samples' fades (each ramp's
-# offset fades over sampling.CATCH_UP_TIME, after it or before it): at the limits from start to
-# end, moves of 1e-5 to 3e-4 rad (1 to 8 ms) sampled at up to 1.09 x a Panda acceleration limit.
-# Their samples are checked (check.py), and over the limits the motion is solved again under
-# limits tighter by each kind's excess, which the fades' share of the acceleration then fits
-# into (on 48 such Panda moves one round was enough; SHORT_MOTION_ROUNDS at most).
-SHORT_MOTION = 2 * CATCH_UP_TIME
-SHORT_MOTION_ROUNDS = 4
+# Every answer's samples are checked (check.py) against the limits they were solved under, and
+# over them the motion is solved again under limits tighter by each kind's excess, at most
+# LIMIT_ROUNDS times (then refused). What takes samples over is the controller samples' ramps'
+# fades (sampling.py), added to a profile that rides a limit: on motions shorter than
+# 2 * sampling.CATCH_UP_TIME, which leave a fade no room (moves of 1e-5 to 3e-4 rad sampled at up
+# to 1.09 x a Panda acceleration limit; one round was enough on 48 of them), and where ramps
+# crowd, on tight noisy curves (a 0.23 s UR5 move with 60 ramps at 1.0014; one round).
+LIMIT_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,8 @@ class RetimeResult:
     path: Path | BlendedPath
     profile: Profile | JerkProfile  # JerkProfile where the limits bound jerk
     trajectory: Trajectory
-    solve_time: float  # s, wall time from waypoints to samples
+    solve_time: float  # s, wall time from waypoints to checked samples
+    report: CheckReport  # check.py's of the samples, against the (scaled) limits
 
     @property
     def duration(self) -> float:
@@ -75,12 +76,11 @@ class Retimer:
         joint_trajectory_controller's quintic between them would leave the trajectory or the
         limits, and acceleration jumps become short ramps (sampling.controller_trajectory); a
         trajectory that ends at rest gets a last point with acceleration 0
-        (sampling.at_rest_end); a motion shorter than SHORT_MOTION whose samples leave the
-        limits is solved again under tighter ones (_short_motion). sd_start, sd_end: path
-        velocity ds/dt (1/s) at the
-        ends, s in [0, 1]. efforts: also predict the joint efforts at the samples (one RNEA
-        per sample). path_interpolation ('blend' or 'spline') and max_deviation (rad, > 0, for
-        'blend'): None takes the Retimer's own. Raises RetimingError naming the problem.
+        (sampling.at_rest_end); samples that leave the limits are solved again under tighter
+        ones (_checked). sd_start, sd_end: path velocity ds/dt (1/s) at the ends, s in [0, 1].
+        efforts: also predict the joint efforts at the samples (one RNEA per sample).
+        path_interpolation ('blend' or 'spline') and max_deviation (rad, > 0, for 'blend'):
+        None takes the Retimer's own. Raises RetimingError naming the problem.
         """
         started = time.perf_counter()
         for name, value in (("sd_start", sd_start), ("sd_end", sd_end),
@@ -90,54 +90,57 @@ class Retimer:
         limits = self.limits.scaled(velocity_scaling, acceleration_scaling, effort_scaling,
                                     jerk_scaling)
         path = self.build(waypoints, limits, path_interpolation, max_deviation)
-        profile = self.solve(path, limits, sd_start, sd_end)
-        if limits.has_jerk_limits:  # the jerk-free optimum is where the jerk-limited one starts
-            # (its first-order form: jerk.py caps and seeds with x linear between grid points,
-            # and from the bent one a first LP was infeasible on a Panda path with a hand limit)
-            free = profile.unbent or profile
-            profile = solve_jerk(path, limits, self.dynamics, free, sd_start, sd_end,
-                                 where=lambda value: _where(path, value))
-        trajectory = self._samples(path, profile, limits, sample_period)
-        if not isinstance(profile, JerkProfile) and profile.duration < SHORT_MOTION:
-            profile, trajectory = self._short_motion(path, profile, trajectory, limits,
-                                                     sample_period, sd_start, sd_end)
-        if sd_end == 0:
-            trajectory = at_rest_end(trajectory)
+        profile = self.optimal_profile(path, limits, sd_start, sd_end)
+        profile, trajectory, report = self._checked(path, profile, limits, sample_period,
+                                                    sd_start, sd_end)
         if efforts and self.dynamics is not None:
             rigid = self.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
             trajectory = replace(trajectory,
                                  effort=rigid + limits.friction(trajectory.qd, rigid))
-        return RetimeResult(path, profile, trajectory, time.perf_counter() - started)
+        return RetimeResult(path, profile, trajectory, time.perf_counter() - started, report)
 
-    def _short_motion(self, path: Path | BlendedPath, profile: Profile, trajectory: Trajectory,
-                      limits: JointLimits, sample_period: float, sd_start: float,
-                      sd_end: float) -> tuple[Profile, Trajectory]:
-        """The profile and samples of a motion shorter than SHORT_MOTION whose samples are
-        within `limits` by check.py: as they are, or solved again under limits tighter by each
-        kind's excess (velocity, acceleration, effort) until they are. RetimingError when
-        SHORT_MOTION_ROUNDS do not get there or the tighter limits admit no motion."""
+    def optimal_profile(self, path: Path | BlendedPath, limits: JointLimits,
+                        sd_start: float = 0.0, sd_end: float = 0.0) -> Profile | JerkProfile:
+        """The time-optimal profile of `path` under `limits` (already scaled): the phase-plane
+        one (solve), and from it the jerk-limited one where the limits bound jerk."""
+        profile = self.solve(path, limits, sd_start, sd_end)
+        if not limits.has_jerk_limits:
+            return profile
+        # the jerk-free optimum is where the jerk-limited one starts (its first-order form:
+        # jerk.py caps and seeds with x linear between grid points, and from the bent one a
+        # first LP was infeasible on a Panda path with a hand limit)
+        return solve_jerk(path, limits, self.dynamics, profile.unbent or profile, sd_start,
+                          sd_end, where=lambda value: _where(path, value))
+
+    def _checked(self, path: Path | BlendedPath, profile: Profile | JerkProfile,
+                 limits: JointLimits, sample_period: float, sd_start: float,
+                 sd_end: float) -> tuple[Profile | JerkProfile, Trajectory, CheckReport]:
+        """The profile, its samples and their CheckReport against `limits`: as solved, or
+        solved again under limits tighter by each kind's excess until no ratio is over
+        1 + FEASIBILITY_TOLERANCE. RetimingError when LIMIT_ROUNDS do not get there or the
+        tighter limits admit no motion. (Positions and Cartesian limits, which no scaling
+        tightens, are left to the report.)"""
         tight = limits
-        for round_ in range(SHORT_MOTION_ROUNDS + 1):
+        for round_ in range(LIMIT_ROUNDS + 1):
+            trajectory = self._samples(path, profile, tight, sample_period)
+            if sd_end == 0:
+                trajectory = at_rest_end(trajectory)
             report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd,
                                       trajectory.qdd, limits, self.dynamics)
-            excess = [float(getattr(report, f"{kind}_ratio").max())
-                      for kind in ("velocity", "acceleration", "effort")]
-            if max(excess) <= 1 + FEASIBILITY_TOLERANCE / 2:
-                return profile, trajectory
-            too_short = (f"this {profile.duration * 1e3:.3g} ms motion is too short for the "
-                         f"controller's samples (at {max(excess):.4g} x a limit")
-            if round_ == SHORT_MOTION_ROUNDS:
+            excess = [float(getattr(report, f"{kind}_ratio").max(initial=0)) for kind in KINDS]
+            if max(excess) <= 1 + FEASIBILITY_TOLERANCE:
+                return profile, trajectory, report
+            over = (f"the controller's samples of this {profile.duration:.4g} s motion leave "
+                    f"the limits ({'; '.join(report.violations())})")
+            if round_ == LIMIT_ROUNDS:
                 break
-            # the ramps' fades add acceleration in proportion to it
             tight = tight.scaled(*(1 / max(ratio, 1.0) for ratio in excess))
             try:
-                profile = self.solve(path, tight, sd_start, sd_end)
+                profile = self.optimal_profile(path, tight, sd_start, sd_end)
             except RetimingError as error:
-                raise RetimingError(f"{too_short}, and under limits tighter by that: "
-                                    f"{error}); join it to a longer motion") from None
-            trajectory = self._samples(path, profile, tight, sample_period)
-        raise RetimingError(f"{too_short} after {SHORT_MOTION_ROUNDS} rounds of tighter "
-                            "limits); join it to a longer motion")
+                raise RetimingError(f"{over}, and under limits tighter by that: {error}") \
+                    from None
+        raise RetimingError(f"{over} after {LIMIT_ROUNDS} rounds of tighter limits")
 
     def _samples(self, path: Path | BlendedPath, profile: Profile | JerkProfile,
                  limits: JointLimits, sample_period: float) -> Trajectory:

@@ -50,6 +50,11 @@ VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
 # VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds).
 MAX_VERIFY_ROUNDS = 4
 MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge falls 256-fold)
+# In a round that refines, the segments over 1 + NEAR_FRACTION * VERIFY_TOLERANCE are cut too:
+# the profile moves where the grid is refined, and a segment just under the tolerance came out
+# over it in the next round (a Panda motor-line reversal at scaling 0.3: one segment at 1.0005
+# a round, each the neighbour of the last, until MAX_VERIFY_ROUNDS refused the path).
+NEAR_FRACTION = 0.5
 # A blend is a polynomial of degree 6 in s, and the acceleration on it one of degree 6 too: the
 # bound from three samples (exact for quadratics) is taken on this many pieces of each half
 # blend, its error falling as about the fourth power of their length (a noisy dense UR5 path:
@@ -80,10 +85,11 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         bad = np.flatnonzero(ratio > 1 + VERIFY_TOLERANCE)
         if not len(bad):
             return profile
+        i = bad[np.argmax(ratio[bad])]
+        bad = np.flatnonzero(ratio > 1 + NEAR_FRACTION * VERIFY_TOLERANCE)  # cut them too
         split = np.clip(np.ceil(np.sqrt((ratio[bad] - 1) / (VERIFY_TOLERANCE / 4))), 2,
                         MAX_SPLIT).astype(int)
         if round_ == MAX_VERIFY_ROUNDS or len(s) + np.sum(split - 1) > MAX_GRID_POINTS:
-            i = bad[np.argmax(ratio[bad])]
             raise RetimingError(
                 f"the {limits.names[joint[i]]} {KINDS[kind[i]]} limit would be exceeded "
                 f"{where(s[i])} (s={s[i]:.4f}): {ratio[i]:.5g} x the limit between grid points "
