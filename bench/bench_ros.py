@@ -3,7 +3,7 @@
 Starts the node (config/panda.yaml) as its own process, calls ~/retime from this process on the
 Panda at 8 waypoints, and times toppra on the same path and limits in this process. The parts of
 the round trip are timed too: the node's own retime (the response's solve_time), and in this
-process the same work the node and the client do (retime, check, building the response,
+process the same work the node and the client do (retime, with its check, building the response,
 serialising it, deserialising it), and a refused request, which is the DDS and executor cost of
 a call with no solving in it (and the node's warning line about it). Also the node's start-up until it says ready, with numba's cache as
 it is (warm) and with an empty one (what a fresh clone without `make setup`'s warm-up pays).
@@ -73,9 +73,9 @@ def in_process_parts(retimer, waypoints) -> dict[str, list[float]]:
     return {
         "retime": timed(lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False,
                                                **scale)),
-        "check (ratios for the response)": timed(lambda: check_trajectory(
-            trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd, limits,
-            retimer.dynamics)),
+        "of the retime: its check of the samples (ratios for the response)": timed(
+            lambda: check_trajectory(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
+                                     limits, retimer.dynamics)),
         f"build the response ({len(trajectory.t)} points)": timed(lambda: _trajectory_message(
             request, trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd)),
         f"serialise the response ({len(data) / 1e3:.0f} kB)": timed(
