@@ -65,16 +65,10 @@ def median_time(function, repeats: int = REPEATS) -> tuple[float, object]:
 
 def paired_times(first, second, repeats: int = REPEATS) -> tuple[float, float, float]:
     """Medians (s) of `first` and `second`, called alternately `repeats` times after one
-    warm-up call each, and the median of their ratios pair by pair (second / first). One after
-    the other, this machine's drift moved such a ratio from 1.96 to 2.82 between two runs of the
-    same code; alternated, both see the same machine."""
-    first(), second()
-    a, b = [], []
-    for _ in range(repeats):
-        for function, times in ((first, a), (second, b)):
-            started = time.perf_counter()
-            function()
-            times.append(time.perf_counter() - started)
+    warm-up call each (bench_ros.timed_alternately), and the median of their ratios pair by
+    pair (second / first). One after the other, this machine's drift moved such a ratio from
+    1.96 to 2.82 between two runs of the same code; alternated, both see the same machine."""
+    a, b = bench_ros.timed_alternately(first, second, repeats, warm_up=1)
     ratios = [y / x for x, y in zip(a, b)]
     return statistics.median(a), statistics.median(b), statistics.median(ratios)
 
@@ -93,16 +87,19 @@ def ours(retimer, waypoints, repeats=REPEATS) -> dict:
 
 
 def against_toppra(retimer, waypoints, repeats=REPEATS) -> dict:
-    """Ours and toppra's figures on the same geometric path (None for toppra if it fails)."""
-    mine = ours(retimer, waypoints, repeats)
+    """Ours and toppra's figures on the same geometric path (None for toppra if it fails), the
+    two timed alternately (paired_times): 'ratio' is the median of the pairs' ratios."""
+    mine = ours(retimer, waypoints, 1)
     model = retimer.dynamics.model if retimer.dynamics is not None else None
     path = mine["result"].path
-    elapsed, theirs = median_time(
-        lambda: toppra_retime(path.knots, path.waypoints, retimer.limits, model, PERIOD), repeats)
+    theirs = toppra_retime(path.knots, path.waypoints, retimer.limits, model, PERIOD)
     if theirs is None:
-        return {"ours": mine, "toppra": None}
+        return {"ours": ours(retimer, waypoints, repeats), "toppra": None}
+    elapsed, mine["time"], ratio = paired_times(
+        lambda: toppra_retime(path.knots, path.waypoints, retimer.limits, model, PERIOD),
+        lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False), repeats)
     dense = toppra_retime(path.knots, path.waypoints, retimer.limits, model, CHECK_PERIOD)
-    return {"ours": mine, "toppra": {"time": elapsed, "duration": theirs[0][-1],
+    return {"ours": mine, "toppra": {"time": elapsed, "duration": theirs[0][-1], "ratio": ratio,
                                      "worst": worst_ratio(retimer, *dense)}}
 
 
@@ -112,7 +109,7 @@ def toppra_row(label: str, figures: dict) -> str:
         return (f"| {label} | {mine['time'] * 1e3:.2f} | failed | | {mine['duration']:.4f} | | "
                 f"{mine['worst']:.4f} | |")
     return (f"| {label} | {mine['time'] * 1e3:.2f} | {theirs['time'] * 1e3:.2f} | "
-            f"{mine['time'] / theirs['time']:.2f} | {mine['duration']:.4f} | "
+            f"{theirs['ratio']:.2f} | {mine['duration']:.4f} | "
             f"{theirs['duration']:.4f} | {mine['worst']:.4f} | {theirs['worst']:.4f} |")
 
 
@@ -296,7 +293,7 @@ def targets(toppra: dict, sparse: dict, speed: dict, jerk: dict, growth: dict,
             continue
         target(f"Panda vel+acc+torque, {count} waypoints: time / toppra's",
                f"{mine['time'] * 1e3:.2f} ms / {theirs['time'] * 1e3:.2f} ms",
-               mine["time"] / theirs["time"], 0.2)
+               theirs["ratio"], 0.2)
         target(f"Panda vel+acc+torque, {count} waypoints: duration / toppra's",
                f"{mine['duration']:.4f} s / {theirs['duration']:.4f} s",
                mine["duration"] / theirs["duration"], 1.0)

@@ -54,6 +54,23 @@ def timed(function, calls: int = CALLS) -> list[float]:
     return times
 
 
+def timed_alternately(first, second, calls: int = CALLS,
+                      warm_up: int = WARM_UP) -> tuple[list[float], list[float]]:
+    """Wall times (s) of `first` and `second`, called alternately `calls` times each after
+    `warm_up` untimed pairs: both see the machine as it is at that minute (this machine's speed
+    changed by 1.5x from one minute to the next, and a ratio of two blocks timed one after
+    the other with it)."""
+    for _ in range(warm_up):
+        first(), second()
+    a, b = [], []
+    for _ in range(calls):
+        for function, times in ((first, a), (second, b)):
+            started = time.perf_counter()
+            function()
+            times.append(time.perf_counter() - started)
+    return a, b
+
+
 def summary(times: list[float]) -> tuple[float, float]:
     """(median, 95th percentile) in ms."""
     return statistics.median(times) * 1e3, float(np.percentile(times, 95)) * 1e3
@@ -85,8 +102,9 @@ def in_process_parts(retimer, waypoints) -> dict[str, list[float]]:
     }
 
 
-def round_trip(retimer, waypoints) -> dict[str, list[float]]:
-    """Round trips (s) through a node in its own process: ~/retime, and a refused request."""
+def round_trip(retimer, waypoints, reference) -> dict[str, list[float]]:
+    """Round trips (s) through a node in its own process: ~/retime, timed alternately with
+    `reference` (toppra in this process; its times under 'reference'), and a refused request."""
     message = path_message(retimer.limits.names, waypoints)
     empty = path_message(retimer.limits.names, waypoints[:0])
     solve_times = []
@@ -107,11 +125,13 @@ def round_trip(retimer, waypoints) -> dict[str, list[float]]:
                 def refused():
                     assert not client.retime(empty).success
 
-                times = timed(call)
+                reference_times, times = timed_alternately(reference, call)
                 del solve_times[:WARM_UP]
                 return {"~/retime round trip": times,
                         "the node's retime (response.solve_time)": solve_times,
-                        "a refused request (DDS, executors, the node's warning line)": timed(refused)}
+                        "a refused request (DDS, executors, the node's warning line)":
+                            timed(refused),
+                        "reference": reference_times}
     finally:
         if node is not None:
             stop_node(node)
@@ -166,9 +186,9 @@ def measure() -> dict:
     waypoints = planner_path(retimer.limits, WAYPOINTS, seed=WAYPOINTS)
     path = retimer.retime(waypoints, effort_scaling=EFFORT_SCALE["panda"]).path
     limits = retimer.limits.scaled(effort=EFFORT_SCALE["panda"])
-    toppra = timed(lambda: toppra_retime(path.knots, path.waypoints, limits,
-                                         retimer.dynamics.model, PERIOD))
-    trips = round_trip(retimer, waypoints)
+    trips = round_trip(retimer, waypoints, lambda: toppra_retime(
+        path.knots, path.waypoints, limits, retimer.dynamics.model, PERIOD))
+    toppra = trips.pop("reference")
     parts = in_process_parts(retimer, waypoints)
     return {"toppra": toppra, "trips": trips, "parts": parts, "start-up": start_up_times()}
 
@@ -178,7 +198,8 @@ def report(numbers: dict) -> list[str]:
     toppra = summary(numbers["toppra"])
     trip = summary(numbers["trips"]["~/retime round trip"])
     lines = [f"~/retime round trip through DDS (Panda, {WAYPOINTS} waypoints, {CALLS} calls "
-             f"after {WARM_UP} warm-up, 100 Hz output), against toppra in this process:",
+             f"after {WARM_UP} warm-up, 100 Hz output), against toppra in this process, the "
+             "two called alternately:",
              "| | median (ms) | p95 (ms) |", "|---|---|---|"]
     for label, times in numbers["trips"].items():
         lines.append(f"| {label} | {summary(times)[0]:.2f} | {summary(times)[1]:.2f} |")

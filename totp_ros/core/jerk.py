@@ -70,8 +70,11 @@ JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itsel
 # Where the fine grid still leaves segments over JERK_CHECKED, they are cut into JERK_SPLIT and
 # the LP solved again, at most JERK_REFINE_ROUNDS times; then the path is refused, naming the
 # joint and the place. (Before the path's breakpoints joined the grid, a blend's end inside a
-# segment, where q''' jumps, let a UR5 reversal's representation reach 1.15 x a jerk limit.)
+# segment, where q''' jumps, let a UR5 reversal's representation reach 1.15 x a jerk limit.
+# Refused now, where they had been answered over the jerk limit: splines through near-duplicate
+# waypoints, whose q''' is so large there that refining only cuts slivers.)
 JERK_SPLIT = 4
+JERK_REFINE_ROUNDS = 2
 # A breakpoint of the path inside an LP segment, where q''' jumps, is missed by the jerk rows
 # at the segment's ends and middle by up to the jump. Breakpoints where the jerk jumps by more
 # than BREAK_JUMP of a limit (a fifth of the JERK_MARGIN the rows keep for their bulges) are
@@ -80,7 +83,6 @@ JERK_SPLIT = 4
 # q''' on each side is taken BREAK_PROBE (s) away, or a quarter of the way to the next one.
 BREAK_JUMP = 1e-4
 BREAK_PROBE = 1e-9
-JERK_REFINE_ROUNDS = 2
 # The velocity, acceleration and Cartesian rows are checked at the same places (_between_rows);
 # where one exceeds its limit by more than this (half the output's promise: the samples between
 # the places and the controller's interpolation take the rest), the row there joins the LPs

@@ -25,8 +25,8 @@ from .verify import verified_profile
 INTERPOLATIONS = ("blend", "spline")
 DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
 # Every answer's samples are checked (check.py) against the limits they were solved under, and
-# over them the motion is solved again under limits tighter by each kind's excess, at most
-# LIMIT_ROUNDS times (then refused). What takes samples over is the controller samples' ramps'
+# where a ratio is over 1 + check.FEASIBILITY_TOLERANCE (the promise) the motion is solved again
+# under limits tighter by each kind's excess, at most LIMIT_ROUNDS times (then refused). What takes samples over is the controller samples' ramps'
 # fades (sampling.py), added to a profile that rides a limit: on motions shorter than
 # 2 * sampling.CATCH_UP_TIME, which leave a fade no room (moves of 1e-5 to 3e-4 rad sampled at up
 # to 1.09 x a Panda acceleration limit; one round was enough on 48 of them), and where ramps
