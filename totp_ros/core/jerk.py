@@ -59,8 +59,8 @@ END_GROWTH_FAR = 1.5
 # Grid points at equal steps of the free profile's time: the jerk-limited motion needs
 # resolution in time (a jerk phase lasts milliseconds), where a grid uniform in s is coarse
 # wherever the motion is slow. The first grid tried has TIME_SEGMENTS; when the jerk between
-# the LP's rows (jerk_overshoot, at JERK_CHECK_POINTS places per segment) exceeds a limit by
-# more than JERK_CHECKED, the LP is solved again on the grid with FINE_TIME_SEGMENTS and
+# the LP's rows (segment_jerk_ratios, at JERK_CHECK_POINTS places per segment) exceeds a limit
+# by more than JERK_CHECKED, the LP is solved again on the grid with FINE_TIME_SEGMENTS and
 # END_GROWTH all the way (on a straight 3-joint line 150 steps let a jerk reach 1.0023 x its
 # limit between rows; 400 steps kept every test path within 1.001 at 1 kHz).
 TIME_SEGMENTS = 150

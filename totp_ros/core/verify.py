@@ -85,22 +85,22 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         bad = np.flatnonzero(ratio > 1 + VERIFY_TOLERANCE)
         if not len(bad):
             return profile
-        i = bad[np.argmax(ratio[bad])]
-        bad = np.flatnonzero(ratio > 1 + NEAR_FRACTION * VERIFY_TOLERANCE)  # cut them too
-        split = np.clip(np.ceil(np.sqrt((ratio[bad] - 1) / (VERIFY_TOLERANCE / 4))), 2,
+        w = bad[np.argmax(ratio[bad])]  # the worst, for the message
+        cut = np.flatnonzero(ratio > 1 + NEAR_FRACTION * VERIFY_TOLERANCE)  # bad, and near
+        split = np.clip(np.ceil(np.sqrt((ratio[cut] - 1) / (VERIFY_TOLERANCE / 4))), 2,
                         MAX_SPLIT).astype(int)
         if round_ == MAX_VERIFY_ROUNDS or len(s) + np.sum(split - 1) > MAX_GRID_POINTS:
             raise RetimingError(
-                f"the {limits.names[joint[i]]} {KINDS[kind[i]]} limit would be exceeded "
-                f"{where(s[i])} (s={s[i]:.4f}): {ratio[i]:.5g} x the limit between grid points "
+                f"the {limits.names[joint[w]]} {KINDS[kind[w]]} limit would be exceeded "
+                f"{where(s[w])} (s={s[w]:.4f}): {ratio[w]:.5g} x the limit between grid points "
                 f"even on a grid of {len(s)} points refined {round_} times there; smooth the "
                 "waypoints there")
-        inserted = [s[i] + (s[i + 1] - s[i]) * np.arange(1, k) / k for i, k in zip(bad, split)]
+        inserted = [s[i] + (s[i + 1] - s[i]) * np.arange(1, k) / k for i, k in zip(cut, split)]
         # and the breakpoints inside: the third derivative jumps there, and a bulge of the rows
         # is a kink that cutting would shrink only as ds, not ds^2; at a grid point rows hold
         breaks = path.breakpoints()
         cell = np.searchsorted(s, breaks, side="right") - 1
-        inserted.append(breaks[np.isin(cell, bad) & ~np.isin(breaks, s)])
+        inserted.append(breaks[np.isin(cell, cut) & ~np.isin(breaks, s)])
         s = distinct(np.concatenate([s, *inserted]))
     raise AssertionError("unreachable")
 
