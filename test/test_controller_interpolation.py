@@ -395,3 +395,18 @@ def test_a_short_motion_is_within_the_limits_at_the_samples(seed, length, interp
     assert report.worst <= 1.001, report.violations()
     assert np.abs(tr.q[-1] - points[-1]).max() < 1e-9  # still to the last waypoint
     assert_followed(result, limits, dynamics)
+
+
+def test_a_steep_rise_of_the_acceleration_at_a_near_duplicate_waypoint_is_ramped():
+    """A UR5 path with two waypoints 2e-6 rad apart (fuzz_jtc.py 21, request 1496; Coulomb
+    friction, 1 kHz, scaling 0.3): there the spline's theta'' changes within one grid segment
+    of 1.7 us, and the shoulder's acceleration rose from 0.22 to 2.4 rad/s^2 with no jump of
+    sdd to mark it. Unramped, JTC's quintic across it reached 1.043 of the acceleration limit;
+    such a segment's ends are now a jump that gets a ramp (sampling._ramps)."""
+    dynamics, limits = load("ur5", 0.8)
+    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    points = np.loadtxt(DATA / "ur5_steep_knot_path.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        points, velocity_scaling=0.3, acceleration_scaling=0.3, sample_period=1e-3,
+        efforts=False)
+    assert_followed(result, limits.scaled(0.3, 0.3), dynamics)

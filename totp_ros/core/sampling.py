@@ -484,7 +484,10 @@ def _clear(times: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     """(R, 2) start and end times (s, on whole ns) of the acceleration ramps, in time order:
-    one on each marked jump (or run of jumps closer than RAMP_CLUSTER), RAMP_HALF_WIDTH either
+    one on each marked jump (or run of jumps closer than RAMP_CLUSTER; a grid segment shorter
+    than that across which a joint's acceleration changes by a jump's size marks both its
+    ends: a near-duplicate waypoint's theta'' rose 2 rad/s^2 within 1.7 us, and JTC's quintic
+    across it reached 1.043 of a UR5 acceleration limit), RAMP_HALF_WIDTH either
     side or less, so that it stays clear of the neighbouring jumps and of the ends, centred
     where its cubic keeps our velocity (_on_velocity); and (R, 2) the times (s) of the first
     and last jump each covers."""
@@ -494,14 +497,23 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     s, t = profile.s, profile.t
     if len(s) < 3:
         return none, none
-    # one evaluation of the path: theta' at the inner grid points, qdd at each segment's middle
-    inner = len(s) - 2
+    # one evaluation of the path: theta', theta'' at the grid points, qdd at each segment's middle
+    count = len(s)
     middle, sd, sdd = _path_motion(profile, t[:-1] + 0.5 * np.diff(t))
-    _, dq, ddq = path.derivatives(np.concatenate([s[1:-1], middle]))
-    jump = np.abs(dq[:inner] * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])
-    qdd = ddq[inner:] * (sd ** 2)[:, None] + dq[inner:] * sdd[:, None]
+    _, dq, ddq = path.derivatives(np.concatenate([s, middle]))
+    qdd = ddq[count:] * (sd ** 2)[:, None] + dq[count:] * sdd[:, None]
     scale = np.abs(qdd).max(axis=0)
-    marked = t[1:-1][np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)]
+    jump = np.abs(dq[1:count - 1] * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])
+    marked = np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)
+    # and both ends of each segment shorter than RAMP_CLUSTER across which qdd changes by as
+    # much: to the quintic a jump, though theta'' makes it continuous
+    x = profile.x[:, None]
+    start = ddq[:count - 1] * x[:-1] + dq[:count - 1] * profile.sdd_start[:, None]
+    end = ddq[1:count] * x[1:] + dq[1:count] * profile.sdd_end[:, None]
+    steep = (np.diff(t) < RAMP_CLUSTER) & np.any(
+        np.abs(end - start) > RAMP_JUMP_FRACTION * scale, axis=1)
+    marked |= steep[:-1] | steep[1:]
+    marked = t[1:-1][marked]
     if not len(marked):
         return none, none
     # jumps closer than RAMP_CLUSTER share one ramp, from its first to its last
