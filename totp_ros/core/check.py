@@ -44,6 +44,9 @@ class CheckReport:
     cartesian_labels: tuple[str, ...] = ()
     cartesian_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
     cartesian_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # the efforts (K, n) N*m the effort ratios came from (RNEA and friction), None without
+    # dynamics: what Retimer.retime(efforts=True) returns with the samples
+    efforts: np.ndarray | None = None
 
     def __post_init__(self):
         for name in ("jerk_ratio", "jerk_time"):
@@ -97,6 +100,7 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
             raise RetimingError(f"{name} contain a value that is not finite")
     velocity = np.abs(qd) / limits.velocity
     acceleration = limits.acceleration_ratio(qd, qdd)
+    tau = None
     if dynamics is None:
         effort = np.zeros_like(q)
     else:
@@ -119,7 +123,7 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
                        jerk_time=jerk_time, cartesian_labels=labels,
                        cartesian_ratio=cartesian.max(axis=0, initial=0),
                        cartesian_time=t[np.argmax(cartesian, axis=0)] if len(t)
-                       else np.zeros(len(labels)))
+                       else np.zeros(len(labels)), efforts=tau)
 
 
 def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.ndarray,

@@ -26,8 +26,9 @@ INTERPOLATIONS = ("blend", "spline")
 DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
 # Every answer's samples are checked (check.py) against the limits they were solved under, and
 # where a ratio is over 1 + check.FEASIBILITY_TOLERANCE (the promise) the motion is solved again
-# under limits tighter by each kind's excess, at most LIMIT_ROUNDS times (then refused). What takes samples over is the controller samples' ramps'
-# fades (sampling.py), added to a profile that rides a limit: on motions shorter than
+# under limits tighter by each kind's excess, at most LIMIT_ROUNDS times (then refused). What
+# takes samples over is the controller samples' ramps' fades (sampling.py), added to a profile
+# that rides a limit: on motions shorter than
 # 2 * sampling.CATCH_UP_TIME, which leave a fade no room (moves of 1e-5 to 3e-4 rad sampled at up
 # to 1.09 x a Panda acceleration limit; one round was enough on 48 of them), and where ramps
 # crowd, on tight noisy curves (a 0.23 s UR5 move with 60 ramps at 1.0014; one round).
@@ -78,7 +79,7 @@ class Retimer:
         trajectory that ends at rest gets a last point with acceleration 0
         (sampling.at_rest_end); samples that leave the limits are solved again under tighter
         ones (_checked). sd_start, sd_end: path velocity ds/dt (1/s) at the ends, s in [0, 1].
-        efforts: also predict the joint efforts at the samples (one RNEA per sample).
+        efforts: also return the joint efforts at the samples (the check's RNEA and friction).
         path_interpolation ('blend' or 'spline') and max_deviation (rad, > 0, for 'blend'):
         None takes the Retimer's own. Raises RetimingError naming the problem.
         """
@@ -93,10 +94,8 @@ class Retimer:
         profile = self.optimal_profile(path, limits, sd_start, sd_end)
         profile, trajectory, report = self._checked(path, profile, limits, sample_period,
                                                     sd_start, sd_end)
-        if efforts and self.dynamics is not None:
-            rigid = self.dynamics.rnea(trajectory.q, trajectory.qd, trajectory.qdd)
-            trajectory = replace(trajectory,
-                                 effort=rigid + limits.friction(trajectory.qd, rigid))
+        if efforts and report.efforts is not None:  # the check's: RNEA and friction
+            trajectory = replace(trajectory, effort=report.efforts)
         return RetimeResult(path, profile, trajectory, time.perf_counter() - started, report)
 
     def optimal_profile(self, path: Path | BlendedPath, limits: JointLimits,
