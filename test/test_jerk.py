@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,7 +26,8 @@ from scipy.interpolate import CubicSpline
 from robots import load, random_waypoints, reversal
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError, RetimingError
-from totp_ros.core.jerk import JerkProfile, _elapsed, _position_after, jerk_overshoot
+from totp_ros.core.jerk import (JERK_SPLIT, JerkProfile, _cuts, _elapsed, _position_after,
+                                jerk_overshoot)
 from totp_ros.core.limits import JointLimits, parse_joint_limits
 from totp_ros.core.phase_plane import Profile
 from totp_ros.core.retimer import Retimer
@@ -33,6 +35,7 @@ from totp_ros.core.retimer import Retimer
 # The issue's bound on the distance to the exact optimum.
 OPTIMUM_TOLERANCE = 2e-3
 CHECK_PERIOD = 0.001  # s, 1 kHz
+DATA = Path(__file__).parent / "data"
 # Franka's published joint jerk limits (rad/s^3), config/panda.yaml.
 FRANKA_JERK = np.array([7500, 3750, 5000, 6250, 7500, 10000, 10000.0])
 
@@ -188,6 +191,38 @@ def test_a_blend_end_inside_a_jerk_segment_is_a_grid_point():
     assert np.isin(inside[jump.max(axis=1) > 1000], result.profile.s).all()
     report = assert_within_limits(result, limits, dynamics)
     assert report.jerk_ratio.max() >= 0.99, "the jerk limits should bind on this path"
+
+
+def test_refining_a_jerk_segment_cuts_it_at_the_breakpoints_inside():
+    """_cuts: JERK_SPLIT even cuts of each segment over, and the path's breakpoints inside it;
+    an even cut within half a cut's spacing of one gives way to it, a breakpoint that near a
+    segment's end is left out, and two breakpoints 1e-17 apart are one."""
+    s = np.array([0.0, 1.0, 2.0, 3.0]) / 3
+    over = np.array([0, 2])
+    spacing = (1 / 3) / JERK_SPLIT
+    breaks = np.array([0.0, 0.1, 0.1 + 1e-17, 1 / 3 + 0.01, 2 / 3 + spacing / 4, 1.0])
+    cuts = _cuts(s, over, breaks)
+    assert 0.1 in cuts and np.sum(np.abs(cuts - 0.1) < 1e-12) == 1
+    assert not np.any(np.abs(cuts - (1 / 3 + 0.01)) < 1e-12)  # in a segment not over
+    assert not np.any(np.abs(cuts - (2 / 3 + spacing / 4)) < 1e-12)  # too near an end
+    even = [k * spacing for k in range(1, JERK_SPLIT)]
+    kept = [e for e in even if abs(e - 0.1) >= spacing / 2]
+    assert len(kept) < len(even) and all(np.any(np.abs(cuts - e) < 1e-12) for e in kept)
+    assert np.sum((cuts > 2 / 3) & (cuts < 1.0)) == JERK_SPLIT - 1
+
+
+def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
+    """A noisy 93-waypoint Panda line on the blended path with jerk limits of 5000 rad/s^3
+    (fuzz_jtc.py 7 --jerk, request 42) was refused at 1.0022 x a jerk limit: two blend ends
+    inside one LP segment, whose jumps of q''' the rows at its ends and middle missed through
+    two rounds of even cuts. The refinement now cuts at them too (jerk._cuts)."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
+    waypoints = np.loadtxt(DATA / "panda_noisy_blend_jerk_path.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="blend").retime(
+        waypoints, sample_period=CHECK_PERIOD, efforts=False)
+    assert isinstance(result.profile, JerkProfile)
+    assert_within_limits(result, limits, dynamics)
 
 
 def test_jerk_over_between_rows_after_refinement_is_refused_by_name(monkeypatch):

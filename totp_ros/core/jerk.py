@@ -67,10 +67,11 @@ TIME_SEGMENTS = 150
 FINE_TIME_SEGMENTS = 400
 JERK_CHECK_POINTS = 9  # every eighth of a segment: the rows sit at 0, 1/2 and 1
 JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itself
-# Where the fine grid still leaves segments over JERK_CHECKED, they are cut into JERK_SPLIT and
-# the LP solved again, at most JERK_REFINE_ROUNDS times; then the path is refused, naming the
-# joint and the place. (Before the path's breakpoints joined the grid, a blend's end inside a
-# segment, where q''' jumps, let a UR5 reversal's representation reach 1.15 x a jerk limit.
+# Where the fine grid still leaves segments over JERK_CHECKED, they are cut into JERK_SPLIT (and
+# at the path's breakpoints inside them, _cuts) and the LP solved again, at most
+# JERK_REFINE_ROUNDS times; then the path is refused, naming the joint and the place. (Before
+# the path's breakpoints joined the grid, a blend's end inside a segment, where q''' jumps, let
+# a UR5 reversal's representation reach 1.15 x a jerk limit.
 # Refused now, where they had been answered over the jerk limit: splines through near-duplicate
 # waypoints, whose q''' is so large there that refining only cuts slivers.)
 JERK_SPLIT = 4
@@ -449,9 +450,31 @@ def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, 
                 f"between the solver's rows even on a grid of {len(s)} points refined "
                 f"{refinements} times there; smooth the waypoints there")
         refinements += 1
-        s = np.union1d(s, (s[over][:, None] + (s[over + 1] - s[over])[:, None]
-                           * np.arange(1, JERK_SPLIT) / JERK_SPLIT).ravel())
+        s = np.union1d(s, _cuts(s, over, path.breakpoints()))
         profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
+
+
+def _cuts(s: np.ndarray, over: np.ndarray, breaks: np.ndarray) -> np.ndarray:
+    """The points that refine the segments `over` (sorted) of grid s: each cut into JERK_SPLIT
+    evenly, and at the path's breakpoints inside it (a jump of q''' there is missed by the
+    rows at the segment's ends and middle however short the segment: a blended Panda path
+    stayed at 1.0022 x a jerk limit through two rounds of even cuts). No point comes within
+    half a cut's spacing of a segment's end (a breakpoint 3e-17 from a grid point made a
+    sliver whose LP rows reached 4e19 x a limit), and an even cut that near a breakpoint
+    gives way to it."""
+    breaks = distinct(breaks)  # a blend's end and a knot can be 1e-17 apart
+    start, end = s[over], s[over + 1]
+    spacing = (end - start) / JERK_SPLIT
+    even = start[:, None] + (end - start)[:, None] * np.arange(1, JERK_SPLIT) / JERK_SPLIT
+    cell = np.clip(np.searchsorted(s, breaks, side="right") - 1, 0, len(s) - 2)
+    owner = np.clip(np.searchsorted(over, cell), 0, len(over) - 1)
+    inside = (over[owner] == cell) & (breaks - start[owner] >= spacing[owner] / 2) & (
+        end[owner] - breaks >= spacing[owner] / 2)
+    kinks, owner = breaks[inside], owner[inside]
+    near = np.zeros(even.shape, dtype=bool)
+    for kink, k in zip(kinks, owner):
+        near[k] |= np.abs(even[k] - kink) < spacing[k] / 2
+    return np.union1d(even[~near], kinks)
 
 
 def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
