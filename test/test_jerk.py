@@ -215,7 +215,8 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
     """A noisy 93-waypoint Panda line on the blended path with jerk limits of 5000 rad/s^3
     (fuzz_jtc.py 7 --jerk, request 42) was refused at 1.0022 x a jerk limit: two blend ends
     inside one LP segment, whose jumps of q''' the rows at its ends and middle missed through
-    two rounds of even cuts. The refinement now cuts at them too (jerk._cuts)."""
+    two rounds of even cuts. The refinement now cuts at them too (jerk._cuts). (Its retime
+    takes about 30 s here: the jerk LPs on 1,600 to 2,000 points, four grids.)"""
     dynamics, limits = load("panda", 0.8)
     limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
     waypoints = np.loadtxt(DATA / "panda_noisy_blend_jerk_path.csv", delimiter=",")

@@ -75,7 +75,8 @@ JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itsel
 # Refused now, where they had been answered over the jerk limit: splines through near-duplicate
 # waypoints, whose q''' is so large there that refining only cuts slivers.)
 JERK_SPLIT = 4
-JERK_REFINE_ROUNDS = 2
+# (a noisy blended Panda path: 48 segments over, then 3, then 1, then none)
+JERK_REFINE_ROUNDS = 3
 # A breakpoint of the path inside an LP segment, where q''' jumps, is missed by the jerk rows
 # at the segment's ends and middle by up to the jump. Breakpoints where the jerk jumps by more
 # than BREAK_JUMP of a limit (a fifth of the JERK_MARGIN the rows keep for their bulges) are
