@@ -343,10 +343,11 @@ class _Rounds:
         for _ in range(MAX_LINEARISATION_ROUNDS):
             if has_sd_terms and self._segments is not None:
                 # only the rows with sd terms move with the tangent point
-                self._segments.relinearise(_linearised(self.rows, x_lin, self.scale),
-                                           self._sd_columns)
+                self._segments.relinearise(
+                    _linearised(self.rows, x_lin, _tangent_scale(x_lin, self.scale)),
+                    self._sd_columns)
             elif self._segments is None:
-                sides = _linearised(self.rows, x_lin, self.scale)
+                sides = _linearised(self.rows, x_lin, _tangent_scale(x_lin, self.scale))
                 # The linearised rows' own MVC is no cap the segments need: their rows hold
                 # point i's rows (with sdd = (x_i+1 - x_i) / 2 ds), so an admissible x_i is
                 # under it already (to the CANCELLATION of their sums). It only started the
@@ -550,14 +551,24 @@ def _linearised(rows: Rows, x_lin: np.ndarray, scale: float) -> tuple[np.ndarray
     D (sd0 / 2 + x / (2 sd0)): A, B + D / (2 sd0), H - D sd0 / 2, source (kernels.tangent_rows).
 
     The tangent is exact at x_lin and overestimates sqrt(x) elsewhere. sd0 is kept above a
-    floor of 1e-9 of the largest finite MVC value so that the tangent stays finite at rest
-    (where its error, sd0 / 2, is then negligible).
+    floor, sqrt(1e-9 scale) (scale in 1/s^2: _tangent_scale), so that the tangent stays finite
+    at rest; below it, a row with D < 0 is looser than the true one by up to |D| sd0 / 2.
     """
     A, B, D, H, source = _one_sided(rows)
     if not np.any(D):
         return A, B, H, source
     B, H = tangent_rows(B, D, H, np.sqrt(np.maximum(x_lin, 1e-9 * scale)))
     return A, B, H, source
+
+
+def _tangent_scale(x_lin: np.ndarray, scale: float) -> float:
+    """The scale (1/s^2) of _linearised's floor for tangent points x_lin (N,): their own
+    largest x, or `scale` (the MVC's largest) where they are all at rest. Not the MVC's largest
+    throughout: where the path reverses it is far above any x the motion reaches (1.7e5
+    against a profile's 2.4 on a Panda reversal), and the floor's |D| sd0 / 2 then let a rest
+    end's effort go 1.0016 x over its limit at the grid points themselves."""
+    top = float(np.max(x_lin, where=np.isfinite(x_lin), initial=0.0))
+    return top if top > 0 else scale
 
 
 FORWARD = "forward motion"  # the label of the row x_{i+1} >= 0
