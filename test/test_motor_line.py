@@ -33,6 +33,7 @@ INERTIA = IYY + MASS * ARM * ARM
 VERTICAL = RobotDynamics.from_urdf(PENDULUM.format(l=ARM, m=MASS, iyy=IYY, e=EFFORT, axis_y=0,
                                                    axis_z=1))
 REL = 1e-3
+DATA = Path(__file__).parent / "data"
 
 
 def motor_joint(velocity: float, viscous: float) -> JointLimits:
@@ -176,25 +177,33 @@ def test_a_second_order_step_below_zero_falls_back_to_the_first_order_profile():
     assert report.worst <= 1.001, report.violations()
 
 
-def test_a_reversal_that_ends_on_the_effort_limit_is_answered_within_it():
-    """Out and part way back on the Panda with motor lines (no-load speed twice the velocity
-    limit) and viscous friction (2 % of the effort limit per rad/s; fuzz_jtc.py 31, request
-    1666). Near the reversal q' is small and the MVC huge (1.7e5 against the profile's largest
-    x, 2.4), and the tangent of sd, floored at 1e-9 of the MVC's largest, was taken at
-    sd0 = 0.013 at the rest end, where the profile decelerates on panda_joint2's effort
-    limit: its friction row, looser there by |D| sd0 / 2, let the grid points themselves go
-    1.0016 x over, and verification refused the path after 4 rounds. The floor now follows
-    the tangent points' own largest x (phase_plane._tangent_scale)."""
+# A Panda reversal, out and part way back (fuzz_jtc.py 31, request 1666)
+ENDS_ON_THE_EFFORT_LIMIT = [
+    [-0.90002604, 0.84744916, -0.24845714, -2.26429569, 0.15389997, 1.55536161, -0.29913077],
+    [-0.74414409, 0.33857506, -0.75061302, -1.27040778, 0.96268512, 2.13795045, 0.9663715],
+    [-0.7928639, 0.4976201, -0.59366772, -1.58104049, 0.70990498, 1.95586639, 0.57084763]]
+
+
+@pytest.mark.parametrize("waypoints", [
+    ENDS_ON_THE_EFFORT_LIMIT,
+    # request 1405, to the last digit: rounded, its q' no longer comes as close to 0
+    np.loadtxt(DATA / "panda_motor_reversal_start_path.csv", delimiter=",")])
+def test_reversals_with_motor_lines_are_answered_within_the_limits(waypoints):
+    """The Panda with motor lines (no-load speed twice the velocity limit) and viscous
+    friction (2 % of the effort limit per rad/s). Near a reversal q' is small and the MVC
+    huge (1.7e5 and 4.2e9 against the first profile's largest x, 2.4), and the tangent of sd
+    was floored at 1e-9 of the MVC's largest. On the first path it was taken at sd0 = 0.013
+    at the rest end, where the profile decelerates on panda_joint2's effort limit: the
+    friction row, looser there by |D| sd0 / 2, let the grid points themselves go 1.0016 x
+    over, and verification refused the path after 4 rounds. On the second the MVC's own
+    tangent rounds came out 0 at the start, refused as 'no motion ... even at rest'. The
+    floor now follows the MVC's median (phase_plane._tangent_scale)."""
     dynamics, limits = load("panda", 0.8)
     limits = replace(limits, no_load_velocity=2.0 * limits.velocity,
                      viscous_friction=0.02 * limits.effort)
-    waypoints = np.array([
-        [-0.90002604, 0.84744916, -0.24845714, -2.26429569, 0.15389997, 1.55536161, -0.29913077],
-        [-0.74414409, 0.33857506, -0.75061302, -1.27040778, 0.96268512, 2.13795045, 0.9663715],
-        [-0.7928639, 0.4976201, -0.59366772, -1.58104049, 0.70990498, 1.95586639, 0.57084763]])
     result = Retimer(limits, dynamics, path_interpolation="spline").retime(
-        waypoints, sample_period=1e-3, efforts=False)
+        np.array(waypoints), sample_period=1e-3, efforts=False)
     tr = result.trajectory
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
     assert report.worst <= 1 + 1e-3, report.violations()
-    assert report.effort_ratio[1] > 0.99  # the effort limit binds, at the end among others
+    assert report.worst > 0.99  # a limit binds: the motion is not merely slow

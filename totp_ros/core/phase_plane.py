@@ -299,6 +299,11 @@ class _Rounds:
     def _sd_columns(self) -> np.ndarray:
         return _speed_columns(self.rows)
 
+    @cached_property
+    def _floor_scale(self) -> float:
+        """The scale of the tangents' floor (_linearised), from the MVC (_tangent_scale)."""
+        return _tangent_scale(self.mvc, self.scale)
+
     def sided(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The last round's one-sided rows A sdd + B x <= H (N, R), linearised at its x."""
         return self._segments._parts[:3]
@@ -343,11 +348,10 @@ class _Rounds:
         for _ in range(MAX_LINEARISATION_ROUNDS):
             if has_sd_terms and self._segments is not None:
                 # only the rows with sd terms move with the tangent point
-                self._segments.relinearise(
-                    _linearised(self.rows, x_lin, _tangent_scale(x_lin, self.scale)),
-                    self._sd_columns)
+                self._segments.relinearise(_linearised(self.rows, x_lin, self._floor_scale),
+                                           self._sd_columns)
             elif self._segments is None:
-                sides = _linearised(self.rows, x_lin, _tangent_scale(x_lin, self.scale))
+                sides = _linearised(self.rows, x_lin, self._floor_scale)
                 # The linearised rows' own MVC is no cap the segments need: their rows hold
                 # point i's rows (with sdd = (x_i+1 - x_i) / 2 ds), so an admissible x_i is
                 # under it already (to the CANCELLATION of their sums). It only started the
@@ -429,11 +433,12 @@ def _mvc_with_speed_terms(rows: Rows) -> tuple[np.ndarray, np.ndarray]:
     MAX_LINEARISATION_ROUNDS do not settle it, by bisection (_mvc_by_bisection)."""
     x, pair = _linear_mvc(_without_speed(rows))
     scale = float(np.max(x[np.isfinite(x)], initial=0.0)) or 1.0
+    floor_scale = _tangent_scale(x, scale)
     columns = _speed_columns(rows)
     lines, highest = None, x  # the largest x of any round, a bracket for _mvc_by_bisection
     for _ in range(MAX_LINEARISATION_ROUNDS):
         # an unbounded MVC stays unbounded whatever the tangent; elsewhere x is the tangent point
-        A, B, H, source = _linearised(rows, np.where(np.isfinite(x), x, scale), scale)
+        A, B, H, source = _linearised(rows, np.where(np.isfinite(x), x, scale), floor_scale)
         if lines is None:
             lines = _Lines(A, B, H)
         else:  # only the rows with sd terms move with the tangent point
@@ -561,14 +566,16 @@ def _linearised(rows: Rows, x_lin: np.ndarray, scale: float) -> tuple[np.ndarray
     return A, B, H, source
 
 
-def _tangent_scale(x_lin: np.ndarray, scale: float) -> float:
-    """The scale (1/s^2) of _linearised's floor for tangent points x_lin (N,): their own
-    largest x, or `scale` (the MVC's largest) where they are all at rest. Not the MVC's largest
-    throughout: where the path reverses it is far above any x the motion reaches (1.7e5
-    against a profile's 2.4 on a Panda reversal), and the floor's |D| sd0 / 2 then let a rest
-    end's effort go 1.0016 x over its limit at the grid points themselves."""
-    top = float(np.max(x_lin, where=np.isfinite(x_lin), initial=0.0))
-    return top if top > 0 else scale
+def _tangent_scale(mvc: np.ndarray, scale: float) -> float:
+    """The scale (1/s^2) of _linearised's floor for tangent points under an MVC (N,): the
+    median of its finite positive values, or `scale` where there is none. Not the MVC's
+    largest: where the path reverses, q' passes through 0 and the MVC there is far above any
+    x elsewhere (1.7e5 and 4.2e9 on two Panda reversals, against profiles' largest 2.4 and an
+    MVC of 0.23 at the start). With its floor, the tangent's |D| sd0 / 2 let a rest end's
+    effort go 1.0016 x over its limit at the grid points themselves, and made the MVC 0 at the
+    other's start ('no motion ... even at rest')."""
+    positive = mvc[np.isfinite(mvc) & (mvc > 0)]
+    return float(np.median(positive)) if len(positive) else scale
 
 
 FORWARD = "forward motion"  # the label of the row x_{i+1} >= 0

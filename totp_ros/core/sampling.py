@@ -507,12 +507,13 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     marked = np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)
     # and both ends of each segment shorter than RAMP_CLUSTER across which qdd changes by as
     # much: to the quintic a jump, though theta'' makes it continuous
+    short = np.flatnonzero(np.diff(t) < RAMP_CLUSTER)
     x = profile.x[:, None]
-    start = ddq[:count - 1] * x[:-1] + dq[:count - 1] * profile.sdd_start[:, None]
-    end = ddq[1:count] * x[1:] + dq[1:count] * profile.sdd_end[:, None]
-    steep = (np.diff(t) < RAMP_CLUSTER) & np.any(
-        np.abs(end - start) > RAMP_JUMP_FRACTION * scale, axis=1)
-    marked |= steep[:-1] | steep[1:]
+    start = ddq[short] * x[short] + dq[short] * profile.sdd_start[short, None]
+    end = ddq[short + 1] * x[short + 1] + dq[short + 1] * profile.sdd_end[short, None]
+    steep = np.zeros(count + 1, dtype=bool)  # by segment, padded by one at either end
+    steep[short + 1] = np.any(np.abs(end - start) > RAMP_JUMP_FRACTION * scale, axis=1)
+    marked |= steep[1:-2] | steep[2:-1]
     marked = t[1:-1][marked]
     if not len(marked):
         return none, none
