@@ -93,8 +93,10 @@ def against_toppra(retimer, waypoints, repeats=REPEATS) -> dict:
     model = retimer.dynamics.model if retimer.dynamics is not None else None
     path = mine["result"].path
     theirs = toppra_retime(path.knots, path.waypoints, retimer.limits, model, PERIOD)
-    if theirs is None:
-        return {"ours": ours(retimer, waypoints, repeats), "toppra": None}
+    if theirs is None:  # ours alone, its duration and 1 kHz check as above
+        mine["time"] = median_time(
+            lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False), repeats)[0]
+        return {"ours": mine, "toppra": None}
     elapsed, mine["time"], ratio = paired_times(
         lambda: toppra_retime(path.knots, path.waypoints, retimer.limits, model, PERIOD),
         lambda: retimer.retime(waypoints, sample_period=PERIOD, efforts=False), repeats)

@@ -149,6 +149,16 @@ def _snapped(grid: np.ndarray, knots: np.ndarray) -> np.ndarray:
     return np.sort(out)
 
 
+def points_inside(s: np.ndarray, segments: np.ndarray,
+                  points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The `points` (sorted) strictly inside the segments `segments` (sorted indices) of grid s
+    (none of them a grid point), and for each the index into `segments` of its segment: where
+    a refinement cuts at the path's breakpoints (verify.py, jerk.py)."""
+    cell = np.searchsorted(s, points, side="right") - 1
+    inside = np.isin(cell, segments) & ~np.isin(points, s)
+    return points[inside], np.searchsorted(segments, cell[inside])
+
+
 def distinct(s: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
     """The sorted points of s and `keep`, each run of points less than MIN_SPACING apart made
     one: the run's points of `keep` (and 0 and 1), or its first point where it has none."""

@@ -41,7 +41,7 @@ from .banded_lp import bandwidth_of, solve_banded_lp
 from .constraints import Rows, path_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .grid import distinct
+from .grid import distinct, points_inside
 from .kernels import cubic_position_after, summed_csr_rows
 from .limits import JointLimits
 from .path import Path
@@ -467,11 +467,10 @@ def _cuts(s: np.ndarray, over: np.ndarray, breaks: np.ndarray) -> np.ndarray:
     start, end = s[over], s[over + 1]
     spacing = (end - start) / JERK_SPLIT
     even = start[:, None] + (end - start)[:, None] * np.arange(1, JERK_SPLIT) / JERK_SPLIT
-    cell = np.clip(np.searchsorted(s, breaks, side="right") - 1, 0, len(s) - 2)
-    owner = np.clip(np.searchsorted(over, cell), 0, len(over) - 1)
-    inside = (over[owner] == cell) & (breaks - start[owner] >= spacing[owner] / 2) & (
-        end[owner] - breaks >= spacing[owner] / 2)
-    kinks, owner = breaks[inside], owner[inside]
+    kinks, owner = points_inside(s, over, breaks)
+    clear = (kinks - start[owner] >= spacing[owner] / 2) & (
+        end[owner] - kinks >= spacing[owner] / 2)
+    kinks, owner = kinks[clear], owner[clear]
     near = np.zeros(even.shape, dtype=bool)
     for kink, k in zip(kinks, owner):
         near[k] |= np.abs(even[k] - kink) < spacing[k] / 2

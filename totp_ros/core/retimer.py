@@ -28,10 +28,10 @@ DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
 # where a ratio is over 1 + check.FEASIBILITY_TOLERANCE (the promise) the motion is solved again
 # under limits tighter by each kind's excess, at most LIMIT_ROUNDS times (then refused). What
 # takes samples over is the controller samples' ramps' fades (sampling.py), added to a profile
-# that rides a limit: on motions shorter than
-# 2 * sampling.CATCH_UP_TIME, which leave a fade no room (moves of 1e-5 to 3e-4 rad sampled at up
-# to 1.09 x a Panda acceleration limit; one round was enough on 48 of them), and where ramps
-# crowd, on tight noisy curves (a 0.23 s UR5 move with 60 ramps at 1.0014; one round).
+# that rides a limit: on motions shorter than 2 * sampling.CATCH_UP_TIME, which leave a fade no
+# room (moves of 1e-5 to 3e-4 rad sampled at up to 1.09 x a Panda acceleration limit; one round
+# was enough on 48 of them), and where ramps crowd, on tight noisy curves (a 0.23 s UR5 move
+# with 60 ramps at 1.0014; one round).
 LIMIT_ROUNDS = 4
 
 

@@ -35,7 +35,7 @@ import numpy as np
 from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .grid import MAX_GRID_POINTS, distinct
+from .grid import MAX_GRID_POINTS, distinct, points_inside
 from .kernels import (PIECE_SAMPLES_IN_TIME, piece_effort_ratios, piece_kinematic_ratios,
                       sampled_range, worst_per_segment)
 from .limits import JointLimits
@@ -98,9 +98,7 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         inserted = [s[i] + (s[i + 1] - s[i]) * np.arange(1, k) / k for i, k in zip(cut, split)]
         # and the breakpoints inside: the third derivative jumps there, and a bulge of the rows
         # is a kink that cutting would shrink only as ds, not ds^2; at a grid point rows hold
-        breaks = path.breakpoints()
-        cell = np.searchsorted(s, breaks, side="right") - 1
-        inserted.append(breaks[np.isin(cell, cut) & ~np.isin(breaks, s)])
+        inserted.append(points_inside(s, cut, path.breakpoints())[0])
         s = distinct(np.concatenate([s, *inserted]))
     raise AssertionError("unreachable")
 
