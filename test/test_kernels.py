@@ -16,13 +16,15 @@ from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
                                    segment_rows_at,
                                    piece_effort_ratios, piece_kinematic_ratios,
-                                   one_per_run, profile_motion_kernel, quintic_deviations,
+                                   one_per_run, placed_ramps, profile_motion_kernel,
+                                   quintic_deviations,
                                    quintic_peak_accelerations,
                                    ramped_states, sampled_range, segment_rows, smoothstep_inverse,
                                    sorted_index, tangent_rows, true_indices, velocity_limit_curve,
                                    worst_per_segment)
 from totp_ros.core.path import build_path
-from totp_ros.core.sampling import _BASIS, _BASIS_1, _BASIS_2, _FADE_BASIS, CATCH_UP_TIME
+from totp_ros.core.sampling import (_BASIS, _BASIS_1, _BASIS_2, _FADE_BASIS, CATCH_UP_TIME,
+                                   MIN_SAMPLE_SPACING, RAMP_CLEARANCE)
 from totp_ros.core.phase_plane import (ASINH_SERIES, C_SERIES, CANCELLATION,
                                        ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS,
                                        ELAPSED_SERIES_RANGE, S_SERIES, SDD_ROUNDING,
@@ -144,6 +146,54 @@ def test_ramped_states_is_the_numpy_fade(seed, count, spread):
     got = ramped_states(times, q, qd, qdd, ramps, duration, CATCH_UP_TIME, _FADE_BASIS)
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, rtol=1e-11, atol=1e-11 * (1 + np.abs(w).max()))
+
+
+def placed_ramps_numpy(ramps, t, clearance, spacing):
+    """sampling.placed as it was written in numpy."""
+    def on_ns(centre, half):
+        return np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9
+
+    def clear(times):
+        j = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
+        gap = np.minimum(np.abs(t[j - 1] - times), np.abs(t[j] - times))
+        return (gap == 0) | (gap >= clearance)
+
+    out = ramps.copy()
+    for r in np.flatnonzero(~clear(ramps.ravel()).reshape(-1, 2).all(axis=1)):
+        start, end = ramps[r]
+        centre, half = (start + end) / 2, (end - start) / 2
+        inside = t[(t > centre - half) & (t < centre + half)]
+        steps = half - clearance / 2 * np.arange(1, int(half / clearance) * 2)
+        widths = np.unique(np.concatenate([np.abs(inside - centre), steps]))[::-1]
+        ends = on_ns(centre, widths[widths >= spacing])
+        valid = np.flatnonzero(clear(ends.ravel()).reshape(-1, 2).all(axis=1))
+        if len(valid):
+            out[r] = ends[valid[0]]
+    bounds = out.ravel()
+    j = np.clip(np.searchsorted(t, bounds), 1, len(t) - 1)
+    nearest = np.where(np.abs(t[j - 1] - bounds) < np.abs(t[j] - bounds), t[j - 1], t[j])
+    snap = np.abs(nearest - bounds) < clearance
+    bounds[snap] = nearest[snap]
+    out = bounds.reshape(-1, 2)
+    return out[out[:, 1] - out[:, 0] >= 2 * spacing]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.integers(1, 8), width=st.sampled_from(
+    [3e-6, 2e-5, 1e-4, 5e-4]))
+def test_placed_ramps_is_the_numpy_placement(seed, count, width):
+    """placed_ramps equals sampling.placed's numpy form bit for bit: ramps of a few clearances
+    to fifty wide among samples on whole ns, some ends just off a sample (narrowed about the
+    centre, or moved onto it), some on one, some too narrow to keep."""
+    rng = np.random.default_rng(seed)
+    t = np.unique(np.round(np.r_[0.0, np.sort(rng.uniform(0, 0.1, 40)), 0.1] * 1e9) * 1e-9)
+    centres = np.sort(rng.choice(t[1:-1], count, replace=False))
+    centres += rng.choice([0.0, 1, -1], count) * rng.uniform(0, 2 * RAMP_CLEARANCE, count)
+    half = width * rng.uniform(0.5, 1.5, count)
+    ramps = np.round(np.stack([centres - half, centres + half], axis=1) * 1e9) * 1e-9
+    want = placed_ramps_numpy(ramps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
+    got = placed_ramps(ramps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
+    assert np.array_equal(got, want)
 
 
 @settings(max_examples=30, deadline=None)

@@ -601,6 +601,65 @@ def ramped_states(times, q, qd, qdd, ramps, duration, catch_up, basis):
     return out_q, out_qd, out_qdd
 
 
+@njit(cache=True)
+def _on_ns(x):
+    """x (s) rounded to whole nanoseconds: np.round(x * 1e9) * 1e-9 (sampling._about)."""
+    return np.rint(x * 1e9) * 1e-9
+
+
+@njit(cache=True)
+def _clear_of(value, t, clearance):
+    """Whether time `value` is on one of the sorted times t (K >= 2,) or `clearance` from all:
+    sampling._clear."""
+    j = min(max(sorted_index(t, value, False), 1), len(t) - 1)
+    gap = min(abs(t[j - 1] - value), abs(t[j] - value))
+    return gap == 0 or gap >= clearance
+
+
+@njit(cache=True)
+def placed_ramps(ramps, t, clearance, min_spacing):
+    """sampling.placed's ramps (R, 2) s among the sorted sample times t (K >= 2,): each ramp
+    with an end within `clearance` of a sample, but not on it, narrowed about its centre to the
+    widest of the half widths |t_k - centre| (t_k inside it) and half - clearance / 2 * m
+    (m = 1 .. 2 floor(half / clearance) - 1), at least min_spacing, whose ends (on whole ns)
+    are clear (unchanged where none is); then each end within `clearance` of a sample moved
+    onto the nearest one; ramps narrower than 2 min_spacing dropped."""
+    out = ramps.copy()
+    for r in range(len(ramps)):
+        start, end = ramps[r, 0], ramps[r, 1]
+        if _clear_of(start, t, clearance) and _clear_of(end, t, clearance):
+            continue
+        centre, half = (start + end) / 2, (end - start) / 2
+        steps = int(half / clearance) * 2 - 1
+        lo = sorted_index(t, centre - half, True)
+        hi = sorted_index(t, centre + half, False)
+        widths = np.empty(max(hi - lo, 0) + max(steps, 0))
+        for k in range(lo, hi):
+            widths[k - lo] = abs(t[k] - centre)
+        for m in range(max(steps, 0)):
+            widths[max(hi - lo, 0) + m] = half - clearance / 2 * (m + 1)
+        widths.sort()
+        for k in range(len(widths) - 1, -1, -1):
+            if widths[k] < min_spacing:
+                break
+            low, high = _on_ns(centre - widths[k]), _on_ns(centre + widths[k])
+            if _clear_of(low, t, clearance) and _clear_of(high, t, clearance):
+                out[r, 0], out[r, 1] = low, high
+                break
+    last = len(t) - 1
+    for r in range(len(out)):
+        for e in range(2):
+            value = out[r, e]
+            j = min(max(sorted_index(t, value, False), 1), last)
+            nearest = t[j - 1] if abs(t[j - 1] - value) < abs(t[j] - value) else t[j]
+            if abs(nearest - value) < clearance:
+                out[r, e] = nearest
+    keep = np.empty(len(out), dtype=np.bool_)
+    for r in range(len(out)):
+        keep[r] = out[r, 1] - out[r, 0] >= 2 * min_spacing
+    return out[true_indices(keep)]
+
+
 # ----------------------------------------------------------------------------------------------
 # The phase plane (phase_plane.py): its rows, segments and passes. Kernels that divide by a
 # value that may be zero compile with numpy's error model (inf or nan, as numpy gives, instead

@@ -12,7 +12,7 @@ from .errors import RetimingError
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import (quintic_acceleration_strays, quintic_deviations,
+from .kernels import (placed_ramps, quintic_acceleration_strays, quintic_deviations,
                       quintic_peak_accelerations, ramped_states)
 from .phase_plane import Profile
 
@@ -348,7 +348,7 @@ MIN_RAMP_HALF_WIDTH = 5e-5
 # bang-bang switch over a few grid segments, and halving it about its centre to
 # MIN_RAMP_HALF_WIDTH left the run's first jump 0.1 us outside, unramped (a 19 ms Panda move at
 # scaling 0.3: JTC's quintic at 1.022 of an acceleration limit, over an interval too short to
-# split). Each of them stays this far inside its ramp: twice what `placed` and `_centred` may
+# split). Each of them stays this far inside its ramp: twice what `placed` may
 # move an end by.
 RAMP_COVER_MARGIN = 2 * RAMP_CLEARANCE
 
@@ -410,22 +410,18 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
 def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The acceleration `ramps` (R, 2) s as controller_samples takes them among the sample
     times t (K,): an end within RAMP_CLEARANCE of a sample moved onto it, and ramps left
-    narrower than two samples may be close dropped.
+    narrower than two samples may be close dropped (kernels.placed_ramps).
 
     Intervals that short would turn the rounding of positions (1e-15 rad) into acceleration
-    (6 e / h^2). Both ends move alike where they can (_centred): a ramp off its jump's centre
-    by d leaves a velocity offset J d, whose fade added 0.12 % of the limit after a switch on a
-    profile at its acceleration limit (one joint out and back at 1 kHz).
+    (6 e / h^2). Both ends move alike where they can: a ramp with an end within RAMP_CLEARANCE
+    of a sample, but not on it, is first narrowed about its centre until both ends are clear of
+    the samples or on one (the largest such width; unchanged where none is found). A ramp off
+    its jump's centre by d leaves a velocity offset J d, whose fade added 0.12 % of the limit
+    after a switch on a profile at its acceleration limit (one joint out and back at 1 kHz).
     """
     if not len(ramps):
         return ramps
-    bounds = _centred(ramps, t).ravel()
-    j = np.clip(np.searchsorted(t, bounds), 1, len(t) - 1)
-    nearest = np.where(np.abs(t[j - 1] - bounds) < np.abs(t[j] - bounds), t[j - 1], t[j])
-    snap = np.abs(nearest - bounds) < RAMP_CLEARANCE
-    bounds[snap] = nearest[snap]
-    ramps = bounds.reshape(-1, 2)
-    return ramps[ramps[:, 1] - ramps[:, 0] >= 2 * MIN_SAMPLE_SPACING]
+    return placed_ramps(ramps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
 
 
 def controller_samples(path: Path, profile: Profile, t: np.ndarray,
@@ -452,34 +448,6 @@ def _inside(ramps: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarra
     r = np.searchsorted(ramps[:, 0], times, side="right") - 1
     within = (r >= 0) & (times > ramps[np.maximum(r, 0), 0]) & (times < ramps[np.maximum(r, 0), 1])
     return r, within
-
-
-def _centred(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """`ramps` (R, 2) s with each one whose end falls within RAMP_CLEARANCE of a sample time t
-    (K,), but not on it, narrowed about its centre until both ends are clear of the samples or
-    on one (the largest such width; unchanged where none is found)."""
-    out = ramps.copy()
-    if not len(ramps):
-        return out
-    for r in np.flatnonzero(~_clear(ramps.ravel(), t).reshape(-1, 2).all(axis=1)):
-        start, end = ramps[r]
-        centre, half = (start + end) / 2, (end - start) / 2
-        inside = t[(t > centre - half) & (t < centre + half)]
-        steps = half - RAMP_CLEARANCE / 2 * np.arange(1, int(half / RAMP_CLEARANCE) * 2)
-        widths = np.unique(np.concatenate([np.abs(inside - centre), steps]))[::-1]
-        widths = widths[widths >= MIN_SAMPLE_SPACING]
-        ends = _about(centre, widths)
-        valid = np.flatnonzero(_clear(ends.ravel(), t).reshape(-1, 2).all(axis=1))
-        if len(valid):
-            out[r] = ends[valid[0]]
-    return out
-
-
-def _clear(times: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Whether each of `times` is on a sample time t (sorted) or RAMP_CLEARANCE from all."""
-    j = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
-    gap = np.minimum(np.abs(t[j - 1] - times), np.abs(t[j] - times))
-    return (gap == 0) | (gap >= RAMP_CLEARANCE)
 
 
 def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
