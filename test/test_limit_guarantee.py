@@ -17,16 +17,17 @@ from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
+import jtc_model
 import totp_ros.core.check as check_module
 from robots import load, noisy_lines, random_waypoints, reversal
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core import verify
-from totp_ros.core.check import check_trajectory
+from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.dynamics import RobotDynamics
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.limits import JointLimits
 from totp_ros.core.path import build_path
-from totp_ros.core.retimer import Retimer
+from totp_ros.core.retimer import LIMIT_ROUNDS, Retimer, _tightening
 from totp_ros.core.sampling import evaluate, uniform_times
 
 PROMISE = 1.001
@@ -235,6 +236,55 @@ def test_samples_over_a_limit_are_solved_again_under_tighter_limits():
     first = optimum.optimal_profile(optimum.build(points, limits.scaled(0.3, 0.3)),
                                     limits.scaled(0.3, 0.3))
     assert first.duration < result.profile.duration < first.duration * 1.003
+
+
+def test_a_tiny_move_whose_excess_falls_slowly_is_answered():
+    """A 30 ms Panda move of 1e-3 rad through three waypoints at 100 Hz (fuzz_jtc.py 51,
+    request 800): the ramps' fades fill it, and each round of limits tighter by the excess took
+    the samples' excess down by only about half (1.052, 1.025, 1.009, 1.007, 1.005), and the
+    move was refused after LIMIT_ROUNDS. The secant step (retimer._tightening) answers it in
+    three rounds, within the promise by check.py and as JTC interpolates the samples."""
+    dynamics, limits = load("panda", 0.8)
+    points = np.loadtxt(Path(__file__).parent / "data" / "panda_tiny_move_path.csv",
+                        delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        points, sample_period=0.01, efforts=False)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+    times = jtc_model.dense_times(model)
+    executed = check_trajectory(times, *jtc_model.sample(model, times), limits, dynamics)
+    assert executed.worst <= 1.01, executed.violations()
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.3, 0.6, 0.9])
+def test_the_tightening_reaches_an_excess_with_a_part_that_does_not_scale(offset):
+    """On excess(f) = offset + (e0 - offset) f (f the product of the factors so far; a part of
+    the excess that no tightening removes) the rounds of _tightening come within the promise in
+    at most three rounds, where dividing by the excess each round takes more than LIMIT_ROUNDS
+    from an offset of 0.6; without an offset the first round is exact, as before."""
+    e0 = 1.05
+    def excess(f):
+        return np.array([1.0, offset + (e0 - offset) * f, 0.5, 0.0])
+    def rounds(step):
+        scaling, last = np.ones(4), None
+        for count in range(1, 30):
+            e = excess(scaling[1])
+            if e.max() <= 1 + FEASIBILITY_TOLERANCE:
+                return count - 1, scaling
+            factors = step(scaling, e, last)
+            assert np.all((factors > 0) & (factors <= 1)) and factors[[0, 2, 3]].tolist() == [1, 1, 1]
+            last, scaling = (scaling, e), scaling * factors
+        return 30, scaling
+    used, scaling = rounds(_tightening)
+    assert used <= 3
+    assert excess(scaling[1])[1] > 1 - 0.02  # not tighter than it needs by much
+    plain, _ = rounds(lambda scaling, e, last: 1 / np.maximum(e, 1.0))
+    if offset == 0.0:
+        assert used == plain == 1
+    if offset >= 0.6:
+        assert plain > LIMIT_ROUNDS
 
 
 def samples_sent_checked(points: np.ndarray, interpolation: str, scaling: tuple, period: float,

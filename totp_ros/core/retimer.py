@@ -33,6 +33,16 @@ DEFAULT_MAX_DEVIATION = 0.1  # rad, as MoveIt's default path tolerance
 # was enough on 48 of them), and where ramps crowd, on tight noisy curves (a 0.23 s UR5 move
 # with 60 ramps at 1.0014; one round).
 LIMIT_ROUNDS = 4
+# The first round tightens each kind by its excess. Later rounds take the secant through the
+# last two rounds' (scaling, excess) instead where it asks for more: a part of the excess that
+# does not shrink with the limits (fades that fill a 30 ms Panda move) made the excess fall by
+# only half a round, 1.052, 1.025, 1.009, 1.007, 1.005, and the move was refused after
+# LIMIT_ROUNDS (the secant: 1.052, 1.025, 0.996). The secant's step is at most SECANT_STEPS
+# times the plain step (in log scale), against a slope that one round's excess measures only
+# roughly: on excess = offset + (1.05 - offset) x scaling, 8 answers offsets up to 0.9 in at
+# most three rounds (4: 0.8; the plain step takes more than LIMIT_ROUNDS from 0.6 on), and a
+# slope mistaken by the most costs an excess of 1.01 an 8 % tighter limit.
+SECANT_STEPS = 8.0
 
 
 @dataclass(frozen=True)
@@ -120,20 +130,25 @@ class Retimer:
         tighter limits admit no motion. (Positions and Cartesian limits, which no scaling
         tightens, are left to the report.)"""
         tight = limits
+        scaling, last = np.ones(len(KINDS)), None  # each kind's product of factors so far
         for round_ in range(LIMIT_ROUNDS + 1):
             trajectory = self._samples(path, profile, tight, sample_period)
             if sd_end == 0:
                 trajectory = at_rest_end(trajectory)
             report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd,
                                       trajectory.qdd, limits, self.dynamics)
-            excess = [float(getattr(report, f"{kind}_ratio").max(initial=0)) for kind in KINDS]
+            excess = np.array([float(getattr(report, f"{kind}_ratio").max(initial=0))
+                               for kind in KINDS])
             if max(excess) <= 1 + FEASIBILITY_TOLERANCE:
                 return profile, trajectory, report
             over = (f"the controller's samples of this {profile.duration:.4g} s motion leave "
                     f"the limits ({'; '.join(report.violations())})")
             if round_ == LIMIT_ROUNDS:
                 break
-            tight = tight.scaled(*(1 / max(ratio, 1.0) for ratio in excess))
+            factors = _tightening(scaling, excess, last)
+            last = (scaling, excess)
+            scaling = scaling * factors
+            tight = tight.scaled(*factors)
             try:
                 profile = self.optimal_profile(path, tight, sd_start, sd_end)
             except RetimingError as error:
@@ -198,6 +213,27 @@ class Retimer:
         if path.stops is not None:
             s = distinct(s, keep=path.knots[path.stops.any(axis=1)])
         return verified_profile(path, s, solve_on, limits, self.dynamics, where)
+
+
+def _tightening(scaling: np.ndarray, excess: np.ndarray,
+                last: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """The factors (one per KINDS, in (0, 1]) by which the next round tightens each kind's
+    limits, from its product of factors so far `scaling` and the samples' largest ratio to the
+    limit `excess` under them; `last`, the round before's (scaling, excess), or None.
+
+    1 / excess for each kind over its limit (1 for the others); where the last two rounds
+    give a secant of the excess against the scaling that reaches 1 sooner, that one, at most
+    SECANT_STEPS times as far (in log scale) as 1 / excess."""
+    plain = 1 / np.maximum(excess, 1.0)
+    if last is None:
+        return plain
+    last_scaling, last_excess = last
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = (last_excess - excess) / (last_scaling - scaling)  # excess per unit scaling
+        secant = (scaling - (excess - 1) / slope) / scaling
+    usable = (excess > 1) & (slope > 0) & np.isfinite(secant) & (secant > 0)
+    deepest = plain ** SECANT_STEPS
+    return np.where(usable, np.clip(secant, deepest, plain), plain)
 
 
 def grid_terms(dynamics: RobotDynamics, s: np.ndarray, q: np.ndarray, dq: np.ndarray,
