@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from polyline import polyline_distance
 from robots import load, noisy_lines, random_waypoints
 from toppra_reference import toppra_duration_through
-from totp_ros.core.blend import MIN_SEGMENT, _corner_range, build_blended_path
+from totp_ros.core.blend import MIN_SEGMENT, _corner_range, _kept, build_blended_path
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
@@ -155,6 +155,27 @@ def test_duplicates_and_near_duplicates_are_dropped():
         build_blended_path(np.array([base[0], base[0] + 1e-4, base[0]]), NAMES7, 0.1)
     with pytest.raises(RetimingError, match="max_deviation"):
         build_blended_path(base, NAMES7, 0.0)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_waypoints_kept_are_those_beyond_min_segment_from_the_last_kept_one(seed):
+    """blend._kept against its definition, one waypoint after the other: random walks with
+    steps from 1e-6 to 1 rad and exact repeats, where runs of short steps add up past
+    MIN_SEGMENT from the last kept waypoint; the last waypoint replaces the last kept one."""
+    rng = np.random.default_rng(seed)
+    steps = rng.normal(size=(300, 7)) * rng.choice([1e-6, 2e-4, 1e-3, 1.0], size=(300, 1))
+    points = np.cumsum(steps, axis=0)
+    points[rng.integers(1, 300, 20)] = points[rng.integers(0, 300, 20)]
+    keep = [0]
+    for k in range(1, len(points)):
+        if np.linalg.norm(points[k] - points[keep[-1]]) > MIN_SEGMENT:
+            keep.append(k)
+    if keep[-1] != len(points) - 1:
+        keep[-1] = len(points) - 1
+    assert _kept(points).tolist() == keep
+    # the kept ones before the last are kept again: each beyond MIN_SEGMENT of the one before
+    again = _kept(points[keep[:-1]])
+    assert len(keep) < len(points) and again.tolist() == list(range(len(keep) - 1))
 
 
 @pytest.mark.parametrize("twist", [0.0, 1e-9])

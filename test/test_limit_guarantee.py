@@ -274,7 +274,8 @@ def test_the_tightening_reaches_an_excess_with_a_part_that_does_not_scale(offset
             if e.max() <= 1 + FEASIBILITY_TOLERANCE:
                 return count - 1, scaling
             factors = step(scaling, e, last)
-            assert np.all((factors > 0) & (factors <= 1)) and factors[[0, 2, 3]].tolist() == [1, 1, 1]
+            assert np.all((factors > 0) & (factors <= 1))
+            assert factors[[0, 2, 3]].tolist() == [1, 1, 1]  # the kinds within their limits
             last, scaling = (scaling, e), scaling * factors
         return 30, scaling
     used, scaling = rounds(_tightening)
@@ -322,7 +323,9 @@ def test_50_waypoint_paths_at_several_scalings_stay_within_limits(robot, seed, k
 def test_the_efforts_verify_reuses_at_grid_points_are_rneas(monkeypatch):
     """verify.path_efforts takes m sdd + c x + g from the solver's terms at grid points instead
     of RNEA; on second-order (bent) profiles sdd differs at a segment's two ends, and each end
-    must take its own. Every value it returns, against pinocchio's RNEA at the same states."""
+    must take its own. A piece's end inside a grid segment takes the next piece's start (a
+    dense path, 400 waypoints: knots inside grid segments; a blended path: its blends' pieces).
+    Every value it returns, against pinocchio's RNEA at the same states."""
     dynamics, limits = PANDA
     retimer = Retimer(limits.scaled(effort=0.8), dynamics, refine_overshoot=True,
                       path_interpolation="spline")
@@ -334,6 +337,7 @@ def test_the_efforts_verify_reuses_at_grid_points_are_rneas(monkeypatch):
         want = pin_rnea(q.reshape(-1, n), qd.reshape(-1, n), qdd.reshape(-1, n)).reshape(q.shape)
         seen.append((profile.bend is not None and np.abs(profile.bends).max() > 0,
                      np.abs(got - want).max() / np.abs(want).max()))
+        shared.append(np.any(breaks[1:-1] != profile.s[segment[:-1] + 1]))
         return got
 
     model = dynamics.model
@@ -344,9 +348,13 @@ def test_the_efforts_verify_reuses_at_grid_points_are_rneas(monkeypatch):
 
     path_efforts = verify.path_efforts
     monkeypatch.setattr(verify, "path_efforts", compared)
+    shared = []
     for seed in range(2):
         retimer.retime(smooth_curve(limits, 8, seed))
     assert any(bent for bent, _ in seen)  # the case this is about was met
+    retimer.retime(smooth_curve(limits, 400, 0))
+    retimer.retime(smooth_curve(limits, 8, 0), path_interpolation="blend")
+    assert shared[-1] and any(shared[:-1])  # so were the shared ends, on both kinds of path
     # 1e-12: rounding of a few hundred float64 operations on efforts of up to ~100 N m
     assert max(difference for _, difference in seen) < 1e-12
 

@@ -5,7 +5,7 @@ import pytest
 from totp_ros.core.errors import RetimingError
 from scipy.interpolate import CubicSpline
 
-from totp_ros.core.path import MERGE_TOLERANCE, build_path, not_a_knot_spline
+from totp_ros.core.path import MERGE_TOLERANCE, _distinct, build_path, not_a_knot_spline
 
 NAMES = ["a", "b"]
 LOWER, UPPER = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
@@ -44,6 +44,7 @@ def test_duplicates_are_merged_and_all_equal_is_refused():
 @pytest.mark.parametrize("points, words", [
     ([[0, 0]], ["at least 2 waypoints"]),
     ([[0, 0], [0.1]], ["waypoint 1", "1 positions", "expected 2"]),
+    (np.zeros((3, 3)), ["waypoint 0", "3 positions", "expected 2"]),  # an array: all as wide
     ([[0, 0], [0.1, np.nan]], ["waypoint 1", "joint b", "not a finite"]),
     ([[0, 0], [np.inf, 0]], ["waypoint 1", "joint a", "not a finite"]),
     ([[0, 0], [0.2, 1.5]], ["waypoint 1", "joint b", "upper position limit 1"]),
@@ -117,3 +118,22 @@ def _piece_value(spline, piece: np.ndarray, s: np.ndarray, order: int) -> np.nda
     a3, a2, a1, a0 = (c[piece] for c in spline.c)
     return [((a3 * t + a2) * t + a1) * t + a0, (3 * a3 * t + 2 * a2) * t + a1,
             6 * a3 * t + 2 * a2][order]
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_merged_waypoints_are_those_within_the_tolerance_of_the_last_kept_one(seed):
+    """path._distinct against its definition, one waypoint after the other: random walks with
+    steps from 1e-12 to 1 rad, exact repeats, and steps at the tolerance exactly, where a run
+    of tiny steps adds up past the tolerance from the last kept waypoint (kept) though each
+    step is below it."""
+    rng = np.random.default_rng(seed)
+    steps = rng.normal(size=(300, 3)) * rng.choice([1e-12, 3e-10, 1e-9, 1e-6, 1.0], size=(300, 1))
+    points = np.cumsum(steps, axis=0)
+    points[rng.integers(1, 300, 20)] = points[rng.integers(0, 300, 20)]
+    points[5] = points[4] + np.r_[MERGE_TOLERANCE, 0.0, 0.0]
+    keep, last = [True], points[0]
+    for point in points[1:]:
+        keep.append(bool(np.max(np.abs(point - last)) > MERGE_TOLERANCE))
+        last = point if keep[-1] else last
+    assert _distinct(points).tolist() == keep
+    assert not all(keep) and _distinct(points[np.array(keep)]).all()

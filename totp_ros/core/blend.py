@@ -277,9 +277,15 @@ def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviat
 def _kept(points: np.ndarray) -> np.ndarray:
     """Indices of the waypoints kept: each more than MIN_SEGMENT from the previous kept one;
     the last is always kept (it replaces a kept one too close to it, but never the first)."""
+    # clearly longer than MIN_SEGMENT from the one before (the margin covers the rounding of
+    # the norm taken row by row below): kept without the norm to the last kept one
+    apart = np.linalg.norm(np.diff(points, axis=0), axis=1) > MIN_SEGMENT * (1 + 1e-9)
+    if apart.all():
+        return np.arange(len(points))
     keep = [0]
     for k in range(1, len(points)):
-        if np.linalg.norm(points[k] - points[keep[-1]]) > MIN_SEGMENT:
+        if (keep[-1] == k - 1 and apart[k - 1]) or \
+                np.linalg.norm(points[k] - points[keep[-1]]) > MIN_SEGMENT:
             keep.append(k)
     last = len(points) - 1
     if keep[-1] != last:

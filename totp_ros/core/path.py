@@ -124,15 +124,17 @@ def _stopping_path(points, source, names, lower, upper) -> Path:
 
 def validated_waypoints(waypoints, joint_names, lower, upper) -> np.ndarray:
     """Waypoints (N, n) as floats; RetimingError naming the waypoint and joint if not valid."""
-    rows = list(waypoints)
     n = len(joint_names)
+    # an array's rows all have its width: row by row only for anything else (lists, ragged)
+    rows = waypoints if isinstance(waypoints, np.ndarray) and waypoints.ndim == 2 \
+        else list(waypoints)
     if len(rows) < 2:
         raise RetimingError(f"a path needs at least 2 waypoints, got {len(rows)}")
-    for k, row in enumerate(rows):
+    for k, row in enumerate(rows[:1] if isinstance(rows, np.ndarray) else rows):
         if len(row) != n:
             raise RetimingError(
                 f"waypoint {k} has {len(row)} positions, expected {n} ({', '.join(joint_names)})")
-    points = np.asarray(rows, dtype=float)
+    points = np.array(rows, dtype=float)
     bad = ~np.isfinite(points)
     if bad.any():
         k, j = np.argwhere(bad)[0]
@@ -152,13 +154,18 @@ def validated_waypoints(waypoints, joint_names, lower, upper) -> np.ndarray:
 
 def _distinct(points: np.ndarray) -> np.ndarray:
     """Mask of waypoints that differ from the previous kept one by more than MERGE_TOLERANCE."""
+    apart = np.abs(np.diff(points, axis=0)).max(axis=1) > MERGE_TOLERANCE  # from the one before
     keep = np.ones(len(points), dtype=bool)
-    last = points[0]
+    if apart.all():
+        return keep
+    last = 0
     for k in range(1, len(points)):
-        if np.max(np.abs(points[k] - last)) <= MERGE_TOLERANCE:
+        if keep[k - 1] and apart[k - 1]:  # apart from the one before, the last kept
+            last = k
+        elif np.max(np.abs(points[k] - points[last])) <= MERGE_TOLERANCE:
             keep[k] = False
         else:
-            last = points[k]
+            last = k
     return keep
 
 

@@ -197,9 +197,16 @@ def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
     [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), first and last sample at the
     piece's ends. Where such an end is a grid point, m sdd + c x + g from the solver's `terms`
     (exact: RNEA is linear in qdd and quadratic in qd; the path is C2 there unless a joint
-    stops, and then `terms` is not used); RNEA on the others."""
+    stops, and then `terms` is not used). A piece's end inside a grid segment (at a breakpoint
+    of the path) is the next piece's start, and where the path is C2 the same state to
+    rounding: its effort is that one's (on a dense path a third of the RNEA calls). RNEA on the
+    others."""
     need = np.ones(q.shape[:2], dtype=bool)
     rigid = np.empty(q.shape)
+    shared = np.zeros(len(segment), dtype=bool)  # pieces whose end is the next one's start
+    if path.stops is None:
+        shared[:-1] = breaks[1:-1] != profile.s[segment[:-1] + 1]
+        need[shared, -1] = False
     if terms is not None and path.stops is None:
         # the segment's sdd at that end: it runs linearly along a bent segment
         for sample, end, at, sdd in ((0, segment, breaks[:-1], profile.sdd_start),
@@ -210,4 +217,5 @@ def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
             rigid[on_grid, sample] = m * sdd[k][:, None] + c * profile.x[i][:, None] + g
             need[on_grid, sample] = False
     rigid[need] = dynamics.rnea(q[need], qd[need], qdd[need])
+    rigid[shared, -1] = rigid[np.flatnonzero(shared) + 1, 0]
     return rigid
