@@ -22,7 +22,7 @@ from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
 from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_TAIL,
-                                    TEST_FRACTIONS, _effort_off, controller_samples,
+                                    TEST_FRACTIONS, _effort_off, _Known, controller_samples,
                                     controller_trajectory, evaluate, spaced, times_at,
                                     uniform_times)
 
@@ -266,6 +266,57 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
     exact = np.array(report) > INTERPOLATION_LIMIT_RATIO
     assert exact.any()  # these samples alone would take JTC over
     assert not (exact & ~screened).any(), np.flatnonzero(exact & ~screened)
+
+
+def test_what_a_round_reuses_from_the_last_is_what_it_would_compute(monkeypatch):
+    """controller_trajectory's rounds reuse the last round's evaluations and effort verdicts
+    (sampling._Known): on a noisy Panda path (panda_noisy_effort_path_1.csv), two rounds of
+    samples, the second with a sample added in every third interval and the ramps' states
+    changed near a few, give bit for bit what a fresh computation gives: our trajectory at the
+    samples and at the test fractions, and the effort test's verdicts (some reused, some new)."""
+    dynamics, limits = load("panda", 0.8)
+    waypoints = np.loadtxt(DATA / "panda_noisy_effort_path_1.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        waypoints, sample_period=0.01, efforts=False)
+    path, profile = result.path, result.profile
+    first = result.trajectory.t[:-1][::2]
+    second = np.union1d(first, 0.5 * (first[:-1] + first[1:])[::3])
+    known = _Known(path, profile)
+    rounds = []
+
+    class counted:  # RNEA points the effort test asks for
+        points = 0
+        rnea = dynamics.rnea
+
+    def rnea(q, qd, qdd):
+        counted.points += len(q)
+        return counted.rnea(q, qd, qdd)
+
+    monkeypatch.setattr(dynamics, "rnea", rnea)
+    for t in (first, second):
+        samples = known.evaluate(t)
+        fresh = evaluate(path, profile, t)
+        assert all(np.array_equal(a, b) for a, b in zip(
+            (samples.q, samples.qd, samples.qdd), (fresh.q, fresh.qd, fresh.qdd)))
+        h = np.diff(t)
+        q, qdd = known.at_fractions(t, h)
+        at = evaluate(path, profile, (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel())
+        assert np.array_equal(q.ravel(), at.q.ravel())
+        assert np.array_equal(qdd.ravel(), at.qdd.ravel())
+        if rounds:  # as if a ramp's fade had moved a few samples
+            samples = replace(samples, qdd=samples.qdd.copy())
+            samples.qdd[5:len(t):40] *= 1.1
+        none = np.zeros(len(h), dtype=bool)
+        verdicts, points = [], []
+        for memo in (known, None):
+            before = counted.points
+            verdicts.append(_effort_off(samples, h, qdd, limits, dynamics, none, memo))
+            points.append(counted.points - before)
+        rounds.append((verdicts, points))
+    for (reused, computed), _ in rounds:
+        assert np.array_equal(reused, computed)
+    (over, _), (with_known, without) = rounds[1]
+    assert over.any() and 0 < with_known < without  # some verdicts reused, some computed
 
 
 def test_the_controllers_effort_is_within_the_limits_where_coulomb_friction_flips():

@@ -88,6 +88,65 @@ def _path_motion(profile: Profile, t: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return profile.motion(t)
 
 
+class _Known:
+    """What controller_trajectory's rounds computed last, for the next to reuse: a round adds
+    samples where the quintic fails and keeps the others, and evaluate (pointwise in time), our
+    trajectory at an interval's TEST_FRACTIONS and the effort test of the quintic over it (a
+    function of its two samples alone) come out the same where nothing changed.
+    (On a noisy dense Panda path, four rounds: 29 ms of the samples' 35.)"""
+
+    def __init__(self, path: Path, profile: Profile):
+        self.path, self.profile = path, profile
+        self.base: Trajectory | None = None  # evaluate at the last samples' times
+        self.fractions: tuple | None = None  # (times (K,), our q and qdd (K-1, m, n))
+        self.effort: tuple | None = None  # (samples, verdict (K-1,): -1 untested, 0, 1)
+
+    def evaluate(self, times: np.ndarray) -> Trajectory:
+        """evaluate(path, profile, times) for sorted `times`, the known ones not again."""
+        known = self.base
+        if known is None or not len(known.t):
+            out = evaluate(self.path, self.profile, times)
+        else:
+            k = np.minimum(np.searchsorted(known.t, times), len(known.t) - 1)
+            hit = known.t[k] == times
+            fresh = evaluate(self.path, self.profile, times[~hit])
+            out = Trajectory(times, *(_merged(old[k[hit]], new, ~hit) for old, new in zip(
+                (known.q, known.qd, known.qdd), (fresh.q, fresh.qd, fresh.qdd))))
+        self.base = out
+        return out
+
+    def at_fractions(self, t: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Our q and qdd (K-1, m, n) at TEST_FRACTIONS of the intervals h (K-1,) of times t."""
+        same = _same_intervals(t, self.fractions[0]) if self.fractions else np.full(len(h), -1)
+        new = same < 0
+        times = (t[:-1][new, None] + h[new, None] * TEST_FRACTIONS).ravel()
+        fresh = evaluate(self.path, self.profile, times)
+        shape = (int(new.sum()), len(TEST_FRACTIONS), -1)
+        if self.fractions is None:
+            q, qdd = fresh.q.reshape(shape), fresh.qdd.reshape(shape)
+        else:
+            q, qdd = (_merged(old[same[~new]], value.reshape(shape), new) for old, value in
+                      zip(self.fractions[1:], (fresh.q, fresh.qdd)))
+        self.fractions = (t, q, qdd)
+        return q, qdd
+
+
+def _merged(old: np.ndarray, new: np.ndarray, is_new: np.ndarray) -> np.ndarray:
+    """An array with `new`'s rows where is_new (K,) and `old`'s elsewhere, in order."""
+    out = np.empty((len(is_new),) + new.shape[1:])
+    out[is_new], out[~is_new] = new, old
+    return out
+
+
+def _same_intervals(t: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """For each interval (t[k], t[k + 1]) of sorted times t (K,), the index of the same
+    interval of sorted times `known`, or -1."""
+    if len(known) < 2 or len(t) < 2:
+        return np.full(max(len(t) - 1, 0), -1)
+    j = np.minimum(np.searchsorted(known, t[:-1]), len(known) - 2)
+    return np.where((known[j] == t[:-1]) & (known[j + 1] == t[1:]), j, -1)
+
+
 # -- what joint_trajectory_controller makes of the samples --------------------------------------
 # ros2_control's joint_trajectory_controller (JTC) does not play the samples back as they are: it
 # interpolates between consecutive points with the quintic that matches position, velocity and
@@ -151,11 +210,12 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
     """
     t = spaced(t)
     ramps, jumps = _ramps(path, profile)
+    known = _Known(path, profile)
     for _ in range(MAX_INTERPOLATION_ROUNDS):
-        samples, ramps, used = _within_ramp_share(path, profile, t, ramps, jumps, limits)
+        samples, ramps, used = _within_ramp_share(path, profile, t, ramps, jumps, limits, known)
         times = samples.t
         on_ramp = _inside(used, 0.5 * (times[:-1] + times[1:]))[1]
-        off = _interpolation_off(path, profile, samples, limits, on_ramp, dynamics)
+        off = _interpolation_off(path, profile, samples, limits, on_ramp, dynamics, known)
         off &= np.diff(times) >= 2 * RAMP_CLEARANCE  # shorter ones are not split
         if not off.any():
             return samples
@@ -197,31 +257,29 @@ def spaced(t: np.ndarray) -> np.ndarray:
 
 
 def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits: JointLimits,
-                       on_ramp: np.ndarray, dynamics: RobotDynamics | None = None) -> np.ndarray:
+                       on_ramp: np.ndarray, dynamics: RobotDynamics | None = None,
+                       known: _Known | None = None) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
     limits at TEST_FRACTIONS, the acceleration limits anywhere, or with `dynamics` the effort
     limits at TEST_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
     ramp's cubic, its acceleration between the two sides' and its effort with it, only where a
-    joint with Coulomb friction reverses)?"""
+    joint with Coulomb friction reverses)? `known`: the last round's, reused."""
     t = samples.t
     h = np.diff(t)
-    times = (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel()
-    ours = evaluate(path, profile, times)
+    ours_q, ours_qdd = (known or _Known(path, profile)).at_fractions(t, h)
     # and the acceleration limits (the tighter side): the second-order profile runs on them
     # over whole arcs, where a quintic over sparse samples bulged 2.5 % over (UR5, waypoint
     # mode); the first-order profile's slack under them had hidden that
     tight = np.minimum(limits.acceleration, limits.deceleration)
-    off_path, too_fast = quintic_deviations(
-        h, samples.q, samples.qd, samples.qdd, ours.q.reshape(len(h), len(TEST_FRACTIONS), -1),
-        *_TEST_WEIGHTS, limits.velocity)
+    off_path, too_fast = quintic_deviations(h, samples.q, samples.qd, samples.qdd, ours_q,
+                                            *_TEST_WEIGHTS, limits.velocity)
     # the acceleration exactly: its peak can fall between the fractions (1.014 of a Panda
     # limit on a 4 ms interval of a noisy path, where the fractions saw under 1.005)
     too_fast = np.maximum(too_fast, quintic_peak_accelerations(
         h, samples.q, samples.qd, samples.qdd, _BASIS_2, tight))
     off = (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
     if dynamics is not None and np.isfinite(limits.effort).any():
-        off |= _effort_off(samples, h, ours.qdd.reshape(len(h), len(TEST_FRACTIONS), -1),
-                           limits, dynamics, on_ramp)
+        off |= _effort_off(samples, h, ours_qdd, limits, dynamics, on_ramp, known)
     return off
 
 
@@ -234,11 +292,13 @@ INERTIA_SAMPLES = 16
 
 
 def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits: JointLimits,
-                dynamics: RobotDynamics, on_ramp: np.ndarray) -> np.ndarray:
+                dynamics: RobotDynamics, on_ramp: np.ndarray,
+                known: _Known | None = None) -> np.ndarray:
     """For each interval of h (K-1,) s between samples: is the effort of the quintic's motion
     (RNEA and friction, as check.py takes it) over INTERPOLATION_LIMIT_RATIO of an effort
     limit at TEST_FRACTIONS? ours_qdd (K-1, m, n): our accelerations there; on_ramp (K-1,):
-    the intervals on a ramp (tested only where a joint with Coulomb friction reverses).
+    the intervals on a ramp (tested only where a joint with Coulomb friction reverses);
+    `known`: the last round's verdicts, taken for the same quintics (interval and samples).
 
     Within its position tolerance the quintic's acceleration may stray from ours where the
     trajectory rides an effort limit, and the effort with it: over intervals of 8 to 15 ms on
@@ -262,14 +322,29 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     reverses = (sign[:-1] != sign[1:]).any(axis=1) | (sign[:-1] == 0).any(axis=1) | (
         sign[1:] == 0).any(axis=1)
     test = np.flatnonzero(((reach.max(axis=1) > EFFORT_SLACK / 2) & ~on_ramp) | reverses)
-    off = np.zeros(len(h), dtype=bool)
+    verdict = np.full(len(h), -1, dtype=np.int8)  # over (1) or not (0); -1: not tested
+    if known is not None and known.effort is not None:  # the same quintics as last round's
+        before, before_verdict = known.effort
+        same = _same_intervals(samples.t, before.t)[test]
+        j = np.maximum(same, 0)
+        reuse = (same >= 0) & (before_verdict[j] >= 0) & _same_states(
+            samples, test, before, j) & _same_states(samples, test + 1, before, j + 1)
+        verdict[test[reuse]] = before_verdict[j[reuse]]
+        test = test[~reuse]
     if len(test):
         n = samples.q.shape[1]
         q, qd, qdd = (state.reshape(-1, n) for state in _quintic_states(samples, h, test))
         rigid = dynamics.rnea(q, qd, qdd)
         ratio = limits.effort_ratio(rigid + limits.friction(qd, rigid), qd)
-        off[test] = ratio.reshape(len(test), -1).max(axis=1) > INTERPOLATION_LIMIT_RATIO
-    return off
+        verdict[test] = ratio.reshape(len(test), -1).max(axis=1) > INTERPOLATION_LIMIT_RATIO
+    if known is not None:
+        known.effort = (samples, verdict)
+    return verdict == 1
+
+
+def _same_states(a: Trajectory, i: np.ndarray, b: Trajectory, j: np.ndarray) -> np.ndarray:
+    """Whether the samples i of `a` have exactly the q, qd and qdd of the samples j of `b`."""
+    return np.all((a.q[i] == b.q[j]) & (a.qd[i] == b.qd[j]) & (a.qdd[i] == b.qdd[j]), axis=1)
 
 
 def _quintic_states(samples: Trajectory, h: np.ndarray,
@@ -363,15 +438,16 @@ HALVING_GAIN = 0.5
 
 
 def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
-                       jumps: np.ndarray,
-                       limits: JointLimits) -> tuple[Trajectory, np.ndarray, np.ndarray]:
+                       jumps: np.ndarray, limits: JointLimits,
+                       known: _Known) -> tuple[Trajectory, np.ndarray, np.ndarray]:
     """controller_samples at times t (s) with the acceleration `ramps` (R, 2) s, every ramp whose
     fade (or cubic, in velocity) changes a sample outside the ramps by more than RAMP_SHARE of
     the joint's velocity or acceleration limit halved about its jump until none does, until it
     is MIN_RAMP_HALF_WIDTH either side (and its `jumps` (R, 2), the first and last it covers,
     RAMP_COVER_MARGIN inside), or until halving no longer shrinks the changes it
     reaches (HALVING_GAIN); (samples, the ramps so narrowed, centred on their jumps: `placed`
-    anew among the next round's samples, and as placed among these)."""
+    anew among the next round's samples, and as placed among these). `known`: the
+    evaluations so far (_Known)."""
     velocity_share = RAMP_SHARE * limits.velocity
     acceleration_share = RAMP_SHARE * np.minimum(limits.acceleration, limits.deceleration)
     centre, half = ramps.mean(axis=1), (ramps[:, 1] - ramps[:, 0]) / 2
@@ -382,7 +458,7 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
     for _ in range(MAX_RAMP_HALVINGS + 1):
         ramps = _about(centre, half)
         used = placed(ramps, t)
-        samples, ours = controller_samples(path, profile, t, used)
+        samples, ours = controller_samples(path, profile, t, used, known)
         if not len(used):
             return samples, ramps, used
         # the change as a share of RAMP_SHARE, joint by joint (inside a ramp the acceleration
@@ -424,17 +500,18 @@ def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
     return placed_ramps(ramps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
 
 
-def controller_samples(path: Path, profile: Profile, t: np.ndarray,
-                       ramps: np.ndarray) -> tuple[Trajectory, Trajectory]:
+def controller_samples(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
+                       known: _Known | None = None) -> tuple[Trajectory, Trajectory]:
     """The samples at times t (s) and at the acceleration `ramps` (R, 2) s, as `placed` among
     t: on a ramp, on its cubic; from the end of a ramp on (before its start, near the end of
     the motion), with its fading offset (the offsets of ramps close together add up). Also our
-    trajectory at the samples' times, unchanged."""
+    trajectory at the samples' times, unchanged (from `known` where it has them)."""
+    at = (known or _Known(path, profile)).evaluate
     if not len(ramps):
-        ours = evaluate(path, profile, t)
+        ours = at(t)
         return ours, ours
     times = np.unique(np.concatenate([t, ramps.ravel()]))
-    base = evaluate(path, profile, times)
+    base = at(times)
     q, qd, qdd = ramped_states(times, base.q, base.qd, base.qdd, ramps, profile.duration,
                                CATCH_UP_TIME, _FADE_BASIS)
     return Trajectory(times, q, qd, qdd), base
