@@ -790,8 +790,12 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     if warm is not None:
         keep |= warm.kept(ids)
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
-    z = _interior_lp(problem, cols, weights, A_ub, b_ub, keep, magnitude,
-                     np.maximum(lower, -guard), np.minimum(upper, guard), A_eq, b_eq)
+    # the interior point first, unless the LP before it needed the simplex: its basis then
+    # starts this one's (on noisy dense blends the interior point failed 21 of 24 LPs, after
+    # 0.9 s of Newton steps each)
+    z = None if warm is not None else _interior_lp(
+        problem, cols, weights, A_ub, b_ub, keep, magnitude, np.maximum(lower, -guard),
+        np.minimum(upper, guard), A_eq, b_eq)
     if z is not None:
         return z, lambda: None
     lp = _WarmLP(problem, weights, A_eq, b_eq)
