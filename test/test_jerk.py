@@ -27,7 +27,7 @@ from robots import load, random_waypoints, reversal
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.jerk import (JERK_SPLIT, JerkProfile, _cuts, _elapsed, _position_after,
-                                jerk_overshoot)
+                                _unsolved_message, jerk_overshoot)
 from totp_ros.core.limits import JointLimits, parse_joint_limits
 from totp_ros.core.phase_plane import Profile
 from totp_ros.core.retimer import Retimer
@@ -224,6 +224,31 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
         waypoints, sample_period=CHECK_PERIOD, efforts=False)
     assert isinstance(result.profile, JerkProfile)
     assert_within_limits(result, limits, dynamics)
+
+
+def test_an_lp_highs_cannot_solve_is_refused_naming_the_near_duplicate_waypoints():
+    """A Panda spline through 7 waypoints, two of them 6.2e-7 rad apart, with jerk limits of
+    5000 rad/s^3 at scaling 0.3 (fuzz_jtc.py 71 --jerk, request 128): HiGHS stops on the first
+    LP with status 'Unknown', which the refusal had reported as 'no jerk-limited motion ...
+    was found'. It now says the LP was not solved, not that no motion exists, and names the
+    two waypoints; the blend it suggests is answered within the limits."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
+    waypoints = np.loadtxt(DATA / "panda_near_duplicate_jerk_path.csv", delimiter=",")
+    scaling = {"velocity_scaling": 0.3, "acceleration_scaling": 0.3}
+    with pytest.raises(RetimingError, match=r"could not be solved \(HiGHS: Unknown; not a "
+                                            r"proof that no motion exists\): waypoints 3 and 4 "
+                                            r"are 6.19e-07 rad apart"):
+        Retimer(limits, dynamics, path_interpolation="spline").retime(
+            waypoints, sample_period=0.01, efforts=False, **scaling)
+    result = Retimer(limits, dynamics, path_interpolation="blend").retime(
+        waypoints, sample_period=CHECK_PERIOD, efforts=False, **scaling)
+    assert isinstance(result.profile, JerkProfile)
+    assert_within_limits(result, limits.scaled(0.3, 0.3), dynamics)
+    # without the near-duplicate, the message names no waypoints
+    apart = Retimer(limits, dynamics, path_interpolation="spline").build(
+        np.delete(waypoints, 4, axis=0), limits)
+    assert "waypoints" not in _unsolved_message(apart, "Unknown")
 
 
 def test_jerk_over_between_rows_after_refinement_is_refused_by_name(monkeypatch):

@@ -412,6 +412,18 @@ class _Problem:
         return len(self.s)
 
 
+class _Unsolved(RetimingError):
+    """HiGHS stopped on a first LP with neither a solution nor a proof that there is none (its
+    status, e.g. 'Unknown': numerical trouble)."""
+
+
+# Consecutive waypoints closer than this share of the largest step between them are named
+# when an LP cannot be solved: a spline through them bends within that distance, and its
+# third derivative there makes the LP's rows too stiff for HiGHS (a Panda pair 6.2e-7 rad apart
+# among steps of 2 rad, fuzz_jtc.py 71 --jerk, request 128).
+NEAR_DUPLICATE_SHARE = 1e-3
+
+
 def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, free: Profile,
                sd_start: float = 0.0, sd_end: float = 0.0,
                time_segments: int | None = None,
@@ -420,8 +432,35 @@ def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, 
     optimum `free` of the same path and limits; `time_segments`: see jerk_grid; `where(s)` a
     path position in words for error messages.
 
-    Raises RetimingError when no jerk-limited motion joins the requested end velocities.
+    Raises RetimingError when no jerk-limited motion joins the requested end velocities, or
+    when HiGHS cannot solve an LP (naming the closest waypoints where they are near-duplicates).
     """
+    try:
+        return _solve_jerk(path, limits, dynamics, free, sd_start, sd_end, time_segments, where)
+    except _Unsolved as error:
+        raise RetimingError(_unsolved_message(path, str(error))) from None
+
+
+def _unsolved_message(path: Path, status: str) -> str:
+    """Why an LP was not solved, for the caller: HiGHS's status, and the closest consecutive
+    given waypoints where they are closer than NEAR_DUPLICATE_SHARE of the largest step."""
+    given = np.flatnonzero(path.source_index >= 0)
+    steps = np.abs(np.diff(path.waypoints[given], axis=0)).max(axis=1)
+    text = (f"the jerk-limited LP could not be solved (HiGHS: {status}; not a proof that no "
+            "motion exists)")
+    k = int(np.argmin(steps)) if len(steps) else 0
+    if len(steps) > 1 and steps[k] < NEAR_DUPLICATE_SHARE * steps.max():
+        a, b = path.source_index[given[k]], path.source_index[given[k + 1]]
+        text += (f": waypoints {a} and {b} are {steps[k]:.3g} rad apart, and the spline "
+                 "through them bends within that distance; merge them, smooth the waypoints "
+                 "there, or use path_interpolation 'blend'")
+    return text
+
+
+def _solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
+                free: Profile, sd_start: float, sd_end: float, time_segments: int | None,
+                where: Callable[[float], str] | None) -> JerkProfile:
+    """solve_jerk, with HiGHS's failures on a first LP as _Unsolved."""
     where = where or (lambda value: f"at s={value:.4f}")
     rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
     s = jerk_grid(free, path, rest_start, rest_end, limits, time_segments or TIME_SEGMENTS,
@@ -813,9 +852,12 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
             lp.start_from(warm, ids[order[0]], len(b_eq))
         z, message = lp.solve()
         if z is None:
-            if z_prev is None:
+            if z_prev is None and message == "Infeasible":
                 raise RetimingError("no jerk-limited motion from the requested start to the "
-                                    f"requested end path velocity was found ({message})")
+                                    "requested end path velocity was found (the first LP is "
+                                    "infeasible)")
+            if z_prev is None:
+                raise _Unsolved(message)
             return None, None
         excess = A_ub @ z - b_ub
         size = _size(magnitude, b_ub, z)
