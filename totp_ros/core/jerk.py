@@ -127,6 +127,10 @@ NEIGHBOURS = 3
 # The interior point method (_interior_lp) is solved at most this many times, rows of the
 # full LP it violated taken after the first: the simplex costs less than a third solve.
 INTERIOR_SOLVES = 2
+# Once the interior point has failed on this many LPs of a path, the simplex solves the rest:
+# on noisy dense blends it failed on 21 of 24 (the first LP of every grid included, after 0.4
+# to 0.9 s of Newton steps each), where the test paths leave it 3 of 122.
+INTERIOR_FAILURES = 2
 # Below this many rows the selection costs more LP solves than it saves: all rows, at once.
 ALL_ROWS_BELOW = 20000
 # The first LP's rows are those near binding at the jerk-free optimum, with its sdd anywhere
@@ -436,7 +440,8 @@ def solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None, 
     when HiGHS cannot solve an LP (naming the closest waypoints where they are near-duplicates).
     """
     try:
-        return _solve_jerk(path, limits, dynamics, free, sd_start, sd_end, time_segments, where)
+        return _solve_jerk(path, limits, dynamics, free, sd_start, sd_end, time_segments, where,
+                           _Interior())
     except _Unsolved as error:
         raise RetimingError(_unsolved_message(path, str(error))) from None
 
@@ -457,15 +462,26 @@ def _unsolved_message(path: Path, status: str) -> str:
     return text
 
 
+@dataclass
+class _Interior:
+    """The interior point's failures on one path's LPs so far (INTERIOR_FAILURES)."""
+
+    failures: int = 0
+
+    @property
+    def worth_trying(self) -> bool:
+        return self.failures < INTERIOR_FAILURES
+
+
 def _solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
                 free: Profile, sd_start: float, sd_end: float, time_segments: int | None,
-                where: Callable[[float], str] | None) -> JerkProfile:
+                where: Callable[[float], str] | None, interior: _Interior) -> JerkProfile:
     """solve_jerk, with HiGHS's failures on a first LP as _Unsolved."""
     where = where or (lambda value: f"at s={value:.4f}")
     rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
     s = jerk_grid(free, path, rest_start, rest_end, limits, time_segments or TIME_SEGMENTS,
                   END_NEAR)
-    profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
+    profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end, interior)
     fine_tried, refinements = False, 0
     while True:
         ratio, joint, at = segment_jerk_ratios(profile, path)
@@ -480,7 +496,7 @@ def _solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
                              max(time_segments or 0, FINE_TIME_SEGMENTS))
             if not np.array_equal(fine, s):
                 s = fine
-                profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
+                profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end, interior)
                 continue
         if refinements == JERK_REFINE_ROUNDS:
             worst = over[np.argmax(ratio[over])]
@@ -491,7 +507,7 @@ def _solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
                 f"{refinements} times there; smooth the waypoints there")
         refinements += 1
         s = np.union1d(s, _cuts(s, over, path.breakpoints()))
-        profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end)
+        profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end, interior)
 
 
 def _cuts(s: np.ndarray, over: np.ndarray, breaks: np.ndarray) -> np.ndarray:
@@ -517,7 +533,7 @@ def _cuts(s: np.ndarray, over: np.ndarray, breaks: np.ndarray) -> np.ndarray:
 
 
 def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
-              free: Profile, sd_start: float, sd_end: float) -> JerkProfile:
+              free: Profile, sd_start: float, sd_end: float, interior: _Interior) -> JerkProfile:
     """The sequential LP on grid s (module docstring)."""
     rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
     q, dq, ddq = path.derivatives(s)
@@ -539,7 +555,7 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
                              len(free.sdd) - 1)],
         _sdd_range(free, s))
     for attempt in range(BETWEEN_ROUNDS + 1):
-        z, rounds = _sequence(problem, free)
+        z, rounds = _sequence(problem, free, interior)
         between = None if attempt == BETWEEN_ROUNDS else _between_rows(problem, path, limits, z)
         if between is None:
             break
@@ -550,13 +566,13 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
     return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
 
 
-def _sequence(problem: _Problem, free: Profile) -> tuple[np.ndarray, int]:
+def _sequence(problem: _Problem, free: Profile, interior: _Interior) -> tuple[np.ndarray, int]:
     """The sequential LP's last iterate z and the LPs solved (module docstring)."""
-    z, basis = _lp(problem, None, 0.0)
+    z, basis = _lp(problem, None, 0.0, None, interior)
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
     while rounds < MAX_ROUNDS and trust > TRUST_MIN and duration > free.duration * (1 + GAP):
-        candidate, candidate_basis = _lp(problem, z, trust, basis())
+        candidate, candidate_basis = _lp(problem, z, trust, basis(), interior)
         rounds += 1
         new_duration = np.inf if candidate is None else _duration(problem, candidate)
         if new_duration < duration:
@@ -756,9 +772,11 @@ def _value(terms, z: np.ndarray) -> np.ndarray:
 
 
 def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
-        warm: _Basis | None = None) -> tuple[np.ndarray | None, Callable[[], _Basis] | None]:
+        warm: _Basis | None = None, interior: _Interior | None = None,
+        ) -> tuple[np.ndarray | None, Callable[[], _Basis] | None]:
     """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap),
-    started from the basis `warm` of an earlier LP on the same grid (its rows are kept too).
+    started from the basis `warm` of an earlier LP on the same grid (its rows are kept too);
+    by the interior point first while `interior` finds it worth trying.
 
     Returns z and a function that reads the final basis (only a next round needs it; None
     where the interior point method solved it), or (None, None) when the LP has no solution
@@ -829,12 +847,14 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     if warm is not None:
         keep |= warm.kept(ids)
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
-    # the interior point first, unless the LP before it needed the simplex: its basis then
-    # starts this one's (on noisy dense blends the interior point failed 21 of 24 LPs, after
-    # 0.9 s of Newton steps each)
-    z = None if warm is not None else _interior_lp(
-        problem, cols, weights, A_ub, b_ub, keep, magnitude, np.maximum(lower, -guard),
-        np.minimum(upper, guard), A_eq, b_eq)
+    # the interior point first, unless the LP before it needed the simplex (its basis then
+    # starts this one's) or it failed INTERIOR_FAILURES times on this path already
+    interior = interior or _Interior()
+    z = None
+    if warm is None and interior.worth_trying:
+        z = _interior_lp(problem, cols, weights, A_ub, b_ub, keep, magnitude,
+                         np.maximum(lower, -guard), np.minimum(upper, guard), A_eq, b_eq)
+        interior.failures += z is None
     if z is not None:
         return z, lambda: None
     lp = _WarmLP(problem, weights, A_eq, b_eq)
