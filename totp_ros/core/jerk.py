@@ -771,9 +771,8 @@ def _value(terms, z: np.ndarray) -> np.ndarray:
     return sum(v * z[c] for c, v in terms)
 
 
-def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
-        warm: _Basis | None = None, interior: _Interior | None = None,
-        ) -> tuple[np.ndarray | None, Callable[[], _Basis] | None]:
+def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float, warm: _Basis | None,
+        interior: _Interior) -> tuple[np.ndarray | None, Callable[[], _Basis] | None]:
     """One LP: the jerk rows linearised at z_prev (None: the first LP, bounded by x_cap),
     started from the basis `warm` of an earlier LP on the same grid (its rows are kept too);
     by the interior point first while `interior` finds it worth trying.
@@ -849,7 +848,6 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float,
     guard = _guard(problem, reference)  # |p|, |x''| boxes, widened where they bind
     # the interior point first, unless the LP before it needed the simplex (its basis then
     # starts this one's) or it failed INTERIOR_FAILURES times on this path already
-    interior = interior or _Interior()
     z = None
     if warm is None and interior.worth_trying:
         z = _interior_lp(problem, cols, weights, A_ub, b_ub, keep, magnitude,

@@ -608,17 +608,22 @@ def _on_ns(x):
 
 
 @njit(cache=True)
-def _clear_of(value, t, clearance):
-    """Whether time `value` is on one of the sorted times t (K >= 2,) or `clearance` from all:
-    sampling._clear."""
+def _nearest_time(t, value):
+    """The one of the sorted times t (K,) nearest to `value` (the later one on a tie)."""
     j = min(max(sorted_index(t, value, False), 1), len(t) - 1)
-    gap = min(abs(t[j - 1] - value), abs(t[j] - value))
+    return t[j - 1] if abs(t[j - 1] - value) < abs(t[j] - value) else t[j]
+
+
+@njit(cache=True)
+def _clear_of(value, t, clearance):
+    """Whether time `value` is on one of the sorted times t (K,) or `clearance` from all."""
+    gap = abs(_nearest_time(t, value) - value)
     return gap == 0 or gap >= clearance
 
 
 @njit(cache=True)
 def placed_ramps(ramps, t, clearance, min_spacing):
-    """sampling.placed's ramps (R, 2) s among the sorted sample times t (K >= 2,): each ramp
+    """sampling.placed's ramps (R, 2) s among the sorted sample times t (K,): each ramp
     with an end within `clearance` of a sample, but not on it, narrowed about its centre to the
     widest of the half widths |t_k - centre| (t_k inside it) and half - clearance / 2 * m
     (m = 1 .. 2 floor(half / clearance) - 1), at least min_spacing, whose ends (on whole ns)
@@ -646,13 +651,10 @@ def placed_ramps(ramps, t, clearance, min_spacing):
             if _clear_of(low, t, clearance) and _clear_of(high, t, clearance):
                 out[r, 0], out[r, 1] = low, high
                 break
-    last = len(t) - 1
     for r in range(len(out)):
         for e in range(2):
-            value = out[r, e]
-            j = min(max(sorted_index(t, value, False), 1), last)
-            nearest = t[j - 1] if abs(t[j - 1] - value) < abs(t[j] - value) else t[j]
-            if abs(nearest - value) < clearance:
+            nearest = _nearest_time(t, out[r, e])
+            if abs(nearest - out[r, e]) < clearance:
                 out[r, e] = nearest
     keep = np.empty(len(out), dtype=np.bool_)
     for r in range(len(out)):

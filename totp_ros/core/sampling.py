@@ -257,16 +257,16 @@ def spaced(t: np.ndarray) -> np.ndarray:
 
 
 def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits: JointLimits,
-                       on_ramp: np.ndarray, dynamics: RobotDynamics | None = None,
-                       known: _Known | None = None) -> np.ndarray:
+                       on_ramp: np.ndarray, dynamics: RobotDynamics | None,
+                       known: _Known) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
     limits at TEST_FRACTIONS, the acceleration limits anywhere, or with `dynamics` the effort
     limits at TEST_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
     ramp's cubic, its acceleration between the two sides' and its effort with it, only where a
-    joint with Coulomb friction reverses)? `known`: the last round's, reused."""
+    joint with Coulomb friction reverses)? `known`: what the last round computed, reused."""
     t = samples.t
     h = np.diff(t)
-    ours_q, ours_qdd = (known or _Known(path, profile)).at_fractions(t, h)
+    ours_q, ours_qdd = known.at_fractions(t, h)
     # and the acceleration limits (the tighter side): the second-order profile runs on them
     # over whole arcs, where a quintic over sparse samples bulged 2.5 % over (UR5, waypoint
     # mode); the first-order profile's slack under them had hidden that
