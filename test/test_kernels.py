@@ -28,8 +28,8 @@ from totp_ros.core.sampling import (_BASIS, _BASIS_1, _BASIS_2, _FADE_BASIS, CAT
 from totp_ros.core.phase_plane import (ASINH_SERIES, C_SERIES, CANCELLATION,
                                        ELAPSED_CANCELLATION, ELAPSED_NEWTON_STEPS,
                                        ELAPSED_SERIES_RANGE, S_SERIES, SDD_ROUNDING,
-                                       SERIES_RANGE, UNINVERTIBLE, _Lines, _split_sides,
-                                       segment_advance, segment_elapsed)
+                                       SERIES_RANGE, UNINVERTIBLE, Profile, _Lines,
+                                       _split_sides, segment_advance, segment_elapsed)
 
 NAMES = [f"j{k}" for k in range(3)]
 # float64 rounding of a few dozen operations on values of order one, relative to the largest
@@ -810,6 +810,44 @@ def test_profile_motion_is_the_segment_motion_at_each_time(seed):
     np.testing.assert_array_equal(at, np.clip(s[i] + h, s[i], s[i + 1]))
     np.testing.assert_array_equal(sd_got, sd)
     np.testing.assert_array_equal(sdd_got, sdd)
+
+
+def piece_samples_numpy(profile, segment, breaks):
+    """verify._samples as it was written in numpy (Profile's elapsed, advance, x_within and
+    sdd_within)."""
+    start, end = breaks[:-1], breaks[1:]
+    last = np.maximum(start, np.nextafter(end, -np.inf))
+    base = profile.s[segment]
+    pair = np.stack([segment, segment], axis=1)
+    tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
+    middle_time = base + profile.advance(segment, tau[:, 0] + (tau[:, 1] - tau[:, 0]) * 0.5)[0]
+    s = np.stack([start, np.minimum(start + (end - start) * 0.5, last), last,
+                  np.clip(middle_time, start, last)], axis=1)
+    i = segment[:, None]
+    x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
+    return s, x, profile.sdd_within(i, s - profile.s[i]), tau
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), bent=st.booleans())
+def test_piece_samples_are_the_numpy_samples(seed, bent):
+    """kernels.piece_samples (Profile.piece_samples, verify.py's samples of its pieces) equals
+    the numpy form bit for bit, on random segments with and without bends, cut at random
+    breakpoints inside them as well as at their ends (pieces that are whole segments, and
+    pieces of a few ulps)."""
+    rng = np.random.default_rng(seed)
+    x0, mean, bend, ds = random_segments(rng, 40)
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    x = np.concatenate([x0, [x0[-1]]])
+    profile = Profile(s, x, np.zeros(len(s)), mean, x, x, np.ones(len(s), dtype=bool),
+                      np.zeros((len(s), 2), dtype=int), None, bend if bent else None)
+    inside = s[:-1] + ds * rng.choice([0.5, 1e-15, 0.999999], len(ds))
+    breaks = np.union1d(s, inside[rng.random(len(ds)) < 0.5])
+    segment = np.clip(np.searchsorted(s, breaks[:-1], side="right") - 1, 0, len(s) - 2)
+    with np.errstate(invalid="ignore"):
+        want = piece_samples_numpy(profile, segment, breaks)
+    for got, expected in zip(profile.piece_samples(segment, breaks), want):
+        np.testing.assert_array_equal(got, expected)
 
 
 @settings(max_examples=60, deadline=None)

@@ -1129,42 +1129,94 @@ def segment_elapsed_kernel(segment, x0, mean, bend, ds, h, asinh_series, series_
     count = len(segment)
     out = np.empty(count)
     for k in range(count):
-        i, hk = segment[k], h[k]
-        x_h = _floor(x0[i] + 2 * hk * (mean[i] + bend[i] * (1 - hk / ds[i])), 0.0)
-        sd0, sd_h = np.sqrt(_floor(x0[i], 0.0)), np.sqrt(x_h)
-        tau = 2 * hk / (sd0 + sd_h) if hk > 0 else 0.0
-        if not (bend[i] != 0 and hk > 0 and np.isfinite(tau)):
-            out[k] = tau
-            continue
-        u0 = mean[i] + bend[i]
-        kappa = -2 * bend[i] / ds[i]
-        numerator = 2 * hk * (u0 + kappa * hk / 2)
-        denominator = u0 * (sd0 + sd_h) + kappa * hk * sd0
-        Q = numerator / denominator
-        z = kappa * Q * Q
-        closed = np.isfinite(Q) and Q > 0 and abs(z) <= series_range and abs(denominator) > \
-            cancellation * (abs(u0) * (sd0 + sd_h) + abs(kappa * hk * sd0))
-        if closed:
-            F = 0.0
-            for j in range(len(asinh_series) - 1, -1, -1):
-                F = F * z + asinh_series[j]
-            if kappa < 0 and _second_root(sd0, u0, Q, z, hk):
-                out[k] = np.pi / np.sqrt(-kappa) - Q * F
-            else:
-                out[k] = Q * F
-            continue
-        if kappa < 0 and -kappa * tau * tau > series_range:  # Newton from the swing's rise
-            omega = np.sqrt(-kappa)
-            a, b = sd0 / omega, u0 / (omega * omega)
-            ratio = min(max((hk - b) / np.hypot(a, b), -1.0), 1.0)
-            tau = (np.arctan2(b, a) + np.arcsin(ratio)) / omega
-        for _ in range(newton_steps):  # from the constant-sdd time
-            reached, sd, _ = _advance_one(x0[i], mean[i], bend[i], ds[i], tau, s_series,
-                                          c_series, motion_range)
-            if sd > 0:
-                tau = tau - (reached - hk) / sd
-        out[k] = tau
+        out[k] = _elapsed_in(segment[k], h[k], x0, mean, bend, ds, asinh_series, series_range,
+                             cancellation, newton_steps, s_series, c_series, motion_range)
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _elapsed_in(i, hk, x0, mean, bend, ds, asinh_series, series_range, cancellation,
+                newton_steps, s_series, c_series, motion_range):
+    """The time to distance hk into segment i: one point of segment_elapsed_kernel."""
+    x_h = _floor(x0[i] + 2 * hk * (mean[i] + bend[i] * (1 - hk / ds[i])), 0.0)
+    sd0, sd_h = np.sqrt(_floor(x0[i], 0.0)), np.sqrt(x_h)
+    tau = 2 * hk / (sd0 + sd_h) if hk > 0 else 0.0
+    if not (bend[i] != 0 and hk > 0 and np.isfinite(tau)):
+        return tau
+    u0 = mean[i] + bend[i]
+    kappa = -2 * bend[i] / ds[i]
+    numerator = 2 * hk * (u0 + kappa * hk / 2)
+    denominator = u0 * (sd0 + sd_h) + kappa * hk * sd0
+    Q = numerator / denominator
+    z = kappa * Q * Q
+    closed = np.isfinite(Q) and Q > 0 and abs(z) <= series_range and abs(denominator) > \
+        cancellation * (abs(u0) * (sd0 + sd_h) + abs(kappa * hk * sd0))
+    if closed:
+        F = 0.0
+        for j in range(len(asinh_series) - 1, -1, -1):
+            F = F * z + asinh_series[j]
+        if kappa < 0 and _second_root(sd0, u0, Q, z, hk):
+            return np.pi / np.sqrt(-kappa) - Q * F
+        return Q * F
+    if kappa < 0 and -kappa * tau * tau > series_range:  # Newton from the swing's rise
+        omega = np.sqrt(-kappa)
+        a, b = sd0 / omega, u0 / (omega * omega)
+        ratio = min(max((hk - b) / np.hypot(a, b), -1.0), 1.0)
+        tau = (np.arctan2(b, a) + np.arcsin(ratio)) / omega
+    for _ in range(newton_steps):  # from the constant-sdd time
+        reached, sd, _ = _advance_one(x0[i], mean[i], bend[i], ds[i], tau, s_series,
+                                      c_series, motion_range)
+        if sd > 0:
+            tau = tau - (reached - hk) / sd
+    return tau
+
+
+@njit(cache=True, error_model="numpy")
+def piece_samples(segment, breaks, s, x0, mean, bend, ds, asinh_series, series_range,
+                  cancellation, newton_steps, s_series, c_series, motion_range):
+    """The samples of verify.py's pieces [breaks[p], breaks[p + 1]] of grid segments
+    `segment` (P,) of a profile on grid s (N,) with segments' x0, mean sdd, bend, ds (N-1,):
+    positions (P, 4) in the order of PIECE_SAMPLES_IN_S and _IN_TIME, x and sdd there (P, 4),
+    and the times (P, 2) s from the segment's start to the piece's ends. In numpy, with
+    start, end = breaks[:-1], breaks[1:], last = maximum(start, nextafter(end, -inf)),
+    base = s[segment], tau = nan_to_num(elapsed of (start, end) - base), middle = base +
+    advance(segment, tau0 + (tau1 - tau0) * 0.5)'s h: positions start, minimum(start +
+    (end - start) * 0.5, last), last, clip(middle, start, last) (nan kept); at each, with h = it - base,
+    x = maximum(x0 + 2 h (mean + bend (1 - h / ds)), 0) and sdd = mean + bend (1 - 2 h / ds)."""
+    count = len(segment)
+    at, x, sdd = np.empty((count, 4)), np.empty((count, 4)), np.empty((count, 4))
+    tau = np.empty((count, 2))
+    for p in range(count):
+        i = segment[p]
+        start, end, base = breaks[p], breaks[p + 1], s[i]
+        last = max(start, np.nextafter(end, -np.inf))
+        for side, point in enumerate((start, end)):
+            value = _elapsed_in(i, point - base, x0, mean, bend, ds, asinh_series,
+                                series_range, cancellation, newton_steps, s_series, c_series,
+                                motion_range)
+            tau[p, side] = _finite(value)
+        h, _, _ = _advance_in(i, x0, mean, bend, ds, tau[p, 0] + (tau[p, 1] - tau[p, 0]) * 0.5,
+                              s_series, c_series, motion_range)
+        at[p, 0], at[p, 1], at[p, 2] = start, min(start + (end - start) * 0.5, last), last
+        middle = base + h
+        at[p, 3] = middle if middle != middle else min(max(middle, start), last)
+        for k in range(4):
+            d = at[p, k] - base
+            x[p, k] = _floor(x0[i] + 2 * d * (mean[i] + bend[i] * (1 - d / ds[i])), 0.0)
+            sdd[p, k] = mean[i] + bend[i] * (1 - 2 * d / ds[i])
+    return at, x, sdd, tau
+
+
+@njit(cache=True)
+def _finite(value):
+    """np.nan_to_num of one float: nan 0, +-inf the largest finite float of its sign."""
+    if value != value:
+        return 0.0
+    if value == np.inf:
+        return np.finfo(np.float64).max
+    if value == -np.inf:
+        return -np.finfo(np.float64).max
+    return value
 
 
 @njit(cache=True)

@@ -37,9 +37,10 @@ from .constraints import Rows
 from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
                       largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
-                      lines_at, near_zero_inertia, one_sided_rows, profile_motion_kernel,
-                      pure_caps, segment_advance_kernel, segment_elapsed_kernel, segment_rows,
-                      segment_rows_at, tangent_rows, velocity_limit_curve)
+                      lines_at, near_zero_inertia, one_sided_rows, piece_samples,
+                      profile_motion_kernel, pure_caps, segment_advance_kernel,
+                      segment_elapsed_kernel, segment_rows, segment_rows_at, tangent_rows,
+                      velocity_limit_curve)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -215,6 +216,16 @@ class Profile:
         shape, (i, tau) = _paired(i, tau)
         return tuple(v.reshape(shape) for v in segment_advance_kernel(
             i, self.x, self.sdd, self.bends, self.ds, tau, S_SERIES, C_SERIES, SERIES_RANGE))
+
+    def piece_samples(self, segment: np.ndarray,
+                      breaks: np.ndarray) -> tuple[np.ndarray, ...]:
+        """verify.py's samples of the pieces [breaks[p], breaks[p + 1]] of segments `segment`
+        (P,): positions s, x and sdd (P, 4) each, and the times (P, 2) s from each segment's
+        start to its piece's ends (kernels.piece_samples, with elapsed's and advance's
+        series)."""
+        return piece_samples(segment, breaks, self.s, self.x, self.sdd, self.bends, self.ds,
+                             ASINH_SERIES, ELAPSED_SERIES_RANGE, ELAPSED_CANCELLATION,
+                             ELAPSED_NEWTON_STEPS, S_SERIES, C_SERIES, SERIES_RANGE)
 
     def motion(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """s, sd (1/s) and sdd (1/s^2) at `times` (K,) s: `advance` in the segment each time

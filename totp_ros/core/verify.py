@@ -158,18 +158,9 @@ def _samples(profile: Profile, segment: np.ndarray,
     time (Profile.elapsed and .advance: the motion within a segment, bent or not). A piece's end
     is taken just before it, where the spline is still the piece's own cubic (theta'' jumps at a
     knot where a joint stops). Also the times (P, 2) s from each segment's start to its piece's
-    start and end."""
-    start, end = breaks[:-1], breaks[1:]
-    last = np.maximum(start, np.nextafter(end, -np.inf))
-    base = profile.s[segment]
-    pair = np.stack([segment, segment], axis=1)
-    tau = np.nan_to_num(profile.elapsed(pair, np.stack([start, end], axis=1) - base[:, None]))
-    middle_time = base + profile.advance(segment, tau[:, 0] + (tau[:, 1] - tau[:, 0]) * 0.5)[0]
-    s = np.stack([start, np.minimum(start + (end - start) * 0.5, last), last,
-                  np.clip(middle_time, start, last)], axis=1)
-    i = segment[:, None]
-    x = np.maximum(profile.x_within(i, s - profile.s[i]), 0.0)
-    return s, x, profile.sdd_within(i, s - profile.s[i]), tau
+    start and end. (Profile.piece_samples: kernels.piece_samples, whose docstring has it in
+    numpy.)"""
+    return profile.piece_samples(segment, breaks)
 
 
 def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
