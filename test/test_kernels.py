@@ -478,9 +478,9 @@ def numpy_range(samples):
     return samples.min(axis=1) - second, samples.max(axis=1) + second
 
 
-def numpy_directions(dq, ddq, h):
-    """Each joint's direction on each piece from theta', theta'' at the breaks (P+1, n)."""
-    a, b, ca, cb = dq[:-1], dq[1:], ddq[:-1], ddq[1:]
+def numpy_directions(a, b, ca, cb, h):
+    """Each joint's direction on each piece from theta' and theta'' at its start (a, ca) and
+    its end (b, cb), each (P, n)."""
     h = h[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         vertex = np.where((ca * cb < 0) & (h > 0), a - ca * ca * h / (2 * (cb - ca)), a)
@@ -508,11 +508,11 @@ def test_piece_kinematic_ratios_are_numpys(seed):
     rng = np.random.default_rng(seed)
     count, n = 40, 3
     dq, ddq, x, sdd, h = pieces(rng, count, n)
-    dq_last, ddq_last = rng.normal(size=n), rng.normal(size=n)
+    dq_end, ddq_end = rng.normal(size=(count, n)), rng.normal(size=(count, n))
     velocity, acc, dec = (rng.uniform(0.5, 3, n) for _ in range(3))
     direction, v_ratio, a_ratio, qd_t, qdd_t = piece_kinematic_ratios(
-        dq, ddq, dq_last, ddq_last, x, sdd, h, velocity, acc, dec)
-    want = numpy_directions(np.vstack([dq[:, 0], dq_last]), np.vstack([ddq[:, 0], ddq_last]), h)
+        dq, ddq, dq_end, ddq_end, x, sdd, h, velocity, acc, dec)
+    want = numpy_directions(dq[:, 0], dq_end, ddq[:, 0], ddq_end, h)
     np.testing.assert_array_equal(direction, want)
     qd = dq * np.sqrt(x)[..., None]
     qdd = ddq * x[..., None] + dq * sdd[..., None]
@@ -846,7 +846,7 @@ def test_piece_samples_are_the_numpy_samples(seed, bent):
     segment = np.clip(np.searchsorted(s, breaks[:-1], side="right") - 1, 0, len(s) - 2)
     with np.errstate(invalid="ignore"):
         want = piece_samples_numpy(profile, segment, breaks)
-    for got, expected in zip(profile.piece_samples(segment, breaks), want):
+    for got, expected in zip(profile.piece_samples(segment, breaks[:-1], breaks[1:]), want):
         np.testing.assert_array_equal(got, expected)
 
 

@@ -331,13 +331,13 @@ def test_the_efforts_verify_reuses_at_grid_points_are_rneas(monkeypatch):
                       path_interpolation="spline")
     seen = []
 
-    def compared(path, profile, robot, terms, segment, breaks, q, qd, qdd):
-        got = path_efforts(path, profile, robot, terms, segment, breaks, q, qd, qdd)
+    def compared(path, profile, robot, terms, segment, start, end, q, qd, qdd):
+        got = path_efforts(path, profile, robot, terms, segment, start, end, q, qd, qdd)
         n = q.shape[-1]
         want = pin_rnea(q.reshape(-1, n), qd.reshape(-1, n), qdd.reshape(-1, n)).reshape(q.shape)
         seen.append((profile.bend is not None and np.abs(profile.bends).max() > 0,
                      np.abs(got - want).max() / np.abs(want).max()))
-        shared.append(np.any(breaks[1:-1] != profile.s[segment[:-1] + 1]))
+        shared.append(np.any(end[:-1] != profile.s[segment[:-1] + 1]))
         return got
 
     model = dynamics.model
@@ -357,6 +357,32 @@ def test_the_efforts_verify_reuses_at_grid_points_are_rneas(monkeypatch):
     assert shared[-1] and any(shared[:-1])  # so were the shared ends, on both kinds of path
     # 1e-12: rounding of a few hundred float64 operations on efforts of up to ~100 N m
     assert max(difference for _, difference in seen) < 1e-12
+
+
+@pytest.mark.parametrize("interpolation", ["spline", "blend"])
+def test_verify_reuses_the_bounds_of_the_segments_a_round_left_as_they_were(monkeypatch,
+                                                                             interpolation):
+    """verify.segment_bounds given the last round's profile and bounds takes theirs for the
+    segments that are the same bit for bit and computes the others: on the rounds of a dense
+    path (120 waypoints, Panda effort at 0.8), the same bounds, joints and kinds as computed
+    afresh, some segments taken and some computed in every round after the first."""
+    dynamics, limits = PANDA
+    retimer = Retimer(limits.scaled(effort=0.8), dynamics, refine_overshoot=True,
+                      path_interpolation=interpolation)
+    original, rounds = verify.segment_bounds, []
+
+    def compared(path, profile, limits, dynamics, terms=None, known=None):
+        got = original(path, profile, limits, dynamics, terms, known)
+        for value, fresh in zip(got, original(path, profile, limits, dynamics, terms)):
+            np.testing.assert_array_equal(value, fresh)
+        taken = 0 if known is None else int(np.sum(verify._same_segments(profile, known[0]) >= 0))
+        rounds.append((taken, len(profile.s) - 1))
+        return got
+
+    monkeypatch.setattr(verify, "segment_bounds", compared)
+    retimer.retime(smooth_curve(limits, 120, 5), efforts=False)
+    assert len(rounds) >= 2, rounds
+    assert all(0 < taken < segments for taken, segments in rounds[1:]), rounds
 
 
 @pytest.mark.parametrize("interpolation, with_dynamics, count", [

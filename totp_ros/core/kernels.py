@@ -295,16 +295,16 @@ def _widened(v0, v1, v2):
 
 
 @njit(cache=True)
-def piece_kinematic_ratios(dq, ddq, dq_last, ddq_last, x, sdd, h, velocity, acceleration,
+def piece_kinematic_ratios(dq, ddq, dq_end, ddq_end, x, sdd, h, velocity, acceleration,
                            deceleration):
     """Per piece and joint (P, n): each joint's direction, the bounds on its velocity ratio and
     on its acceleration ratio; and qd, qdd (P, 3, n) at the samples in time.
 
     dq, ddq (P, 4, n) theta', theta'' and x = sd^2, sdd (P, 4) at the four samples of each piece
-    (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME); dq_last, ddq_last (n,) at the last piece's end
-    (its start is the next piece's start otherwise); h (P,) the pieces' lengths in s; limits (n,).
+    (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME); dq_end, ddq_end (P, n) at each piece's end
+    (the next piece's start, where it starts there); h (P,) the pieces' lengths in s; limits (n,).
     In numpy, with qd = dq sqrt(x), qdd = ddq x + dq sdd at every sample and
-    a, b, ca, cb = theta' and theta'' at the pieces' starts and at the next ones (or the last end):
+    a, b, ca, cb = theta' and theta'' at the pieces' starts and at their ends:
       vertex = where((ca cb < 0) & (h > 0), a - ca^2 h / (2 (cb - ca)), a)
       low, high = min(a, b, vertex), max(a, b, vertex)
       direction = select([(low == 0) & (high == 0), low >= 0, high <= 0], [0, 1, -1], 2)
@@ -324,10 +324,7 @@ def piece_kinematic_ratios(dq, ddq, dq_last, ddq_last, x, sdd, h, velocity, acce
     for p in range(pieces):
         for j in range(n):
             a, ca = dq[p, 0, j], ddq[p, 0, j]
-            if p + 1 < pieces:
-                b, cb = dq[p + 1, 0, j], ddq[p + 1, 0, j]
-            else:
-                b, cb = dq_last[j], ddq_last[j]
+            b, cb = dq_end[p, j], ddq_end[p, j]
             vertex = a
             if ca * cb < 0 and h[p] > 0:
                 vertex = a - ca * ca * h[p] / (2 * (cb - ca))
@@ -1172,13 +1169,13 @@ def _elapsed_in(i, hk, x0, mean, bend, ds, asinh_series, series_range, cancellat
 
 
 @njit(cache=True, error_model="numpy")
-def piece_samples(segment, breaks, s, x0, mean, bend, ds, asinh_series, series_range,
+def piece_samples(segment, starts, ends, s, x0, mean, bend, ds, asinh_series, series_range,
                   cancellation, newton_steps, s_series, c_series, motion_range):
-    """The samples of verify.py's pieces [breaks[p], breaks[p + 1]] of grid segments
-    `segment` (P,) of a profile on grid s (N,) with segments' x0, mean sdd, bend, ds (N-1,):
+    """The samples of verify.py's pieces [starts[p], ends[p]] of grid segments `segment` (P,)
+    of a profile on grid s (N,) with segments' x0, mean sdd, bend, ds (N-1,):
     positions (P, 4) in the order of PIECE_SAMPLES_IN_S and _IN_TIME, x and sdd there (P, 4),
     and the times (P, 2) s from the segment's start to the piece's ends. In numpy, with
-    start, end = breaks[:-1], breaks[1:], last = maximum(start, nextafter(end, -inf)),
+    start, end = starts, ends, last = maximum(start, nextafter(end, -inf)),
     base = s[segment], tau = nan_to_num(elapsed of (start, end) - base), middle = base +
     advance(segment, tau0 + (tau1 - tau0) * 0.5)'s h: positions start, minimum(start +
     (end - start) * 0.5, last), last, clip(middle, start, last) (nan kept); at each, with h = it - base,
@@ -1188,7 +1185,7 @@ def piece_samples(segment, breaks, s, x0, mean, bend, ds, asinh_series, series_r
     tau = np.empty((count, 2))
     for p in range(count):
         i = segment[p]
-        start, end, base = breaks[p], breaks[p + 1], s[i]
+        start, end, base = starts[p], ends[p], s[i]
         last = max(start, np.nextafter(end, -np.inf))
         for side, point in enumerate((start, end)):
             value = _elapsed_in(i, point - base, x0, mean, bend, ds, asinh_series,

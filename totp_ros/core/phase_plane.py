@@ -217,13 +217,12 @@ class Profile:
         return tuple(v.reshape(shape) for v in segment_advance_kernel(
             i, self.x, self.sdd, self.bends, self.ds, tau, S_SERIES, C_SERIES, SERIES_RANGE))
 
-    def piece_samples(self, segment: np.ndarray,
-                      breaks: np.ndarray) -> tuple[np.ndarray, ...]:
-        """verify.py's samples of the pieces [breaks[p], breaks[p + 1]] of segments `segment`
-        (P,): positions s, x and sdd (P, 4) each, and the times (P, 2) s from each segment's
-        start to its piece's ends (kernels.piece_samples, with elapsed's and advance's
-        series)."""
-        return piece_samples(segment, breaks, self.s, self.x, self.sdd, self.bends, self.ds,
+    def piece_samples(self, segment: np.ndarray, start: np.ndarray,
+                      end: np.ndarray) -> tuple[np.ndarray, ...]:
+        """verify.py's samples of the pieces [start[p], end[p]] of segments `segment` (P,):
+        positions s, x and sdd (P, 4) each, and the times (P, 2) s from each segment's start
+        to its piece's ends (kernels.piece_samples, with elapsed's and advance's series)."""
+        return piece_samples(segment, start, end, self.s, self.x, self.sdd, self.bends, self.ds,
                              ASINH_SERIES, ELAPSED_SERIES_RANGE, ELAPSED_CANCELLATION,
                              ELAPSED_NEWTON_STEPS, S_SERIES, C_SERIES, SERIES_RANGE)
 

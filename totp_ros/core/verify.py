@@ -79,9 +79,11 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
     Raises RetimingError naming the place, joint and limit when MAX_VERIFY_ROUNDS or
     MAX_GRID_POINTS is reached first.
     """
+    known = None  # the last round's profile and bounds
     for round_ in range(MAX_VERIFY_ROUNDS + 1):
         profile, terms = solve_on(s)
-        ratio, joint, kind = segment_bounds(path, profile, limits, dynamics, terms)
+        ratio, joint, kind = segment_bounds(path, profile, limits, dynamics, terms, known)
+        known = (profile, (ratio, joint, kind))
         bad = np.flatnonzero(ratio > 1 + VERIFY_TOLERANCE)
         if not len(bad):
             return profile
@@ -120,21 +122,67 @@ GridTerms = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
-                   dynamics: RobotDynamics | None,
-                   terms: GridTerms | None = None) -> tuple[np.ndarray, ...]:
+                   dynamics: RobotDynamics | None, terms: GridTerms | None = None,
+                   known: tuple[Profile, tuple[np.ndarray, ...]] | None = None
+                   ) -> tuple[np.ndarray, ...]:
     """Upper bounds on every ratio to a limit within each grid segment (N-1,), with the joint
     and the KINDS index of the worst. `terms` at profile.s, if given, stand in for RNEA at the
-    samples on grid points (path_efforts)."""
+    samples on grid points (path_efforts). `known`: an earlier profile of the same path and
+    limits with its bounds; a segment that is one of its, bit for bit (_same_segments), takes
+    its bounds: they are functions of the path between the segment's ends and of its x, sdd
+    and bend alone (a refinement leaves most of a profile as it was: 30 % to 70 % of the
+    segments of a dense blended path's second and third rounds)."""
     breaks = _pieces(path, profile.s)
+    segments = len(profile.s) - 1
     segment = np.clip(np.searchsorted(profile.s, breaks[:-1], side="right") - 1, 0,
-                      len(profile.s) - 2)
-    s, x, sdd, tau = _samples(profile, segment, breaks)
-    # one evaluation of the path: the samples, and the last break for the joints' directions
-    q, dq, ddq = path.derivatives(np.append(s.ravel(), breaks[-1]))
+                      segments - 1)
+    start, end = breaks[:-1], breaks[1:]
+    same = _same_segments(profile, known[0]) if known is not None else None
+    if same is not None:
+        new = same[segment] < 0
+        segment, start, end = segment[new], start[new], end[new]
+    bounds = _piece_bounds(path, profile, limits, dynamics, terms, segment, start, end,
+                           segments)
+    if same is not None:
+        old = np.flatnonzero(same >= 0)
+        for bound, earlier in zip(bounds, known[1]):
+            bound[old] = earlier[same[old]]
+    return bounds
+
+
+def _same_segments(profile: Profile, other: Profile) -> np.ndarray:
+    """For each segment of `profile` (N-1,), the index of the segment of `other` with the same
+    ends, x at both, sdd and bend, bit for bit; -1 where there is none."""
+    j = np.minimum(np.searchsorted(other.s, profile.s[:-1]), len(other.s) - 2)
+    same = ((other.s[j] == profile.s[:-1]) & (other.s[j + 1] == profile.s[1:])
+            & (other.x[j] == profile.x[:-1]) & (other.x[j + 1] == profile.x[1:])
+            & (other.sdd[j] == profile.sdd) & (other.bends[j] == profile.bends))
+    return np.where(same, j, -1)
+
+
+def _piece_bounds(path: Path, profile: Profile, limits: JointLimits,
+                  dynamics: RobotDynamics | None, terms: GridTerms | None,
+                  segment: np.ndarray, start: np.ndarray, end: np.ndarray,
+                  segments: int) -> tuple[np.ndarray, ...]:
+    """segment_bounds over the pieces [start[p], end[p]] (P,) of the grid segments `segment`
+    (P,), all the pieces of each of those segments, in order: (segments,) each, -inf for the
+    segments without a piece."""
+    if not len(segment):
+        return np.full(segments, -np.inf), np.zeros(segments, int), np.zeros(segments, int)
+    s, x, sdd, tau = _samples(profile, segment, start, end)
+    # one evaluation of the path: the samples, and the ends of pieces the next does not start
+    # at (the last one's at least), for the joints' directions
+    open_end = np.r_[end[:-1] != start[1:], True]
+    q, dq, ddq = path.derivatives(np.concatenate([s.ravel(), end[open_end]]))
     shape = s.shape + (path.dof,)
+    at_samples = s.size
+    dq_end, ddq_end = (np.empty((len(segment), path.dof)) for _ in range(2))
+    for ends, values in ((dq_end, dq), (ddq_end, ddq)):
+        ends[:-1] = values[:at_samples].reshape(shape)[1:, 0]
+        ends[open_end] = values[at_samples:]
     direction, velocity, acceleration, qd, qdd = piece_kinematic_ratios(
-        dq[:-1].reshape(shape), ddq[:-1].reshape(shape), dq[-1], ddq[-1], x, sdd,
-        np.diff(breaks), limits.velocity, limits.acceleration, limits.deceleration)
+        dq[:at_samples].reshape(shape), ddq[:at_samples].reshape(shape), dq_end, ddq_end, x,
+        sdd, end - start, limits.velocity, limits.acceleration, limits.deceleration)
     # column by column: numpy's max along a row of a few entries costs ~70 ns a row
     near = np.flatnonzero(functools.reduce(np.maximum, velocity.T) > 1 - VELOCITY_RECHECK)
     if len(near):
@@ -142,25 +190,24 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
                                              qd[near], limits.velocity)
     effort = np.zeros(direction.shape)
     if dynamics is not None and np.isfinite(limits.effort).any():
-        q = q[:-1].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
-        rigid = path_efforts(path, profile, dynamics, terms, segment, breaks, q, qd, qdd)
+        q = q[:at_samples].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
+        rigid = path_efforts(path, profile, dynamics, terms, segment, start, end, q, qd, qdd)
         effort = piece_effort_ratios(rigid, qd, limits.viscous_friction + limits.back_emf_gain(),
                                      limits.coulomb_friction, direction, limits.effort)
-    return worst_per_segment(np.stack([velocity, acceleration, effort]), segment,
-                             len(profile.s) - 1)
+    return worst_per_segment(np.stack([velocity, acceleration, effort]), segment, segments)
 
 
-def _samples(profile: Profile, segment: np.ndarray,
-             breaks: np.ndarray) -> tuple[np.ndarray, ...]:
+def _samples(profile: Profile, segment: np.ndarray, start: np.ndarray,
+             end: np.ndarray) -> tuple[np.ndarray, ...]:
     """Path positions s, and x = sd^2 and sdd there, (P, 4) each, at the samples of the pieces
-    [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), in the order of
+    [start[p], end[p]] of grid segments `segment` (P,), in the order of
     kernels.PIECE_SAMPLES_IN_S and _IN_TIME: the start, the middle in s, the end, the middle in
     time (Profile.elapsed and .advance: the motion within a segment, bent or not). A piece's end
     is taken just before it, where the spline is still the piece's own cubic (theta'' jumps at a
     knot where a joint stops). Also the times (P, 2) s from each segment's start to its piece's
     start and end. (Profile.piece_samples: kernels.piece_samples, whose docstring has it in
     numpy.)"""
-    return profile.piece_samples(segment, breaks)
+    return profile.piece_samples(segment, start, end)
 
 
 def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, s: np.ndarray,
@@ -182,28 +229,28 @@ def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, s: np
 
 
 def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
-                 terms: GridTerms | None, segment: np.ndarray, breaks: np.ndarray,
-                 q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+                 terms: GridTerms | None, segment: np.ndarray, start: np.ndarray,
+                 end: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
     """Rigid-body efforts (P, S, n) at the states q, qd, qdd (P, S, n) sampled on the pieces
-    [breaks[p], breaks[p + 1]] of grid segments `segment` (P,), first and last sample at the
-    piece's ends. Where such an end is a grid point, m sdd + c x + g from the solver's `terms`
-    (exact: RNEA is linear in qdd and quadratic in qd; the path is C2 there unless a joint
-    stops, and then `terms` is not used). A piece's end inside a grid segment (at a breakpoint
-    of the path) is the next piece's start, and where the path is C2 the same state to
-    rounding: its effort is that one's (on a dense path a third of the RNEA calls). RNEA on the
-    others."""
+    [start[p], end[p]] of grid segments `segment` (P,) (all the pieces of those segments, in
+    order), first and last sample at the piece's ends. Where such an end is a grid point,
+    m sdd + c x + g from the solver's `terms` (exact: RNEA is linear in qdd and quadratic in
+    qd; the path is C2 there unless a joint stops, and then `terms` is not used). A piece's end
+    inside a grid segment (at a breakpoint of the path) is the next piece's start, and where
+    the path is C2 the same state to rounding: its effort is that one's (on a dense path a third
+    of the RNEA calls). RNEA on the others."""
     need = np.ones(q.shape[:2], dtype=bool)
     rigid = np.empty(q.shape)
     shared = np.zeros(len(segment), dtype=bool)  # pieces whose end is the next one's start
     if path.stops is None:
-        shared[:-1] = breaks[1:-1] != profile.s[segment[:-1] + 1]
+        shared[:-1] = end[:-1] != profile.s[segment[:-1] + 1]
         need[shared, -1] = False
     if terms is not None and path.stops is None:
         # the segment's sdd at that end: it runs linearly along a bent segment
-        for sample, end, at, sdd in ((0, segment, breaks[:-1], profile.sdd_start),
-                                     (-1, segment + 1, breaks[1:], profile.sdd_end)):
-            on_grid = at == profile.s[end]
-            i, k = end[on_grid], segment[on_grid]
+        for sample, point, at, sdd in ((0, segment, start, profile.sdd_start),
+                                       (-1, segment + 1, end, profile.sdd_end)):
+            on_grid = at == profile.s[point]
+            i, k = point[on_grid], segment[on_grid]
             m, c, g = (term[i] for term in terms)
             rigid[on_grid, sample] = m * sdd[k][:, None] + c * profile.x[i][:, None] + g
             need[on_grid, sample] = False
