@@ -27,7 +27,7 @@ from robots import load, random_waypoints, reversal
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.jerk import (JERK_SPLIT, JerkProfile, _cuts, _elapsed, _position_after,
-                                _unsolved_message, jerk_overshoot)
+                                _unsolved_message, segment_jerk_ratios)
 from totp_ros.core.limits import JointLimits, parse_joint_limits
 from totp_ros.core.phase_plane import Profile
 from totp_ros.core.retimer import Retimer
@@ -38,6 +38,14 @@ CHECK_PERIOD = 0.001  # s, 1 kHz
 DATA = Path(__file__).parent / "data"
 # Franka's published joint jerk limits (rad/s^3), config/panda.yaml.
 FRANKA_JERK = np.array([7500, 3750, 5000, 6250, 7500, 10000, 10000.0])
+
+
+def jerk_overshoot(profile: JerkProfile, path) -> tuple[float, int, float]:
+    """(largest |jerk| / limit, its joint's index, its s) of the solver's own check
+    (jerk.segment_jerk_ratios)."""
+    ratio, joint, at = segment_jerk_ratios(profile, path)
+    k = int(np.argmax(ratio))
+    return float(ratio[k]), int(joint[k]), float(at[k])
 
 
 def line_limits(v, a, j) -> JointLimits:

@@ -630,13 +630,6 @@ def _joined(extra: tuple, more: tuple) -> tuple:
     return (np.r_[extra[0], more[0]], np.r_[extra[1], more[1]], Rows.joined([extra[2], more[2]]))
 
 
-def jerk_overshoot(profile: JerkProfile, path: Path) -> tuple[float, int, float]:
-    """(largest |jerk| / limit, its joint's index, its s) of segment_jerk_ratios."""
-    ratio, joint, at = segment_jerk_ratios(profile, path)
-    k = int(np.argmax(ratio))
-    return float(ratio[k]), int(joint[k]), float(at[k])
-
-
 def segment_jerk_ratios(profile: JerkProfile,
                         path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per grid segment (N-1,): the largest |jerk| / limit at JERK_CHECK_POINTS places along
