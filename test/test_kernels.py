@@ -148,8 +148,9 @@ def test_ramped_states_is_the_numpy_fade(seed, count, spread):
         np.testing.assert_allclose(g, w, rtol=1e-11, atol=1e-11 * (1 + np.abs(w).max()))
 
 
-def placed_ramps_numpy(ramps, t, clearance, spacing):
-    """sampling.placed as it was written in numpy."""
+def placed_ramps_numpy(ramps, jumps, t, clearance, spacing):
+    """sampling.placed as it was written in numpy, with the jumps each ramp covers kept
+    strictly inside it."""
     def on_ns(centre, half):
         return np.round(np.stack([centre - half, centre + half], axis=1) * 1e9) * 1e-9
 
@@ -166,13 +167,16 @@ def placed_ramps_numpy(ramps, t, clearance, spacing):
         steps = half - clearance / 2 * np.arange(1, int(half / clearance) * 2)
         widths = np.unique(np.concatenate([np.abs(inside - centre), steps]))[::-1]
         ends = on_ns(centre, widths[widths >= spacing])
-        valid = np.flatnonzero(clear(ends.ravel()).reshape(-1, 2).all(axis=1))
+        covers = (ends[:, 0] < jumps[r, 0]) & (ends[:, 1] > jumps[r, 1])
+        valid = np.flatnonzero(clear(ends.ravel()).reshape(-1, 2).all(axis=1) & covers)
         if len(valid):
             out[r] = ends[valid[0]]
     bounds = out.ravel()
     j = np.clip(np.searchsorted(t, bounds), 1, len(t) - 1)
     nearest = np.where(np.abs(t[j - 1] - bounds) < np.abs(t[j] - bounds), t[j - 1], t[j])
-    snap = np.abs(nearest - bounds) < clearance
+    covers = np.where(np.arange(len(bounds)) % 2 == 0, nearest < jumps.ravel(),
+                      nearest > jumps.ravel())
+    snap = (np.abs(nearest - bounds) < clearance) & covers
     bounds[snap] = nearest[snap]
     out = bounds.reshape(-1, 2)
     return out[out[:, 1] - out[:, 0] >= 2 * spacing]
@@ -184,15 +188,23 @@ def placed_ramps_numpy(ramps, t, clearance, spacing):
 def test_placed_ramps_is_the_numpy_placement(seed, count, width):
     """placed_ramps equals sampling.placed's numpy form bit for bit: ramps of a few clearances
     to fifty wide among samples on whole ns, some ends just off a sample (narrowed about the
-    centre, or moved onto it), some on one, some too narrow to keep."""
+    centre, or moved onto it), some on one, some too narrow to keep; each ramp's jump anywhere
+    inside it, some on a sample (a waypoint's) within half a nanosecond, next to an end."""
     rng = np.random.default_rng(seed)
     t = np.unique(np.round(np.r_[0.0, np.sort(rng.uniform(0, 0.1, 40)), 0.1] * 1e9) * 1e-9)
     centres = np.sort(rng.choice(t[1:-1], count, replace=False))
     centres += rng.choice([0.0, 1, -1], count) * rng.uniform(0, 2 * RAMP_CLEARANCE, count)
     half = width * rng.uniform(0.5, 1.5, count)
     ramps = np.round(np.stack([centres - half, centres + half], axis=1) * 1e9) * 1e-9
-    want = placed_ramps_numpy(ramps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
-    got = placed_ramps(ramps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
+    jump = ramps[:, 0] + (ramps[:, 1] - ramps[:, 0]) * rng.uniform(0.01, 0.99, count)
+    # or on the sample nearest an end, off it by under half a nanosecond, either way
+    end = ramps[np.arange(count), rng.integers(0, 2, count)]
+    nearest = t[np.abs(t[:, None] - end).argmin(axis=0)]
+    on_sample = (rng.random(count) < 0.5) & (nearest > ramps[:, 0]) & (nearest < ramps[:, 1])
+    jump = np.where(on_sample, nearest + rng.uniform(-4e-10, 4e-10, count), jump)
+    jumps = np.stack([jump, jump], axis=1)
+    want = placed_ramps_numpy(ramps, jumps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
+    got = placed_ramps(ramps, jumps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
     assert np.array_equal(got, want)
 
 

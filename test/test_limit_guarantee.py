@@ -258,6 +258,34 @@ def test_a_tiny_move_whose_excess_falls_slowly_is_answered():
     assert executed.worst <= 1.01, executed.violations()
 
 
+@pytest.mark.parametrize("friction", ["coulomb", "motor"])
+def test_a_ramp_keeps_its_jump_where_a_waypoint_sample_sits_on_it(friction):
+    """UR5 splines through near-duplicate waypoints, one point per waypoint, scaling 0.3
+    (fuzz_jtc.py 81, requests 5698 and 7270; Coulomb friction at 5 %, or motor lines and
+    viscous friction): the waypoint's sample lies on its grid point, within half a nanosecond
+    of an acceleration jump. The ramp there, shifted onto our velocity and narrowed beside its
+    neighbour, had the jump 0.6 us and 2.7 us inside, and placing it among the samples moved
+    that end onto the waypoint's sample, past the jump: JTC's quintic beside the ramp reached
+    1.023 and 1.020 of an acceleration limit. Now within the promise, at the points and as JTC
+    interpolates them."""
+    dynamics, base = load("ur5", 0.8)
+    limits = (replace(base, coulomb_friction=0.05 * base.effort) if friction == "coulomb" else
+              replace(base, no_load_velocity=2.0 * base.velocity,
+                      viscous_friction=0.02 * base.effort))
+    points = np.loadtxt(Path(__file__).parent / "data" / f"ur5_near_duplicate_{friction}_path.csv",
+                        delimiter=",")
+    tr = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        points, velocity_scaling=0.3, acceleration_scaling=0.3, sample_period=0.0,
+        efforts=False).trajectory
+    scaled = limits.scaled(0.3, 0.3)
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+    times = jtc_model.dense_times(model)
+    executed = check_trajectory(times, *jtc_model.sample(model, times), scaled, dynamics)
+    assert executed.worst <= 1.01, executed.violations()
+
+
 @pytest.mark.parametrize("offset", [0.0, 0.3, 0.6, 0.9])
 def test_the_tightening_reaches_an_excess_with_a_part_that_does_not_scale(offset):
     """On excess(f) = offset + (e0 - offset) f (f the product of the factors so far; a part of

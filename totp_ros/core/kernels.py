@@ -619,13 +619,15 @@ def _clear_of(value, t, clearance):
 
 
 @njit(cache=True)
-def placed_ramps(ramps, t, clearance, min_spacing):
+def placed_ramps(ramps, jumps, t, clearance, min_spacing):
     """sampling.placed's ramps (R, 2) s among the sorted sample times t (K,): each ramp
     with an end within `clearance` of a sample, but not on it, narrowed about its centre to the
     widest of the half widths |t_k - centre| (t_k inside it) and half - clearance / 2 * m
     (m = 1 .. 2 floor(half / clearance) - 1), at least min_spacing, whose ends (on whole ns)
-    are clear (unchanged where none is); then each end within `clearance` of a sample moved
-    onto the nearest one; ramps narrower than 2 min_spacing dropped."""
+    are clear and still have the ramp's `jumps` (R, 2: the first and last it covers) strictly
+    inside (unchanged where none is); then each end within `clearance` of a sample moved onto
+    the nearest one where the jumps stay strictly inside; ramps narrower than 2 min_spacing
+    dropped."""
     out = ramps.copy()
     for r in range(len(ramps)):
         start, end = ramps[r, 0], ramps[r, 1]
@@ -645,13 +647,16 @@ def placed_ramps(ramps, t, clearance, min_spacing):
             if widths[k] < min_spacing:
                 break
             low, high = _on_ns(centre - widths[k]), _on_ns(centre + widths[k])
+            if low >= jumps[r, 0] or high <= jumps[r, 1]:
+                continue
             if _clear_of(low, t, clearance) and _clear_of(high, t, clearance):
                 out[r, 0], out[r, 1] = low, high
                 break
     for r in range(len(out)):
         for e in range(2):
             nearest = _nearest_time(t, out[r, e])
-            if abs(nearest - out[r, e]) < clearance:
+            covers = nearest < jumps[r, 0] if e == 0 else nearest > jumps[r, 1]
+            if abs(nearest - out[r, e]) < clearance and covers:
                 out[r, e] = nearest
     keep = np.empty(len(out), dtype=np.bool_)
     for r in range(len(out)):

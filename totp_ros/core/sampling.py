@@ -457,7 +457,7 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
     before_t, before = np.zeros(0), np.zeros(0)  # the last round's changed samples
     for _ in range(MAX_RAMP_HALVINGS + 1):
         ramps = _about(centre, half)
-        used = placed(ramps, t)
+        used = placed(ramps, jumps, t)
         samples, ours = controller_samples(path, profile, t, used, known)
         if not len(used):
             return samples, ramps, used
@@ -483,10 +483,14 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
     return samples, ramps, used
 
 
-def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
+def placed(ramps: np.ndarray, jumps: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The acceleration `ramps` (R, 2) s as controller_samples takes them among the sample
     times t (K,): an end within RAMP_CLEARANCE of a sample moved onto it, and ramps left
-    narrower than two samples may be close dropped (kernels.placed_ramps).
+    narrower than two samples may be close dropped (kernels.placed_ramps). Neither moves an
+    end onto or past the `jumps` (R, 2) the ramp covers: a waypoint's sample (sample_period 0)
+    lies on its grid point, where the acceleration jumps, within half a nanosecond of it, and a
+    ramp end moved onto it from 0.6 us away left the jump outside, on the quintic beside the
+    ramp (fuzz_jtc.py 81, near-duplicate UR5 waypoints: 1.023 of an acceleration limit).
 
     Intervals that short would turn the rounding of positions (1e-15 rad) into acceleration
     (6 e / h^2). Both ends move alike where they can: a ramp with an end within RAMP_CLEARANCE
@@ -497,7 +501,7 @@ def placed(ramps: np.ndarray, t: np.ndarray) -> np.ndarray:
     """
     if not len(ramps):
         return ramps
-    return placed_ramps(ramps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
+    return placed_ramps(ramps, jumps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
 
 
 def controller_samples(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
@@ -571,7 +575,8 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
                       np.minimum(room[:-1], room[1:]) / 2 - MIN_SAMPLE_SPACING)
     fits = half >= MIN_SAMPLE_SPACING
     ramps = np.stack([first - half, last + half], axis=1)[fits]
-    return _on_velocity(path, profile, ramps, scale), np.stack([first, last], axis=1)[fits]
+    jumps = np.stack([first, last], axis=1)[fits]
+    return _on_velocity(path, profile, ramps, jumps, scale), jumps
 
 
 # A jump is not always one step of the acceleration: near a bang-bang switch sdd runs through a
@@ -586,12 +591,15 @@ CENTRING_STEPS = 1
 MAX_CENTRE_SHIFT = 0.5
 
 
-def _on_velocity(path: Path, profile: Profile, ramps: np.ndarray,
+def _on_velocity(path: Path, profile: Profile, ramps: np.ndarray, jumps: np.ndarray,
                  scale: np.ndarray) -> np.ndarray:
     """`ramps` (R, 2) s each shifted to where its cubic ends on our velocity (narrowed if it
     would crowd a neighbour), on whole ns: the shift that zeroes the velocity offsets of all
     joints in least squares, each joint's offset and jump relative to its `scale` (n,)
-    rad/s^2; kept where it shrinks the largest of them."""
+    rad/s^2; kept where it shrinks the largest of them and leaves the ramp's `jumps` (R, 2)
+    RAMP_COVER_MARGIN inside it, or as far as they are in the ramp unshifted where that is less
+    (shifted and narrowed next to a neighbour, a ramp had its jump 0.6 us inside, and `placed`
+    moved that end past it: fuzz_jtc.py 81, JTC at 1.02 of a UR5 acceleration limit)."""
     if not len(ramps):
         return ramps
     scale = np.where(scale > 0, scale, np.inf)  # a joint that does not accelerate has no say
@@ -624,7 +632,10 @@ def _on_velocity(path: Path, profile: Profile, ramps: np.ndarray,
     high = np.concatenate([gaps, [profile.duration]]) - MIN_SAMPLE_SPACING
     centre = middle + shift
     fit = np.minimum(half, np.minimum(centre - low, high - centre))
-    keep = gains & (np.abs(shift) <= MAX_CENTRE_SHIFT * narrow) & (fit >= MIN_SAMPLE_SPACING)
+    inside = fit - np.maximum(centre - jumps[:, 0], jumps[:, 1] - centre)
+    unshifted = half - (jumps[:, 1] - jumps[:, 0]) / 2
+    keep = gains & (np.abs(shift) <= MAX_CENTRE_SHIFT * narrow) & (fit >= MIN_SAMPLE_SPACING) & (
+        inside >= np.minimum(RAMP_COVER_MARGIN, unshifted))
     return _about(np.where(keep, centre, middle), np.where(keep, fit, half))
 
 
