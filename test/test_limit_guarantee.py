@@ -48,6 +48,17 @@ def assert_within_limits(retimer, result, limits, periods=(1e-3, 1e-4)):
         assert report.worst <= PROMISE and report.feasible, (period, report.violations())
 
 
+def assert_sent_within_limits(tr, limits: JointLimits, dynamics) -> None:
+    """The samples `tr` within the promise by check.py, and JTC's motion through them
+    (jtc_model, densely) within 1.01 of every limit."""
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= PROMISE and report.feasible, report.violations()
+    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+    times = jtc_model.dense_times(model)
+    executed = check_trajectory(times, *jtc_model.sample(model, times), limits, dynamics)
+    assert executed.worst <= 1.01, executed.violations()
+
+
 # -- Coulomb friction at rest -------------------------------------------------------------------
 
 M, L, IYY = 1.0, 0.4, 0.02
@@ -249,13 +260,7 @@ def test_a_tiny_move_whose_excess_falls_slowly_is_answered():
                         delimiter=",")
     result = Retimer(limits, dynamics, path_interpolation="spline").retime(
         points, sample_period=0.01, efforts=False)
-    tr = result.trajectory
-    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
-    assert report.worst <= PROMISE and report.feasible, report.violations()
-    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
-    times = jtc_model.dense_times(model)
-    executed = check_trajectory(times, *jtc_model.sample(model, times), limits, dynamics)
-    assert executed.worst <= 1.01, executed.violations()
+    assert_sent_within_limits(result.trajectory, limits, dynamics)
 
 
 @pytest.mark.parametrize("friction", ["coulomb", "motor"])
@@ -277,13 +282,7 @@ def test_a_ramp_keeps_its_jump_where_a_waypoint_sample_sits_on_it(friction):
     tr = Retimer(limits, dynamics, path_interpolation="spline").retime(
         points, velocity_scaling=0.3, acceleration_scaling=0.3, sample_period=0.0,
         efforts=False).trajectory
-    scaled = limits.scaled(0.3, 0.3)
-    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics)
-    assert report.worst <= PROMISE and report.feasible, report.violations()
-    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
-    times = jtc_model.dense_times(model)
-    executed = check_trajectory(times, *jtc_model.sample(model, times), scaled, dynamics)
-    assert executed.worst <= 1.01, executed.violations()
+    assert_sent_within_limits(tr, limits.scaled(0.3, 0.3), dynamics)
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.3, 0.6, 0.9])
