@@ -156,6 +156,10 @@ JERK_START_WEIGHT = 1.0
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(32)
 # HiGHS's option value for Devex dual pricing (simplex_dual_edge_weight_strategy).
 DEVEX = 1
+# HiGHS's basis statuses by value: a basis of ~40,000 entries goes to HiGHS as a list of these
+# (the enum's constructor entry by entry took ~20 ms a list, picking from these ~2 ms)
+_STATUSES = tuple(_highs.HighsBasisStatus(k) for k in range(
+    int(_highs.HighsBasisStatus.kNonbasic) + 1))
 # A segment's ends take q''' this fraction of the segment inside it (_third_derivative): on the
 # segment's own side of a breakpoint, and q''' moves by q'''' 1e-9 h there, far below rounding
 # of the rows.
@@ -1096,9 +1100,9 @@ class _WarmLP:
         lookup[warm.ids[had]] = warm.row_status[had]
         status = lookup[ids]  # ids -1 (the first LP's own rows) read the basic last entry
         basis = _highs.HighsBasis()
-        to_enum = _highs.HighsBasisStatus
-        basis.col_status = [to_enum(int(v)) for v in warm.col_status]
-        basis.row_status = [to_enum(int(v)) for v in np.concatenate([warm.eq_status, status])]
+        basis.col_status = [_STATUSES[v] for v in warm.col_status.tolist()]
+        basis.row_status = [_STATUSES[v] for v in
+                            np.concatenate([warm.eq_status, status]).tolist()]
         basis.alien, basis.valid = True, False
         self.highs.setBasis(basis)
 
