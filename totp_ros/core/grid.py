@@ -159,6 +159,16 @@ def points_inside(s: np.ndarray, segments: np.ndarray,
     return points[inside], np.searchsorted(segments, cell[inside])
 
 
+def same_intervals(t: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """For each interval (t[k], t[k + 1]) of sorted points t (K,), the index of the same
+    interval of sorted points `known`, bit for bit, or -1: where a round reuses what the last
+    computed (verify.py's segments, sampling's intervals between samples)."""
+    if len(known) < 2 or len(t) < 2:
+        return np.full(max(len(t) - 1, 0), -1)
+    j = np.minimum(np.searchsorted(known, t[:-1]), len(known) - 2)
+    return np.where((known[j] == t[:-1]) & (known[j + 1] == t[1:]), j, -1)
+
+
 def distinct(s: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
     """The sorted points of s and `keep`, each run of points less than MIN_SPACING apart made
     one: the run's points of `keep` (and 0 and 1), or its first point where it has none."""

@@ -1183,8 +1183,9 @@ def piece_samples(segment, starts, ends, s, x0, mean, bend, ds, asinh_series, se
     start, end = starts, ends, last = maximum(start, nextafter(end, -inf)),
     base = s[segment], tau = nan_to_num(elapsed of (start, end) - base), middle = base +
     advance(segment, tau0 + (tau1 - tau0) * 0.5)'s h: positions start, minimum(start +
-    (end - start) * 0.5, last), last, clip(middle, start, last) (nan kept); at each, with h = it - base,
-    x = maximum(x0 + 2 h (mean + bend (1 - h / ds)), 0) and sdd = mean + bend (1 - 2 h / ds)."""
+    (end - start) * 0.5, last), last, clip(middle, start, last) (nan kept); at each, with
+    h = it - base, x = maximum(x0 + 2 h (mean + bend (1 - h / ds)), 0) and
+    sdd = mean + bend (1 - 2 h / ds)."""
     count = len(segment)
     at, x, sdd = np.empty((count, 4)), np.empty((count, 4)), np.empty((count, 4))
     tau = np.empty((count, 2))
@@ -1196,7 +1197,7 @@ def piece_samples(segment, starts, ends, s, x0, mean, bend, ds, asinh_series, se
             value = _elapsed_in(i, point - base, x0, mean, bend, ds, asinh_series,
                                 series_range, cancellation, newton_steps, s_series, c_series,
                                 motion_range)
-            tau[p, side] = _finite(value)
+            tau[p, side] = np.nan_to_num(value)
         h, _, _ = _advance_in(i, x0, mean, bend, ds, tau[p, 0] + (tau[p, 1] - tau[p, 0]) * 0.5,
                               s_series, c_series, motion_range)
         at[p, 0], at[p, 1], at[p, 2] = start, min(start + (end - start) * 0.5, last), last
@@ -1207,18 +1208,6 @@ def piece_samples(segment, starts, ends, s, x0, mean, bend, ds, asinh_series, se
             x[p, k] = _floor(x0[i] + 2 * d * (mean[i] + bend[i] * (1 - d / ds[i])), 0.0)
             sdd[p, k] = mean[i] + bend[i] * (1 - 2 * d / ds[i])
     return at, x, sdd, tau
-
-
-@njit(cache=True)
-def _finite(value):
-    """np.nan_to_num of one float: nan 0, +-inf the largest finite float of its sign."""
-    if value != value:
-        return 0.0
-    if value == np.inf:
-        return np.finfo(np.float64).max
-    if value == -np.inf:
-        return -np.finfo(np.float64).max
-    return value
 
 
 @njit(cache=True)

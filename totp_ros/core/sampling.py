@@ -9,6 +9,7 @@ import numpy as np
 from .check import FEASIBILITY_TOLERANCE
 from .dynamics import RobotDynamics
 from .errors import RetimingError
+from .grid import same_intervals
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
@@ -117,7 +118,7 @@ class _Known:
 
     def at_fractions(self, t: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Our q and qdd (K-1, m, n) at TEST_FRACTIONS of the intervals h (K-1,) of times t."""
-        same = _same_intervals(t, self.fractions[0]) if self.fractions else np.full(len(h), -1)
+        same = same_intervals(t, self.fractions[0]) if self.fractions else np.full(len(h), -1)
         new = same < 0
         times = (t[:-1][new, None] + h[new, None] * TEST_FRACTIONS).ravel()
         fresh = evaluate(self.path, self.profile, times)
@@ -136,15 +137,6 @@ def _merged(old: np.ndarray, new: np.ndarray, is_new: np.ndarray) -> np.ndarray:
     out = np.empty((len(is_new),) + new.shape[1:])
     out[is_new], out[~is_new] = new, old
     return out
-
-
-def _same_intervals(t: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """For each interval (t[k], t[k + 1]) of sorted times t (K,), the index of the same
-    interval of sorted times `known`, or -1."""
-    if len(known) < 2 or len(t) < 2:
-        return np.full(max(len(t) - 1, 0), -1)
-    j = np.minimum(np.searchsorted(known, t[:-1]), len(known) - 2)
-    return np.where((known[j] == t[:-1]) & (known[j + 1] == t[1:]), j, -1)
 
 
 # -- what joint_trajectory_controller makes of the samples --------------------------------------
@@ -325,7 +317,7 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     verdict = np.full(len(h), -1, dtype=np.int8)  # over (1) or not (0); -1: not tested
     if known is not None and known.effort is not None:  # the same quintics as last round's
         before, before_verdict = known.effort
-        same = _same_intervals(samples.t, before.t)[test]
+        same = same_intervals(samples.t, before.t)[test]
         j = np.maximum(same, 0)
         reuse = (same >= 0) & (before_verdict[j] >= 0) & _same_states(
             samples, test, before, j) & _same_states(samples, test + 1, before, j + 1)

@@ -35,7 +35,7 @@ import numpy as np
 from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .grid import MAX_GRID_POINTS, distinct, points_inside
+from .grid import MAX_GRID_POINTS, distinct, points_inside, same_intervals
 from .kernels import (PIECE_SAMPLES_IN_TIME, piece_effort_ratios, piece_kinematic_ratios,
                       sampled_range, worst_per_segment)
 from .limits import JointLimits
@@ -153,10 +153,10 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
 def _same_segments(profile: Profile, other: Profile) -> np.ndarray:
     """For each segment of `profile` (N-1,), the index of the segment of `other` with the same
     ends, x at both, sdd and bend, bit for bit; -1 where there is none."""
-    j = np.minimum(np.searchsorted(other.s, profile.s[:-1]), len(other.s) - 2)
-    same = ((other.s[j] == profile.s[:-1]) & (other.s[j + 1] == profile.s[1:])
-            & (other.x[j] == profile.x[:-1]) & (other.x[j + 1] == profile.x[1:])
-            & (other.sdd[j] == profile.sdd) & (other.bends[j] == profile.bends))
+    j = same_intervals(profile.s, other.s)
+    k = np.maximum(j, 0)
+    same = ((j >= 0) & (other.x[k] == profile.x[:-1]) & (other.x[k + 1] == profile.x[1:])
+            & (other.sdd[k] == profile.sdd) & (other.bends[k] == profile.bends))
     return np.where(same, j, -1)
 
 
