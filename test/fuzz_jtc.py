@@ -2,13 +2,14 @@
 
     python3 test/fuzz_jtc.py SEED SECONDS [--jerk]    (with totp_ros importable)
 
-Random requests on the Panda and the UR5 (effort limits at 0.8): sparse poses, noisy dense
-lines, reversals, near-duplicate waypoints, tiny moves and planner-like splines; `blend` or
-`spline`; 100 Hz, 1 kHz or one point per waypoint; velocity and acceleration scaling 1 or 0.3;
-plain limits, motor lines with viscous friction, or Coulomb friction (and with --jerk, jerk limits
-of 5000 rad/s^3 too). Each answer is checked twice by check.py (efforts by RNEA): its points
-(within 1.001) and JTC's motion between them from jtc_model.py, densely (within 1.01 of every
-limit; with --jerk, of every limit but jerk, which JTC's quintic is not held to: README, Jerk).
+Random requests on the Panda and the UR5 (effort limits at 0.8): sparse poses, noisy dense lines,
+reversals, near-duplicate waypoints, tiny moves and planner-like splines; `blend` or `spline` (a
+blend within 0.1, 0.01 or 1e-3 rad); 100 Hz, 1 kHz or one point per waypoint; velocity and
+acceleration scaling 1 or 0.3; plain limits, motor lines with viscous friction, or Coulomb friction
+(and with --jerk, jerk limits of 5000 rad/s^3 too). Each answer is checked twice by check.py
+(efforts by RNEA): its points (within 1.001) and JTC's motion between them from jtc_model.py,
+densely (within 1.01 of every limit; with --jerk, of every limit but jerk, which JTC's quintic is
+not held to: README, Jerk).
 One line per request that goes over, is refused, or raises; the same SEED gives the same requests.
 """
 from __future__ import annotations
@@ -91,11 +92,14 @@ def main(seed: int, seconds: float, jerk: bool) -> dict:
         limits = variant_limits(variant, base)
         shape = str(rng.choice(["spline", "blend"]))
         period, scale = float(rng.choice([0.01, 0.001, 0.0])), float(rng.choice([1.0, 0.3]))
+        # a blend within 1e-3 rad keeps the noise of most noisy lines (0.1 thins it away)
+        deviation = float(rng.choice([0.1, 0.01, 1e-3]))
         what = f"{request}: {name} {kind} {variant} {shape} period {period} scaling {scale}"
+        what += f" max_deviation {deviation}" if shape == "blend" else ""
         try:
             tr = Retimer(limits, dynamics, path_interpolation=shape).retime(
                 points, velocity_scaling=scale, acceleration_scaling=scale,
-                sample_period=period, efforts=False).trajectory
+                sample_period=period, efforts=False, max_deviation=deviation).trajectory
             scaled = limits.scaled(scale, scale)
             own = worst(check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics), False)
             model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)

@@ -1,11 +1,15 @@
 """Real robots of example-robot-data for the tests, as config/*.yaml configure them."""
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from totp_ros.config import load_retimer, resolve_resource
+from totp_ros.core import blend
 from totp_ros.core.dynamics import RobotDynamics
 from totp_ros.core.limits import JointLimits
 
@@ -50,3 +54,13 @@ def reversal(limits: JointLimits, seed: int, back: float, spread: float) -> np.n
     """Three waypoints: a random pose, another, and `back` of the way back to the first."""
     start, turn = random_waypoints(limits, 2, np.random.default_rng(seed), spread=spread)
     return np.array([start, turn, start + back * (turn - start)])
+
+
+@contextmanager
+def unthinned() -> Iterator[None]:
+    """Blended paths with a corner at every waypoint (blend.SIMPLIFY_SHARE 0: only exactly
+    collinear waypoints are thinned out): the geometry on which the noisy blended paths of the
+    tests were found, before the blend thinned dense waypoints within max_deviation."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(blend, "SIMPLIFY_SHARE", 0.0)
+        yield

@@ -5,11 +5,14 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from scipy.interpolate import CubicSpline
 
 from polyline import polyline_distance
-from robots import load, noisy_lines, random_waypoints
+from robots import load, noisy_lines, random_waypoints, unthinned
 from toppra_reference import toppra_duration_through
-from totp_ros.core.blend import MIN_SEGMENT, _corner_range, _kept, build_blended_path
+
+from totp_ros.core.blend import (MIN_SEGMENT, SIMPLIFY_SHARE, _corner_range, _kept,
+                                   build_blended_path)
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
@@ -135,12 +138,100 @@ def test_sample_period_zero_gives_the_path_point_closest_to_each_kept_waypoint()
 
 
 def test_collinear_waypoints_get_no_blend_and_are_passed_exactly():
+    """The inner ones are thinned out (on the segment, at distance 0) and keep their output
+    points, on the line where they are."""
     a, b = np.zeros(7), np.linspace(0.1, 0.7, 7)
     waypoints = np.array([a, a + 0.3 * b, a + 0.5 * b, a + b])
     path = build_blended_path(waypoints, NAMES7, 0.1)
     assert len(path.blend_intervals) == 0
-    q = path.derivatives(path.knots)[0]
+    assert list(path.source_index) == [0, 3]
+    q = path.derivatives(path.waypoint_knots)[0]
     assert np.abs(q - waypoints).max() <= 1e-12
+
+
+def chunked_polyline_distance(points, waypoints, chunk=500):
+    """polyline_distance in chunks of points (its (K, M, n) intermediate is too large at once)."""
+    return np.concatenate([polyline_distance(points[k:k + chunk], waypoints)
+                           for k in range(0, len(points), chunk)])
+
+
+@st.composite
+def dense_waypoints(draw):
+    """200 to 600 waypoints: a smooth curve through random poses (a planner's densified
+    output), or straight lines, with uniform noise of up to 10 times max_deviation, a tiny
+    reversal or none; steps are kept above MIN_SEGMENT, so that every waypoint is kept."""
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    count = draw(st.integers(200, 600))
+    poses = rng.uniform(-1.5, 1.5, (draw(st.integers(2, 6)), 7))
+    at = np.linspace(0, 1, count)
+    if draw(st.booleans()):
+        points = CubicSpline(np.linspace(0, 1, len(poses)), poses, axis=0)(at)
+    else:
+        points = np.vstack([np.linspace(a, b, count // (len(poses) - 1), endpoint=False)
+                            for a, b in zip(poses[:-1], poses[1:])] + [poses[-1:]])
+    noise = draw(st.sampled_from([0.0, 1e-4, 1e-2, 0.1]))
+    points = points + rng.uniform(-noise, noise, points.shape)
+    reversal = draw(st.booleans())
+    if reversal:  # out and back by 0.02 rad: within the thinning's tolerance at 0.1 rad
+        k = int(rng.integers(1, len(points) - 1))
+        step = points[k] - points[k - 1]
+        points = np.insert(points, k + 1, [points[k] + 0.02 * step / np.linalg.norm(step),
+                                           points[k]], axis=0)
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    return (points[np.r_[True, steps > 2 * MIN_SEGMENT]], draw(st.sampled_from([0.1, 0.01])),
+            reversal)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(case=dense_waypoints())
+def test_thinned_dense_paths_stay_within_max_deviation_of_the_given_polyline_both_ways(case):
+    """Blend's thinning (Douglas-Peucker) against its promise, measured from the given
+    waypoints alone: every path point within max_deviation of the given polyline, every given
+    waypoint within max_deviation of the path, every thinned-out waypoint within
+    SIMPLIFY_SHARE of it from the segment that replaced it, and the output points for
+    sample_period 0 in order, each given waypoint within max_deviation of one of them."""
+    waypoints, deviation, reversal = case
+    path = build_blended_path(waypoints, NAMES7, deviation)
+    s, q = sampled(path, 40001)
+    assert chunked_polyline_distance(q, waypoints).max() <= deviation * (1 + 1e-9)
+    # the samples are at most `gap` apart: a waypoint within max_deviation of the path is
+    # within max_deviation + gap / 2 of a sample
+    gap = np.linalg.norm(np.diff(q, axis=0), axis=1).max()
+    nearest = np.array([np.linalg.norm(q - w, axis=1).min() for w in waypoints])
+    assert nearest.max() <= deviation + gap / 2
+    kept = path.source_index
+    for a, b in zip(kept[:-1], kept[1:]):
+        if b > a + 1:
+            away = polyline_distance(waypoints[a + 1:b], waypoints[[a, b]])
+            assert away.max() <= SIMPLIFY_SHARE * deviation
+    # the output points: in order, a waypoint within max_deviation of one; one per waypoint
+    # but where a thinned-out waypoint projects onto the end of its segment (behind a corner,
+    # as the point a tiny reversal returns to does)
+    assert np.all(np.diff(path.waypoint_knots) > 0)
+    at = path.derivatives(path.waypoint_knots)[0]
+    assert np.array([np.linalg.norm(at - w, axis=1).min() for w in waypoints]).max() \
+        <= deviation * (1 + 1e-9)
+    if not reversal:
+        assert len(path.waypoint_knots) == len(waypoints)
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5"])
+def test_a_dense_smooth_path_is_thinned_to_its_corners_and_retimed_within_limits(robot):
+    """1,000 waypoints along a smooth curve through 6 random poses: without thinning every
+    blend covered its segments whole, the profile switched at every waypoint and the 100 Hz
+    output carried 40,000 to 49,000 points (5,126 acceleration ramps) for a 4.3 s motion."""
+    dynamics, limits = PANDA if robot == "panda" else UR5
+    poses = random_waypoints(limits, 6, np.random.default_rng(21), spread=0.5)
+    waypoints = CubicSpline(np.linspace(0, 1, 6), poses, axis=0)(np.linspace(0, 1, 1000))
+    result = Retimer(limits, dynamics).retime(waypoints, sample_period=0.01)
+    assert len(result.path.knots) < 60
+    tr = result.trajectory
+    assert len(tr.t) < 3 * result.duration / 0.01
+    fine = Retimer(limits, dynamics).retime(waypoints, sample_period=1e-3).trajectory
+    report = check_trajectory(fine.t, fine.q, fine.qd, fine.qdd, limits, dynamics)
+    assert report.worst <= 1.001 and not report.position_violation, report.violations()
+    assert chunked_polyline_distance(fine.q, waypoints).max() <= 0.1 * (1 + 1e-9)
 
 
 def test_duplicates_and_near_duplicates_are_dropped():
@@ -396,11 +487,14 @@ def test_noisy_dense_lines_are_blended_and_retimed_within_limits(robot, seed, sh
     # (grid.MIN_SPACING). And one grid segment can cover most of a half blend, on which verify's
     # three-sample bound missed the degree-6 acceleration: the profile reached 1.0027 (6 of 24
     # paths of 6 x 50 waypoints over 1.001 at 10 kHz; verify.BLEND_PIECES)
+    # (Unthinned: the blend now thins these lines to straight ones within max_deviation.)
     poses, per_line, jitter = shape
     dynamics, limits = PANDA if robot == "panda" else UR5
     points = noisy_lines(limits, poses, per_line, seed, jitter)
     retimer = Retimer(limits, dynamics, path_interpolation="blend")
-    result = retimer.retime(points, sample_period=1e-3, efforts=False)
+    with unthinned():
+        result = retimer.retime(points, sample_period=1e-3, efforts=False)
+    assert len(result.path.knots) == len(points)
     tr = result.trajectory
     profile = evaluate(result.path, result.profile, uniform_times(result.duration, 1e-4))
     for sampled in (tr, profile):

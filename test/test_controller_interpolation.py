@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import jtc_model
 from node_helpers import assert_includes_uniform_times
-from robots import load, noisy_lines, random_waypoints, reversal
+from robots import load, noisy_lines, random_waypoints, reversal, unthinned
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
@@ -219,7 +219,8 @@ def test_noisy_dense_lines_are_followed_with_coulomb_friction(seed, jitter, peri
 # Noisy dense Panda paths from fuzzing what JTC executes (effort limits at 0.8): JTC's quintic kept
 # within 1.005 of the acceleration limits and 2e-5 rad of our positions, but over intervals of 8
 # to 15 ms where the trajectory rides an effort limit its acceleration strayed from ours by up to
-# 1 rad/s^2, and its effort reached 1.011 to 1.039 of a limit (sampling._effort_off).
+# 1 rad/s^2, and its effort reached 1.011 to 1.039 of a limit (sampling._effort_off). The blended
+# ones unthinned, as they were found (the blend now thins them to straight lines).
 NOISY_EFFORT_PATHS = [(1, "blend", 0.01), (2, "spline", 0.01), (3, "spline", 0.0),
                       (4, "blend", 0.01)]
 
@@ -233,7 +234,8 @@ def test_the_controllers_effort_is_within_the_limits_on_noisy_dense_paths(number
     dynamics, limits = load("panda", 0.8)
     waypoints = np.loadtxt(DATA / f"panda_noisy_effort_path_{number}.csv", delimiter=",")
     retimer = Retimer(limits, dynamics, path_interpolation=interpolation)
-    result = retimer.retime(waypoints, sample_period=period, efforts=False)
+    with unthinned():
+        result = retimer.retime(waypoints, sample_period=period, efforts=False)
     report = assert_followed(result, limits, dynamics)
     assert "panda_joint2 effort" in report.binding()  # what the quintic had gone over
 
@@ -248,8 +250,9 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
     these, and the exact test finds some over.)"""
     dynamics, limits = load("panda", 0.8)
     waypoints = np.loadtxt(DATA / f"panda_noisy_effort_path_{number}.csv", delimiter=",")
-    result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
-        waypoints, sample_period=period, efforts=False)
+    with unthinned():
+        result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
+            waypoints, sample_period=period, efforts=False)
     t = result.trajectory.t[:-1]  # the first round's times: the final ones without their rest
     samples = controller_samples(result.path, result.profile, t[::2], np.zeros((0, 2)))[0]
     h = np.diff(samples.t)
@@ -339,12 +342,14 @@ def test_the_controllers_effort_is_within_the_limits_where_coulomb_friction_flip
 def test_noisy_dense_lines_with_binding_efforts_are_followed(seed, jitter, period,
                                                             interpolation):
     """The class of the paths above: 2 to 4 poses, 5 to 60 noisy waypoints a line, effort
-    limits at 0.8 of the datasheet's, 100 Hz or one sample per waypoint."""
+    limits at 0.8 of the datasheet's, 100 Hz or one sample per waypoint; unthinned, as they
+    were found (the blend now thins them to straight lines)."""
     dynamics, limits = load("panda", 0.8)
     rng = np.random.default_rng(seed)
     points = noisy_lines(limits, int(rng.integers(2, 5)), int(rng.integers(5, 61)), seed, jitter)
-    result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
-        points, sample_period=period, efforts=False)
+    with unthinned():
+        result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
+            points, sample_period=period, efforts=False)
     assert_followed(result, limits, dynamics)
 
 

@@ -23,7 +23,7 @@ from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
 from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
-from robots import load, random_waypoints, reversal
+from robots import load, random_waypoints, reversal, unthinned
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.jerk import (JERK_SPLIT, JerkProfile, _cuts, _elapsed, _position_after,
@@ -224,12 +224,15 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
     (fuzz_jtc.py 7 --jerk, request 42) was refused at 1.0022 x a jerk limit: two blend ends
     inside one LP segment, whose jumps of q''' the rows at its ends and middle missed through
     two rounds of even cuts. The refinement now cuts at them too (jerk._cuts). (Its retime
-    takes about 30 s here: the jerk LPs on 1,600 to 2,000 points, four grids.)"""
+    takes about 30 s here: the jerk LPs on 1,600 to 2,000 points, four grids.) Unthinned, as
+    it was found (the blend now thins it to a straight line)."""
     dynamics, limits = load("panda", 0.8)
     limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
     waypoints = np.loadtxt(DATA / "panda_noisy_blend_jerk_path.csv", delimiter=",")
-    result = Retimer(limits, dynamics, path_interpolation="blend").retime(
-        waypoints, sample_period=CHECK_PERIOD, efforts=False)
+    with unthinned():
+        result = Retimer(limits, dynamics, path_interpolation="blend").retime(
+            waypoints, sample_period=CHECK_PERIOD, efforts=False)
+    assert len(result.path.knots) == len(waypoints)
     assert isinstance(result.profile, JerkProfile)
     assert_within_limits(result, limits, dynamics)
 

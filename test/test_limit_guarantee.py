@@ -19,7 +19,7 @@ from scipy.interpolate import CubicSpline
 
 import jtc_model
 import totp_ros.core.check as check_module
-from robots import load, noisy_lines, random_waypoints, reversal
+from robots import load, noisy_lines, random_waypoints, reversal, unthinned
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core import verify
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
@@ -318,11 +318,14 @@ def test_the_tightening_reaches_an_excess_with_a_part_that_does_not_scale(offset
 def samples_sent_checked(points: np.ndarray, interpolation: str, scaling: tuple, period: float,
                          robot=PANDA):
     """The independent check of the samples the retimer of `robot` (dynamics, limits) sends for
-    `points`, at (velocity, acceleration, effort) `scaling` and `period` s."""
+    `points`, at (velocity, acceleration, effort) `scaling` and `period` s; a blend unthinned
+    (robots.unthinned), as these paths were found."""
     dynamics, limits = robot
     retimer = Retimer(limits, dynamics, refine_overshoot=True, path_interpolation=interpolation)
-    result = retimer.retime(points, velocity_scaling=scaling[0], acceleration_scaling=scaling[1],
-                            effort_scaling=scaling[2], sample_period=period, efforts=False)
+    with unthinned():
+        result = retimer.retime(points, velocity_scaling=scaling[0],
+                                acceleration_scaling=scaling[1], effort_scaling=scaling[2],
+                                sample_period=period, efforts=False)
     tr = result.trajectory
     return check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(*scaling), dynamics)
 

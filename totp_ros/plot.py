@@ -93,9 +93,9 @@ def plot_result(result: RetimeResult, retimer: Retimer, output_path, robot_name:
         _jerk_limited_curve(plane, jerk_limited.profile)
         result = jerk_limited
     _limits_over_time(panels, result, retimer, limits)
-    kept = len(result.path.knots)
+    given = len(result.path.waypoint_knots)
     kind = "jerk-limited" if jerk_limited is not None else "time-optimal"
-    fig.suptitle(f"{robot_name}: {kind} retiming of {kept} waypoints ({limits.dof} "
+    fig.suptitle(f"{robot_name}: {kind} retiming of {given} waypoints ({limits.dof} "
                  f"joints)   duration {result.duration:.3f} s   solve time "
                  f"{result.solve_time * 1e3:.0f} ms", fontsize=15, fontweight="bold", y=0.985)
     fig.text(0.5, 0.935, _scaling_note(retimer.limits, limits), ha="center", fontsize=11)

@@ -4,6 +4,19 @@ A planner collision-checks the straight segments between its waypoints; this pat
 and leaves them only within `max_deviation` of each corner (the joint-space distance from the
 corner waypoint to the path, as MoveIt's TOTG measures it).
 
+Dense waypoints are thinned first (_simplified, Douglas-Peucker): a waypoint is dropped where the
+straight segment between its kept neighbours passes within SIMPLIFY_SHARE * max_deviation of it
+and of every other waypoint it replaces. Every point of such a segment is then as close to the
+given polyline, and every point of the polyline as close to the segment (both sets lie within
+that distance of the segment's line; each is one connected piece from end to end). The corner
+blends at the segment's ends deviate by at most what is left of max_deviation, so the path stays
+within max_deviation of the given polyline, and every waypoint within max_deviation of the path.
+Why: on a dense smooth path (hundreds of waypoints closer than a blend's reach) every blend
+covers its segments whole and the curvature comes in a bump at every waypoint; the profile then
+switches at each one (5,126 switches on a 1,000-waypoint Panda path, 12 s to retime and 40,000
+output points). Thinned, the same path has about 20 corners and retimes in 45 ms; a noisy line
+becomes the line.
+
 The blend curve. At a corner P, with unit directions u1 in and u2 out, the blend runs from
 A = P - d u1 to B = P + d u2 and its tangent turns from u1 to u2 as a convex combination:
 
@@ -45,7 +58,7 @@ straight.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -65,6 +78,10 @@ COLLINEAR_TOLERANCE = 1e-9
 # |u2 + u1| below this is a reversal: the path stops at the waypoint. Within it the turn's two
 # halves meet at the turn point with second derivatives that differ by <= 1e-6 of their size.
 REVERSAL_TOLERANCE = 1e-6
+# The share of max_deviation that thinning the waypoints may use (the blends keep the rest): on
+# the bench's smooth planner paths (30 to 1,000 waypoints) a share of 0.5 and of 0.25 gave
+# durations within 2 % of each other (0.25 keeps 30 % more corners); noise below it is removed.
+SIMPLIFY_SHARE = 0.5
 # Halvings of a blend that `_within_limits` tries before refusing the corner: a blend lies in
 # the box of its corner's waypoint and two points on the segments (module docstring), so only
 # rounding can put it outside, and one halving cures that; 60 take d to 1e-18 of itself.
@@ -102,6 +119,11 @@ class BlendedPath:
     kind: np.ndarray  # (M,) 0 straight, CORNER blended, TURN reversal
     length: float  # polyline length (rad): s = sigma / length
     max_deviation: float  # the tolerance the blends were built for (rad)
+    # (W,) s of the output point of each given waypoint that has one (sample_period 0): the
+    # knots, and each thinned-out waypoint's projection on the segment that replaced it
+    waypoint_knots: np.ndarray
+    # (M-1,) the largest distance (rad) of a thinned-out waypoint from each segment, 0 if none
+    thinned_distance: np.ndarray
 
     @property
     def dof(self) -> int:
@@ -256,21 +278,24 @@ def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviat
         raise RetimingError(f"max_deviation must be a finite number > 0 rad, got {max_deviation}")
     points = validated_waypoints(waypoints, joint_names, position_lower, position_upper)
     source = _kept(points)
-    points = points[source]
-    if len(points) < 2:
+    if len(source) < 2:
         raise RetimingError(
             f"there is no motion to retime: all {len(waypoints)} waypoints are within "
             f"{MIN_SEGMENT:g} rad of the first, and the last is the first (within "
             f"{MERGE_TOLERANCE:g} rad)")
-    chords = np.diff(points, axis=0)
+    points = points[source]
+    corners, distance = _simplified(points, SIMPLIFY_SHARE * max_deviation)
+    chords = np.diff(points[corners], axis=0)
     lengths = np.linalg.norm(chords, axis=1)
     directions = chords / lengths[:, None]
     sigma = np.concatenate(([0.0], np.cumsum(lengths)))
     total = float(sigma[-1])
     knots = sigma / total
     knots[-1] = 1.0
-    kind, half = _corner_sizes(directions, lengths, max_deviation)
-    path = BlendedPath(knots, points, source, directions, half, kind, total, max_deviation)
+    budget = max_deviation - np.maximum(distance[:-1], distance[1:])
+    kind, half = _corner_sizes(directions, lengths, budget)
+    path = BlendedPath(knots, points[corners], source[corners], directions, half, kind, total,
+                       max_deviation, _waypoint_knots(points, corners, knots, total), distance)
     return _within_limits(path, joint_names, position_lower, position_upper)
 
 
@@ -296,18 +321,73 @@ def _kept(points: np.ndarray) -> np.ndarray:
     return np.array(keep)
 
 
+def _simplified(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Douglas-Peucker on points (M, n): the indices (C,) kept, from the first to the last,
+    such that every dropped point lies within `tolerance` (rad) of the segment between the kept
+    ones around it, and the largest such distance on each segment (C-1,). A reversal is a
+    point like any other: one whose excursion is within `tolerance` is dropped, the motion
+    then running straight past it."""
+    kept, distance = [], []
+    spans = [(0, len(points) - 1)]
+    while spans:
+        a, b = spans.pop()
+        offset = _segment_distance(points[a + 1:b], points[a], points[b])
+        far = int(np.argmax(offset)) if len(offset) else 0
+        if len(offset) and offset[far] > tolerance:
+            spans += [(a + 1 + far, b), (a, a + 1 + far)]  # the left one is popped first
+        else:
+            kept.append(a)
+            distance.append(offset[far] if len(offset) else 0.0)
+    return np.array(kept + [len(points) - 1]), np.array(distance)
+
+
+def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (K,) of each point x (K, n) from the segment from a to b (n,)."""
+    return np.linalg.norm(x - a - _along(x, a, b)[:, None] * (b - a), axis=1)
+
+
+def _along(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(K,) where on the segment from a to b (n,) each point x (K, n) projects, 0 to 1 (0 if
+    a is b: a path that returns to where it started)."""
+    chord = b - a
+    square = chord @ chord
+    return np.clip((x - a) @ chord / square, 0.0, 1.0) if square > 0 else np.zeros(len(x))
+
+
+def _waypoint_knots(points: np.ndarray, corners: np.ndarray, knots: np.ndarray,
+                    length: float) -> np.ndarray:
+    """s (W,) of the output points of the waypoints `points` (M, n) with sample_period 0: the
+    knots (C,) of the kept `corners` (C,), and each dropped point's projection on its segment,
+    made non-decreasing. A dropped point whose projection is within MERGE_TOLERANCE (rad along
+    the polyline of `length` rad) of the point before it, or of the next corner, gets none (as
+    the spline merges waypoints that close)."""
+    s = np.empty(len(points))
+    after = np.empty(len(points))  # s of the next kept corner
+    s[corners], after[corners] = knots, knots
+    for k, (a, b) in enumerate(zip(corners[:-1], corners[1:])):
+        s[a + 1:b] = knots[k] + _along(points[a + 1:b], points[a], points[b]) * \
+            (knots[k + 1] - knots[k])
+        after[a + 1:b] = knots[k + 1]
+    s = np.maximum.accumulate(s)
+    close = MERGE_TOLERANCE / length
+    own = (np.r_[True, np.diff(s) > close] & (after - s > close))
+    own[corners] = True
+    return _read_only(s[own])
+
+
 def _corner_sizes(directions: np.ndarray, lengths: np.ndarray,
-                  max_deviation: float) -> tuple[np.ndarray, np.ndarray]:
+                  budget: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(kind, d), each (M,), of every waypoint between segments of unit directions (M-1, n)
     and lengths (M-1,) rad: at a corner the largest d with deviation (5/32) d |u2 - u1| <=
-    max_deviation that reaches at most the middle of either segment; none at the ends."""
+    its budget (M-2,) rad that reaches at most the middle of either segment; none at the
+    ends."""
     u1, u2 = directions[:-1], directions[1:]
     change = np.linalg.norm(u2 - u1, axis=1)
     reach = 0.5 * np.minimum(lengths[:-1], lengths[1:])
     turn = np.linalg.norm(u2 + u1, axis=1) <= REVERSAL_TOLERANCE
     corner = (change > COLLINEAR_TOLERANCE) & ~turn
     with np.errstate(divide="ignore"):
-        fits = max_deviation / (2 * _W_HALF * change)
+        fits = budget / (2 * _W_HALF * change)
     inner_kind = np.where(turn, TURN, np.where(corner, CORNER, 0))
     # a turn has no deviation at all: the longest, whose parametrisation bends least (the time
     # along the same geometric line does not depend on it)
@@ -337,8 +417,7 @@ def _within_limits(path: BlendedPath, names: list[str], lower, upper) -> Blended
             f"the corner blend at waypoint {path.source_index[k[0]]} leaves the position "
             f"limits of joint {names[j]} however small it is made: move the waypoint off "
             "the limit")
-    return BlendedPath(path.knots, path.waypoints, path.source_index, path.directions, half,
-                       path.kind, path.length, path.max_deviation)
+    return replace(path, half_length=half)
 
 
 def _corner_range(p: np.ndarray, u1: np.ndarray, u2: np.ndarray,

@@ -49,6 +49,12 @@ class Path:
         s = np.ascontiguousarray(s, dtype=float).ravel()
         return tuple(cubic_derivatives(self.spline.x, self.spline.c, s))
 
+    @property
+    def waypoint_knots(self) -> np.ndarray:
+        """s (W,) of the output point of each given waypoint that has one (sample_period 0):
+        the knots of the given waypoints (merged ones have none)."""
+        return self.knots[self.source_index >= 0]
+
     def breakpoints(self) -> np.ndarray:
         """s (P+1,) of the pieces on which the path is one cubic: the knots."""
         return self.knots

@@ -165,7 +165,7 @@ class Retimer:
             if isinstance(profile, JerkProfile):  # samples where the jerk jumps, too
                 t = with_jerk_jumps(t, profile, path)
         else:
-            t = times_at(profile, path.knots[path.source_index >= 0])
+            t = times_at(profile, path.waypoint_knots)
         return controller_trajectory(path, profile, t, limits, self.dynamics)
 
     def build(self, waypoints: np.ndarray, limits: JointLimits,
