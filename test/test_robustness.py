@@ -475,16 +475,16 @@ def test_stopped_right_after_ready_exits_cleanly(ros_env, tmp_path):
 
 # -- long paths ------------------------------------------------------------------------------
 
-def test_ten_thousand_waypoints(panda, client):
-    """A smooth 10,000-waypoint path through ~/retime (time and memory: bench/bench.py)."""
+@pytest.mark.parametrize("interpolation", ["spline", ""])
+def test_ten_thousand_waypoints(panda, client, interpolation):
+    """A smooth 10,000-waypoint path through ~/retime (time and memory: bench/bench.py), on the
+    spline and on the node's default path, the blend (which thins it to about 20 corners)."""
     s = np.linspace(0.0, 1.0, 10_000)[:, None]
     middle = (LIMITS.position_lower + LIMITS.position_upper) / 2
     span = np.minimum(LIMITS.position_upper - LIMITS.position_lower, 4.0)
     waypoints = middle + 0.3 * span * np.sin(2 * np.pi * s + np.arange(LIMITS.dof))
     mark = panda.mark()
-    # the spline, the path for dense input (README "The input path"): blending 10,000 tiny
-    # corners is refused by the limit guarantee's bounded refinement (a known limit of blend)
-    response = client.retime(path_message(waypoints), path_interpolation="spline")
+    response = client.retime(path_message(waypoints), path_interpolation=interpolation)
     assert response.success, response.message
     assert_controller_ready(response.trajectory, JOINTS, response.duration, waypoints,
                             sample_period=NODE_PERIOD)
