@@ -22,9 +22,9 @@ from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
 from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_TAIL,
-                                    TEST_FRACTIONS, _effort_off, _Known, controller_samples,
-                                    controller_trajectory, evaluate, spaced, times_at,
-                                    uniform_times)
+                                    TEST_FRACTIONS, Trajectory, _effort_off, _Known,
+                                    _velocity_zeros, controller_samples, controller_trajectory,
+                                    evaluate, spaced, times_at, uniform_times)
 
 POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
 RATIO = 1.01  # the controller's setpoints may reach this ratio to any limit (issue 14)
@@ -269,6 +269,52 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
     exact = np.array(report) > INTERPOLATION_LIMIT_RATIO
     assert exact.any()  # these samples alone would take JTC over
     assert not (exact & ~screened).any(), np.flatnonzero(exact & ~screened)
+
+
+def test_a_coulomb_joint_reversing_between_the_test_fractions_is_followed():
+    """A noisy 97-waypoint Panda path, Coulomb friction at 5 % of the effort limits, one point
+    per waypoint (fuzz_jtc.py 101, request 4001): panda_joint2's quintic velocity crossed zero
+    0.06 of an interval before the first test fraction, and its effort just after the zero,
+    where the friction had flipped, reached 1.0112 of the limit (1.0041 at the fraction). The
+    effort test now runs beside every zero of a Coulomb joint's quintic velocity as well."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    waypoints = np.loadtxt(DATA / "panda_coulomb_zero_between_fractions_path.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        waypoints, sample_period=0.0, efforts=False)
+    assert_followed(result, limits, dynamics)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_zeros_of_the_quintics_velocity_are_where_jtc_reverses(seed):
+    """sampling._velocity_zeros against the velocity of jtc_model's own quintics, sampled 4,000
+    times an interval: every sign change there lies within 1/4,000 of an interval of a zero
+    found, and every zero found beside a sign change. Samples with velocities about zero (so
+    that many quintics cross it once or twice inside), and a joint at rest throughout."""
+    rng = np.random.default_rng(seed)
+    count, n = 60, 3
+    t = np.arange(count) * 0.008  # whole nanoseconds, as the model takes them
+    q = np.cumsum(rng.normal(0, 1e-4, (count, n)), axis=0)
+    qd = rng.normal(0, 0.01, (count, n))
+    qdd = rng.normal(0, 3.0, (count, n))
+    q[:, 2] = qd[:, 2] = qdd[:, 2] = 0.0
+    samples = Trajectory(t, q, qd, qdd)
+    intervals, tau = _velocity_zeros(samples, np.diff(t), np.array([True, True, True]))
+    fine = np.arange(4001) / 4000  # the samples themselves too
+    _, v, _ = jtc_model.sample(jtc_model.from_samples(t, q, qd, qdd),
+                               (t[:-1, None] + 0.008 * fine).ravel())
+    v = v.reshape(count - 1, len(fine), n)
+    changes = []
+    for k in range(count - 1):
+        for j in range(2):
+            flips = np.flatnonzero(np.sign(v[k, 1:, j]) != np.sign(v[k, :-1, j]))
+            changes += [(k, fine[f]) for f in flips]
+    assert len(changes) > 20
+    found = list(zip(intervals, tau))
+    for k, at in changes:
+        assert any(i == k and abs(x - at) <= 1 / 4000 for i, x in found), (k, at)
+    for i, x in found:
+        assert any(k == i and abs(x - at) <= 1 / 4000 for k, at in changes), (i, x)
 
 
 def test_what_a_round_reuses_from_the_last_is_what_it_would_compute(monkeypatch):

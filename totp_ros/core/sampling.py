@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from math import comb
 
 import numpy as np
 
@@ -184,7 +185,7 @@ _FADE_BASIS = np.stack([_BASIS[:2], _BASIS_1[:2], _BASIS_2[:2]])
 # The basis and its derivative at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
 _TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
                       for basis in (_BASIS, _BASIS_1))
-# ... and the second derivative's, for the quintic's states there (_quintic_states)
+# ... and the second derivative's (kernels.quintic_acceleration_strays)
 _TEST_WEIGHTS_2 = TEST_FRACTIONS[:, None] ** np.arange(6) @ _BASIS_2.T
 
 
@@ -281,6 +282,17 @@ EFFORT_SLACK = INTERPOLATION_LIMIT_RATIO - 1 - FEASIBILITY_TOLERANCE
 # Mass matrices along the trajectory whose entries bound its inertia for that test (about this
 # many, evenly among the samples; the bound is doubled for the configurations between them).
 INERTIA_SAMPLES = 16
+# Where the quintic's velocity of a joint with Coulomb friction changes sign, the friction jumps
+# by 2 coulomb and the effort peaks on one side of the zero, which the test fractions can miss
+# (JTC at 1.0112 of a Panda effort limit 0.06 of an interval after a zero, 1.0041 at the first
+# fraction). The effort test also runs this far (a share of the interval) either side of each
+# zero: the effort moves by about 1e-5 of a limit over it (0.11 of a limit per interval there),
+# and the velocity there, about 1e-4 h qdd, is far above the quintic's rounding.
+REVERSAL_SIDE = 1e-4
+# Power coefficients (tau^0 .. tau^4) to Bernstein coefficients of a quartic on [0, 1]: all of
+# one sign, it has no zero inside (_velocity_zeros)
+_TO_BERNSTEIN = np.array([[comb(i, j) / comb(4, j) if j <= i else 0.0 for j in range(5)]
+                          for i in range(5)])
 
 
 def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits: JointLimits,
@@ -310,9 +322,12 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     # and every interval where a joint with Coulomb friction may reverse: its sign jumps there,
     # by 2 coulomb, wherever the quintic reverses (a 17 ms Panda move at 5 % Coulomb friction,
     # the reversal inside a ramp: JTC at 1.059 of an effort limit)
-    sign = np.sign(samples.qd[:, limits.coulomb_friction > 0])
+    coulomb = limits.coulomb_friction > 0
+    sign = np.sign(samples.qd[:, coulomb])
     reverses = (sign[:-1] != sign[1:]).any(axis=1) | (sign[:-1] == 0).any(axis=1) | (
         sign[1:] == 0).any(axis=1)
+    zero_in, zero_at = _velocity_zeros(samples, h, coulomb)
+    reverses[zero_in] = True
     test = np.flatnonzero(((reach.max(axis=1) > EFFORT_SLACK / 2) & ~on_ramp) | reverses)
     verdict = np.full(len(h), -1, dtype=np.int8)  # over (1) or not (0); -1: not tested
     if known is not None and known.effort is not None:  # the same quintics as last round's
@@ -324,11 +339,18 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
         verdict[test[reuse]] = before_verdict[j[reuse]]
         test = test[~reuse]
     if len(test):
-        n = samples.q.shape[1]
-        q, qd, qdd = (state.reshape(-1, n) for state in _quintic_states(samples, h, test))
+        # the test fractions of each interval, and both sides of each Coulomb joint's zero
+        fractions = len(TEST_FRACTIONS)
+        beside = np.isin(zero_in, test)
+        sides = np.r_[zero_at[beside] - REVERSAL_SIDE, zero_at[beside] + REVERSAL_SIDE]
+        at = np.r_[np.repeat(test, fractions), np.tile(zero_in[beside], 2)]
+        q, qd, qdd = _quintic_at(samples, h, at, np.r_[np.tile(TEST_FRACTIONS, len(test)),
+                                                       np.clip(sides, 0.0, 1.0)])
         rigid = dynamics.rnea(q, qd, qdd)
-        ratio = limits.effort_ratio(rigid + limits.friction(qd, rigid), qd)
-        verdict[test] = ratio.reshape(len(test), -1).max(axis=1) > INTERPOLATION_LIMIT_RATIO
+        ratio = limits.effort_ratio(rigid + limits.friction(qd, rigid), qd).max(axis=1)
+        worst = np.zeros(len(h))
+        np.maximum.at(worst, at, ratio)
+        verdict[test] = worst[test] > INTERPOLATION_LIMIT_RATIO
     if known is not None:
         known.effort = (samples, verdict)
     return verdict == 1
@@ -339,18 +361,48 @@ def _same_states(a: Trajectory, i: np.ndarray, b: Trajectory, j: np.ndarray) -> 
     return np.all((a.q[i] == b.q[j]) & (a.qd[i] == b.qd[j]) & (a.qdd[i] == b.qdd[j]), axis=1)
 
 
-def _quintic_states(samples: Trajectory, h: np.ndarray,
-                    intervals: np.ndarray) -> tuple[np.ndarray, ...]:
-    """q, qd, qdd (I, m, n) of the quintic through consecutive samples' q, qd, qdd at
-    TEST_FRACTIONS of the `intervals` (I,) (indices into h (K-1,) s)."""
+def _quintic_at(samples: Trajectory, h: np.ndarray, intervals: np.ndarray,
+                tau: np.ndarray) -> tuple[np.ndarray, ...]:
+    """q, qd, qdd (P, n) of the quintic through consecutive samples' q, qd, qdd, at the
+    fractions tau (P,) of the `intervals` (P,) (indices into h (K-1,) s)."""
+    step = h[intervals, None]
+    terms = _hermite_terms(samples, h, intervals)
+    powers = tau[:, None] ** np.arange(6)
+    q, qd, qdd = (np.einsum("pr,rpn->pn", powers @ basis.T, terms)
+                  for basis in (_BASIS, _BASIS_1, _BASIS_2))
+    return q, qd / step, qdd / step ** 2
+
+
+def _hermite_terms(samples: Trajectory, h: np.ndarray, intervals: np.ndarray) -> np.ndarray:
+    """(6, P, n): q0, h qd0, h^2 qdd0, q1, h qd1, h^2 qdd1 of the `intervals` (P,), the
+    quintic's weights in _BASIS's rows."""
     step = h[intervals, None]
     start, end = intervals, intervals + 1
-    terms = np.stack([samples.q[start], step * samples.qd[start], step ** 2 * samples.qdd[start],
-                      samples.q[end], step * samples.qd[end], step ** 2 * samples.qdd[end]])
-    flat = terms.reshape(6, -1)
-    q, qd, qdd = ((weights @ flat).reshape(len(weights), *terms.shape[1:]).swapaxes(0, 1)
-                  for weights in (*_TEST_WEIGHTS, _TEST_WEIGHTS_2))
-    return q, qd / step[:, None], qdd / step[:, None] ** 2
+    return np.stack([samples.q[start], step * samples.qd[start], step ** 2 * samples.qdd[start],
+                     samples.q[end], step * samples.qd[end], step ** 2 * samples.qdd[end]])
+
+
+def _velocity_zeros(samples: Trajectory, h: np.ndarray,
+                    joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Intervals (Z,) and fractions tau (Z,) in (0, 1) where the quintic's velocity of one of
+    `joints` (n,) bool changes sign inside an interval of h (K-1,) s: screened by the
+    Bernstein coefficients of the velocity (a quartic in tau), then its roots."""
+    if not joints.any():
+        return np.zeros(0, dtype=int), np.zeros(0)
+    intervals = np.arange(len(h))
+    terms = _hermite_terms(samples, h, intervals)[:, :, joints]
+    power = np.einsum("rkj,re->kje", terms, _BASIS_1[:, :5])  # (K-1, joints, 5)
+    bernstein = power @ _TO_BERNSTEIN.T
+    mixed = np.argwhere((bernstein.max(axis=2) > 0) & (bernstein.min(axis=2) < 0))
+    found, where = [], []
+    for k, j in mixed:
+        roots = np.roots(power[k, j, ::-1])
+        # real within 1e-6: two close zeros (a velocity that dips through zero and back) can
+        # come out as a complex pair whose imaginary part is about the root of rounding, 1e-8
+        real = roots.real[(np.abs(roots.imag) <= 1e-6) & (roots.real > 0) & (roots.real < 1)]
+        found += [k] * len(real)
+        where += list(real)
+    return np.array(found, dtype=int), np.array(where)
 
 
 def at_rest_end(trajectory: Trajectory) -> Trajectory:
