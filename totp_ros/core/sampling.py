@@ -185,7 +185,7 @@ _FADE_BASIS = np.stack([_BASIS[:2], _BASIS_1[:2], _BASIS_2[:2]])
 # The basis and its derivative at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
 _TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
                       for basis in (_BASIS, _BASIS_1))
-# ... and the second derivative's (kernels.quintic_acceleration_strays)
+# ... and the second derivative's, for the quintic's states there (_quintic_states)
 _TEST_WEIGHTS_2 = TEST_FRACTIONS[:, None] ** np.arange(6) @ _BASIS_2.T
 
 
@@ -340,16 +340,21 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
         test = test[~reuse]
     if len(test):
         # the test fractions of each interval, and both sides of each Coulomb joint's zero
-        fractions = len(TEST_FRACTIONS)
-        beside = np.isin(zero_in, test)
-        sides = np.r_[zero_at[beside] - REVERSAL_SIDE, zero_at[beside] + REVERSAL_SIDE]
-        at = np.r_[np.repeat(test, fractions), np.tile(zero_in[beside], 2)]
-        q, qd, qdd = _quintic_at(samples, h, at, np.r_[np.tile(TEST_FRACTIONS, len(test)),
-                                                       np.clip(sides, 0.0, 1.0)])
-        rigid = dynamics.rnea(q, qd, qdd)
-        ratio = limits.effort_ratio(rigid + limits.friction(qd, rigid), qd).max(axis=1)
+        n = samples.q.shape[1]
+        states = [state.reshape(-1, n) for state in _quintic_states(samples, h, test)]
+        if len(zero_in):
+            tested = np.isin(zero_in, test)
+            zero_in, zero_at = zero_in[tested], zero_at[tested]
+            sides = np.clip(np.r_[zero_at - REVERSAL_SIDE, zero_at + REVERSAL_SIDE], 0.0, 1.0)
+            beside = _quintic_at(samples, h, np.tile(zero_in, 2), sides)
+            states = [np.vstack(pair) for pair in zip(states, beside)]
+        rigid = dynamics.rnea(*states)
+        ratio = limits.effort_ratio(rigid + limits.friction(states[1], rigid), states[1])
         worst = np.zeros(len(h))
-        np.maximum.at(worst, at, ratio)
+        fractions = len(test) * len(TEST_FRACTIONS)
+        worst[test] = ratio[:fractions].reshape(len(test), -1).max(axis=1)
+        if len(zero_in):
+            np.maximum.at(worst, np.tile(zero_in, 2), ratio[fractions:].max(axis=1))
         verdict[test] = worst[test] > INTERPOLATION_LIMIT_RATIO
     if known is not None:
         known.effort = (samples, verdict)
@@ -359,6 +364,19 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
 def _same_states(a: Trajectory, i: np.ndarray, b: Trajectory, j: np.ndarray) -> np.ndarray:
     """Whether the samples i of `a` have exactly the q, qd and qdd of the samples j of `b`."""
     return np.all((a.q[i] == b.q[j]) & (a.qd[i] == b.qd[j]) & (a.qdd[i] == b.qdd[j]), axis=1)
+
+
+def _quintic_states(samples: Trajectory, h: np.ndarray,
+                    intervals: np.ndarray) -> tuple[np.ndarray, ...]:
+    """q, qd, qdd (I, m, n) of the quintic through consecutive samples' q, qd, qdd at
+    TEST_FRACTIONS of the `intervals` (I,) (indices into h (K-1,) s): _quintic_at with the
+    fractions shared, one matrix product."""
+    step = h[intervals, None]
+    terms = _hermite_terms(samples, h, intervals)
+    flat = terms.reshape(6, -1)
+    q, qd, qdd = ((weights @ flat).reshape(len(weights), *terms.shape[1:]).swapaxes(0, 1)
+                  for weights in (*_TEST_WEIGHTS, _TEST_WEIGHTS_2))
+    return q, qd / step[:, None], qdd / step[:, None] ** 2
 
 
 def _quintic_at(samples: Trajectory, h: np.ndarray, intervals: np.ndarray,
