@@ -8,11 +8,13 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import PPoly
 
+from polyline import polyline_distance
 from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
-                                   backward_pass, bent_segment_gammas, forward_pass,
+                                   backward_pass, bent_segment_gammas, douglas_peucker,
+                                   forward_pass,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
                                    segment_rows_at,
                                    piece_effort_ratios, piece_kinematic_ratios,
@@ -978,3 +980,39 @@ def test_jerk_position_after_is_the_numpy_newton(seed):
     inside = (tau < 0.999 * duration) & (tau > 0) & (lowest > 0.1 * x0)
     np.testing.assert_allclose(_elapsed(tuple(v[inside] for v in seg), got[inside]),
                                tau[inside], rtol=1e-9)
+
+
+def douglas_peucker_reference(points, tolerance):
+    """Douglas-Peucker written recursively, distances by polyline.polyline_distance (a
+    point's distance from the 2-point polyline a-b, the segment): kept indices and each kept
+    span's largest distance."""
+    def span(a, b):
+        if b - a < 2:
+            return [a], [0.0]
+        gaps = polyline_distance(points[a + 1:b], points[[a, b]])
+        far = int(np.argmax(gaps))
+        if gaps[far] <= tolerance:
+            return [a], [gaps[far]]
+        left, right = span(a, a + 1 + far), span(a + 1 + far, b)
+        return left[0] + right[0], left[1] + right[1]
+    kept, gaps = span(0, len(points) - 1)
+    return np.array(kept + [len(points) - 1]), np.array(gaps)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 32 - 1), count=st.integers(2, 300),
+       noise=st.sampled_from([0.0, 1e-6, 1e-3, 0.1]), tolerance=st.sampled_from([1e-4, 0.05]),
+       loop=st.booleans())
+def test_douglas_peucker_is_the_recursive_definition(seed, count, noise, tolerance, loop):
+    """Smooth curves with noise, straight runs (exact collinear points, distance 0) and paths
+    that return to their start (a zero-length chord)."""
+    rng = np.random.default_rng(seed)
+    at = np.linspace(0, 1, count)[:, None]
+    points = np.sin(at * rng.uniform(0, 6, 4) + rng.uniform(0, 6, 4)) + \
+        rng.uniform(-noise, noise, (count, 4))
+    if loop:
+        points[-1] = points[0]
+    kept, distance = douglas_peucker(points, tolerance)
+    want, gaps = douglas_peucker_reference(points, tolerance)
+    assert np.array_equal(np.flatnonzero(kept), want)
+    np.testing.assert_allclose(distance[want[:-1]], gaps, rtol=1e-12, atol=1e-15)

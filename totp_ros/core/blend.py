@@ -64,7 +64,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import RetimingError
-from .kernels import blend_derivatives, smoothstep_inverse
+from .kernels import blend_derivatives, douglas_peucker, smoothstep_inverse
 from .path import MERGE_TOLERANCE, validated_waypoints
 
 # Waypoints closer than this (joint-space distance, rad) to the previous kept one are dropped,
@@ -322,36 +322,23 @@ def _kept(points: np.ndarray) -> np.ndarray:
 
 
 def _simplified(points: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """Douglas-Peucker on points (M, n): the indices (C,) kept, from the first to the last,
-    such that every dropped point lies within `tolerance` (rad) of the segment between the kept
-    ones around it, and the largest such distance on each segment (C-1,). A reversal is a
-    point like any other: one whose excursion is within `tolerance` is dropped, the motion
-    then running straight past it."""
-    kept, distance = [], []
-    spans = [(0, len(points) - 1)]
-    while spans:
-        a, b = spans.pop()
-        offset = _segment_distance(points[a + 1:b], points[a], points[b])
-        far = int(np.argmax(offset)) if len(offset) else 0
-        if len(offset) and offset[far] > tolerance:
-            spans += [(a + 1 + far, b), (a, a + 1 + far)]  # the left one is popped first
-        else:
-            kept.append(a)
-            distance.append(offset[far] if len(offset) else 0.0)
-    return np.array(kept + [len(points) - 1]), np.array(distance)
-
-
-def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (K,) of each point x (K, n) from the segment from a to b (n,)."""
-    return np.linalg.norm(x - a - _along(x, a, b)[:, None] * (b - a), axis=1)
+    """Douglas-Peucker on points (M, n) (kernels.douglas_peucker): the indices (C,) kept, from
+    the first to the last, such that every dropped point lies within `tolerance` (rad) of the
+    segment between the kept ones around it, and the largest such distance on each segment
+    (C-1,). A reversal is a point like any other: one whose excursion is within `tolerance` is
+    dropped, the motion then running straight past it."""
+    kept, distance = douglas_peucker(np.ascontiguousarray(points, dtype=float), tolerance)
+    corners = np.flatnonzero(kept)
+    return corners, distance[corners[:-1]]
 
 
 def _along(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(K,) where on the segment from a to b (n,) each point x (K, n) projects, 0 to 1 (0 if
-    a is b: a path that returns to where it started)."""
+    """(K,) where on the segments from a to b (K, n) each point x (K, n) projects, 0 to 1 (0
+    where a is b: a path that returns to where it started)."""
     chord = b - a
-    square = chord @ chord
-    return np.clip((x - a) @ chord / square, 0.0, 1.0) if square > 0 else np.zeros(len(x))
+    square = np.einsum("ij,ij->i", chord, chord)
+    along = np.einsum("ij,ij->i", x - a, chord) / np.where(square > 0, square, 1.0)
+    return np.clip(along, 0.0, 1.0)
 
 
 def _waypoint_knots(points: np.ndarray, corners: np.ndarray, knots: np.ndarray,
@@ -361,16 +348,16 @@ def _waypoint_knots(points: np.ndarray, corners: np.ndarray, knots: np.ndarray,
     made non-decreasing. A dropped point whose projection is within MERGE_TOLERANCE (rad along
     the polyline of `length` rad) of the point before it, or of the next corner, gets none (as
     the spline merges waypoints that close)."""
-    s = np.empty(len(points))
-    after = np.empty(len(points))  # s of the next kept corner
-    s[corners], after[corners] = knots, knots
-    for k, (a, b) in enumerate(zip(corners[:-1], corners[1:])):
-        s[a + 1:b] = knots[k] + _along(points[a + 1:b], points[a], points[b]) * \
-            (knots[k + 1] - knots[k])
-        after[a + 1:b] = knots[k + 1]
-    s = np.maximum.accumulate(s)
+    if len(corners) == len(points):
+        return _read_only(knots.copy())
+    segment = np.searchsorted(corners, np.arange(len(points)), side="right") - 1
+    segment = np.minimum(segment, len(corners) - 2)  # the last point: the end of the last
+    start, end = corners[segment], corners[segment + 1]
+    along = _along(points, points[start], points[end])
+    s = np.maximum.accumulate(knots[segment] + along * (knots[segment + 1] - knots[segment]))
+    s[corners] = knots
     close = MERGE_TOLERANCE / length
-    own = (np.r_[True, np.diff(s) > close] & (after - s > close))
+    own = np.r_[True, np.diff(s) > close] & (knots[segment + 1] - s > close)
     own[corners] = True
     return _read_only(s[own])
 

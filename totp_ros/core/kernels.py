@@ -164,6 +164,52 @@ def smoothstep_inverse(w, halvings):
 
 
 @njit(cache=True)
+def douglas_peucker(points, tolerance):
+    """Douglas-Peucker on points (M, n), M >= 2: (kept (M,) bool, distance (M,)). A span
+    between kept points a and b keeps its point farthest from the segment a-b (the first of
+    equals) if that is over `tolerance`, and is split there; distance[a] is the largest
+    distance of a dropped point from the segment a-b, 0 if none (and at points not kept).
+    Distances are to the segment: the projection clipped to it, a point's distance from a if
+    a is b."""
+    m, n = points.shape
+    kept = np.zeros(m, dtype=np.bool_)
+    kept[0] = kept[m - 1] = True
+    distance = np.zeros(m)
+    spans = np.empty((m, 2), dtype=np.int64)  # at most m - 1 disjoint spans at once
+    spans[0, 0], spans[0, 1] = 0, m - 1
+    count = 1
+    chord = np.empty(n)
+    while count:
+        count -= 1
+        a, b = spans[count, 0], spans[count, 1]
+        square = 0.0
+        for j in range(n):
+            chord[j] = points[b, j] - points[a, j]
+            square += chord[j] * chord[j]
+        far, largest = -1, -1.0
+        for i in range(a + 1, b):
+            along = 0.0
+            if square > 0:
+                for j in range(n):
+                    along += (points[i, j] - points[a, j]) * chord[j]
+                along = min(max(along / square, 0.0), 1.0)
+            gap = 0.0
+            for j in range(n):
+                offset = points[i, j] - points[a, j] - along * chord[j]
+                gap += offset * offset
+            if gap > largest:
+                far, largest = i, gap
+        if far >= 0 and np.sqrt(largest) > tolerance:
+            kept[far] = True
+            spans[count, 0], spans[count, 1] = far, b
+            spans[count + 1, 0], spans[count + 1, 1] = a, far
+            count += 2
+        elif far >= 0:
+            distance[a] = np.sqrt(largest)
+    return kept, distance
+
+
+@njit(cache=True)
 def one_per_run(points, fixed, spacing):
     """Which of the sorted points (K,) to keep when each run of them less than `spacing` apart
     is made one: the run's `fixed` ones (K,), or its first point where it has none. In numpy,
