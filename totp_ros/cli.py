@@ -273,7 +273,8 @@ def _add_common_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-deviation", type=_parameter_type("max_deviation"), metavar="RAD",
         help="how far (rad, joint space) a blended corner may leave the polyline through the "
-             "waypoints (default: max_deviation of the params file, else 0.1)")
+             "waypoints; dense waypoints within half of it of a straight segment are thinned "
+             "into it (default: max_deviation of the params file, else 0.1)")
 
 
 def _load(args) -> tuple[Settings, Retimer]:

@@ -67,7 +67,8 @@ PARAMETERS = (
                   choices=INTERPOLATIONS),
     ParameterSpec("max_deviation", DEFAULT_MAX_DEVIATION, "rad, joint-space distance a blended "
                   "corner may leave the polyline through the waypoints (path_interpolation "
-                  "blend)", 0.0, 10.0, True),
+                  "blend; waypoints within half of it of a straight segment between others are "
+                  "thinned into it, the corners blend within the rest)", 0.0, 10.0, True),
 )
 SPECS = {spec.name: spec for spec in PARAMETERS}
 JOINT_LIMITS_PREFIX = "joint_limits."
