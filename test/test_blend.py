@@ -149,12 +149,6 @@ def test_collinear_waypoints_get_no_blend_and_are_passed_exactly():
     assert np.abs(q - waypoints).max() <= 1e-12
 
 
-def chunked_polyline_distance(points, waypoints, chunk=500):
-    """polyline_distance in chunks of points (its (K, M, n) intermediate is too large at once)."""
-    return np.concatenate([polyline_distance(points[k:k + chunk], waypoints)
-                           for k in range(0, len(points), chunk)])
-
-
 @st.composite
 def dense_waypoints(draw):
     """200 to 600 waypoints: a smooth curve through random poses (a planner's densified
@@ -194,7 +188,7 @@ def test_thinned_dense_paths_stay_within_max_deviation_of_the_given_polyline_bot
     waypoints, deviation, reversal = case
     path = build_blended_path(waypoints, NAMES7, deviation)
     s, q = sampled(path, 40001)
-    assert chunked_polyline_distance(q, waypoints).max() <= deviation * (1 + 1e-9)
+    assert polyline_distance(q, waypoints).max() <= deviation * (1 + 1e-9)
     # the samples are at most `gap` apart: a waypoint within max_deviation of the path is
     # within max_deviation + gap / 2 of a sample
     gap = np.linalg.norm(np.diff(q, axis=0), axis=1).max()
@@ -231,7 +225,7 @@ def test_a_dense_smooth_path_is_thinned_to_its_corners_and_retimed_within_limits
     fine = Retimer(limits, dynamics).retime(waypoints, sample_period=1e-3).trajectory
     report = check_trajectory(fine.t, fine.q, fine.qd, fine.qdd, limits, dynamics)
     assert report.worst <= 1.001 and not report.position_violation, report.violations()
-    assert chunked_polyline_distance(fine.q, waypoints).max() <= 0.1 * (1 + 1e-9)
+    assert polyline_distance(fine.q, waypoints).max() <= 0.1 * (1 + 1e-9)
 
 
 def test_duplicates_and_near_duplicates_are_dropped():
