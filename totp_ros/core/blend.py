@@ -122,8 +122,6 @@ class BlendedPath:
     # (W,) s of the output point of each given waypoint that has one (sample_period 0): the
     # knots, and each thinned-out waypoint's projection on the segment that replaced it
     waypoint_knots: np.ndarray
-    # (M-1,) the largest distance (rad) of a thinned-out waypoint from each segment, 0 if none
-    thinned_distance: np.ndarray
 
     @property
     def dof(self) -> int:
@@ -295,7 +293,7 @@ def build_blended_path(waypoints: np.ndarray, joint_names: list[str], max_deviat
     budget = max_deviation - np.maximum(distance[:-1], distance[1:])
     kind, half = _corner_sizes(directions, lengths, budget)
     path = BlendedPath(knots, points[corners], source[corners], directions, half, kind, total,
-                       max_deviation, _waypoint_knots(points, corners, knots, total), distance)
+                       max_deviation, _waypoint_knots(points, corners, knots, total))
     return _within_limits(path, joint_names, position_lower, position_upper)
 
 
