@@ -24,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_ros  # noqa: E402
+from stages import stage_table  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 from polyline import polyline_distance  # noqa: E402
 from problems import (CONFIG, circular_blend_geometry, one_joint_retimer, planner_path,  # noqa: E402
@@ -326,6 +327,29 @@ def targets(toppra: dict, sparse: dict, speed: dict, jerk: dict, growth: dict,
     return ["| target | figure | ratio | target | met |", "|---|---|---|---|---|"] + rows
 
 
+def where_the_time_goes(repeats: int = 60) -> list[str]:
+    """stages.stage_table for the problems of the missed targets: the Panda at 8 waypoints
+    with torque limits (against toppra), 4 sparse poses with velocity and acceleration limits
+    (against TOTG), and the smallest problem there is (one joint, 2 waypoints): what every
+    call costs, whatever the path."""
+    panda = robot_retimer("panda")
+    kinematic = Retimer(panda.limits, None, refine_overshoot=panda.refine_overshoot)
+    dense = planner_path(panda.limits, 8, seed=8)
+    poses = sparse_poses(kinematic.limits, 4, SPARSE_SEEDS[0])
+    smallest = one_joint_retimer()
+    problems = {
+        "Panda, 8 waypoints, torque": lambda: panda.retime(dense, sample_period=PERIOD,
+                                                           efforts=False),
+        "Panda, 4 poses, vel+acc": lambda: kinematic.retime(poses, sample_period=PERIOD,
+                                                            efforts=False),
+        "one joint, 2 waypoints": lambda: smallest.retime(np.array([[0.0], [2.0]]),
+                                                          sample_period=PERIOD, efforts=False),
+    }
+    lines = stage_table(problems, repeats)
+    print("\n".join(lines), flush=True)
+    return lines
+
+
 def loaded_table(repeats: int = 60) -> list[str]:
     """The Panda at 8 waypoints (torque limits) while another process keeps one core busy (a
     Python busy loop): ours as shipped (the batched RNEA on two threads or one,
@@ -410,6 +434,9 @@ def main() -> None:
     print("\nwrote bench/growth.png")
     ros = bench_ros.measure()
     print("\n" + "\n".join(bench_ros.report(ros)))
+    print("\nWhere a retime's time goes (bench/stages.py: the mean of each stage over 60 calls, "
+          "RNEA inside four of them):")
+    where_the_time_goes()
     print("\nIssue 12's targets and issue 13's time (timings are wall-clock on a shared machine; "
           "see the header):")
     print("\n".join(targets(toppra, sparse, speed, jerk, growth, ros)))
