@@ -415,6 +415,31 @@ def test_verify_reuses_the_bounds_of_the_segments_a_round_left_as_they_were(monk
     assert all(0 < taken < segments for taken, segments in rounds[1:]), rounds
 
 
+@pytest.mark.parametrize("robot, count, seed", [("panda", 30, 30), ("panda", 300, 3),
+                                               ("ur5", 100, 100), ("ur5", 1000, 7)])
+def test_dense_blends_verify_in_two_rounds(monkeypatch, robot, count, seed):
+    """Dense smooth planner paths on the blend (effort at 0.8): the first refinement cuts the
+    segments over the tolerance and their neighbours (verify.NEIGHBOUR_SPLIT), and the next
+    round finds none over. Cutting only the segments over, a neighbour's sdd moved with the
+    cut and its bound with it (a UR5 segment from 1.00023 to 1.0012 of an acceleration limit),
+    and each of these paths took a third round; and within the promise at 1 kHz."""
+    dynamics, limits = PANDA if robot == "panda" else UR5
+    retimer = Retimer(limits.scaled(effort=0.8), dynamics, path_interpolation="blend")
+    original, rounds = verify.segment_bounds, []
+
+    def counted(*args, **kwargs):
+        rounds.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(verify, "segment_bounds", counted)
+    result = retimer.retime(smooth_curve(limits, count, seed), sample_period=0.001,
+                            efforts=False)
+    assert len(rounds) <= 2, len(rounds)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits.scaled(effort=0.8), dynamics)
+    assert report.worst <= PROMISE, report.violations()
+
+
 @pytest.mark.parametrize("interpolation, with_dynamics, count", [
     ("spline", True, 8), ("spline", True, 30), ("blend", False, 6), ("blend", True, 5)])
 def test_segment_bounds_bound_the_ratios_between_grid_points(interpolation, with_dynamics,

@@ -212,7 +212,13 @@ class Retimer:
         s = solver_grid(path, self.grid_points, (square and sd_start == 0, square and sd_end == 0))
         if path.stops is not None:
             s = distinct(s, keep=path.knots[path.stops.any(axis=1)])
-        return verified_profile(path, s, solve_on, limits, self.dynamics, where)
+        # Cutting a cut segment's neighbours saves the jerk-free answer a verification round on
+        # dense blends. Under jerk limits this profile only seeds jerk.py, which solves on a
+        # grid of its own: the seed's rounds are not its time, and a seed so refined took a
+        # noisy jerk-limited blend (test_jerk) from answered to refused, its LP's last iterate
+        # 1.0095 x a jerk limit at a point of jerk.py's grid, which no refinement cures.
+        return verified_profile(path, s, solve_on, limits, self.dynamics, where,
+                                neighbours=not limits.has_jerk_limits)
 
 
 def _tightening(scaling: np.ndarray, excess: np.ndarray,

@@ -50,6 +50,13 @@ VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
 # VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds).
 MAX_VERIFY_ROUNDS = 4
 MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge falls 256-fold)
+# The segments next to a cut one are cut in this many pieces too: the profile moves where the
+# grid is refined, and beside a cut its sdd changes with it (by 17 % on a UR5 blend, where the
+# segment's bound went from 1.00023 to 1.0012). On the dense blended planner paths of the bench
+# (Panda and UR5, 30 to 1,000 waypoints) each path took a third round for segments that the
+# first refinement left over the tolerance, all of them a cut's neighbours or the next but one;
+# with the neighbours cut, none took a third (5 % to 8 % more points, 15 % to 22 % less time).
+NEIGHBOUR_SPLIT = 2
 # In a round that refines, the segments over 1 + NEAR_FRACTION * VERIFY_TOLERANCE are cut too:
 # the profile moves where the grid is refined, and a segment just under the tolerance came out
 # over it in the next round (a Panda motor-line reversal at scaling 0.3: one segment at 1.0005
@@ -71,10 +78,11 @@ VELOCITY_RECHECK = 1e-2
 
 def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray], tuple],
                      limits: JointLimits, dynamics: RobotDynamics | None,
-                     where: Callable[[float], str]) -> Profile:
+                     where: Callable[[float], str], neighbours: bool = True) -> Profile:
     """The profile of `solve_on(grid)` on `s` (G,), refined until every segment verifies.
     `solve_on` returns (profile, dynamics.path_terms at its grid, or None if it has none): the
-    verification takes the efforts at grid points from those.
+    verification takes the efforts at grid points from those. `neighbours`: cut the segments
+    next to a cut one too (NEIGHBOUR_SPLIT), or only the segments over.
 
     Raises RetimingError naming the place, joint and limit when MAX_VERIFY_ROUNDS or
     MAX_GRID_POINTS is reached first.
@@ -91,6 +99,8 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         cut = np.flatnonzero(ratio > 1 + NEAR_FRACTION * VERIFY_TOLERANCE)  # bad, and near
         split = np.clip(np.ceil(np.sqrt((ratio[cut] - 1) / (VERIFY_TOLERANCE / 4))), 2,
                         MAX_SPLIT).astype(int)
+        if neighbours:
+            cut, split = _with_neighbours(cut, split, len(s) - 1)
         if round_ == MAX_VERIFY_ROUNDS or len(s) + np.sum(split - 1) > MAX_GRID_POINTS:
             raise RetimingError(
                 f"the {limits.names[joint[w]]} {KINDS[kind[w]]} limit would be exceeded "
@@ -103,6 +113,18 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         inserted.append(points_inside(s, cut, path.breakpoints())[0])
         s = distinct(np.concatenate([s, *inserted]))
     raise AssertionError("unreachable")
+
+
+def _with_neighbours(cut: np.ndarray, split: np.ndarray,
+                     segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """The segments `cut` (sorted) with the pieces `split` each is cut into, and the segments
+    next to them (of `segments`) that are not cut themselves, in NEIGHBOUR_SPLIT pieces; in
+    order."""
+    beside = np.setdiff1d(np.concatenate([cut - 1, cut + 1]), cut)
+    beside = beside[(beside >= 0) & (beside < segments)]
+    order = np.argsort(np.concatenate([cut, beside]))
+    return (np.concatenate([cut, beside])[order],
+            np.concatenate([split, np.full(len(beside), NEIGHBOUR_SPLIT)])[order])
 
 
 def _pieces(path: Path, s: np.ndarray) -> np.ndarray:
@@ -217,15 +239,23 @@ def _velocity_from_five(path: Path, profile: Profile, segment: np.ndarray, s: np
     (kernels.PIECE_SAMPLES_IN_TIME) and the quarters evaluated here, from the pieces' samples s
     (P, 4) and the times tau (P, 2) to their ends (_samples). (In time, not in s: a piece from
     rest reaches a low velocity limit within it, and sqrt(x) in s overstated its velocity by
-    3.7 %.)"""
+    3.7 %.)
+
+    The range of the five is widened by an eighth of their largest second and third
+    differences: for a cubic the second differences are f'' at the three inner samples and
+    the third ones take it on to the ends, so the bound holds for any cubic. Along the
+    velocity-limit curve the velocity's second differences changed sign within a piece
+    (+5.6e-5, 0, -6e-5 of the limit on a slow Panda reversal), and the second differences
+    alone bounded a peak of 1.0000093 by 1.0000075."""
     quarters = tau[:, :1] + (tau[:, 1:] - tau[:, :1]) * np.array([0.25, 0.75])
     h, sd, _ = profile.advance(segment[:, None], quarters)
     at_s = np.clip(profile.s[segment][:, None] + h, s[:, :1], s[:, 2:3])  # start .. last
     _, dq, _ = path.derivatives(at_s.ravel())
     at = dq.reshape(at_s.shape + (-1,)) * sd[..., None]
-    low, high = sampled_range(np.stack([qd[:, 0], at[:, 0], qd[:, 1], at[:, 1], qd[:, 2]],
-                                       axis=1))
-    return np.maximum(high, -low) / limit
+    five = np.stack([qd[:, 0], at[:, 0], qd[:, 1], at[:, 1], qd[:, 2]], axis=1)
+    low, high = sampled_range(five)
+    third = np.abs(np.diff(five, 3, axis=1)).max(axis=1) / 8
+    return np.maximum(high + third, third - low) / limit
 
 
 def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
