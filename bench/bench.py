@@ -1,7 +1,7 @@
 """`make bench`: our retimer against toppra on the same problems, and every target of issue 12.
 
 Prints, in one run: the table against toppra (medians over repeated runs after a warm-up),
-velocity and acceleration only on sparse paths against TOTG's reference figures, speed-dependent
+where a retime's time goes by stage (stages.py) on the missed targets' problems, velocity and acceleration only on sparse paths against TOTG's reference figures, speed-dependent
 effort rows against the same path without them, the Panda with one core busy, the growth of
 our time with the waypoint count (and bench/growth.png), the ~/retime round trip through DDS
 with its parts and the node's start-up (bench_ros.py), and last the targets with their figures
@@ -413,6 +413,9 @@ def main() -> None:
     print(header())
     print("\nSame problems, same geometric path (the spline), both sampled at 100 Hz:")
     _, toppra = comparison_table()
+    print("\nWhere a retime's time goes (bench/stages.py: the mean of each stage over 60 calls, "
+          "in the same minute as the table above; RNEA inside four of the stages):")
+    where_the_time_goes()
     print("\nVelocity and acceleration only, sparse random poses (Panda, blend at the default "
           "max_deviation 0.1 as TOTG's default tolerance), against MoveIt 2's TOTG's reference "
           "figures:")
@@ -434,9 +437,6 @@ def main() -> None:
     print("\nwrote bench/growth.png")
     ros = bench_ros.measure()
     print("\n" + "\n".join(bench_ros.report(ros)))
-    print("\nWhere a retime's time goes (bench/stages.py: the mean of each stage over 60 calls, "
-          "RNEA inside four of them):")
-    where_the_time_goes()
     print("\nIssue 12's targets and issue 13's time (timings are wall-clock on a shared machine; "
           "see the header):")
     print("\n".join(targets(toppra, sparse, speed, jerk, growth, ros)))
