@@ -1,7 +1,8 @@
 """`make bench`: our retimer against toppra on the same problems, and every target of issue 12.
 
 Prints, in one run: the table against toppra (medians over repeated runs after a warm-up),
-where a retime's time goes by stage (stages.py) on the missed targets' problems, velocity and acceleration only on sparse paths against TOTG's reference figures, speed-dependent
+where a retime's time goes by stage (stages.py) on the missed targets' problems, velocity and
+acceleration only on sparse paths against TOTG's reference figures, speed-dependent
 effort rows against the same path without them, the Panda with one core busy, the growth of
 our time with the waypoint count (and bench/growth.png), the ~/retime round trip through DDS
 with its parts and the node's start-up (bench_ros.py), and last the targets with their figures

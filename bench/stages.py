@@ -49,6 +49,8 @@ def stage_timers() -> Iterator[dict[str, float]]:
                 totals[label] += time.perf_counter() - started
         return wrapper
 
+    timed_rnea = timed("rnea", RobotDynamics.rnea)
+
     def rnea(self, q, qd, qdd):
         totals["rnea points"] += len(q)
         totals["rnea calls"] += 1
@@ -58,7 +60,6 @@ def stage_timers() -> Iterator[dict[str, float]]:
         saved.append((owner, name, getattr(owner, name)))
         setattr(owner, name, timed(label, getattr(owner, name)))
     saved.append((RobotDynamics, "rnea", RobotDynamics.rnea))
-    timed_rnea = timed("rnea", RobotDynamics.rnea)
     RobotDynamics.rnea = rnea
     try:
         yield totals
