@@ -13,6 +13,7 @@
 """
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -237,25 +238,30 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
     assert_within_limits(result, limits, dynamics)
 
 
-def test_an_lp_highs_cannot_solve_is_refused_naming_the_near_duplicate_waypoints():
+def test_a_spline_through_near_duplicate_waypoints_is_answered_within_the_jerk_limits():
     """A Panda spline through 7 waypoints, two of them 6.2e-7 rad apart, with jerk limits of
-    5000 rad/s^3 at scaling 0.3 (fuzz_jtc.py 71 --jerk, request 128): HiGHS stops on the first
-    LP with status 'Unknown', which the refusal had reported as 'no jerk-limited motion ...
-    was found'. It now says the LP was not solved, not that no motion exists, and names the
-    two waypoints; the blend it suggests is answered within the limits."""
+    5000 rad/s^3 at scaling 0.3 (fuzz_jtc.py 71 --jerk, request 128): HiGHS stopped on the
+    first LP with status 'Unknown', and the path was refused. With the x'' columns scaled by
+    the longest segment near each (jerk._column_scale), not by the slivers' own length beside
+    the near-duplicate, it is answered within the limits, no faster than the jerk-free optimum
+    and within 5 % of it (the jerk-free profile's duration, from the phase plane); so is the
+    blend. Where HiGHS does give up, the refusal says the LP was not solved, not that no
+    motion exists, and names the two waypoints (_unsolved_message)."""
     dynamics, limits = load("panda", 0.8)
     limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
     waypoints = np.loadtxt(DATA / "panda_near_duplicate_jerk_path.csv", delimiter=",")
     scaling = {"velocity_scaling": 0.3, "acceleration_scaling": 0.3}
-    with pytest.raises(RetimingError, match=r"could not be solved \(HiGHS: Unknown; not a "
-                                            r"proof that no motion exists\): waypoints 3 and 4 "
-                                            r"are 6.19e-07 rad apart"):
-        Retimer(limits, dynamics, path_interpolation="spline").retime(
-            waypoints, sample_period=0.01, efforts=False, **scaling)
-    result = Retimer(limits, dynamics, path_interpolation="blend").retime(
-        waypoints, sample_period=CHECK_PERIOD, efforts=False, **scaling)
-    assert isinstance(result.profile, JerkProfile)
-    assert_within_limits(result, limits.scaled(0.3, 0.3), dynamics)
+    for kind in ("spline", "blend"):
+        result = Retimer(limits, dynamics, path_interpolation=kind).retime(
+            waypoints, sample_period=CHECK_PERIOD, efforts=False, **scaling)
+        assert isinstance(result.profile, JerkProfile)
+        assert_within_limits(result, limits.scaled(0.3, 0.3), dynamics)
+        free = result.profile.free.duration  # a lower bound, to its own ds^2 (< 5e-4)
+        assert free * (1 - 1e-3) <= result.duration <= 1.05 * free, (kind, result.duration, free)
+    near = Retimer(limits, dynamics, path_interpolation="spline").build(waypoints, limits)
+    assert re.search(r"could not be solved \(HiGHS: Unknown; not a proof that no motion "
+                     r"exists\): waypoints 3 and 4 are 6.19e-07 rad apart",
+                     _unsolved_message(near, "Unknown"))
     # without the near-duplicate, the message names no waypoints
     apart = Retimer(limits, dynamics, path_interpolation="spline").build(
         np.delete(waypoints, 4, axis=0), limits)

@@ -33,6 +33,7 @@ from functools import partial
 from typing import Callable
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy import sparse
 # HiGHS as scipy ships it (scipy is pinned): linprog cannot add rows to a solved LP
 import scipy.optimize._highspy._core as _highs
@@ -1124,13 +1125,21 @@ class _WarmLP:
 
 
 def _column_scale(problem: _Problem) -> np.ndarray:
-    """Each column's size (width,): x_cap for x, x_cap / h for p, x_cap / h^2 for x'', w, u
-    (_WarmLP)."""
+    """Each column's size (width,): x_cap for x, x_cap / h for p, x_cap / H^2 for x'', w, u
+    (_WarmLP), H the longest segment within JERK_SPLIT of each.
+
+    Not the segment's own h for x'': x'' is the motion's, which a refinement does not change,
+    and each refinement cuts a segment into JERK_SPLIT slivers. Beside a segment 128 times
+    longer, three rounds' slivers took x_cap / h^2 1.6e4 times their neighbour's, and HiGHS's
+    final iterate missed a jerk row on one by 1 % (1.0095 x a Panda jerk limit, a noisy blend
+    from a seed refined with verify.py's neighbour cuts)."""
     h = problem.h
     spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
     level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
     seg_level = np.maximum(level[:-1], level[1:])
-    return np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
+    padded = np.concatenate([np.zeros(JERK_SPLIT), h, np.zeros(JERK_SPLIT)])
+    longest = sliding_window_view(padded, 2 * JERK_SPLIT + 1).max(axis=1)
+    return np.concatenate([level, level / spacing] + [seg_level / longest ** 2] * 4)
 
 
 @dataclass

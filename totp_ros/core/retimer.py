@@ -213,10 +213,10 @@ class Retimer:
         if path.stops is not None:
             s = distinct(s, keep=path.knots[path.stops.any(axis=1)])
         # Cutting a cut segment's neighbours saves the jerk-free answer a verification round on
-        # dense blends. Under jerk limits this profile only seeds jerk.py, which solves on a
-        # grid of its own: the seed's rounds are not its time, and a seed so refined took a
-        # noisy jerk-limited blend (test_jerk) from answered to refused, its LP's last iterate
-        # 1.0095 x a jerk limit at a point of jerk.py's grid, which no refinement cures.
+        # dense blends. Under jerk limits this profile only seeds jerk.py, whose LPs take
+        # every other point of the seed's grid: the seed's rounds are not its time, and the
+        # neighbours' cuts made the LPs of a noisy jerk-limited blend (test_jerk) 7.5 % larger
+        # and its retime 15 % slower (21.9 s against 19.1 s), for 3e-4 of the duration.
         return verified_profile(path, s, solve_on, limits, self.dynamics, where,
                                 neighbours=not limits.has_jerk_limits)
 
