@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
 from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
@@ -266,6 +266,32 @@ def test_a_spline_through_near_duplicate_waypoints_is_answered_within_the_jerk_l
     apart = Retimer(limits, dynamics, path_interpolation="spline").build(
         np.delete(waypoints, 4, axis=0), limits)
     assert "waypoints" not in _unsolved_message(apart, "Unknown")
+
+
+@settings(max_examples=16, deadline=None, derandomize=True)
+@given(robot=st.sampled_from(["panda", "ur5"]), seed=st.integers(0, 2 ** 31 - 1))
+@example(robot="panda", seed=1)
+@example(robot="panda", seed=0)
+def test_near_duplicate_waypoints_with_jerk_limits_are_answered_within_them(robot, seed):
+    """A spline through 3 to 7 random waypoints with one repeated 1e-9 to 1e-4 rad away, jerk
+    limits of 5000 rad/s^3: answered within 1.001 of every limit at 1 kHz, no faster than the
+    jerk-free optimum (to its ds^2, < 5e-4). While HiGHS got the x'' columns of the slivers
+    beside the duplicate scaled by their own length (jerk._column_scale), such splines were
+    refused (the first example: 587 x a jerk limit between the LP's rows after three
+    refinements, in 9.6 s; fuzz_jtc.py 151 --jerk, request 451, a UR5 pair: 1.99 x), or took
+    22 s (the second, 0.5 s now): 1 of 24 refused in a survey of this test's draws, none now."""
+    dynamics, limits = load(robot, 0.8)
+    limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
+    draw = np.random.default_rng(1000 + seed)
+    points = random_waypoints(limits, int(draw.integers(3, 8)), np.random.default_rng(seed))
+    k = int(draw.integers(0, len(points)))
+    gap = draw.uniform(-1, 1, limits.dof) * float(draw.choice([1e-9, 1e-7, 1e-6, 1e-5, 1e-4]))
+    waypoints = np.insert(points, k, points[k] + gap, axis=0)
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        waypoints, sample_period=CHECK_PERIOD, efforts=False)
+    assert isinstance(result.profile, JerkProfile)
+    assert_within_limits(result, limits, dynamics)
+    assert result.duration >= result.profile.free.duration * (1 - 1e-3)
 
 
 def test_jerk_over_between_rows_after_refinement_is_refused_by_name(monkeypatch):

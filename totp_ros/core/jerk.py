@@ -72,9 +72,9 @@ JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itsel
 # at the path's breakpoints inside them, _cuts) and the LP solved again, at most
 # JERK_REFINE_ROUNDS times; then the path is refused, naming the joint and the place. (Before
 # the path's breakpoints joined the grid, a blend's end inside a segment, where q''' jumps, let
-# a UR5 reversal's representation reach 1.15 x a jerk limit.
-# Refused now, where they had been answered over the jerk limit: splines through near-duplicate
-# waypoints, whose q''' is so large there that refining only cuts slivers.)
+# a UR5 reversal's representation reach 1.15 x a jerk limit. Splines through near-duplicate
+# waypoints, whose q''' is so large there that refining cuts slivers, were refused, until
+# the slivers' x'' columns took their neighbours' scale: _column_scale.)
 JERK_SPLIT = 4
 # (a noisy blended Panda path: 48 segments over, then 3, then 1, then none)
 JERK_REFINE_ROUNDS = 3
