@@ -225,7 +225,7 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
     (fuzz_jtc.py 7 --jerk, request 42) was refused at 1.0022 x a jerk limit: two blend ends
     inside one LP segment, whose jumps of q''' the rows at its ends and middle missed through
     two rounds of even cuts. The refinement now cuts at them too (jerk._cuts). (Its retime
-    takes about 30 s here: the jerk LPs on 1,600 to 2,000 points, four grids.) Unthinned, as
+    takes about 18 s here: the jerk LPs on 1,600 to 2,000 points, four grids.) Unthinned, as
     it was found (the blend now thins it to a straight line)."""
     dynamics, limits = load("panda", 0.8)
     limits = replace(limits, jerk=np.full(limits.dof, 5000.0))

@@ -74,7 +74,7 @@ JERK_CHECKED = 1e-3  # the output's promise, checked on the representation itsel
 # the path's breakpoints joined the grid, a blend's end inside a segment, where q''' jumps, let
 # a UR5 reversal's representation reach 1.15 x a jerk limit. Splines through near-duplicate
 # waypoints, whose q''' is so large there that refining cuts slivers, were refused, until
-# the slivers' x'' columns took their neighbours' scale: _column_scale.)
+# the slivers' x'' columns took their neighbours' scale in the simplex: _column_scale.)
 JERK_SPLIT = 4
 # (a noisy blended Panda path: 48 segments over, then 3, then 1, then none)
 JERK_REFINE_ROUNDS = 3
@@ -934,7 +934,7 @@ def _interior_lp(problem: _Problem, cols: _Columns, weights, A_ub, b_ub, keep, m
         return None
     # the equalities hold by construction, to rounding of the columns' sizes (not of z: on a
     # cruise p and x'' are ~0 and their rounding is all there is)
-    size = abs(A_eq) @ _column_scale(problem) + np.abs(b_eq)
+    size = abs(A_eq) @ _column_scale(problem, simplex=False) + np.abs(b_eq)
     if np.any(np.abs(A_eq @ z - b_eq) > ROW_TOLERANCE * size):
         return None
     slack = ROW_TOLERANCE * np.maximum(np.abs(lower), np.abs(upper))
@@ -997,7 +997,7 @@ def _free_columns(problem: _Problem, cols: _Columns, lower: np.ndarray,
     column = column[chosen][np.argsort(key[chosen], kind="stable")]
     y_of = np.full(cols.width, -1)
     y_of[column] = np.arange(len(column))
-    scale = _column_scale(problem)
+    scale = _column_scale(problem, simplex=False)
     p_cols = np.array(list(follows), dtype=int)
     x_cols = np.array([x for x, _ in follows.values()], dtype=int)
     factors = np.array([f for _, f in follows.values()])
@@ -1045,7 +1045,7 @@ class _WarmLP:
     entry (the jerk rows near a rest end carry J / x^1.5)."""
 
     def __init__(self, problem: _Problem, cost: np.ndarray, A_eq, b_eq):
-        self.scale = _column_scale(problem)
+        self.scale = _column_scale(problem, simplex=True)
         A, b = self._scaled(A_eq, b_eq)
         A = A.tocsc()
         lp = _highs.HighsLp()
@@ -1124,22 +1124,27 @@ class _WarmLP:
         return np.array(self.highs.getSolution().col_value) * self.scale, ""
 
 
-def _column_scale(problem: _Problem) -> np.ndarray:
-    """Each column's size (width,): x_cap for x, x_cap / h for p, x_cap / H^2 for x'', w, u
-    (_WarmLP), H the longest segment within JERK_SPLIT of each.
+def _column_scale(problem: _Problem, simplex: bool) -> np.ndarray:
+    """Each column's size (width,): x_cap for x, x_cap / h for p, x_cap / H^2 for x'', w, u;
+    for the simplex (_WarmLP) H is the longest segment within JERK_SPLIT of each, for the
+    interior point (_free_columns) the segment's own h.
 
-    Not the segment's own h for x'': x'' is the motion's, which a refinement does not change,
-    and each refinement cuts a segment into JERK_SPLIT slivers. Beside a segment 128 times
-    longer, three rounds' slivers took x_cap / h^2 1.6e4 times their neighbour's, and HiGHS's
-    final iterate missed a jerk row on one by 1 % (1.0095 x a Panda jerk limit, a noisy blend
-    from a seed refined with verify.py's neighbour cuts)."""
+    x'' is the motion's, which a refinement does not change, and each refinement cuts a
+    segment into JERK_SPLIT slivers. Beside a segment 128 times longer, three rounds' slivers
+    took x_cap / h^2 1.6e4 times their neighbour's, and HiGHS's last iterate missed a jerk row
+    on one by 1 % (1.0095 x a Panda jerk limit, a noisy blend from a seed refined with
+    verify.py's neighbour cuts); beside near-duplicate waypoints it gave up (status 'Unknown')
+    or ended 587 x a limit between rows. The interior point's tolerances are absolute in its
+    scaled unknowns: with H, the bench's jerk paths took it 25 to 28 Newton steps (4 % of the
+    retime), and where it fails the simplex solves the LP."""
     h = problem.h
     spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
     level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
     seg_level = np.maximum(level[:-1], level[1:])
-    padded = np.concatenate([np.zeros(JERK_SPLIT), h, np.zeros(JERK_SPLIT)])
-    longest = sliding_window_view(padded, 2 * JERK_SPLIT + 1).max(axis=1)
-    return np.concatenate([level, level / spacing] + [seg_level / longest ** 2] * 4)
+    if simplex:
+        padded = np.concatenate([np.zeros(JERK_SPLIT), h, np.zeros(JERK_SPLIT)])
+        h = sliding_window_view(padded, 2 * JERK_SPLIT + 1).max(axis=1)
+    return np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
 
 
 @dataclass
