@@ -24,6 +24,7 @@ from ruckig import InputParameter, Ruckig, Trajectory as RuckigTrajectory
 from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
+import jtc_model
 from robots import load, random_waypoints, reversal, unthinned
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError, RetimingError
@@ -80,6 +81,19 @@ def assert_within_limits(result, limits, dynamics=None):
     assert report.worst <= 1 + FEASIBILITY_TOLERANCE, report.violations()
     assert not report.position_violation
     return report
+
+
+def assert_jtc_within_limits(result, limits, dynamics=None):
+    """joint_trajectory_controller's motion through the samples (jtc_model, densely) within
+    1.01 of the velocity, acceleration and effort limits (its quintic is not held to the jerk
+    limits: README, Jerk)."""
+    tr = result.trajectory
+    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+    times = jtc_model.dense_times(model)
+    executed = check_trajectory(times, *jtc_model.sample(model, times), limits, dynamics)
+    worst = max(float(getattr(executed, f"{kind}_ratio").max(initial=0))
+                for kind in ("velocity", "acceleration", "effort"))
+    assert worst <= 1.01, executed.violations()
 
 
 # (distance, v, a, j, cruise, reaches a): the four shapes of a rest-to-rest S-curve
@@ -272,14 +286,22 @@ def test_a_spline_through_near_duplicate_waypoints_is_answered_within_the_jerk_l
 @given(robot=st.sampled_from(["panda", "ur5"]), seed=st.integers(0, 2 ** 31 - 1))
 @example(robot="panda", seed=1)
 @example(robot="panda", seed=0)
+@example(robot="ur5", seed=6412)
+@example(robot="ur5", seed=276606039)
 def test_near_duplicate_waypoints_with_jerk_limits_are_answered_within_them(robot, seed):
     """A spline through 3 to 7 random waypoints with one repeated 1e-9 to 1e-4 rad away, jerk
-    limits of 5000 rad/s^3: answered within 1.001 of every limit at 1 kHz, no faster than the
-    jerk-free optimum (to its ds^2, < 5e-4). While HiGHS got the x'' columns of the slivers
-    beside the duplicate scaled by their own length (jerk._column_scale), such splines were
-    refused (the first example: 587 x a jerk limit between the LP's rows after three
-    refinements, in 9.6 s; fuzz_jtc.py 151 --jerk, request 451, a UR5 pair: 1.99 x), or took
-    22 s (the second, 0.5 s now): 1 of 24 refused in a survey of this test's draws, none now."""
+    limits of 5000 rad/s^3: answered within 1.001 of every limit at 1 kHz, JTC's motion
+    through the samples within 1.01, no faster than the jerk-free optimum (to its ds^2,
+    < 5e-4). While HiGHS got the x'' columns of the slivers beside the duplicate scaled by
+    their own length (jerk._column_scale), such splines were refused (the first example: 587
+    x a jerk limit between the LP's rows after three refinements, in 9.6 s; fuzz_jtc.py 151
+    --jerk, request 451, a UR5 pair: 1.99 x), or took 22 s (the second, 0.5 s now): 1 of 24
+    refused in a survey of this test's draws, none now. Then this test found two more: x
+    going through 0 inside a segment beside the duplicate, between the rows at its ends and
+    middle, refused as a '1.2e146 s trajectory' (the third; the inner Bernstein rows of
+    jerk._lp now hold x above half its ends'), and two jerk jumps 1.8 us apart both taken as
+    samples, over which JTC's quintic reached 1.023 x an acceleration limit (the fourth;
+    sampling.with_jerk_jumps)."""
     dynamics, limits = load(robot, 0.8)
     limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
     draw = np.random.default_rng(1000 + seed)
@@ -291,7 +313,30 @@ def test_near_duplicate_waypoints_with_jerk_limits_are_answered_within_them(robo
         waypoints, sample_period=CHECK_PERIOD, efforts=False)
     assert isinstance(result.profile, JerkProfile)
     assert_within_limits(result, limits, dynamics)
+    assert_jtc_within_limits(result, limits, dynamics)
     assert result.duration >= result.profile.free.duration * (1 - 1e-3)
+
+
+def test_jtc_follows_a_jerk_limited_spline_through_near_duplicate_waypoints():
+    """A Panda spline through 7 waypoints, two of them 8.8e-7 rad apart, jerk limits of 5000
+    rad/s^3, at 1 kHz (fuzz_jtc.py 161 --jerk, request 2127): the samples were within the
+    limits, JTC's motion through them at 3.67 x an acceleration limit. With x'' scaled by the
+    longest segment near each but p = 2 sdd by its sliver's own length (jerk._column_scale),
+    a continuity row of the segment after a 1.2e-7 sliver held only to 2.3e-4 of x: sd jumped
+    there, and the controller's added samples, 15.6 us apart, could not hide it."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
+    waypoints = np.loadtxt(DATA / "panda_near_duplicate_jerk_jtc_path.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        waypoints, sample_period=CHECK_PERIOD, efforts=False)
+    assert isinstance(result.profile, JerkProfile)
+    assert_within_limits(result, limits, dynamics)
+    assert_jtc_within_limits(result, limits, dynamics)
+    profile = result.profile  # the representation is continuous: x and p across grid points
+    h = np.diff(profile.s)
+    x_end = profile.x[:-1] + profile.p[:-1] * h + (profile.m0 / 3 + profile.m1 / 6) * h ** 2
+    inner = slice(1, -1)  # the rest segments at the ends are s ~ t^3, not this cubic
+    assert np.abs(x_end - profile.x[1:])[inner].max() <= 1e-8 * profile.x.max()
 
 
 def test_jerk_over_between_rows_after_refinement_is_refused_by_name(monkeypatch):

@@ -970,6 +970,9 @@ def test_jerk_position_after_is_the_numpy_newton(seed):
     m0, m1 = (rng.normal(0, 1, count) * x0 / h ** 2 * 0.1 for _ in range(2))
     seg = (x0, p, m0, m1, h)
     duration = _elapsed(seg, h)
+    # motions only: a cubic that reaches x = 0 inside turns back, and takes forever (inf)
+    seg, duration = tuple(v[np.isfinite(duration)] for v in seg), duration[np.isfinite(duration)]
+    (x0, p, m0, m1, h), count = seg, len(duration)
     tau = duration * rng.uniform(0, 1.2, count)
     got, want = _position_after(seg, tau), jerk_position_after_numpy(seg, tau)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15 * h.max())

@@ -280,10 +280,12 @@ def _cubic(seg, sigma):
 
 
 def _elapsed(seg, sigma):
-    """Time (s) to cover sigma (K,) from each segment's start: Gauss-Legendre of 1 / sqrt(x)."""
+    """Time (s) to cover sigma (K,) from each segment's start: Gauss-Legendre of 1 / sqrt(x);
+    inf where x reaches 0 at a node (the motion would stop inside and turn back)."""
     nodes = sigma[:, None] * (1 + GAUSS_X) / 2
     x, _, _ = _cubic(tuple(v[:, None] for v in seg), nodes)
-    return sigma / 2 * (GAUSS_W / np.sqrt(np.maximum(x, 1e-300))).sum(axis=1)
+    with np.errstate(divide="ignore"):
+        return sigma / 2 * (GAUSS_W / np.sqrt(np.maximum(x, 0.0))).sum(axis=1)
 
 
 def _position_after(seg, tau):
@@ -804,6 +806,17 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float, warm: _Basis
             for end in (cols.X[seg], cols.X[seg + 1]):
                 build.add("ub", [(c, -v) for c, v in x] + [(end, np.full(len(seg), 0.5))],
                           np.zeros(len(seg)), True)
+            # ... and everywhere above half the smaller end's: the cubic's inner Bernstein
+            # coefficients, x0 + p0 h / 3 and x1 - p1 h / 3, above half their end's x (the
+            # cubic lies above the least of its four). At the middle alone, a UR5 segment
+            # beside near-duplicate waypoints went from x = 4.5e-6 down through 0 within 1e-5
+            # of s: a motion that reverses, whose time came out as 1.2e146 s. Not rows every
+            # LP starts with: they rarely bind, and started with they took a UR5 reversal's
+            # LPs 2.5 times as long.
+            half = np.full(len(seg), 0.5)
+            build.add("ub", [(cols.X[seg], -half), (cols.P[seg], -h / 3)], np.zeros(len(seg)))
+            build.add("ub", [(cols.X[seg + 1], -half), (cols.P[seg + 1], h / 3)],
+                      np.zeros(len(seg)))
         first_jerk_row = build.count["ub"]
         _add_jerk_rows(build, problem, seg, where, x, dx, ddx, ref, z_prev is None)
         jerk_rows.append((first_jerk_row, build.count["ub"]))
@@ -1125,25 +1138,32 @@ class _WarmLP:
 
 
 def _column_scale(problem: _Problem, simplex: bool) -> np.ndarray:
-    """Each column's size (width,): x_cap for x, x_cap / h for p, x_cap / H^2 for x'', w, u;
-    for the simplex (_WarmLP) H is the longest segment within JERK_SPLIT of each, for the
-    interior point (_free_columns) the segment's own h.
+    """Each column's size (width,): x_cap for x, x_cap / H for p, x_cap / H^2 for x'', w, u.
+    For the simplex (_WarmLP) H is the longest segment within JERK_SPLIT of each (of each
+    point: of its segments'), for the interior point (_free_columns) the segment's own h (of
+    each point: the shorter of its two).
 
-    x'' is the motion's, which a refinement does not change, and each refinement cuts a
-    segment into JERK_SPLIT slivers. Beside a segment 128 times longer, three rounds' slivers
-    took x_cap / h^2 1.6e4 times their neighbour's, and HiGHS's last iterate missed a jerk row
-    on one by 1 % (1.0095 x a Panda jerk limit, a noisy blend from a seed refined with
-    verify.py's neighbour cuts); beside near-duplicate waypoints it gave up (status 'Unknown')
-    or ended 587 x a limit between rows. The interior point's tolerances are absolute in its
-    scaled unknowns: with H, the bench's jerk paths took it 25 to 28 Newton steps (4 % of the
-    retime), and where it fails the simplex solves the LP."""
+    p = 2 sdd and x'' are the motion's, which a refinement does not change, and each
+    refinement cuts a segment into JERK_SPLIT slivers. Scaled by the slivers' own length,
+    three rounds' slivers beside a segment 128 times longer had x'' 1.6e4 times their
+    neighbour's, and HiGHS's last iterate missed a jerk row on one by 1 % (1.0095 x a Panda
+    jerk limit, a noisy blend from a seed refined with verify.py's neighbour cuts); beside
+    near-duplicate waypoints it gave up (status 'Unknown') or ended 587 x a limit between
+    rows; and with x'' so scaled but not p, a continuity row next to a 1.2e-7 sliver held only
+    to 2.3e-4 of x (its p column 6,450 times the others), a jump of sd that JTC's quintic
+    turned into 3.67 x an acceleration limit (fuzz_jtc.py 161 --jerk, request 2127). The
+    interior point's tolerances are absolute in its scaled unknowns: with H, the bench's jerk
+    paths took it 25 to 28 Newton steps (4 % of the retime), and where it fails the simplex
+    solves the LP."""
     h = problem.h
-    spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
-    level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
-    seg_level = np.maximum(level[:-1], level[1:])
     if simplex:
         padded = np.concatenate([np.zeros(JERK_SPLIT), h, np.zeros(JERK_SPLIT)])
         h = sliding_window_view(padded, 2 * JERK_SPLIT + 1).max(axis=1)
+        spacing = np.maximum(np.r_[h, 0.0], np.r_[0.0, h])
+    else:
+        spacing = np.minimum(np.r_[h, np.inf], np.r_[np.inf, h])
+    level = np.maximum(problem.x_cap, 1e-12 * problem.x_cap.max())
+    seg_level = np.maximum(level[:-1], level[1:])
     return np.concatenate([level, level / spacing] + [seg_level / h ** 2] * 4)
 
 

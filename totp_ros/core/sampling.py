@@ -57,14 +57,22 @@ def with_jerk_jumps(t: np.ndarray, profile: JerkProfile, path: Path) -> np.ndarr
     jumps inserted: a controller's quintic between two samples follows constant-jerk motion
     exactly, but not a jump of the jerk inside the interval (at a 10 ms period, up to 15 % of
     the acceleration limit). The spacing stays <= the period; a jump within a hundredth of the
-    period of a sample is left out (it is at that sample, near enough)."""
+    period of a sample, or of the jump kept before it, is left out (it is at that point, near
+    enough). Two jumps 1.8 us apart, both kept, made an interval whose quintic the rounding of
+    our states took to 1.023 x a UR5 acceleration limit (too short to be split: sampling's
+    RAMP_CLEARANCE)."""
     jumps = profile.jerk_jump_times(path)
     if len(jumps) == 0 or len(t) < 2:
         return t
     period = t[1] - t[0]
     i = np.clip(np.searchsorted(t, jumps), 1, len(t) - 1)
     apart = np.minimum(jumps - t[i - 1], t[i] - jumps) > period / 100
-    return np.union1d(t, jumps[apart])
+    kept, last = [], -np.inf
+    for jump, before in zip(jumps[apart], t[i - 1][apart]):
+        if jump - max(last, before) > period / 100:
+            kept.append(jump)
+            last = jump
+    return np.union1d(t, kept)
 
 
 def times_at(profile: Profile, s: np.ndarray) -> np.ndarray:
