@@ -255,11 +255,11 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
 def test_a_spline_through_near_duplicate_waypoints_is_answered_within_the_jerk_limits():
     """A Panda spline through 7 waypoints, two of them 6.2e-7 rad apart, with jerk limits of
     5000 rad/s^3 at scaling 0.3 (fuzz_jtc.py 71 --jerk, request 128): HiGHS stopped on the
-    first LP with status 'Unknown', and the path was refused. With the x'' columns scaled by
-    the longest segment near each (jerk._column_scale), not by the slivers' own length beside
-    the near-duplicate, it is answered within the limits, no faster than the jerk-free optimum
-    and within 5 % of it (the jerk-free profile's duration, from the phase plane); so is the
-    blend. Where HiGHS does give up, the refusal says the LP was not solved, not that no
+    first LP with status 'Unknown', and the path was refused. With the x' and x'' columns
+    scaled by the longest segment near each (jerk._column_scale), not by the slivers' own
+    length beside the near-duplicate, it is answered within the limits, no faster than the
+    jerk-free optimum and within 5 % of it (the jerk-free profile's duration, from the phase
+    plane); so is the blend. Where HiGHS does give up, the refusal says the LP was not solved, not that no
     motion exists, and names the two waypoints (_unsolved_message)."""
     dynamics, limits = load("panda", 0.8)
     limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
