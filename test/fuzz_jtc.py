@@ -1,12 +1,14 @@
 """Fuzz what joint_trajectory_controller executes: not part of `make test`, run by hand.
 
-    python3 test/fuzz_jtc.py SEED SECONDS [--jerk]    (with totp_ros importable)
+    python3 test/fuzz_jtc.py SEED SECONDS [--jerk [--jerk-friction]]    (with totp_ros importable)
 
 Random requests on the Panda and the UR5 (effort limits at 0.8): sparse poses, noisy dense lines,
 reversals, near-duplicate waypoints, tiny moves and planner-like splines; `blend` or `spline` (a
 blend within 0.1, 0.01 or 1e-3 rad); 100 Hz, 1 kHz or one point per waypoint; velocity and
 acceleration scaling 1 or 0.3; plain limits, motor lines with viscous friction, or Coulomb friction
-(and with --jerk, jerk limits of 5000 rad/s^3 too). Each answer is checked twice by check.py
+(and with --jerk, jerk limits of 5000 rad/s^3 too; with --jerk-friction as well, each
+jerk-limited request also has motor lines or Coulomb friction, a third of each, drawn apart so
+that a seed's requests stay those of --jerk). Each answer is checked twice by check.py
 (efforts by RNEA): its points (within 1.001) and JTC's motion between them from jtc_model.py,
 densely (within 1.01 of every limit; with --jerk, of every limit but jerk, which JTC's quintic is
 not held to: README, Jerk).
@@ -76,7 +78,14 @@ def worst(report, skip_jerk: bool) -> tuple[float, str]:
     return ratios[kind], kind
 
 
-def main(seed: int, seconds: float, jerk: bool) -> dict:
+def with_friction(limits, request: int, seed: int):
+    """`limits` (jerk-limited) with motor lines, Coulomb friction or neither, a third each,
+    from a generator of the seed and request alone (the main one's draws stay as they are)."""
+    extra = str(np.random.default_rng([seed, request]).choice(["plain", "motor", "coulomb"]))
+    return variant_limits(extra, limits), extra
+
+
+def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     robots = {name: load(name, 0.8) for name in ("panda", "ur5")}
     variants = VARIANTS + (("jerk",) if jerk else ())
@@ -90,11 +99,16 @@ def main(seed: int, seconds: float, jerk: bool) -> dict:
         kind, variant = str(rng.choice(KINDS)), str(rng.choice(variants))
         points = waypoints(kind, base, rng)
         limits = variant_limits(variant, base)
+        if variant == "jerk" and jerk_friction:
+            limits, extra = with_friction(limits, request, seed)
+            variant_name = f"jerk+{extra}"
+        else:
+            variant_name = variant
         shape = str(rng.choice(["spline", "blend"]))
         period, scale = float(rng.choice([0.01, 0.001, 0.0])), float(rng.choice([1.0, 0.3]))
         # a blend within 1e-3 rad keeps the noise of most noisy lines (0.1 thins it away)
         deviation = float(rng.choice([0.1, 0.01, 1e-3]))
-        what = f"{request}: {name} {kind} {variant} {shape} period {period} scaling {scale}"
+        what = f"{request}: {name} {kind} {variant_name} {shape} period {period} scaling {scale}"
         what += f" max_deviation {deviation}" if shape == "blend" else ""
         try:
             tr = Retimer(limits, dynamics, path_interpolation=shape).retime(
@@ -124,4 +138,5 @@ def main(seed: int, seconds: float, jerk: bool) -> dict:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]), float(sys.argv[2]), "--jerk" in sys.argv[3:])
+    main(int(sys.argv[1]), float(sys.argv[2]), "--jerk" in sys.argv[3:],
+         "--jerk-friction" in sys.argv[3:])
