@@ -116,10 +116,8 @@ def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False) -> 
                 sample_period=period, efforts=False, max_deviation=deviation).trajectory
             scaled = limits.scaled(scale, scale)
             own = worst(check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics), False)
-            model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
-            times = jtc_model.dense_times(model)
-            jtc = worst(check_trajectory(times, *jtc_model.sample(model, times), scaled,
-                                         dynamics), variant == "jerk")
+            executed = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
+            jtc = worst(check_trajectory(*executed, scaled, dynamics), variant == "jerk")
             outcome = "points over" if own[0] > 1.001 else "JTC over" if jtc[0] > 1.01 else "ok"
             if outcome != "ok":
                 print(f"{outcome} {what}: points {own[0]:.5f} ({own[1]}), JTC {jtc[0]:.5f} "

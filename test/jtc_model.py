@@ -124,6 +124,14 @@ def dense_times(points: Points, per_segment: int = 16, rate_hz: float = 1000.0) 
     return np.sort(np.concatenate([inside, ticks, times]))
 
 
+def commanded(t, q, qd, qdd) -> tuple[np.ndarray, ...]:
+    """(times, q, qd, qdd): what JTC commands through samples at times t (s) with q, qd, qdd
+    (K, n) as the node sends them (from_samples), at dense_times."""
+    points = from_samples(t, q, qd, qdd)
+    times = dense_times(points)
+    return (times, *sample(points, times))
+
+
 def from_samples(t, q, qd, qdd) -> Points:
     """Points of sample arrays as the node sends them: times through totp_ros.messages.duration
     (the node's conversion to builtin_interfaces/Duration), no efforts."""

@@ -88,9 +88,8 @@ def assert_jtc_within_limits(result, limits, dynamics=None):
     1.01 of the velocity, acceleration and effort limits (its quintic is not held to the jerk
     limits: README, Jerk)."""
     tr = result.trajectory
-    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
-    times = jtc_model.dense_times(model)
-    executed = check_trajectory(times, *jtc_model.sample(model, times), limits, dynamics)
+    executed = check_trajectory(*jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd), limits,
+                                dynamics)
     worst = max(float(getattr(executed, f"{kind}_ratio").max(initial=0))
                 for kind in ("velocity", "acceleration", "effort"))
     assert worst <= 1.01, executed.violations()

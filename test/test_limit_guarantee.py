@@ -53,9 +53,8 @@ def assert_sent_within_limits(tr, limits: JointLimits, dynamics) -> None:
     (jtc_model, densely) within 1.01 of every limit."""
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
     assert report.worst <= PROMISE and report.feasible, report.violations()
-    model = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
-    times = jtc_model.dense_times(model)
-    executed = check_trajectory(times, *jtc_model.sample(model, times), limits, dynamics)
+    executed = check_trajectory(*jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd), limits,
+                                dynamics)
     assert executed.worst <= 1.01, executed.violations()
 
 
