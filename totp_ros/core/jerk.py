@@ -803,9 +803,10 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float, warm: _Basis
                 build.add("ub", x, ref, True, first_only=True)
             # x inside a segment stays above half its ends' (a dip would only be slower, and
             # the rows hold at three places of the segment)
+            half = np.full(len(seg), 0.5)
             for end in (cols.X[seg], cols.X[seg + 1]):
-                build.add("ub", [(c, -v) for c, v in x] + [(end, np.full(len(seg), 0.5))],
-                          np.zeros(len(seg)), True)
+                build.add("ub", [(c, -v) for c, v in x] + [(end, half)], np.zeros(len(seg)),
+                          True)
             # ... and everywhere above half the smaller end's: the cubic's inner Bernstein
             # coefficients, x0 + p0 h / 3 and x1 - p1 h / 3, above half their end's x (the
             # cubic lies above the least of its four). At the middle alone, a UR5 segment
@@ -813,7 +814,6 @@ def _lp(problem: _Problem, z_prev: np.ndarray | None, trust: float, warm: _Basis
             # of s: a motion that reverses, whose time came out as 1.2e146 s. Not rows every
             # LP starts with: they rarely bind, and started with they took a UR5 reversal's
             # LPs 2.5 times as long.
-            half = np.full(len(seg), 0.5)
             build.add("ub", [(cols.X[seg], -half), (cols.P[seg], -h / 3)], np.zeros(len(seg)))
             build.add("ub", [(cols.X[seg + 1], -half), (cols.P[seg + 1], h / 3)],
                       np.zeros(len(seg)))
