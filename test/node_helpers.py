@@ -18,7 +18,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from totp_ros import messages
 from totp_ros.executables import executable
-from totp_ros.core.sampling import REST_TAIL, uniform_times
+from totp_ros.core.sampling import REST_RAMP, uniform_times
 from totp_ros.messages import seconds
 
 REPO = Path(__file__).resolve().parents[1]
@@ -182,7 +182,8 @@ def assert_includes_uniform_times(t, sample_period):
     """Every time of the uniform grid of `sample_period` up to the motion's end is among t (to
     the nanosecond; the others are added for the controller, sampling.py), so no gap is longer
     than that grid's."""
-    end = t[-1] - REST_TAIL if len(t) > 2 and t[-1] - t[-2] <= REST_TAIL + 1e-9 else t[-1]
+    # at rest, the braking ramp's last point comes up to REST_RAMP after the motion's end
+    end = t[-2] if len(t) > 2 and t[-1] - t[-2] <= REST_RAMP + 1e-9 else t[-1]
     uniform = uniform_times(end, sample_period)
     # each time is on a whole ns (0.5 ns from the grid of the motion's own end), and the last
     # one up to 1 ns before that end (sampling.spaced): the grid rebuilt here from it is off

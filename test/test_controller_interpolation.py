@@ -21,7 +21,7 @@ from robots import load, noisy_lines, random_waypoints, reversal, unthinned
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
-from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_TAIL,
+from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_RAMP,
                                     TEST_FRACTIONS, Trajectory, _effort_off, _Known,
                                     _velocity_zeros, controller_samples, controller_trajectory,
                                     evaluate, spaced, times_at, uniform_times)
@@ -189,7 +189,7 @@ def test_the_held_last_point_is_at_rest_and_the_way_there_within_limits(retimers
     result = retimer.retime(waypoints, sample_period=0.01)
     tr = result.trajectory
     assert np.all(tr.qd[-1] == 0) and np.all(tr.qdd[-1] == 0)
-    assert tr.t[-1] == pytest.approx(result.profile.duration + REST_TAIL, abs=1e-9)
+    assert tr.t[-1] == pytest.approx(result.profile.duration + REST_RAMP, abs=1e-9)
     points = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
     tail = np.linspace(result.profile.duration, tr.t[-1] + 0.5, 400)
     q, qd, qdd = jtc_model.sample(points, tail)
@@ -368,18 +368,79 @@ def test_what_a_round_reuses_from_the_last_is_what_it_would_compute(monkeypatch)
     assert over.any() and 0 < with_known < without  # some verdicts reused, some computed
 
 
+def coulomb_panda_move(data: str):
+    """(result, limits, dynamics): a Panda move from test/data/`data` with Coulomb friction at
+    5 % of its effort limits (scaled 0.8), on the spline, one point per waypoint."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    waypoints = np.loadtxt(DATA / data, delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        waypoints, sample_period=0.0, efforts=False)
+    return result, limits, dynamics
+
+
 def test_the_controllers_effort_is_within_the_limits_where_coulomb_friction_flips():
     """A 17 ms Panda move with Coulomb friction at 5 % of the effort limits (fuzzing): a joint
     reverses inside an acceleration ramp, where the effort test had trusted the ramp's cubic,
     and JTC's motion reached 1.059 of its effort limit; intervals where a joint with Coulomb
     friction reverses are tested now, however little the quintic strays."""
-    dynamics, limits = load("panda", 0.8)
-    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
-    waypoints = np.loadtxt(DATA / "panda_coulomb_reversal_path.csv", delimiter=",")
-    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
-        waypoints, sample_period=0.0, efforts=False)
+    result, limits, dynamics = coulomb_panda_move("panda_coulomb_reversal_path.csv")
     assert result.duration < 0.05
     assert_followed(result, limits, dynamics)
+
+
+def assert_stops_without_reversing(result, limits, dynamics):
+    """JTC's motion from the last sample before the braking ramp (sampling.at_rest_end) to
+    0.1 s into the hold: every joint's velocity keeps the sign it brakes from (a reversal flips
+    Coulomb friction), and every limit within RATIO."""
+    tr = result.trajectory
+    points = jtc_model.from_samples(tr.t, tr.q, tr.qd, tr.qdd)
+    t = np.linspace(tr.t[-4], tr.t[-1] + 0.1, 4001)
+    t = np.sort(np.concatenate([t, np.linspace(tr.t[-3], tr.t[-1], 401)]))
+    q, qd, qdd = jtc_model.sample(points, t)
+    braking = -np.sign(tr.qdd[-2])  # the velocity's sign before the end, where it brakes
+    # 1e-9 rad/s: above the quintic's rounding (positions to 1e-16 rad over 20 us, 1e-11 rad/s;
+    # 1e-21 at the ramp's end), below the reversals of the 1 us tail before (3e-8 to 4e-7)
+    reversed_ = (qd * braking < -1e-9) & (braking != 0)
+    assert not reversed_.any(), t[reversed_.any(axis=1)][:3]
+    report = check_trajectory(t, q, qd, qdd, limits, dynamics)
+    assert report.worst <= RATIO, report.violations()
+    assert np.abs(q[-1] - result.path.waypoints[-1]).max() < 1e-9
+
+
+def test_a_stop_braking_on_an_effort_limit_with_coulomb_friction_is_followed():
+    """A 36 ms Panda move of 1.7 mrad, Coulomb friction at 5 % of the effort limits, one point
+    per waypoint (fuzz_jtc.py 201 --jerk --jerk-friction, request 966). Its stop brakes near
+    an effort limit; the last point at rest came 1 us after the end, and JTC's quintic from the
+    braking acceleration to 0 reversed the joint (its acceleration swung to -0.38 of the
+    braking value), flipping the friction: 1.053 of the effort limit. The braking now ramps
+    out over 20 us without reversing (sampling.at_rest_end)."""
+    result, limits, dynamics = coulomb_panda_move("panda_coulomb_stop_path.csv")
+    assert result.duration < 0.05
+    assert_followed(result, limits, dynamics)
+    assert_stops_without_reversing(result, limits, dynamics)
+    assert_stops_without_reversing(result, limits, dynamics)
+
+
+@settings(max_examples=16, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), name=st.sampled_from(sorted(ROBOTS)),
+       length=st.sampled_from([1e-3, 1e-2, 0.3]), period=st.sampled_from([0.0, 0.001, 0.01]),
+       count=st.integers(2, 4))
+def test_every_stop_at_rest_brakes_out_without_reversing(seed, name, length, period, count):
+    """The class of the stop above: moves of 1 mrad to 0.3 rad in 2 to 4 waypoints, efforts
+    binding, Coulomb friction at 5 % of the effort limits, at 1 kHz, 100 Hz or one point per
+    waypoint: JTC's motion through the end keeps every joint's direction until it is at rest,
+    within the limits."""
+    dynamics, limits = load(name, ROBOTS[name])
+    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    rng = np.random.default_rng(seed)
+    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3,
+                                                                              limits.dof)
+    steps = rng.normal(size=(count, limits.dof))
+    points = start + np.cumsum(steps, axis=0) * length / np.abs(steps).sum()
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        points, sample_period=period, efforts=False)
+    assert_stops_without_reversing(result, limits, dynamics)
 
 
 @settings(max_examples=6, deadline=None, derandomize=True)

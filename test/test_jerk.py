@@ -142,7 +142,7 @@ def test_without_jerk_limits_the_solver_is_the_jerk_free_one():
     assert not limits.has_jerk_limits
     result = Retimer(limits).retime(np.array([[0.0], [1.0]]))
     assert isinstance(result.profile, Profile)
-    # the motion's own duration (result.duration adds the 1 us held end, sampling.REST_TAIL)
+    # the motion's own duration (result.duration adds the braking ramp's 10 us, sampling.REST_RAMP)
     assert result.profile.duration == pytest.approx(1.5, rel=1e-9)  # v^2/a + L/v
 
 

@@ -81,11 +81,12 @@ def test_braking_to_rest_under_coulomb_friction_is_within_the_effort_limit():
     tr = result.trajectory
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
     assert report.worst <= PROMISE, report.violations()
-    # the closed form: braking at the limit is I qdd = -E - c; at rest at the end of the motion
-    # (the sample at the duration; the one after it is the held end, acceleration 0, issue 14)
-    # the static friction takes up c of it, so the motor gives -E, no more
-    end = -2
-    assert tr.qd[end, 0] == 0.0 and tr.qd[-1, 0] == 0.0 and tr.qdd[-1, 0] == 0.0
+    # the closed form: braking at the limit is I qdd = -E - c, and the kinetic friction takes
+    # up c of it, so the motor gives -E, no more; the last braking sample is where the braking
+    # ramps out (sampling.at_rest_end), 10 us before the end, still moving; the last point,
+    # 10 us after it, is at rest with acceleration 0 (what JTC holds, issue 14)
+    end = -3
+    assert tr.qd[end, 0] > 0 and tr.qd[-1, 0] == 0.0 and tr.qdd[-1, 0] == 0.0
     assert INERTIA * tr.qdd[end, 0] == pytest.approx(-E - c, rel=2e-3)
     assert tr.effort[end, 0] == pytest.approx(-E, rel=2e-3)
     # moving, the friction is kinetic: tau = I qdd + c sign(qd), by hand

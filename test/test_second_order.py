@@ -12,7 +12,7 @@ Exact references, each for one joint, derived by hand:
   |qd| <= v): q' = 0 at the turn, where every row's coefficient of sdd vanishes. The optimum
   brakes at -a straight through the turn: 4 sqrt(w / a), or 2 (w / v + v / a) with a cruise.
 The order is the slope of log(error) over log(grid points) for grid doublings; the errors are
-the profile's own duration (without sampling.REST_TAIL) against the reference.
+the profile's own duration (without sampling.REST_RAMP) against the reference.
 """
 import numpy as np
 import pytest

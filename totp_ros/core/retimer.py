@@ -17,7 +17,7 @@ from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
 from .sampling import (Trajectory, at_rest_end, controller_trajectory,
-                       times_at, uniform_times, with_jerk_jumps)
+                       times_at, uniform_times, with_jerk_jumps, with_rest_ramp)
 from .verify import verified_profile
 
 # How the path runs through the waypoints: straight segments with C2 corner blends within
@@ -55,7 +55,7 @@ class RetimeResult:
 
     @property
     def duration(self) -> float:
-        """s: the last point's time (the profile's duration, plus sampling.REST_TAIL at rest)."""
+        """s: the last point's time (the profile's duration, plus sampling.REST_RAMP at rest)."""
         return float(self.trajectory.t[-1])
 
 
@@ -132,9 +132,7 @@ class Retimer:
         tight = limits
         scaling, last = np.ones(len(KINDS)), None  # each kind's product of factors so far
         for round_ in range(LIMIT_ROUNDS + 1):
-            trajectory = self._samples(path, profile, tight, sample_period)
-            if sd_end == 0:
-                trajectory = at_rest_end(trajectory)
+            trajectory = self._samples(path, profile, tight, sample_period, sd_end == 0)
             report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd,
                                       trajectory.qdd, limits, self.dynamics)
             excess = np.array([float(getattr(report, f"{kind}_ratio").max(initial=0))
@@ -157,16 +155,20 @@ class Retimer:
         raise RetimingError(f"{over} after {LIMIT_ROUNDS} rounds of tighter limits")
 
     def _samples(self, path: Path | BlendedPath, profile: Profile | JerkProfile,
-                 limits: JointLimits, sample_period: float) -> Trajectory:
+                 limits: JointLimits, sample_period: float, at_rest: bool) -> Trajectory:
         """controller_trajectory at uniform times of `sample_period` (s; and where the jerk
-        jumps), or at the waypoints for 0."""
+        jumps), or at the waypoints for 0; `at_rest`: the motion ends at rest, its braking
+        ramped out (sampling.at_rest_end)."""
         if sample_period > 0:
             t = uniform_times(profile.duration, sample_period)
             if isinstance(profile, JerkProfile):  # samples where the jerk jumps, too
                 t = with_jerk_jumps(t, profile, path)
         else:
             t = times_at(profile, path.waypoint_knots)
-        return controller_trajectory(path, profile, t, limits, self.dynamics)
+        if not at_rest:
+            return controller_trajectory(path, profile, t, limits, self.dynamics)
+        return at_rest_end(controller_trajectory(path, profile, with_rest_ramp(t), limits,
+                                                 self.dynamics))
 
     def build(self, waypoints: np.ndarray, limits: JointLimits,
               path_interpolation: str | None = None,

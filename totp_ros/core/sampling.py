@@ -169,14 +169,21 @@ TEST_FRACTIONS = np.arange(1, 8) / 8
 MIN_SAMPLE_SPACING = 1e-6
 # Each round at least halves every interval that is off; 40 rounds split 1e3 s into 1e-9 s.
 MAX_INTERPOLATION_ROUNDS = 40
-# The last point at rest comes this long after the motion ends (s). JTC holds the last point
-# as it is, acceleration included, so there it must be 0. Before the end it cannot be 0
-# without a deceleration beyond the limit (braking at the limit is the shortest stop), so it
-# goes after the end: the quintic from the braking acceleration to 0 at rest keeps its
-# acceleration within [-0.38, 1] of the braking value and moves by at most
-# 0.016 * |braking acceleration| * REST_TAIL^2 (3e-13 rad at 20 rad/s^2). One microsecond
-# (MIN_SAMPLE_SPACING) adds nothing measurable to the duration.
-REST_TAIL = 1e-6
+# A motion that ends at rest ends braking: its last sample has the braking acceleration a at
+# velocity 0. JTC holds the last point as it is, acceleration included, so the last point must
+# have acceleration 0, and the controller's motion from the braking sample to it must not
+# reverse: a C2 motion from velocity 0 at acceleration a back to rest has an acceleration of
+# the other sign as large in area (JTC's quintic over a 1 us tail reached -0.38 a), and where
+# the joint reverses, Coulomb friction changes sign (a Panda stop braking on an effort limit:
+# 1.053 of it, fuzz_jtc.py 201). So the braking ends in a ramp instead (at_rest_end): from a
+# sample w before the motion's end the acceleration falls linearly to 0 at w after it, where
+# the last point is at rest, on the last waypoint; the velocity keeps its sign. w = REST_RAMP,
+# or a hundredth of a shorter motion's duration (the cubic starts a w^2 / 6 behind our
+# trajectory, an offset faded in over the CATCH_UP_TIME before it, at most about
+# 1e-4 a (w / REST_RAMP)^2 of extra acceleration over a 1 ms motion), and adds w to the
+# duration; the rounding of the cubic's positions (1e-16 rad) moves the quintic's
+# acceleration by about 1e-16 / w^2 = 1e-6 rad/s^2.
+REST_RAMP = 1e-5
 
 
 # The quintic Hermite basis in tau = (t - t0) / h: rows are the weights of q0, h qd0, h^2 qdd0,
@@ -431,15 +438,58 @@ def _velocity_zeros(samples: Trajectory, h: np.ndarray,
     return np.array(found, dtype=int), np.array(where)
 
 
+def with_rest_ramp(t: np.ndarray) -> np.ndarray:
+    """Sample times t (K,) s with the start of at_rest_end's ramp among them: REST_RAMP before
+    the last, or a hundredth of the motion's duration where that is shorter (on whole ns)."""
+    end = t[-1]
+    w = np.floor(min(REST_RAMP, end / 100) * 1e9) * 1e-9
+    if w <= 0:
+        return t
+    return np.union1d(t, [end - w])
+
+
 def at_rest_end(trajectory: Trajectory) -> Trajectory:
-    """The trajectory with a last point REST_TAIL after its end: same position, at rest,
-    acceleration 0 (what JTC holds after the end)."""
-    qd = trajectory.qd.copy()
+    """The trajectory (ending at rest at its last time T) with its braking ramped out: from the
+    sample before the last, at T - w (with_rest_ramp), the cubic whose acceleration falls
+    linearly from that sample's to 0 at T + w, where it is at rest at the last sample's
+    position, the last point. The sample at T takes the cubic's state there (JTC's quintic
+    between samples on one cubic is that cubic); the cubic's difference to the sample at
+    T - w, in position and velocity, fades in over the samples of the CATCH_UP_TIME before it
+    (the quintic Hermite weights of an end's offset, _BASIS rows 3 and 4). A motion of one
+    interval (the ramp would start at 0) keeps its samples, and a last point w after the end
+    at rest."""
+    t, q, qd, qdd = trajectory.t, trajectory.q.copy(), trajectory.qd.copy(), \
+        trajectory.qdd.copy()
     qd[-1] = 0.0  # the motion ends at rest: what is left of it is rounding
-    return Trajectory(np.append(trajectory.t, trajectory.t[-1] + REST_TAIL),
-                      np.vstack([trajectory.q, trajectory.q[-1]]),
-                      np.vstack([qd, np.zeros(trajectory.q.shape[1])]),
-                      np.vstack([trajectory.qdd, np.zeros(trajectory.q.shape[1])]))
+    end = t[-1]
+    w = end - t[-2] if len(t) > 1 else REST_RAMP
+    start = end - w
+    if len(t) < 3 or start <= 0:
+        zero = np.zeros((1, q.shape[1]))
+        return Trajectory(np.append(t, end + w), np.vstack([q, q[-1:]]), np.vstack([qd, zero]),
+                          np.vstack([qdd, zero]))
+    a0 = qdd[-2]
+    # the cubic at T - w and T, from its end at rest at T + w back (its jerk: -a0 / (2 w))
+    cubic_q = np.stack([q[-1] + 2 * a0 * w ** 2 / 3, q[-1] + a0 * w ** 2 / 12])
+    cubic_qd, cubic_qdd = np.stack([-a0 * w, -a0 * w / 4]), np.stack([a0, a0 / 2])
+    _fade_in(t, q, qd, qdd, len(t) - 2, cubic_q[0] - q[-2], cubic_qd[0] - qd[-2])
+    q[-1], qd[-1], qdd[-1] = cubic_q[1], cubic_qd[1], cubic_qdd[1]
+    zero = np.zeros((1, q.shape[1]))
+    return Trajectory(np.append(t, end + w), np.vstack([q, trajectory.q[-1:]]),
+                      np.vstack([qd, zero]), np.vstack([qdd, zero]))
+
+
+def _fade_in(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, k: int,
+             dq: np.ndarray, dqd: np.ndarray) -> None:
+    """Add to the samples (in place) an offset dq (n,) rad with velocity dqd rad/s at sample k
+    that fades in from 0 over the CATCH_UP_TIME before it (all of it, at most t[k]): the
+    quintic from rest to (dq, dqd, 0)."""
+    span = min(CATCH_UP_TIME, t[k])
+    inside = np.flatnonzero((t > t[k] - span) & (t <= t[k]))
+    tau = ((t[inside] - (t[k] - span)) / span)[:, None] ** np.arange(6)
+    for out, basis, scale in ((q, _BASIS, 1.0), (qd, _BASIS_1, span), (qdd, _BASIS_2, span ** 2)):
+        weights = tau @ basis[3:5].T  # (I, 2): of the end's offset and of span x its velocity
+        out[inside] += (weights[:, :1] * dq + weights[:, 1:] * span * dqd) / scale
 
 
 # -- acceleration jumps ---------------------------------------------------------------------------
