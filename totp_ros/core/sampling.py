@@ -178,11 +178,11 @@ MAX_INTERPOLATION_ROUNDS = 40
 # 1.053 of it, fuzz_jtc.py 201). So the braking ends in a ramp instead (at_rest_end): from a
 # sample w before the motion's end the acceleration falls linearly to 0 at w after it, where
 # the last point is at rest, on the last waypoint; the velocity keeps its sign. w = REST_RAMP,
-# or a hundredth of a shorter motion's duration (the cubic starts a w^2 / 6 behind our
-# trajectory, an offset faded in over the CATCH_UP_TIME before it, at most about
-# 1e-4 a (w / REST_RAMP)^2 of extra acceleration over a 1 ms motion), and adds w to the
-# duration; the rounding of the cubic's positions (1e-16 rad) moves the quintic's
-# acceleration by about 1e-16 / w^2 = 1e-6 rad/s^2.
+# or a hundredth of a shorter motion's duration. The cubic starts a w^2 / 6 behind our
+# trajectory, an offset faded in over the CATCH_UP_TIME before it (or the whole motion, if
+# shorter): about 5.8 a w^2 / 6 / span^2 of extra acceleration, 1e-4 a on motions of 1 ms or
+# less, 4e-8 a over 50 ms. The ramp adds w to the duration; the rounding of the cubic's
+# positions (1e-16 rad) moves the quintic's acceleration by about 1e-16 / w^2 = 1e-6 rad/s^2.
 REST_RAMP = 1e-5
 
 
