@@ -178,11 +178,12 @@ MAX_INTERPOLATION_ROUNDS = 40
 # 1.053 of it, fuzz_jtc.py 201). So the braking ends in a ramp instead (at_rest_end): from a
 # sample w before the motion's end the acceleration falls linearly to 0 at w after it, where
 # the last point is at rest, on the last waypoint; the velocity keeps its sign. w = REST_RAMP,
-# or a hundredth of a shorter motion's duration. The cubic starts a w^2 / 6 behind our
-# trajectory, an offset faded in over the CATCH_UP_TIME before it (or the whole motion, if
-# shorter): about 5.8 a w^2 / 6 / span^2 of extra acceleration, 1e-4 a on motions of 1 ms or
-# less, 4e-8 a over 50 ms. The ramp adds w to the duration; the rounding of the cubic's
-# positions (1e-16 rad) moves the quintic's acceleration by about 1e-16 / w^2 = 1e-6 rad/s^2.
+# or a hundredth of a shorter motion's duration (no ramp under 100 MIN_SAMPLE_SPACING). The
+# cubic starts a w^2 / 6 behind our trajectory, an offset faded in over the CATCH_UP_TIME
+# before it (or the whole motion, if shorter): about 5.8 a w^2 / 6 / span^2 of extra
+# acceleration, 1e-4 a on motions of 1 ms or less, 4e-8 a over 50 ms. The ramp adds w to the
+# duration; the rounding of the cubic's positions (1e-16 rad) moves the quintic's acceleration
+# by about 1e-16 / w^2 = 1e-6 rad/s^2.
 REST_RAMP = 1e-5
 
 
@@ -441,11 +442,14 @@ def _velocity_zeros(samples: Trajectory, h: np.ndarray,
 def with_rest_ramp(t: np.ndarray) -> np.ndarray:
     """Sample times t (K,) s with the start of at_rest_end's ramp among them: REST_RAMP before
     the last, or a hundredth of the motion's duration where that is shorter (on whole ns)."""
-    end = t[-1]
-    w = np.floor(min(REST_RAMP, end / 100) * 1e9) * 1e-9
-    if w <= 0:
-        return t
-    return np.union1d(t, [end - w])
+    w = rest_ramp_width(t[-1])
+    return np.union1d(t, [t[-1] - w]) if w >= MIN_SAMPLE_SPACING else t
+
+
+def rest_ramp_width(duration: float) -> float:
+    """Half the braking ramp's width w (s, whole ns): REST_RAMP, or a hundredth of a shorter
+    `duration` (s)."""
+    return np.floor(min(REST_RAMP, duration / 100) * 1e9) * 1e-9
 
 
 def at_rest_end(trajectory: Trajectory) -> Trajectory:
@@ -455,19 +459,19 @@ def at_rest_end(trajectory: Trajectory) -> Trajectory:
     position, the last point. The sample at T takes the cubic's state there (JTC's quintic
     between samples on one cubic is that cubic); the cubic's difference to the sample at
     T - w, in position and velocity, fades in over the samples of the CATCH_UP_TIME before it
-    (the quintic Hermite weights of an end's offset, _BASIS rows 3 and 4). A motion of one
-    interval (the ramp would start at 0) keeps its samples, and a last point w after the end
-    at rest."""
+    (the quintic Hermite weights of an end's offset, _BASIS rows 3 and 4). A motion shorter
+    than 100 MIN_SAMPLE_SPACING has no ramp (with_rest_ramp): its samples stay, and a last
+    point at rest comes MIN_SAMPLE_SPACING after the end."""
     t, q, qd, qdd = trajectory.t, trajectory.q.copy(), trajectory.qd.copy(), \
         trajectory.qdd.copy()
     qd[-1] = 0.0  # the motion ends at rest: what is left of it is rounding
     end = t[-1]
-    w = end - t[-2] if len(t) > 1 else REST_RAMP
-    start = end - w
-    if len(t) < 3 or start <= 0:
-        zero = np.zeros((1, q.shape[1]))
-        return Trajectory(np.append(t, end + w), np.vstack([q, q[-1:]]), np.vstack([qd, zero]),
-                          np.vstack([qdd, zero]))
+    w = end - t[-2] if len(t) > 2 else np.inf
+    # the ramp's start, or a sample up to MIN_SAMPLE_SPACING before it (spaced kept that one)
+    if not w <= rest_ramp_width(end) + MIN_SAMPLE_SPACING or w < MIN_SAMPLE_SPACING:
+        zero = np.zeros((1, q.shape[1]))  # no ramp: the last point held MIN_SAMPLE_SPACING later
+        return Trajectory(np.append(t, end + MIN_SAMPLE_SPACING), np.vstack([q, q[-1:]]),
+                          np.vstack([qd, zero]), np.vstack([qdd, zero]))
     a0 = qdd[-2]
     # the cubic at T - w and T, from its end at rest at T + w back (its jerk: -a0 / (2 w))
     cubic_q = np.stack([q[-1] + 2 * a0 * w ** 2 / 3, q[-1] + a0 * w ** 2 / 12])
