@@ -560,6 +560,27 @@ def test_a_short_motion_is_within_the_limits_at_the_samples(seed, length, interp
     assert_followed(result, limits, dynamics)
 
 
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), interpolation=st.sampled_from(["blend", "spline"]),
+       period=st.sampled_from([0.0, 0.01]), coulomb=st.booleans())
+def test_a_move_too_short_to_split_its_intervals_is_slowed_until_jtc_follows(
+        seed, interpolation, period, coulomb):
+    """Three waypoints 1e-8 rad apart (joints' steps of that size): 60 to 140 us, every
+    interval between samples shorter than 2 sampling.RAMP_CLEARANCE, which the controller
+    samples leave unsplit; JTC's quintic over them reached 5.5 x an acceleration limit. Such an
+    excess now counts as one of the samples' (Retimer._checked, under tighter limits): JTC
+    within RATIO."""
+    dynamics, limits = load("panda", 0.8)
+    if coulomb:
+        limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    rng = np.random.default_rng(seed)
+    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3, 7)
+    points = start + np.cumsum(rng.normal(size=(3, 7)), axis=0) * 1e-8
+    result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
+        points, sample_period=period, efforts=False)
+    assert_followed(result, limits, dynamics)
+
+
 def test_a_steep_rise_of_the_acceleration_at_a_near_duplicate_waypoint_is_ramped():
     """A UR5 path with two waypoints 2e-6 rad apart (fuzz_jtc.py 21, request 1496; Coulomb
     friction, 1 kHz, scaling 0.3): there the spline's theta'' changes within one grid segment

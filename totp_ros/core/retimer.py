@@ -16,8 +16,9 @@ from .limits import JointLimits
 from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
-from .sampling import (Trajectory, at_rest_end, controller_trajectory,
-                       times_at, uniform_times, with_jerk_jumps, with_rest_ramp)
+from .sampling import (INTERPOLATION_LIMIT_RATIO, Trajectory, at_rest_end,
+                       controller_trajectory, times_at, uniform_times,
+                       unsplit_acceleration_ratio, with_jerk_jumps, with_rest_ramp)
 from .verify import verified_profile
 
 # How the path runs through the waypoints: straight segments with C2 corner blends within
@@ -126,7 +127,8 @@ class Retimer:
                  sd_end: float) -> tuple[Profile | JerkProfile, Trajectory, CheckReport]:
         """The profile, its samples and their CheckReport against `limits`: as solved, or
         solved again under limits tighter by each kind's excess until no ratio is over
-        1 + FEASIBILITY_TOLERANCE. RetimingError when LIMIT_ROUNDS do not get there or the
+        1 + FEASIBILITY_TOLERANCE (JTC's quintic over intervals too short to split counting as
+        the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO). RetimingError when LIMIT_ROUNDS do not get there or the
         tighter limits admit no motion. (Positions and Cartesian limits, which no scaling
         tightens, are left to the report.)"""
         tight = limits
@@ -137,10 +139,19 @@ class Retimer:
                                       trajectory.qdd, limits, self.dynamics)
             excess = np.array([float(getattr(report, f"{kind}_ratio").max(initial=0))
                                for kind in KINDS])
+            # and JTC's quintic where its intervals are too short to split, as far over
+            # INTERPOLATION_LIMIT_RATIO as an excess of the samples' promise
+            unsplit = unsplit_acceleration_ratio(trajectory, limits)
+            acceleration = KINDS.index("acceleration")
+            excess[acceleration] = max(excess[acceleration], unsplit
+                                       * (1 + FEASIBILITY_TOLERANCE) / INTERPOLATION_LIMIT_RATIO)
             if max(excess) <= 1 + FEASIBILITY_TOLERANCE:
                 return profile, trajectory, report
             over = (f"the controller's samples of this {profile.duration:.4g} s motion leave "
-                    f"the limits ({'; '.join(report.violations())})")
+                    f"the limits ({'; '.join(report.violations() or [])}"
+                    + (f"; its interpolation between samples too close to split reaches "
+                       f"{unsplit:.4g} x an acceleration limit" if unsplit
+                       > INTERPOLATION_LIMIT_RATIO else "") + ")")
             if round_ == LIMIT_ROUNDS:
                 break
             factors = _tightening(scaling, excess, last)

@@ -237,6 +237,27 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
                         f"{MAX_INTERPOLATION_ROUNDS} rounds of added samples")
 
 
+def unsplit_acceleration_ratio(samples: Trajectory, limits: JointLimits) -> float:
+    """The largest ratio to an acceleration limit (limits.acceleration_ratio: acceleration or
+    deceleration by the direction) of JTC's quintic over the sample intervals that
+    controller_trajectory leaves unsplit (shorter than 2 RAMP_CLEARANCE), at UNSPLIT_FRACTIONS
+    of each; 0 where there are none. On moves of 1e-9 to 1e-8 rad, 50 to 140 us long, every
+    interval was that short and the quintic reached 5.5 x a Panda limit there."""
+    h = np.diff(samples.t)
+    short = np.flatnonzero(h < 2 * RAMP_CLEARANCE)
+    if not len(short):
+        return 0.0
+    intervals = np.repeat(short, len(UNSPLIT_FRACTIONS))
+    _, qd, qdd = _quintic_at(samples, h, intervals, np.tile(UNSPLIT_FRACTIONS, len(short)))
+    return float(limits.acceleration_ratio(qd, qdd).max())
+
+
+# Where unsplit_acceleration_ratio looks (fractions of an interval): the quintic's acceleration
+# is a cubic in them, and samples 1/32 apart miss its peak by at most |a''| (1/64)^2 / 2, a
+# 1/8192 of the second derivative's largest size on the interval.
+UNSPLIT_FRACTIONS = np.linspace(0.0, 1.0, 33)
+
+
 def spaced(t: np.ndarray) -> np.ndarray:
     """Sorted times (s) on whole nanoseconds, without any closer than MIN_SAMPLE_SPACING to the
     one kept before it; the last time is kept (the one before it goes instead).
