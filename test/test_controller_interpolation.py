@@ -389,6 +389,16 @@ def test_the_controllers_effort_is_within_the_limits_where_coulomb_friction_flip
     assert_followed(result, limits, dynamics)
 
 
+def short_move(limits, seed: int, count: int, length: float) -> np.ndarray:
+    """`count` waypoints (count, n) from a random pose within 0.3 rad of each joint's middle,
+    random steps whose sizes, summed over joints and steps, are `length` rad."""
+    rng = np.random.default_rng(seed)
+    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3,
+                                                                              limits.dof)
+    steps = rng.normal(size=(count, limits.dof))
+    return start + np.cumsum(steps, axis=0) * length / np.abs(steps).sum()
+
+
 def assert_stops_without_reversing(result, limits, dynamics):
     """JTC's motion from the last sample before the braking ramp (sampling.at_rest_end) to
     0.1 s into the hold: every joint's velocity keeps the sign it brakes from (a reversal flips
@@ -419,7 +429,6 @@ def test_a_stop_braking_on_an_effort_limit_with_coulomb_friction_is_followed():
     assert result.duration < 0.05
     assert_followed(result, limits, dynamics)
     assert_stops_without_reversing(result, limits, dynamics)
-    assert_stops_without_reversing(result, limits, dynamics)
 
 
 @settings(max_examples=16, deadline=None, derandomize=True)
@@ -433,11 +442,7 @@ def test_every_stop_at_rest_brakes_out_without_reversing(seed, name, length, per
     within the limits."""
     dynamics, limits = load(name, ROBOTS[name])
     limits = replace(limits, coulomb_friction=0.05 * limits.effort)
-    rng = np.random.default_rng(seed)
-    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3,
-                                                                              limits.dof)
-    steps = rng.normal(size=(count, limits.dof))
-    points = start + np.cumsum(steps, axis=0) * length / np.abs(steps).sum()
+    points = short_move(limits, seed, count, length)
     result = Retimer(limits, dynamics, path_interpolation="spline").retime(
         points, sample_period=period, efforts=False)
     assert_stops_without_reversing(result, limits, dynamics)
@@ -548,10 +553,7 @@ def test_a_short_motion_is_within_the_limits_at_the_samples(seed, length, interp
     between them within 1.01 (it reached 1.06 x on moves of 1e-5 rad where a ramp had been
     halved off one of its jumps: test_a_ramp_is_not_halved_off_the_jumps_it_covers)."""
     dynamics, limits = load("panda", 0.8)
-    rng = np.random.default_rng(seed)
-    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3, 7)
-    steps = rng.normal(size=(count, 7))
-    points = start + np.cumsum(steps, axis=0) * length / np.abs(steps).sum()
+    points = short_move(limits, seed, count, length)
     result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(points)
     tr = result.trajectory
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)

@@ -128,8 +128,8 @@ class Retimer:
         """The profile, its samples and their CheckReport against `limits`: as solved, or
         solved again under limits tighter by each kind's excess until no ratio is over
         1 + FEASIBILITY_TOLERANCE (JTC's quintic over intervals too short to split counting as
-        the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO). RetimingError when LIMIT_ROUNDS do not get there or the
-        tighter limits admit no motion. (Positions and Cartesian limits, which no scaling
+        the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO). RetimingError
+        when LIMIT_ROUNDS do not get there or the tighter limits admit no motion. (Positions and Cartesian limits, which no scaling
         tightens, are left to the report.)"""
         tight = limits
         scaling, last = np.ones(len(KINDS)), None  # each kind's product of factors so far
@@ -148,7 +148,7 @@ class Retimer:
             if max(excess) <= 1 + FEASIBILITY_TOLERANCE:
                 return profile, trajectory, report
             over = (f"the controller's samples of this {profile.duration:.4g} s motion leave "
-                    f"the limits ({'; '.join(report.violations() or [])}"
+                    f"the limits ({'; '.join(report.violations())}"
                     + (f"; its interpolation between samples too close to split reaches "
                        f"{unsplit:.4g} x an acceleration limit" if unsplit
                        > INTERPOLATION_LIMIT_RATIO else "") + ")")
@@ -176,10 +176,10 @@ class Retimer:
                 t = with_jerk_jumps(t, profile, path)
         else:
             t = times_at(profile, path.waypoint_knots)
-        if not at_rest:
-            return controller_trajectory(path, profile, t, limits, self.dynamics)
-        return at_rest_end(controller_trajectory(path, profile, with_rest_ramp(t), limits,
-                                                 self.dynamics))
+        if at_rest:
+            t = with_rest_ramp(t)
+        samples = controller_trajectory(path, profile, t, limits, self.dynamics)
+        return at_rest_end(samples) if at_rest else samples
 
     def build(self, waypoints: np.ndarray, limits: JointLimits,
               path_interpolation: str | None = None,

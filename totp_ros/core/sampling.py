@@ -486,19 +486,18 @@ def at_rest_end(trajectory: Trajectory) -> Trajectory:
     t, q, qd, qdd = trajectory.t, trajectory.q.copy(), trajectory.qd.copy(), \
         trajectory.qdd.copy()
     qd[-1] = 0.0  # the motion ends at rest: what is left of it is rounding
-    end = t[-1]
+    end, width = t[-1], rest_ramp_width(t[-1])
     w = end - t[-2] if len(t) > 2 else np.inf
-    # the ramp's start, or a sample up to MIN_SAMPLE_SPACING before it (spaced kept that one)
-    if not w <= rest_ramp_width(end) + MIN_SAMPLE_SPACING or w < MIN_SAMPLE_SPACING:
-        zero = np.zeros((1, q.shape[1]))  # no ramp: the last point held MIN_SAMPLE_SPACING later
-        return Trajectory(np.append(t, end + MIN_SAMPLE_SPACING), np.vstack([q, q[-1:]]),
-                          np.vstack([qd, zero]), np.vstack([qdd, zero]))
-    a0 = qdd[-2]
-    # the cubic at T - w and T, from its end at rest at T + w back (its jerk: -a0 / (2 w))
-    cubic_q = np.stack([q[-1] + 2 * a0 * w ** 2 / 3, q[-1] + a0 * w ** 2 / 12])
-    cubic_qd, cubic_qdd = np.stack([-a0 * w, -a0 * w / 4]), np.stack([a0, a0 / 2])
-    _fade_in(t, q, qd, qdd, len(t) - 2, cubic_q[0] - q[-2], cubic_qd[0] - qd[-2])
-    q[-1], qd[-1], qdd[-1] = cubic_q[1], cubic_qd[1], cubic_qdd[1]
+    # the ramp's start (with_rest_ramp's), or a sample up to MIN_SAMPLE_SPACING before it
+    # (spaced kept that one); else no ramp, the last point held MIN_SAMPLE_SPACING later
+    if width >= MIN_SAMPLE_SPACING and MIN_SAMPLE_SPACING <= w <= width + MIN_SAMPLE_SPACING:
+        a0 = qdd[-2]
+        # the cubic at T - w and T, from its end at rest at T + w back (its jerk: -a0 / (2 w))
+        start_q, start_qd = q[-1] + 2 * a0 * w ** 2 / 3, -a0 * w
+        _fade_in(t, q, qd, qdd, len(t) - 2, start_q - q[-2], start_qd - qd[-2])
+        q[-1], qd[-1], qdd[-1] = q[-1] + a0 * w ** 2 / 12, -a0 * w / 4, a0 / 2
+    else:
+        w = MIN_SAMPLE_SPACING
     zero = np.zeros((1, q.shape[1]))
     return Trajectory(np.append(t, end + w), np.vstack([q, trajectory.q[-1:]]),
                       np.vstack([qd, zero]), np.vstack([qdd, zero]))
