@@ -575,11 +575,29 @@ def test_a_move_too_short_to_split_its_intervals_is_slowed_until_jtc_follows(
     dynamics, limits = load("panda", 0.8)
     if coulomb:
         limits = replace(limits, coulomb_friction=0.05 * limits.effort)
-    rng = np.random.default_rng(seed)
-    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3, 7)
-    points = start + np.cumsum(rng.normal(size=(3, 7)), axis=0) * 1e-8
     result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
-        points, sample_period=period, efforts=False)
+        tiny_steps(limits, seed, 1e-8), sample_period=period, efforts=False)
+    assert_followed(result, limits, dynamics)
+
+
+def tiny_steps(limits, seed: int, step: float) -> np.ndarray:
+    """Three waypoints (3, n) from a random pose within 0.3 rad of each joint's middle, each
+    joint's steps normal with deviation `step` rad."""
+    rng = np.random.default_rng(seed)
+    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3,
+                                                                              limits.dof)
+    return start + np.cumsum(rng.normal(size=(3, limits.dof)), axis=0) * step
+
+
+@pytest.mark.parametrize("seed, period", [(0, 0.0), (3, 0.01), (6, 0.0), (7, 0.01), (10, 0.01)])
+def test_a_ramp_that_would_cover_the_whole_motion_is_not_placed(seed, period):
+    """Spline steps of 1e-9 rad: 40 us motions whose one ramp (the cluster of their switches)
+    `placed` moved onto both the first and the last sample. Its cubic then had no room to fade
+    its offset and ended moving (2.4e-4 rad/s), which at_rest_end zeroed: JTC's quintic over
+    the motion reached 5.5 to 7 x a Panda acceleration limit. Such a ramp is dropped now."""
+    dynamics, limits = load("panda", 0.8)
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        tiny_steps(limits, seed, 1e-9), sample_period=period, efforts=False)
     assert_followed(result, limits, dynamics)
 
 

@@ -645,7 +645,11 @@ def placed(ramps: np.ndarray, jumps: np.ndarray, t: np.ndarray) -> np.ndarray:
     """
     if not len(ramps):
         return ramps
-    return placed_ramps(ramps, jumps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
+    out = placed_ramps(ramps, jumps, t, RAMP_CLEARANCE, MIN_SAMPLE_SPACING)
+    # a ramp moved onto both the first and the last sample has no room to fade its offset on
+    # either side, and at_rest_end zeroes the velocity it leaves at the end (2.4e-4 rad/s on
+    # moves of 1e-9 rad, 40 us long, whose one ramp covered them: JTC at 5.6 x a Panda limit)
+    return out[(out[:, 0] > t[0]) | (out[:, 1] < t[-1])]
 
 
 def controller_samples(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
