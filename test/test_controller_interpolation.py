@@ -20,11 +20,11 @@ from node_helpers import assert_includes_uniform_times
 from robots import load, noisy_lines, random_waypoints, reversal, unthinned
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
-from totp_ros.core.retimer import Retimer
+from totp_ros.core.retimer import MIN_DURATION, Retimer
 from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_RAMP,
                                     TEST_FRACTIONS, Trajectory, _effort_off, _Known,
                                     _velocity_zeros, controller_samples, controller_trajectory,
-                                    evaluate, spaced, times_at, uniform_times)
+                                    evaluate, placed, spaced, times_at, uniform_times)
 
 POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
 RATIO = 1.01  # the controller's setpoints may reach this ratio to any limit (issue 14)
@@ -571,13 +571,15 @@ def test_a_move_too_short_to_split_its_intervals_is_slowed_until_jtc_follows(
     interval between samples shorter than 2 sampling.RAMP_CLEARANCE, which the controller
     samples leave unsplit; JTC's quintic over them reached 5.5 x an acceleration limit. Such an
     excess now counts as one of the samples' (Retimer._checked, under tighter limits): JTC
-    within RATIO."""
+    within RATIO. (Ending moving, at a path speed of 1e3 / s, about 1e-5 rad/s: from rest to
+    rest such a move is slowed to retimer.MIN_DURATION, and its intervals are long enough.)"""
     dynamics, limits = load("panda", 0.8)
     if coulomb:
         limits = replace(limits, coulomb_friction=0.05 * limits.effort)
     result = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
-        tiny_steps(limits, seed, 1e-8), sample_period=period, efforts=False)
-    assert_followed(result, limits, dynamics)
+        tiny_steps(limits, seed, 1e-8), sample_period=period, sd_end=1e3, efforts=False)
+    assert result.duration < MIN_DURATION
+    assert_followed(result, limits, dynamics, ends_moving=True)
 
 
 def tiny_steps(limits, seed: int, step: float) -> np.ndarray:
@@ -589,15 +591,36 @@ def tiny_steps(limits, seed: int, step: float) -> np.ndarray:
     return start + np.cumsum(rng.normal(size=(3, limits.dof)), axis=0) * step
 
 
-@pytest.mark.parametrize("seed, period", [(0, 0.0), (3, 0.01), (6, 0.0), (7, 0.01), (10, 0.01)])
-def test_a_ramp_that_would_cover_the_whole_motion_is_not_placed(seed, period):
-    """Spline steps of 1e-9 rad: 40 us motions whose one ramp (the cluster of their switches)
-    `placed` moved onto both the first and the last sample. Its cubic then had no room to fade
-    its offset and ended moving (2.4e-4 rad/s), which at_rest_end zeroed: JTC's quintic over
-    the motion reached 5.5 to 7 x a Panda acceleration limit. Such a ramp is dropped now."""
-    dynamics, limits = load("panda", 0.8)
-    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
-        tiny_steps(limits, seed, 1e-9), sample_period=period, efforts=False)
+def test_a_ramp_that_would_cover_the_whole_motion_is_not_placed():
+    """The one ramp of a 37.6 us spline move of 1e-9 rad steps (before retimer.MIN_DURATION
+    slowed such moves; a motion that ends moving can still be that short), over its cluster of
+    switches: `placed` moved its ends onto the only samples, 0 and the end. Its cubic then had
+    no room to fade its offset and ended moving (2.4e-4 rad/s), which at_rest_end zeroed:
+    JTC's quintic over the motion reached 2.9 x a Panda acceleration limit. Such a ramp is
+    dropped; one with a single end on the first or last sample is kept."""
+    t = np.array([0.0, 37.582e-6])
+    ramps, jumps = np.array([[3.876e-6, 30.812e-6]]), np.array([[5.752e-6, 28.936e-6]])
+    assert placed(ramps, jumps, t).shape == (0, 2)
+    # onto the first sample only, and onto both of two samples of a longer motion
+    for times, kept in (([0.0, 45e-6], [0.0, 30.812e-6]), ([0.0, 37.582e-6, 60e-6], t)):
+        np.testing.assert_array_equal(placed(ramps, jumps, np.array(times)), [kept])
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), interpolation=st.sampled_from(["blend", "spline"]),
+       period=st.sampled_from([0.0, 0.01]), step=st.sampled_from([1e-9, 1e-8, 1e-7]),
+       robot=st.sampled_from(["panda", "ur5"]))
+def test_a_move_shorter_than_a_controller_period_is_slowed_to_one_and_followed(
+        seed, interpolation, period, step, robot):
+    """Moves of 1e-9 to 1e-7 rad steps, time-optimal in 40 to 500 us: slowed to last
+    retimer.MIN_DURATION (before, 8 of 72 moves of 1e-8 rad were refused, their samples at 3.9
+    to 16 x an acceleration limit), and JTC within RATIO."""
+    dynamics, limits = load(robot, ROBOTS[robot])
+    retimer = Retimer(limits, dynamics, path_interpolation=interpolation)
+    waypoints = tiny_steps(limits, seed, step)
+    assert retimer.solve(retimer.build(waypoints, limits), limits).duration < MIN_DURATION
+    result = retimer.retime(waypoints, sample_period=period, efforts=False)
+    assert result.profile.duration == pytest.approx(MIN_DURATION, rel=1e-12)
     assert_followed(result, limits, dynamics)
 
 

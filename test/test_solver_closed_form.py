@@ -8,7 +8,8 @@ from totp_ros.core.check import check_trajectory
 from totp_ros.core.dynamics import RobotDynamics
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.limits import JointLimits
-from totp_ros.core.retimer import Retimer
+from totp_ros.core.retimer import MIN_DURATION, Retimer
+from totp_ros.core.sampling import evaluate
 
 REL = 1e-3  # the issue's 0.1 %
 INF = np.inf
@@ -37,6 +38,23 @@ def test_trapezoid_and_triangle(distance):
     v, a = 1.0, 2.0
     exact = distance / v + v / a if distance >= v * v / a else 2 * np.sqrt(distance / a)
     assert retime_line(one_joint(v, a), distance).duration == pytest.approx(exact, rel=REL)
+
+
+@pytest.mark.parametrize("distance", [1e-8, 4e-7, 4e-6])
+def test_a_motion_shorter_than_a_controller_period_is_slowed_to_last_one(distance):
+    """Triangles of 2 sqrt(d / a): 0.14 ms and 0.89 ms, slowed to MIN_DURATION (1 ms; their
+    peak acceleration a (optimum / 1 ms)^2, their peak velocity a optimum^2 / 2 ms), and
+    2.8 ms, as it is."""
+    v, a = 1.0, 2.0
+    optimum = 2 * np.sqrt(distance / a)
+    duration = max(optimum, MIN_DURATION)
+    result = retime_line(one_joint(v, a), distance)
+    assert result.profile.duration == pytest.approx(duration, rel=REL)
+    if optimum < MIN_DURATION:
+        motion = evaluate(result.path, result.profile, np.linspace(0, duration, 10_001))
+        assert np.abs(motion.qdd).max() == pytest.approx(a * (optimum / duration) ** 2, rel=REL)
+        assert np.abs(motion.qd).max() == pytest.approx(a * optimum ** 2 / (2 * duration),
+                                                        rel=REL)
 
 
 @pytest.mark.parametrize("distance", [3.0, 0.2])

@@ -237,6 +237,16 @@ class Profile:
     def duration(self) -> float:
         return float(self.t[-1])
 
+    def slowed(self, factor: float) -> "Profile":
+        """The same motion along the path `factor` (>= 1) times slower, s(t / factor): times
+        times factor, sd over factor, sdd over factor^2. Joint velocities and accelerations
+        shrink by the same factors, and efforts move from the profile's towards those at rest
+        on the path (gravity and friction), so limits that hold on both hold on it."""
+        scale = factor ** -2
+        return replace(self, x=self.x * scale, t=self.t * factor, sdd=self.sdd * scale,
+                       bend=None if self.bend is None else self.bend * scale,
+                       unbent=None if self.unbent is None else self.unbent.slowed(factor))
+
 
 def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
           where: "callable | None" = None, midpoint_rows: Rows | None = None) -> Profile:

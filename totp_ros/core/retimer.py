@@ -44,6 +44,13 @@ LIMIT_ROUNDS = 4
 # most three rounds (4: 0.8; the plain step takes more than LIMIT_ROUNDS from 0.6 on), and a
 # slope mistaken by the most costs an excess of 1.01 an 8 % tighter limit.
 SECANT_STEPS = 8.0
+# A jerk-free motion from rest to rest shorter than this (s) is slowed to last this long
+# (Profile.slowed): the period of a 1 kHz controller, the fastest ros2_control loop commonly
+# runs, which samples nothing of a shorter motion but its end. Shorter, the controller samples'
+# ramps and their fades had no room: moves of 1e-8 rad (120 to 144 us, spline) had their
+# samples at 3.9 to 16 x an acceleration limit, which tighter limits do not shrink (8 of 72
+# refused), and of 1e-9 rad JTC's quintic up to 1.005; slowed, all within 1.001.
+MIN_DURATION = 1e-3
 
 
 @dataclass(frozen=True)
@@ -89,7 +96,8 @@ class Retimer:
         limits, and acceleration jumps become short ramps (sampling.controller_trajectory); a
         trajectory that ends at rest gets a last point with acceleration 0
         (sampling.at_rest_end); samples that leave the limits are solved again under tighter
-        ones (_checked). sd_start, sd_end: path velocity ds/dt (1/s) at the ends, s in [0, 1].
+        ones (_checked). sd_start, sd_end: path velocity ds/dt (1/s) at the ends, s in [0, 1];
+        a jerk-free motion with both 0 lasts at least MIN_DURATION (slowed to it).
         efforts: also return the joint efforts at the samples (the check's RNEA and friction).
         path_interpolation ('blend' or 'spline') and max_deviation (rad, > 0, for 'blend'):
         None takes the Retimer's own. Raises RetimingError naming the problem.
@@ -112,10 +120,14 @@ class Retimer:
     def optimal_profile(self, path: Path | BlendedPath, limits: JointLimits,
                         sd_start: float = 0.0, sd_end: float = 0.0) -> Profile | JerkProfile:
         """The time-optimal profile of `path` under `limits` (already scaled): the phase-plane
-        one (solve), and from it the jerk-limited one where the limits bound jerk."""
+        one (solve; slowed to MIN_DURATION if it is shorter and at rest at both ends), and from
+        it the jerk-limited one where the limits bound jerk."""
         profile = self.solve(path, limits, sd_start, sd_end)
         if not limits.has_jerk_limits:
-            return profile
+            at_rest = sd_start == 0 and sd_end == 0
+            short = 0 < profile.duration < MIN_DURATION
+            return profile.slowed(MIN_DURATION / profile.duration) if at_rest and short \
+                else profile
         # the jerk-free optimum is where the jerk-limited one starts (its first-order form:
         # jerk.py caps and seeds with x linear between grid points, and from the bent one a
         # first LP was infeasible on a Panda path with a hand limit)
