@@ -52,7 +52,7 @@ def waypoints(kind: str, limits, rng: np.random.Generator) -> np.ndarray:
     if kind == "tiny":
         start = random_waypoints(limits, 1, np.random.default_rng(seed))[0]
         steps = rng.normal(size=(int(rng.integers(2, 5)), limits.dof))
-        return start + np.cumsum(steps, axis=0) * float(rng.choice([1e-4, 1e-3, 1e-2]))
+        return start + np.cumsum(steps, axis=0) * float(rng.choice([1e-8, 1e-6, 1e-4, 1e-3, 1e-2]))
     poses = random_waypoints(limits, 4, np.random.default_rng(seed))
     return CubicSpline(np.linspace(0, 1, 4), poses, axis=0)(
         np.linspace(0, 1, int(rng.integers(8, 40))))

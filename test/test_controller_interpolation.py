@@ -169,8 +169,9 @@ def test_times_a_nanosecond_apart_become_strictly_increasing_durations(retimers)
 def test_spaced_keeps_each_time_clear_of_the_one_kept_before(gaps, start):
     """sampling.spaced on times with gaps under, at and over MIN_SAMPLE_SPACING, given unsorted:
     it keeps a sorted subset that ends with the last time and starts with the first (unless that
-    is too close to the last), whose gaps are all >= MIN_SAMPLE_SPACING, and drops a time only where it is closer than that to the
-    kept one before it or (the one before the last) to the last."""
+    is too close to the last), whose gaps are all >= MIN_SAMPLE_SPACING, and drops a time only
+    where it is closer than that to the kept one before it or (the one before the last) to the
+    last."""
     times = np.round((start + np.concatenate([[0.0], np.cumsum(gaps)])) * 1e9) * 1e-9
     kept = spaced(times[::-1])
     assert kept[-1] == times[-1] and np.isin(kept, times).all()

@@ -93,8 +93,9 @@ PENDULUM = """<robot name="pendulum">
 
 
 def test_gravity_pendulum_under_an_effort_limit():
-    # A mass m at distance l (inertia iyy about its COM) on a joint about y; gravity along -z. Rotating by q about
-    # y takes the COM (l, 0, 0) to (l cos q, 0, -l sin q): V = -m g l sin q, so
+    # A mass m at distance l (inertia iyy about its COM) on a joint about y; gravity along -z.
+    # Rotating by q about y takes the COM (l, 0, 0) to (l cos q, 0, -l sin q): V = -m g l sin q,
+    # so
     # I qdd - m g l cos q = tau with I = iyy + m l^2, and |tau| <= E.
     m, l, iyy, E, g = 2.0, 0.5, 0.01, 15.0, 9.81
     inertia = iyy + m * l * l

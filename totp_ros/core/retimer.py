@@ -141,8 +141,8 @@ class Retimer:
         solved again under limits tighter by each kind's excess until no ratio is over
         1 + FEASIBILITY_TOLERANCE (JTC's quintic over intervals too short to split counting as
         the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO). RetimingError
-        when LIMIT_ROUNDS do not get there or the tighter limits admit no motion. (Positions and Cartesian limits, which no scaling
-        tightens, are left to the report.)"""
+        when LIMIT_ROUNDS do not get there or the tighter limits admit no motion. (Positions
+        and Cartesian limits, which no scaling tightens, are left to the report.)"""
         tight = limits
         scaling, last = np.ones(len(KINDS)), None  # each kind's product of factors so far
         for round_ in range(LIMIT_ROUNDS + 1):
