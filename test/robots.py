@@ -50,6 +50,15 @@ def noisy_lines(limits: JointLimits, poses: int, per_line: int, seed: int,
     return points + rng.uniform(-jitter, jitter, points.shape)
 
 
+def tiny_steps(limits: JointLimits, seed: int, step: float) -> np.ndarray:
+    """Three waypoints (3, n) from a random pose within 0.3 rad of each joint's middle, each
+    joint's steps normal with deviation `step` rad."""
+    rng = np.random.default_rng(seed)
+    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3,
+                                                                              limits.dof)
+    return start + np.cumsum(rng.normal(size=(3, limits.dof)), axis=0) * step
+
+
 def reversal(limits: JointLimits, seed: int, back: float, spread: float) -> np.ndarray:
     """Three waypoints: a random pose, another, and `back` of the way back to the first."""
     start, turn = random_waypoints(limits, 2, np.random.default_rng(seed), spread=spread)

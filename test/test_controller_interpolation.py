@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import jtc_model
 from node_helpers import assert_includes_uniform_times
-from robots import load, noisy_lines, random_waypoints, reversal, unthinned
+from robots import load, noisy_lines, random_waypoints, reversal, tiny_steps, unthinned
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import MIN_DURATION, Retimer
@@ -581,15 +581,6 @@ def test_a_move_too_short_to_split_its_intervals_is_slowed_until_jtc_follows(
         tiny_steps(limits, seed, 1e-8), sample_period=period, sd_end=1e3, efforts=False)
     assert result.duration < MIN_DURATION
     assert_followed(result, limits, dynamics, ends_moving=True)
-
-
-def tiny_steps(limits, seed: int, step: float) -> np.ndarray:
-    """Three waypoints (3, n) from a random pose within 0.3 rad of each joint's middle, each
-    joint's steps normal with deviation `step` rad."""
-    rng = np.random.default_rng(seed)
-    start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3,
-                                                                              limits.dof)
-    return start + np.cumsum(rng.normal(size=(3, limits.dof)), axis=0) * step
 
 
 def test_a_ramp_that_would_cover_the_whole_motion_is_not_placed():

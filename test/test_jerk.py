@@ -25,7 +25,7 @@ from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 
 import jtc_model
-from robots import load, random_waypoints, reversal, unthinned
+from robots import load, random_waypoints, reversal, tiny_steps, unthinned
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.jerk import (JERK_SPLIT, JerkProfile, _cuts, _elapsed, _position_after,
@@ -249,6 +249,32 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
     assert len(result.path.knots) == len(waypoints)
     assert isinstance(result.profile, JerkProfile)
     assert_within_limits(result, limits, dynamics)
+
+
+@pytest.mark.parametrize("step, jerk_scaling", [(1e-3, 1e-4), (1e-9, 1.0)])
+def test_a_motion_bound_by_jerk_all_along_a_curved_path_is_answered(step, jerk_scaling):
+    """Panda splines through three waypoints (robots.tiny_steps, seed 4) where the jerk limits
+    bind all along: steps of 1e-3 rad at jerk scaling 1e-4 (the jerk-limited motion 16 x as
+    long as the jerk-free one) and of 1e-9 rad at Franka's limits. Every grid's sequential LP
+    started from the first LP again, and after its last gain its trust region shrank five times
+    (an LP each): refused after 7.5 s and 8 s, at 2.44 x and 1.004 x a jerk limit between the
+    LP's rows. A finer grid now starts from the coarser grid's answer (jerk._carried), and a
+    round whose first-order gain is under CONVERGED ends the sequence (jerk._predicted_gain):
+    answered, within 1.001 of every limit at 1 kHz, and no shorter than the jerk-free optimum
+    or than any joint's own rest-to-rest optimum under its limits (Ruckig: a lower bound on
+    every motion of that joint between the two ends)."""
+    dynamics, limits = load("panda", 0.8, jerk=True)
+    waypoints = tiny_steps(limits, 4, step)
+    result = Retimer(limits, dynamics, path_interpolation="spline").retime(
+        waypoints, jerk_scaling=jerk_scaling, sample_period=CHECK_PERIOD)
+    scaled = limits.scaled(jerk=jerk_scaling)
+    assert_within_limits(result, scaled, dynamics)
+    assert result.duration >= result.profile.free.duration
+    distance = np.abs(waypoints[-1] - waypoints[0])
+    faster = np.maximum(scaled.acceleration, scaled.deceleration)  # a lower bound still
+    for j in range(limits.dof):
+        optimum, _, _ = ruckig_optimum(distance[j], scaled.velocity[j], faster[j], scaled.jerk[j])
+        assert result.duration >= optimum * (1 - OPTIMUM_TOLERANCE)
 
 
 def test_a_spline_through_near_duplicate_waypoints_is_answered_within_the_jerk_limits():

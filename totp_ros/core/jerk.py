@@ -503,7 +503,8 @@ def _solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
                              max(time_segments or 0, FINE_TIME_SEGMENTS))
             if not np.array_equal(fine, s):
                 s = fine
-                profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end, interior)
+                profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end, interior,
+                                    profile)
                 continue
         if refinements == JERK_REFINE_ROUNDS:
             worst = over[np.argmax(ratio[over])]
@@ -514,7 +515,8 @@ def _solve_jerk(path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
                 f"{refinements} times there; smooth the waypoints there")
         refinements += 1
         s = np.union1d(s, _cuts(s, over, path.breakpoints()))
-        profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end, interior)
+        profile = _solve_on(s, path, limits, dynamics, free, sd_start, sd_end, interior,
+                            profile)
 
 
 def _cuts(s: np.ndarray, over: np.ndarray, breaks: np.ndarray) -> np.ndarray:
@@ -540,8 +542,10 @@ def _cuts(s: np.ndarray, over: np.ndarray, breaks: np.ndarray) -> np.ndarray:
 
 
 def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDynamics | None,
-              free: Profile, sd_start: float, sd_end: float, interior: _Interior) -> JerkProfile:
-    """The sequential LP on grid s (module docstring)."""
+              free: Profile, sd_start: float, sd_end: float, interior: _Interior,
+              earlier: JerkProfile | None = None) -> JerkProfile:
+    """The sequential LP on grid s (module docstring), started from `earlier`, the profile on
+    a coarser grid of the same problem, where there is one (_carried)."""
     rest_start, rest_end = sd_start == 0.0, sd_end == 0.0
     q, dq, ddq = path.derivatives(s)
     mid = (s[:-1] + s[1:]) / 2
@@ -561,8 +565,9 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
         2 * free.sdd[np.clip(np.searchsorted(free.s, s, side="right") - 1, 0,
                              len(free.sdd) - 1)],
         _sdd_range(free, s))
+    start = None if earlier is None else _carried(problem, earlier)
     for attempt in range(BETWEEN_ROUNDS + 1):
-        z, rounds = _sequence(problem, free, interior)
+        z, rounds = _sequence(problem, free, interior, start)
         between = None if attempt == BETWEEN_ROUNDS else _between_rows(problem, path, limits, z)
         if between is None:
             break
@@ -573,9 +578,18 @@ def _solve_on(s: np.ndarray, path: Path, limits: JointLimits, dynamics: RobotDyn
     return JerkProfile(s, *parts, t, rest_start, rest_end, free, rounds, limits.jerk)
 
 
-def _sequence(problem: _Problem, free: Profile, interior: _Interior) -> tuple[np.ndarray, int]:
-    """The sequential LP's last iterate z and the LPs solved (module docstring)."""
-    z, basis = _lp(problem, None, 0.0, None, interior)
+def _sequence(problem: _Problem, free: Profile, interior: _Interior,
+              start: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+    """The sequential LP's last iterate z and the LPs solved (module docstring): from the LP
+    linearised at `start` (a coarser grid's answer, _carried) where it has a solution, else from
+    the first LP. (Each grid solved from the first LP took 3, 8 and 6 LPs in turn on a Panda
+    path at jerk scaling 0.1, the coarse, the fine and the refined grid; so started, and ended
+    by _predicted_gain, 3, 2, 2 and 2 on four grids, 0.42 s instead of 0.79 s.)"""
+    z = basis = None
+    if start is not None:
+        z, basis = _lp(problem, start, TRUST_START, None, interior)
+    if z is None:
+        z, basis = _lp(problem, None, 0.0, None, interior)
     duration = _duration(problem, z)
     trust, rounds = TRUST_START, 1
     while rounds < MAX_ROUNDS and trust > TRUST_MIN and duration > free.duration * (1 + GAP):
@@ -588,9 +602,56 @@ def _sequence(problem: _Problem, free: Profile, interior: _Interior) -> tuple[np
             if gain < CONVERGED:
                 break
             trust = min(trust * 1.5, TRUST_START)
+        elif candidate is not None and _predicted_gain(problem, z, candidate) < CONVERGED:
+            break  # no smaller trust region gains more (_predicted_gain)
         else:
             trust *= 0.3
     return z, rounds
+
+
+def _predicted_gain(problem: _Problem, z: np.ndarray, candidate: np.ndarray) -> float:
+    """The share of the duration at z that the LP's step to `candidate` gains to first order
+    (the LP's own objective, _duration_gradient). The duration is convex in z (a sum of
+    1 / sqrt of forms linear in it, with positive weights), so no step gains more than its
+    first-order gain, and an LP on a smaller trust region, a part of this one's, gains to first
+    order at most what this one's does: where that is under CONVERGED, shrinking the region
+    (a further LP each time, five down to TRUST_MIN) cannot gain CONVERGED."""
+    gradient = _duration_gradient(problem, _Columns(problem.n_points), None, z)
+    return float(gradient @ (z - candidate)) / _duration(problem, z)
+
+
+def _carried(problem: _Problem, earlier: JerkProfile) -> np.ndarray:
+    """z on the grid of `problem` of a profile on another grid of the same path and limits:
+    x and x' at the grid points and x'' at both ends of each segment, from inside it, on the
+    earlier cubic pieces (on its rest segments x = x_in (sigma / h)^(4/3)); the bulges' bounds
+    w and u from them. Where the LP starts from it, only its x and the duration's gradient
+    there matter: every LP's rows hold the motion within the limits whatever it starts from."""
+    N, s = problem.n_points, problem.s
+    z = np.zeros(6 * N - 4)
+    cols = _Columns(N)
+
+    def state(points: np.ndarray, side: str) -> tuple[np.ndarray, ...]:
+        i = np.clip(np.searchsorted(earlier.s, points, side=side) - 1, 0, len(earlier.s) - 2)
+        x, dx, ddx = _cubic(earlier._segment(i), points - earlier.s[i])
+        for flag, edge, inner, sign in ((earlier.rest_start, 0, 1, 1.0),
+                                        (earlier.rest_end, len(earlier.s) - 2, -2, -1.0)):
+            here = flag & (i == edge)
+            if not here.any():
+                continue
+            h = earlier.s[edge + 1] - earlier.s[edge]
+            sigma = points[here] - earlier.s[edge] if sign > 0 else earlier.s[-1] - points[here]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x[here] = earlier.x[inner] * (np.maximum(sigma, 0.0) / h) ** (4 / 3)
+                dx[here] = np.nan_to_num(sign * 4 / 3 * x[here] / sigma)
+                ddx[here] = np.nan_to_num(4 / 9 * x[here] / sigma ** 2)
+        return np.maximum(x, 0.0), dx, ddx
+
+    z[cols.X], z[cols.P], _ = state(s, "right")
+    z[cols.M0] = state(s[:-1], "right")[2]
+    z[cols.M1] = state(s[1:], "left")[2]
+    z[cols.W] = np.abs(z[cols.M1] - z[cols.M0])
+    z[cols.U] = np.maximum(np.abs(z[cols.M0]), np.abs(z[cols.M1]))
+    return z
 
 
 def _between_rows(problem: _Problem, path: Path, limits: JointLimits,
