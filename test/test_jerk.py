@@ -251,7 +251,7 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
     assert_within_limits(result, limits, dynamics)
 
 
-@pytest.mark.parametrize("step, jerk_scaling", [(1e-3, 1e-4), (1e-9, 1.0)])
+@pytest.mark.parametrize("step, jerk_scaling", [(1e-3, 1e-4), (1e-3, 1e-5), (1e-9, 1.0)])
 def test_a_motion_bound_by_jerk_all_along_a_curved_path_is_answered(step, jerk_scaling):
     """Panda splines through three waypoints (robots.tiny_steps, seed 4) where the jerk limits
     bind all along: steps of 1e-3 rad at jerk scaling 1e-4 (the jerk-limited motion 16 x as
@@ -262,7 +262,8 @@ def test_a_motion_bound_by_jerk_all_along_a_curved_path_is_answered(step, jerk_s
     round whose first-order gain is under CONVERGED ends the sequence (jerk._predicted_gain):
     answered, within 1.001 of every limit at 1 kHz, and no shorter than the jerk-free optimum
     or than any joint's own rest-to-rest optimum under its limits (Ruckig: a lower bound on
-    every motion of that joint between the two ends)."""
+    every motion of that joint between the two ends). At jerk scaling 1e-5 HiGHS's presolve
+    called the first LP infeasible, though z = 0 meets it: solved again without presolve."""
     dynamics, limits = load("panda", 0.8, jerk=True)
     waypoints = tiny_steps(limits, 4, step)
     result = Retimer(limits, dynamics, path_interpolation="spline").retime(
@@ -275,6 +276,19 @@ def test_a_motion_bound_by_jerk_all_along_a_curved_path_is_answered(step, jerk_s
     for j in range(limits.dof):
         optimum, _, _ = ruckig_optimum(distance[j], scaled.velocity[j], faster[j], scaled.jerk[j])
         assert result.duration >= optimum * (1 - OPTIMUM_TOLERANCE)
+
+
+def test_where_only_jerk_binds_the_duration_scales_as_the_jerk_limit_to_the_minus_third():
+    """The 1e-3 rad Panda spline above at jerk scaling 1e-5, 1e-6 and 1e-7, where velocity,
+    acceleration and effort are far from their limits: s(t / k) has k^-3 of the jerk of s(t),
+    so the optimum under limits J / 10 is 10^(1/3) times as long. Each ratio within 1e-3 (the
+    sequential LP stops within CONVERGED, 1e-4, of its optimum, on grids of its own)."""
+    dynamics, limits = load("panda", 0.8, jerk=True)
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    waypoints = tiny_steps(limits, 4, 1e-3)
+    durations = [retimer.retime(waypoints, jerk_scaling=scaling, efforts=False).profile.duration
+                 for scaling in (1e-5, 1e-6, 1e-7)]
+    assert np.diff(np.log10(durations)) == pytest.approx([1 / 3, 1 / 3], abs=np.log10(1.001))
 
 
 def test_a_spline_through_near_duplicate_waypoints_is_answered_within_the_jerk_limits():

@@ -1186,8 +1186,11 @@ class _WarmLP:
 
         Where HiGHS stops with an error instead of a status (its dual simplex on the original
         LP after presolve: 'excessive dual values', on a feasible Panda path with a panda_link3
-        speed limit), the LP is solved once more from scratch without presolve."""
-        if self.highs.run() == _highs.HighsStatus.kError:
+        speed limit), or calls the LP infeasible (its presolve did, on a first LP that z = 0
+        meets: a 1e-3 rad Panda spline at jerk scaling 1e-5, refused as no motion found), the
+        LP is solved once more from scratch without presolve."""
+        failed = self.highs.run() == _highs.HighsStatus.kError
+        if failed or self.highs.getModelStatus() == _highs.HighsModelStatus.kInfeasible:
             self.highs.clearSolver()
             self.highs.setOptionValue("presolve", "off")
             self.highs.run()
