@@ -481,6 +481,25 @@ def test_a_bulge_at_a_knot_inside_a_segment_is_refined_away():
     assert_within_limits(retimer, result, limits)
 
 
+def test_a_noisy_motor_line_blend_that_takes_five_refinements_is_answered():
+    """A noisy 117-waypoint Panda line with motor lines (no-load speed 2 x the velocity limit)
+    and viscous friction (2 % of the effort limit per rad/s), blend within 1e-3 rad, 100 Hz
+    (fuzz_jtc.py 301 --jerk --jerk-friction, request 1400): the verification's worst bound went
+    2.25, 1.032, 1.0009, 1.003 (a refined segment's neighbour), 1.00058 over four rounds, and
+    the path was refused at verify.MAX_VERIFY_ROUNDS 4. Now answered (1.00025 in the fifth),
+    within the promise at 1 kHz and 10 kHz, and JTC's motion through its samples within 1.01.
+    (Effort limits at 0.8 of the URDF's, as in fuzz_jtc.py.)"""
+    dynamics, base = load("panda", 0.8)
+    limits = replace(base, no_load_velocity=2.0 * base.velocity,
+                     viscous_friction=0.02 * base.effort)
+    points = np.loadtxt(Path(__file__).parent / "data" / "panda_noisy_motor_blend_path.csv",
+                        delimiter=",")
+    retimer = Retimer(limits, dynamics, path_interpolation="blend", max_deviation=1e-3)
+    result = retimer.retime(points, sample_period=0.01, efforts=False)
+    assert_within_limits(retimer, result, limits)
+    assert_sent_within_limits(result.trajectory, limits, dynamics)
+
+
 def test_when_refinement_is_not_allowed_to_finish_the_path_is_refused(monkeypatch):
     # the bounded work: with no refinement round left, a path that needs one is refused with
     # the place, joint and limit, never returned over the limit

@@ -47,8 +47,11 @@ from .phase_plane import Profile
 # differences) and for float64 rounding.
 VERIFY_TOLERANCE = FEASIBILITY_TOLERANCE / 2
 # Re-solves after the first; a bulge falls as ds^2, and one round cuts a segment to a target of
-# VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds).
-MAX_VERIFY_ROUNDS = 4
+# VERIFY_TOLERANCE / 4 (measured on 18 noisy 200-waypoint paths: one or two rounds). A noisy
+# 117-waypoint Panda blend with motor lines (fuzz_jtc.py 301 --jerk --jerk-friction, request
+# 1400) took five, the profile moving beside each refinement: 2.25, 1.032, 1.0009, 1.003 (a
+# neighbour), 1.00058, then 1.00025; at 4 it was refused.
+MAX_VERIFY_ROUNDS = 6
 MAX_SPLIT = 16  # pieces a failing segment is cut into in one round (its bulge falls 256-fold)
 # The segments next to a cut one are cut in this many pieces too: the profile moves where the
 # grid is refined, and beside a cut its sdd changes with it (by 17 % on a UR5 blend, where the
