@@ -25,12 +25,22 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 # The domain ID reservation (1..101, held by an abstract unix socket) lives in the package,
 # where `make demo` uses it too.
 from totp_ros.ros_domain import reserve_domain_id as _reserve_domain_id
 
 REPO = Path(__file__).resolve().parents[1]
+
+# Every property test draws the same examples on every run, each its own (hypothesis seeds a
+# derandomized test from its name): CI on a clean clone sees what the last green run saw, so a
+# red CI is a change in the code, not a new draw. HYPOTHESIS_PROFILE=explore draws afresh (and
+# keeps what fails in .hypothesis/), for searching by hand.
+settings.register_profile("ci", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
