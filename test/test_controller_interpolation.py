@@ -7,6 +7,7 @@ densely (16 per segment and a 1 kHz controller's ticks) and compare them with ou
 (the profile evaluated at the same times: within 1e-4 rad) and with every limit (velocity,
 acceleration, effort by Pinocchio's RNEA through check.py: within 1.01).
 """
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -629,3 +630,44 @@ def test_a_steep_rise_of_the_acceleration_at_a_near_duplicate_waypoint_is_ramped
         points, velocity_scaling=0.3, acceleration_scaling=0.3, sample_period=1e-3,
         efforts=False)
     assert_followed(result, limits.scaled(0.3, 0.3), dynamics)
+
+
+def reach(retimer: Retimer, waypoints: np.ndarray) -> float:
+    """The fastest path speed (1/s) a motion from rest can end with: the limit curve's at the
+    end, or below it the one the refusal of that end speed names."""
+    on_curve = float(np.sqrt(retimer.retime(waypoints, efforts=False).profile.mvc[-1]))
+    try:
+        retimer.retime(waypoints, sd_end=on_curve, efforts=False)
+    except RetimingError as refusal:
+        found = re.search(r"cannot be reached: .* at most sd=([0-9.e+-]+) 1/s", str(refusal))
+        assert found, refusal
+        return float(found.group(1))
+    return on_curve
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), period=st.sampled_from([1e-3, 0.01]),
+       step=st.sampled_from([1e-5, 1e-4, 1e-3]), share=st.floats(0.85, 0.97),
+       robot=st.sampled_from(["panda", "ur5"]))
+@example(seed=0, period=0.01, step=1e-4, share=0.95, robot="panda")  # 1.383 x before
+def test_a_short_spline_move_that_ends_near_its_reach_is_answered_and_followed(
+        seed, period, step, share, robot):
+    """Spline moves of 1e-5 to 1e-3 rad steps (2 to 40 ms) from rest to 85 % to 97 % of the
+    fastest end they can reach. Their grid segments are all shorter than
+    sampling.RAMP_CLUSTER, and the steady change of qdd across each (1.5 % of its scale) was
+    marked as a jump: one ramp covered them all, its cubic left our velocity, and its offset,
+    with no room to fade before the end, took the samples to 1.2 to 1.5 x an acceleration
+    limit; under tighter limits the end speed was out of reach, and the move was refused (at
+    90 % and 97 % of the reach, 11 and 17 of 24 moves of 1e-5 and 1e-4 rad). Only kinks of
+    qdd are marked now (sampling.KINK_SPAN). (A blend takes such steps as one straight line:
+    no theta'', no change of qdd to mark.)"""
+    dynamics, limits = load(robot, ROBOTS[robot])
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    waypoints = tiny_steps(limits, seed, step)
+    sd_end = share * reach(retimer, waypoints)
+    result = retimer.retime(waypoints, sample_period=period, sd_end=sd_end, efforts=False)
+    end_velocity = result.path.derivatives(np.array([1.0]))[1][0] * sd_end
+    # the last sample lies up to 1 ns before the end (sampling.spaced: on whole nanoseconds)
+    assert result.trajectory.qd[-1] == pytest.approx(end_velocity, rel=1e-9,
+                                                     abs=1e-9 * limits.acceleration.max())
+    assert_followed(result, limits, dynamics, ends_moving=True)

@@ -538,6 +538,11 @@ RAMP_JUMP_FRACTION = 0.01
 # s, see above: 6 * 1.7e-6 rad / 0.05^2 = 4e-3 rad/s^2, a 4e-4 share of a 10 rad/s^2 limit
 CATCH_UP_TIME = 0.05
 RAMP_CLEARANCE = 1e-5  # s, see controller_samples
+# s: a kink of the acceleration, its rate of change jumping by dj (rad/s^3), is to JTC's quintic
+# over an interval h what a jump of dj KINK_SPAN is. The quintic's acceleration strays by up to
+# dj h / 16 (a kink in the middle of the interval), and by 0.4 J from a jump J; intervals under
+# 2 RAMP_CLEARANCE are not split (controller_trajectory), longer ones are until it follows.
+KINK_SPAN = 2 * RAMP_CLEARANCE / 16 / 0.4
 # Marked jumps closer than this (s) share one ramp. Alone, each would get a ramp under 25 us
 # wide, too narrow to keep clear of the samples: where a sharp bend (a near-duplicate waypoint)
 # makes the grid 3 us apart in time, the tiny jumps beside a bang-bang switch left it no room,
@@ -681,10 +686,10 @@ def _inside(ramps: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     """(R, 2) start and end times (s, on whole ns) of the acceleration ramps, in time order:
-    one on each marked jump (or run of jumps closer than RAMP_CLUSTER; a grid segment shorter
-    than that across which a joint's acceleration changes by a jump's size marks both its
-    ends: a near-duplicate waypoint's theta'' rose 2 rad/s^2 within 1.7 us, and JTC's quintic
-    across it reached 1.043 of a UR5 acceleration limit), RAMP_HALF_WIDTH either
+    one on each marked jump (or run of jumps closer than RAMP_CLUSTER; a kink of a joint's
+    acceleration beside a grid segment shorter than that, as large to the quintic as a jump
+    (KINK_SPAN), is one: a near-duplicate waypoint's theta'' rose 2 rad/s^2 within 1.7 us,
+    and JTC's quintic across it reached 1.043 of a UR5 acceleration limit), RAMP_HALF_WIDTH either
     side or less, so that it stays clear of the neighbouring jumps and of the ends, centred
     where its cubic keeps our velocity (_on_velocity); and (R, 2) the times (s) of the first
     and last jump each covers."""
@@ -702,15 +707,18 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     scale = np.abs(qdd).max(axis=0)
     jump = np.abs(dq[1:count - 1] * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])
     marked = np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)
-    # and both ends of each segment shorter than RAMP_CLUSTER across which qdd changes by as
-    # much: to the quintic a jump, though theta'' makes it continuous
-    short = np.flatnonzero(np.diff(t) < RAMP_CLUSTER)
+    # and the kinks beside a segment shorter than RAMP_CLUSTER where qdd's rate of change jumps
+    # by as much as a jump (KINK_SPAN): to the quintic a jump, though theta'' makes qdd
+    # continuous. A rate the segments share is none: a 10 ms move's grid is 20 us segments
+    # across each of which qdd changed by 1.5 % of its scale; each was marked as a jump, and one
+    # ramp over all of them left the samples at 1.4 x an acceleration limit.
+    h = np.diff(t)
     x = profile.x[:, None]
-    start = ddq[short] * x[short] + dq[short] * profile.sdd_start[short, None]
-    end = ddq[short + 1] * x[short + 1] + dq[short + 1] * profile.sdd_end[short, None]
-    steep = np.zeros(count + 1, dtype=bool)  # by segment, padded by one at either end
-    steep[short + 1] = np.any(np.abs(end - start) > RAMP_JUMP_FRACTION * scale, axis=1)
-    marked |= steep[1:-2] | steep[2:-1]
+    start = ddq[:count - 1] * x[:-1] + dq[:count - 1] * profile.sdd_start[:, None]
+    end = ddq[1:count] * x[1:] + dq[1:count] * profile.sdd_end[:, None]
+    kink = np.abs(np.diff((end - start) / h[:, None], axis=0)) * KINK_SPAN
+    beside_short = np.minimum(h[:-1], h[1:]) < RAMP_CLUSTER
+    marked |= beside_short & np.any(kink > RAMP_JUMP_FRACTION * scale, axis=1)
     marked = t[1:-1][marked]
     if not len(marked):
         return none, none
