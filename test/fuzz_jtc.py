@@ -1,6 +1,7 @@
 """Fuzz what joint_trajectory_controller executes: not part of `make test`, run by hand.
 
-    python3 test/fuzz_jtc.py SEED SECONDS [--jerk [--jerk-friction]]    (with totp_ros importable)
+    python3 test/fuzz_jtc.py SEED SECONDS [--jerk [--jerk-friction]] [--moving-ends]
+    (with totp_ros importable)
 
 Random requests on the Panda and the UR5 (effort limits at 0.8): sparse poses, noisy dense lines,
 reversals, near-duplicate waypoints, tiny moves and planner-like splines; `blend` or `spline` (a
@@ -8,7 +9,8 @@ blend within 0.1, 0.01 or 1e-3 rad); 100 Hz, 1 kHz or one point per waypoint; ve
 acceleration scaling 1 or 0.3; plain limits, motor lines with viscous friction, or Coulomb friction
 (and with --jerk, jerk limits of 5000 rad/s^3 too; with --jerk-friction as well, each
 jerk-limited request also has motor lines or Coulomb friction, a third of each, drawn apart so
-that a seed's requests stay those of --jerk). Each answer is checked twice by check.py
+that a seed's requests stay those of --jerk; with --moving-ends, each jerk-free request ends
+moving, at 30 % to 97 % of the fastest end speed it can reach, drawn apart too). Each answer is checked twice by check.py
 (efforts by RNEA): its points (within 1.001) and JTC's motion between them from jtc_model.py,
 densely (within 1.01 of every limit; with --jerk, of every limit but jerk, which JTC's quintic is
 not held to: README, Jerk).
@@ -25,7 +27,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 import jtc_model
-from robots import load, noisy_lines, random_waypoints, reversal
+from robots import load, noisy_lines, random_waypoints, reach, reversal
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
@@ -85,7 +87,14 @@ def with_friction(limits, request: int, seed: int):
     return variant_limits(extra, limits), extra
 
 
-def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False) -> dict:
+def end_share(request: int, seed: int) -> float:
+    """The share of its reach a request ends moving at (--moving-ends), from a generator of the
+    seed and request alone."""
+    return float(np.random.default_rng([seed, request, 1]).uniform(0.3, 0.97))
+
+
+def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False,
+         moving_ends: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     robots = {name: load(name, 0.8) for name in ("panda", "ur5")}
     variants = VARIANTS + (("jerk",) if jerk else ())
@@ -110,10 +119,17 @@ def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False) -> 
         deviation = float(rng.choice([0.1, 0.01, 1e-3]))
         what = f"{request}: {name} {kind} {variant_name} {shape} period {period} scaling {scale}"
         what += f" max_deviation {deviation}" if shape == "blend" else ""
+        moving = moving_ends and variant != "jerk"
+        what += " moving end" if moving else ""  # refused while finding its reach: no sd_end
         try:
-            tr = Retimer(limits, dynamics, path_interpolation=shape).retime(
-                points, velocity_scaling=scale, acceleration_scaling=scale,
-                sample_period=period, efforts=False, max_deviation=deviation).trajectory
+            retimer = Retimer(limits, dynamics, path_interpolation=shape)
+            request_shape = dict(velocity_scaling=scale, acceleration_scaling=scale,
+                                 max_deviation=deviation)
+            sd_end = end_share(request, seed) * reach(retimer, points, **request_shape) \
+                if moving else 0.0
+            what += f" sd_end {sd_end:.6g}" if moving else ""
+            tr = retimer.retime(points, **request_shape, sample_period=period, efforts=False,
+                                sd_end=sd_end).trajectory
             scaled = limits.scaled(scale, scale)
             own = worst(check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics), False)
             executed = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
@@ -137,4 +153,4 @@ def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False) -> 
 
 if __name__ == "__main__":
     main(int(sys.argv[1]), float(sys.argv[2]), "--jerk" in sys.argv[3:],
-         "--jerk-friction" in sys.argv[3:])
+         "--jerk-friction" in sys.argv[3:], "--moving-ends" in sys.argv[3:])

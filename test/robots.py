@@ -1,6 +1,7 @@
 """Real robots of example-robot-data for the tests, as config/*.yaml configure them."""
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -11,7 +12,9 @@ import pytest
 from totp_ros.config import load_retimer, resolve_resource
 from totp_ros.core import blend
 from totp_ros.core.dynamics import RobotDynamics
+from totp_ros.core.errors import RetimingError
 from totp_ros.core.limits import JointLimits
+from totp_ros.core.retimer import Retimer
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 URDF = {"panda": resolve_resource(
@@ -57,6 +60,22 @@ def tiny_steps(limits: JointLimits, seed: int, step: float) -> np.ndarray:
     start = (limits.position_lower + limits.position_upper) / 2 + rng.uniform(-0.3, 0.3,
                                                                               limits.dof)
     return start + np.cumsum(rng.normal(size=(3, limits.dof)), axis=0) * step
+
+
+def reach(retimer: Retimer, waypoints: np.ndarray, **shape) -> float:
+    """The fastest path speed (1/s) a motion from rest along `waypoints` can end with (`shape`:
+    retime's other keywords): the limit curve's at the end, or below it the one the refusal
+    of that end speed names (RetimingError: a refusal of the curve's end speed for another
+    reason, or of the motion at rest)."""
+    on_curve = float(np.sqrt(retimer.retime(waypoints, efforts=False, **shape).profile.mvc[-1]))
+    try:
+        retimer.retime(waypoints, sd_end=on_curve, efforts=False, **shape)
+    except RetimingError as refusal:
+        found = re.search(r"cannot be reached: .* at most sd=([0-9.e+-]+) 1/s", str(refusal))
+        if not found:
+            raise
+        return float(found.group(1))
+    return on_curve
 
 
 def reversal(limits: JointLimits, seed: int, back: float, spread: float) -> np.ndarray:

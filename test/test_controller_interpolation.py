@@ -7,7 +7,6 @@ densely (16 per segment and a 1 kHz controller's ticks) and compare them with ou
 (the profile evaluated at the same times: within 1e-4 rad) and with every limit (velocity,
 acceleration, effort by Pinocchio's RNEA through check.py: within 1.01).
 """
-import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,7 +17,8 @@ from hypothesis import strategies as st
 
 import jtc_model
 from node_helpers import assert_includes_uniform_times
-from robots import load, noisy_lines, random_waypoints, reversal, tiny_steps, unthinned
+from robots import (load, noisy_lines, random_waypoints, reach, reversal, tiny_steps,
+                    unthinned)
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import MIN_DURATION, Retimer
@@ -630,19 +630,6 @@ def test_a_steep_rise_of_the_acceleration_at_a_near_duplicate_waypoint_is_ramped
         points, velocity_scaling=0.3, acceleration_scaling=0.3, sample_period=1e-3,
         efforts=False)
     assert_followed(result, limits.scaled(0.3, 0.3), dynamics)
-
-
-def reach(retimer: Retimer, waypoints: np.ndarray) -> float:
-    """The fastest path speed (1/s) a motion from rest can end with: the limit curve's at the
-    end, or below it the one the refusal of that end speed names."""
-    on_curve = float(np.sqrt(retimer.retime(waypoints, efforts=False).profile.mvc[-1]))
-    try:
-        retimer.retime(waypoints, sd_end=on_curve, efforts=False)
-    except RetimingError as refusal:
-        found = re.search(r"cannot be reached: .* at most sd=([0-9.e+-]+) 1/s", str(refusal))
-        assert found, refusal
-        return float(found.group(1))
-    return on_curve
 
 
 @settings(max_examples=12, deadline=None)
