@@ -10,10 +10,10 @@ acceleration scaling 1 or 0.3; plain limits, motor lines with viscous friction, 
 (and with --jerk, jerk limits of 5000 rad/s^3 too; with --jerk-friction as well, each
 jerk-limited request also has motor lines or Coulomb friction, a third of each, drawn apart so
 that a seed's requests stay those of --jerk; with --moving-ends, each jerk-free request ends
-moving, at 30 % to 97 % of the fastest end speed it can reach, drawn apart too). Each answer is checked twice by check.py
-(efforts by RNEA): its points (within 1.001) and JTC's motion between them from jtc_model.py,
-densely (within 1.01 of every limit; with --jerk, of every limit but jerk, which JTC's quintic is
-not held to: README, Jerk).
+moving, at 30 % to 97 % of the fastest end speed it can reach, drawn apart too). Each answer is
+checked twice by check.py (efforts by RNEA): its points (within 1.001) and JTC's motion between
+them from jtc_model.py, densely (within 1.01 of every limit; with --jerk, of every limit but
+jerk, which JTC's quintic is not held to: README, Jerk).
 One line per request that goes over, is refused, or raises; the same SEED gives the same requests.
 """
 from __future__ import annotations

@@ -689,8 +689,8 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     one on each marked jump (or run of jumps closer than RAMP_CLUSTER; a kink of a joint's
     acceleration beside a grid segment shorter than that, as large to the quintic as a jump
     (KINK_SPAN), is one: a near-duplicate waypoint's theta'' rose 2 rad/s^2 within 1.7 us,
-    and JTC's quintic across it reached 1.043 of a UR5 acceleration limit), RAMP_HALF_WIDTH either
-    side or less, so that it stays clear of the neighbouring jumps and of the ends, centred
+    and JTC's quintic across it reached 1.043 of a UR5 acceleration limit), RAMP_HALF_WIDTH
+    either side or less, so that it stays clear of the neighbouring jumps and of the ends, centred
     where its cubic keeps our velocity (_on_velocity); and (R, 2) the times (s) of the first
     and last jump each covers."""
     none = np.zeros((0, 2))
@@ -709,9 +709,9 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     marked = np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)
     # and the kinks beside a segment shorter than RAMP_CLUSTER where qdd's rate of change jumps
     # by as much as a jump (KINK_SPAN): to the quintic a jump, though theta'' makes qdd
-    # continuous. A rate the segments share is none: a 10 ms move's grid is 20 us segments
-    # across each of which qdd changed by 1.5 % of its scale; each was marked as a jump, and one
-    # ramp over all of them left the samples at 1.4 x an acceleration limit.
+    # continuous. A rate the segments share is none: a 10 ms move's grid is 21 us segments
+    # across each of which qdd changed by 1.5 % of its scale; marked as jumps, they got ramps
+    # over whole phases of the move, which left the samples at 1.4 x an acceleration limit.
     h = np.diff(t)
     x = profile.x[:, None]
     start = ddq[:count - 1] * x[:-1] + dq[:count - 1] * profile.sdd_start[:, None]
