@@ -207,3 +207,27 @@ def test_reversals_with_motor_lines_are_answered_within_the_limits(waypoints):
     report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
     assert report.worst <= 1 + 1e-3, report.violations()
     assert report.worst > 0.99  # a limit binds: the motion is not merely slow
+
+
+def test_an_end_speed_with_motor_lines_is_not_refused_for_its_tangent_at_the_start():
+    """A Panda planner spline with motor lines (as above) ending moving (fuzz_jtc.py 351
+    --moving-ends, request 467). The rows' first tangent point for a moving end was its speed
+    all along the path; at the start, at rest, the motor line's tangent there left
+    panda_joint2 too little effort to hold against gravity, and every end speed over 0.3015
+    was refused as 'no admissible motion ... at path velocity sd=0' at the start, though the
+    path is retimed from rest to rest. Now such a refusal starts the rounds again from the
+    profile without the speed terms: the end speeds up to that profile's reach, 0.8197, are
+    answered, within the limits at 1 kHz, and above it refused as out of reach."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, no_load_velocity=2.0 * limits.velocity,
+                     viscous_friction=0.02 * limits.effort)
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    waypoints = np.loadtxt(DATA / "panda_motor_moving_end_path.csv", delimiter=",")
+    for sd_end in (0.3, 0.6, 0.8):
+        tr = retimer.retime(waypoints, sample_period=1e-3, sd_end=sd_end, efforts=False).trajectory
+        report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+        assert report.worst <= 1 + 1e-3, report.violations()
+    with pytest.raises(RetimingError, match="cannot be reached") as refusal:
+        retimer.retime(waypoints, sd_end=0.82, efforts=False)  # the curve: 0.820076
+    reach = float(re.search(r"at most sd=([0-9.e+-]+) 1/s", str(refusal.value)).group(1))
+    assert 0.8 < reach < 0.82

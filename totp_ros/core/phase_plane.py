@@ -342,12 +342,25 @@ class _Rounds:
         linear round, at rest where the motion is), under the MVC; where that still leaves a
         row no motion, from rest. With a moving start or end they start from that speed: a
         tangent at rest overestimates sd there so much that the first round would refuse an
-        end speed the limits allow. Either start ends at a fixed point of the linearisation,
-        where the tangent is the sd term exactly (and verify.py bounds the true rows after).
+        end speed the limits allow; where that refuses, from the fraction of the profile
+        without the sd terms as well (its refusal stands). Either start ends at a fixed point
+        of the linearisation, where the tangent is the sd term exactly (and verify.py bounds
+        the true rows after).
         """
         at_rest = np.minimum(self.mvc, max(self.x_start, self.x_end))
-        if not np.any(self.rows.d) or self.x_start > 0 or self.x_end > 0:
+        if not np.any(self.rows.d):
             return self.solve(at_rest, None)
+        moving = self.x_start > 0 or self.x_end > 0
+        if moving:
+            try:
+                return self.solve(at_rest, None)
+            except RetimingError:
+                # the moving end's speed as the tangent all along the path can leave no motion
+                # from rest at the other end: a Panda spline with motor lines, its end speed
+                # over 0.3015 of 0.82, was refused as 'no admissible motion ... at sd=0' at its
+                # start (fuzz_jtc.py 351 --moving-ends, request 467). The free start, then,
+                # and its refusal if it has one.
+                pass
         free = _Rounds(self.s, replace(self.rows, d=np.zeros_like(self.rows.d)),
                        np.full(len(self.s), np.inf), self.midpoint_rows, self.x_start,
                        self.x_end, self.scale, self.where)
@@ -359,6 +372,8 @@ class _Rounds:
             self._segments.rows = self.rows
             return self.solve(FREE_START_FRACTION * np.minimum(self.mvc, x_free), None)
         except RetimingError:
+            if moving:
+                raise
             return self.solve(at_rest, None)
 
     def solve(self, x_lin: np.ndarray, bend: np.ndarray | None):
