@@ -27,7 +27,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 import jtc_model
-from robots import load, noisy_lines, random_waypoints, reach, reversal
+from robots import load, noisy_lines, random_waypoints, reach, reversal, with_motor_lines
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import Retimer
@@ -63,8 +63,7 @@ def waypoints(kind: str, limits, rng: np.random.Generator) -> np.ndarray:
 def variant_limits(variant: str, limits):
     """`limits` with motor lines and viscous friction, Coulomb friction, jerk limits, or plain."""
     if variant == "motor":
-        return replace(limits, no_load_velocity=2.0 * limits.velocity,
-                       viscous_friction=0.02 * limits.effort)
+        return with_motor_lines(limits)
     if variant == "coulomb":
         return replace(limits, coulomb_friction=0.05 * limits.effort)
     if variant == "jerk":

@@ -4,6 +4,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,14 @@ def noisy_lines(limits: JointLimits, poses: int, per_line: int, seed: int,
     points = np.vstack([np.linspace(a, b, per_line, endpoint=False)
                         for a, b in zip(corners[:-1], corners[1:])] + [corners[-1:]])
     return points + rng.uniform(-jitter, jitter, points.shape)
+
+
+def with_motor_lines(limits: JointLimits) -> JointLimits:
+    """`limits` with motor torque-speed lines (no-load speed twice the velocity limit) and
+    viscous friction (2 % of the effort limit per rad/s), as the tests and fuzz_jtc.py take
+    them."""
+    return replace(limits, no_load_velocity=2.0 * limits.velocity,
+                   viscous_friction=0.02 * limits.effort)
 
 
 def tiny_steps(limits: JointLimits, seed: int, step: float) -> np.ndarray:

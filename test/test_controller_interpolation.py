@@ -642,9 +642,9 @@ def test_a_short_spline_move_that_ends_near_its_reach_is_answered_and_followed(
     """Spline moves of 1e-5 to 1e-3 rad steps (2 to 40 ms) from rest to 85 % to 97 % of the
     fastest end they can reach. Their grid segments are all shorter than
     sampling.RAMP_CLUSTER, and the steady change of qdd across each (1.5 % of its scale) was
-    marked as a jump: one ramp covered them all, its cubic left our velocity, and its offset,
-    with no room to fade before the end, took the samples to 1.2 to 1.5 x an acceleration
-    limit; under tighter limits the end speed was out of reach, and the move was refused (at
+    marked as a jump: ramps covered whole phases of the move, their cubics left our velocity,
+    and the offset, with no room to fade before the end, took the samples to 1.2 to 1.5 x an
+    acceleration limit; under tighter limits the end speed was out of reach, and the move was refused (at
     90 % and 97 % of the reach, 11 and 17 of 24 moves of 1e-5 and 1e-4 rad). Only kinks of
     qdd are marked now (sampling.KINK_SPAN). (A blend takes such steps as one straight line:
     no theta'', no change of qdd to mark.)"""

@@ -19,7 +19,7 @@ from scipy.interpolate import CubicSpline
 
 import jtc_model
 import totp_ros.core.check as check_module
-from robots import load, noisy_lines, random_waypoints, reversal, unthinned
+from robots import load, noisy_lines, random_waypoints, reversal, unthinned, with_motor_lines
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core import verify
 from totp_ros.core.check import FEASIBILITY_TOLERANCE, check_trajectory
@@ -275,8 +275,7 @@ def test_a_ramp_keeps_its_jump_where_a_waypoint_sample_sits_on_it(friction):
     interpolates them."""
     dynamics, base = load("ur5", 0.8)
     limits = (replace(base, coulomb_friction=0.05 * base.effort) if friction == "coulomb" else
-              replace(base, no_load_velocity=2.0 * base.velocity,
-                      viscous_friction=0.02 * base.effort))
+              with_motor_lines(base))
     points = np.loadtxt(Path(__file__).parent / "data" / f"ur5_near_duplicate_{friction}_path.csv",
                         delimiter=",")
     tr = Retimer(limits, dynamics, path_interpolation="spline").retime(
@@ -490,8 +489,7 @@ def test_a_noisy_motor_line_blend_that_takes_five_refinements_is_answered():
     within the promise at 1 kHz and 10 kHz, and JTC's motion through its samples within 1.01.
     (Effort limits at 0.8 of the URDF's, as in fuzz_jtc.py.)"""
     dynamics, base = load("panda", 0.8)
-    limits = replace(base, no_load_velocity=2.0 * base.velocity,
-                     viscous_friction=0.02 * base.effort)
+    limits = with_motor_lines(base)
     points = np.loadtxt(Path(__file__).parent / "data" / "panda_noisy_motor_blend_path.csv",
                         delimiter=",")
     retimer = Retimer(limits, dynamics, path_interpolation="blend", max_deviation=1e-3)

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from robots import load
+from robots import load, with_motor_lines
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.constraints import Rows
@@ -199,8 +199,7 @@ def test_reversals_with_motor_lines_are_answered_within_the_limits(waypoints):
     tangent rounds came out 0 at the start, refused as 'no motion ... even at rest'. The
     floor now follows the MVC's median (phase_plane._tangent_scale)."""
     dynamics, limits = load("panda", 0.8)
-    limits = replace(limits, no_load_velocity=2.0 * limits.velocity,
-                     viscous_friction=0.02 * limits.effort)
+    limits = with_motor_lines(limits)
     result = Retimer(limits, dynamics, path_interpolation="spline").retime(
         np.array(waypoints), sample_period=1e-3, efforts=False)
     tr = result.trajectory
@@ -219,8 +218,7 @@ def test_an_end_speed_with_motor_lines_is_not_refused_for_its_tangent_at_the_sta
     profile without the speed terms: the end speeds up to that profile's reach, 0.8197, are
     answered, within the limits at 1 kHz, and above it refused as out of reach."""
     dynamics, limits = load("panda", 0.8)
-    limits = replace(limits, no_load_velocity=2.0 * limits.velocity,
-                     viscous_friction=0.02 * limits.effort)
+    limits = with_motor_lines(limits)
     retimer = Retimer(limits, dynamics, path_interpolation="spline")
     waypoints = np.loadtxt(DATA / "panda_motor_moving_end_path.csv", delimiter=",")
     for sd_end in (0.3, 0.6, 0.8):

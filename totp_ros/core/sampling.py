@@ -700,8 +700,8 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     if len(s) < 3:
         return none, none
     # one evaluation of the path: theta', theta'' at the grid points, qdd at each segment's middle
-    count = len(s)
-    middle, sd, sdd = _path_motion(profile, t[:-1] + 0.5 * np.diff(t))
+    count, h = len(s), np.diff(t)
+    middle, sd, sdd = _path_motion(profile, t[:-1] + 0.5 * h)
     _, dq, ddq = path.derivatives(np.concatenate([s, middle]))
     qdd = ddq[count:] * (sd ** 2)[:, None] + dq[count:] * sdd[:, None]
     scale = np.abs(qdd).max(axis=0)
@@ -712,7 +712,6 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     # continuous. A rate the segments share is none: a 10 ms move's grid is 21 us segments
     # across each of which qdd changed by 1.5 % of its scale; marked as jumps, they got ramps
     # over whole phases of the move, which left the samples at 1.4 x an acceleration limit.
-    h = np.diff(t)
     x = profile.x[:, None]
     start = ddq[:count - 1] * x[:-1] + dq[:count - 1] * profile.sdd_start[:, None]
     end = ddq[1:count] * x[1:] + dq[1:count] * profile.sdd_end[:, None]
