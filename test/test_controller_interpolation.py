@@ -23,9 +23,10 @@ from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import MIN_DURATION, Retimer
 from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_RAMP,
-                                    TEST_FRACTIONS, Trajectory, _effort_off, _Known,
-                                    _velocity_zeros, controller_samples, controller_trajectory,
-                                    evaluate, placed, spaced, times_at, uniform_times)
+                                    TEST_FRACTIONS, UNRAMPED_FIRST, Trajectory, _effort_off,
+                                    _Known, _velocity_zeros, controller_samples,
+                                    controller_trajectory, evaluate, placed, spaced, times_at,
+                                    uniform_times)
 
 POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
 RATIO = 1.01  # the controller's setpoints may reach this ratio to any limit (issue 14)
@@ -617,6 +618,48 @@ def test_a_move_shorter_than_a_controller_period_is_slowed_to_one_and_followed(
     assert_followed(result, limits, dynamics)
 
 
+@pytest.mark.parametrize("seed, step", [(0, 1e-9), (1, 1e-8), (2, 1e-8)])
+def test_a_move_too_short_for_its_ramps_to_fade_is_sampled_without_them(seed, step):
+    """UR5 spline moves of 1e-9 and 1e-8 rad steps ending moving at 30 % of their reach, 50 to
+    100 us: refused before, their one ramp's offset, with no room to fade, taking the samples
+    to 1.008 x an acceleration limit, or JTC's quintic over intervals too short to split to 30
+    to 144 x. A motion under sampling.UNRAMPED_FIRST is sampled without ramps first, kept
+    where JTC's quintic follows over every interval: here over the one between its ends."""
+    dynamics, limits = load("ur5", 0.8)
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    waypoints = tiny_steps(limits, seed, step)
+    result = retimer.retime(waypoints, sample_period=0.01, efforts=False,
+                            sd_end=0.3 * reach(retimer, waypoints))
+    assert result.profile.duration < UNRAMPED_FIRST
+    assert len(result.trajectory.t) == 2
+    assert_followed(result, limits, dynamics, ends_moving=True)
+
+
+@settings(max_examples=16, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), step=st.sampled_from([1e-9, 1e-8, 1e-7]),
+       share=st.floats(0.3, 0.9), robot=st.sampled_from(["panda", "ur5"]),
+       interpolation=st.sampled_from(["blend", "spline"]), period=st.sampled_from([0.0, 0.01]))
+@example(seed=1, step=1e-9, share=0.3, robot="panda", interpolation="spline", period=0.01)
+def test_a_tiny_move_that_ends_moving_is_followed_or_refused(seed, step, share, robot,
+                                                               interpolation, period):
+    """Moves of 1e-9 to 1e-7 rad steps ending moving at 30 % to 90 % of their reach, 20 to
+    500 us, not slowed to retimer.MIN_DURATION. The example, a 27 us Panda move, was answered
+    with JTC's quintic at 1.05 x panda_joint2's effort limit, over an interval too short to
+    split, from a sample on that limit to braking: only the quintic's acceleration was held to
+    the limits there. Now its velocity and effort are too (sampling.unsplit_ratios), and an
+    excess of any kind tightens the acceleration as well. Such a move may be refused (under 1e-4
+    rad and 0.5 ms, a few are: README, Robustness); one that is answered is followed."""
+    dynamics, limits = load(robot, 0.8)
+    retimer = Retimer(limits, dynamics, path_interpolation=interpolation)
+    waypoints = tiny_steps(limits, seed, step)
+    try:
+        result = retimer.retime(waypoints, sample_period=period, efforts=False,
+                                sd_end=share * reach(retimer, waypoints))
+    except RetimingError:
+        return
+    assert_followed(result, limits, dynamics, ends_moving=True)
+
+
 def test_a_steep_rise_of_the_acceleration_at_a_near_duplicate_waypoint_is_ramped():
     """A UR5 path with two waypoints 2e-6 rad apart (fuzz_jtc.py 21, request 1496; Coulomb
     friction, 1 kHz, scaling 0.3): there the spline's theta'' changes within one grid segment
@@ -644,10 +687,10 @@ def test_a_short_spline_move_that_ends_near_its_reach_is_answered_and_followed(
     sampling.RAMP_CLUSTER, and the steady change of qdd across each (1.5 % of its scale) was
     marked as a jump: ramps covered whole phases of the move, their cubics left our velocity,
     and the offset, with no room to fade before the end, took the samples to 1.2 to 1.5 x an
-    acceleration limit; under tighter limits the end speed was out of reach, and the move was refused (at
-    90 % and 97 % of the reach, 11 and 17 of 24 moves of 1e-5 and 1e-4 rad). Only kinks of
-    qdd are marked now (sampling.KINK_SPAN). (A blend takes such steps as one straight line:
-    no theta'', no change of qdd to mark.)"""
+    acceleration limit; under tighter limits the end speed was out of reach, and the move was
+    refused (at 90 % and 97 % of the reach, 11 and 17 of 24 moves of 1e-5 and 1e-4 rad). Only
+    kinks of qdd are marked now (sampling.KINK_SPAN). (A blend takes such steps as one straight
+    line: no theta'', no change of qdd to mark.)"""
     dynamics, limits = load(robot, ROBOTS[robot])
     retimer = Retimer(limits, dynamics, path_interpolation="spline")
     waypoints = tiny_steps(limits, seed, step)

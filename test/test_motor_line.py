@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from robots import load, with_motor_lines
+from robots import load, reach, with_motor_lines
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.constraints import Rows
@@ -229,3 +229,34 @@ def test_an_end_speed_with_motor_lines_is_not_refused_for_its_tangent_at_the_sta
         retimer.retime(waypoints, sd_end=0.82, efforts=False)  # the curve: 0.820076
     reach = float(re.search(r"at most sd=([0-9.e+-]+) 1/s", str(refusal.value)).group(1))
     assert 0.8 < reach < 0.82
+
+
+# A Panda reversal, out and most of the way back (fuzz_jtc.py 351 --moving-ends, request 2179)
+PANDA_REVERSAL = np.array([
+    [-0.5285950762517051, -0.4286647036158544, -0.8569377782450491, -1.3583669666439475,
+     0.20097756039942216, 2.6585809926465775, -0.9787124627695085],
+    [-0.37966489473380083, 0.48849004793054485, -0.9739258742050505, -2.179828851241201,
+     0.789076694042659, 2.605184874532796, -0.1262965013630759],
+    [-0.44347844699264594, 0.09550789971354179, -0.9237988556308547, -1.8278491492954658,
+     0.5370881822740586, 2.6280640246079847, -0.49153939534923313]])
+
+
+def test_an_end_speed_beyond_reach_after_a_turn_is_refused_as_out_of_reach():
+    """The Panda reversal above, with motor lines, asked to end at the limit curve's speed
+    (0.99) or between it and its reach (0.97). Near the turn the limit curve's x reaches
+    3.4e8, and the passes' end check took its rounding from that: the forward pass met either
+    end speed by a jump of x in the last 1.4e-11 of s, which verify.py refused as 3e6 to 4e8 x
+    panda_joint2's acceleration limit, 'smooth the waypoints'. Now both are refused as out of
+    reach, naming it (0.9698), and the motion to that reach is answered within every limit at
+    1 kHz (the reach named for 0.99 was first 3e-5 beyond it, phase_plane.REACH_ROUNDS)."""
+    dynamics, limits = load("panda", 0.8)
+    limits = with_motor_lines(limits)
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    fastest = reach(retimer, PANDA_REVERSAL)  # from the refusal of the curve's end speed
+    assert 0.96 < fastest < 0.98
+    with pytest.raises(RetimingError, match="cannot be reached"):
+        retimer.retime(PANDA_REVERSAL, sd_end=0.97, efforts=False)
+    tr = retimer.retime(PANDA_REVERSAL, sample_period=1e-3, sd_end=fastest,
+                        efforts=False).trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= 1 + 1e-3, report.violations()

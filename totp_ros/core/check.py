@@ -98,15 +98,7 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
             raise RetimingError(f"{name} must be {len(t)} x {n}, got {value.shape}")
         if not np.all(np.isfinite(value)):
             raise RetimingError(f"{name} contain a value that is not finite")
-    velocity = np.abs(qd) / limits.velocity
-    acceleration = limits.acceleration_ratio(qd, qdd)
-    tau = None
-    if dynamics is None:
-        effort = np.zeros_like(q)
-    else:
-        rigid = dynamics.rnea(q, qd, qdd)
-        tau = rigid + limits.friction(qd, rigid)
-        effort = limits.effort_ratio(tau, qd)
+    velocity, acceleration, effort, tau = joint_ratios(q, qd, qdd, limits, dynamics)
     worst = [_worst(r, t) for r in (velocity, acceleration, effort)]
     outside = (q < limits.position_lower - POSITION_TOLERANCE) | (
         q > limits.position_upper + POSITION_TOLERANCE)
@@ -124,6 +116,20 @@ def check_trajectory(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarr
                        cartesian_ratio=cartesian.max(axis=0, initial=0),
                        cartesian_time=t[np.argmax(cartesian, axis=0)] if len(t)
                        else np.zeros(len(labels)), efforts=tau)
+
+
+def joint_ratios(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, limits: JointLimits,
+                 dynamics: RobotDynamics | None) -> tuple[np.ndarray, ...]:
+    """Ratios (K, n) at the states q, qd, qdd (K, n) to the velocity, acceleration (or
+    deceleration) and effort limits (zeros without dynamics), and the efforts (K, n) N*m they
+    come from (None without dynamics): rnea(q, qd, qdd) + friction."""
+    velocity = np.abs(qd) / limits.velocity
+    acceleration = limits.acceleration_ratio(qd, qdd)
+    if dynamics is None:
+        return velocity, acceleration, np.zeros_like(q), None
+    rigid = dynamics.rnea(q, qd, qdd)
+    tau = rigid + limits.friction(qd, rigid)
+    return velocity, acceleration, limits.effort_ratio(tau, qd), tau
 
 
 def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.ndarray,

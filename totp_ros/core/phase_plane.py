@@ -53,6 +53,12 @@ X_RELATIVE_TOLERANCE = 1e-9
 # the output stays the judge.
 INCONSISTENCY_TOLERANCE = 1e-6
 
+# Solves again at the end speed a refusal names as the reach, until one answers it: the
+# backward envelope and the bends follow the requested end, and the passes to an end beyond
+# reach got 3e-5 further than those to that end (a Panda reversal, 0.969856 against 0.969827,
+# answered at the second). Each is a solve more, on the way to a refusal only.
+REACH_ROUNDS = 3
+
 # Linearisation rounds for rows with an sd term. The tangent of sqrt is exact to first order, so
 # rounds converge quadratically; 30 is far beyond what any test path needed (4 to 8).
 MAX_LINEARISATION_ROUNDS = 30
@@ -248,6 +254,25 @@ class Profile:
                        unbent=None if self.unbent is None else self.unbent.slowed(factor))
 
 
+class EndOutOfReach(RetimingError):
+    """An end path velocity the forward pass does not reach; `reached` is the x (1/s^2) it
+    reached there, named rounded down (a request of the figure named is within reach)."""
+
+    def __init__(self, x_end: float, reached: float):
+        super().__init__(f"the end path velocity sd={np.sqrt(x_end):.6g} 1/s cannot be "
+                         f"reached: accelerating at the limits all the way gives at most "
+                         f"sd={_rounded_down(np.sqrt(max(reached, 0.0)))} 1/s at the end")
+        self.reached = reached
+
+
+def _rounded_down(value: float, digits: int = 6) -> str:
+    """`value` (>= 0) to `digits` significant digits, rounded towards 0."""
+    if value <= 0 or not np.isfinite(value):
+        return f"{value:.{digits}g}"
+    scale = 10.0 ** (digits - 1 - math.floor(math.log10(value)))
+    return f"{math.floor(value * scale) / scale:.{digits}g}"
+
+
 def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
           where: "callable | None" = None, midpoint_rows: Rows | None = None) -> Profile:
     """The time-optimal profile along grid `s` (N,) under `rows` on that grid.
@@ -256,8 +281,27 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
     path position in words for error messages (e.g. 'between waypoints 2 and 3').
     `midpoint_rows` (N-1 points, rows without sd terms) are enforced at each segment's middle
     too: for the velocity limits, whose curve x = v^2 / q'^2 bends between grid points.
-    Raises RetimingError saying where along the path, which joint and which limit.
+    Raises RetimingError saying where along the path, which joint and which limit; an end
+    speed out of reach is refused naming one this grid answers (REACH_ROUNDS).
     """
+    try:
+        return _solved(s, rows, sd_start, sd_end, where, midpoint_rows)
+    except EndOutOfReach as refusal:
+        reached = refusal.reached
+    for _ in range(REACH_ROUNDS):
+        try:
+            _solved(s, rows, sd_start, np.sqrt(max(reached, 0.0)), where, midpoint_rows)
+            break
+        except EndOutOfReach as lower:
+            reached = lower.reached
+        except RetimingError:  # refused for another reason there: the first figure stands
+            break
+    raise EndOutOfReach(sd_end ** 2, reached)
+
+
+def _solved(s: np.ndarray, rows: Rows, sd_start: float, sd_end: float, where,
+            midpoint_rows: Rows | None) -> Profile:
+    """solve's profile, or its refusal."""
     where = where or (lambda value: f"at s={value:.4f}")
     mvc, mvc_velocity, mvc_rows = max_velocity_curve(rows)
     _require_motion_possible(s, rows, mvc, mvc_rows, where)
@@ -271,7 +315,7 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
     scale = float(np.max(np.where(np.isfinite(mvc), mvc, 0.0), initial=0.0)) or 1.0
     rounds = _Rounds(s, rows, mvc, midpoint_rows, x_start, x_end, scale, where)
     x, controllable = rounds.first()
-    bend = None
+    first_reached, bend = rounds.reached_end, None
     unbent = _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, None, where)
     if len(s) > 2:
         # the second-order step: sdd linear on each segment, its slope from the cones at the
@@ -282,13 +326,31 @@ def solve(s: np.ndarray, rows: Rows, sd_start: float = 0.0, sd_end: float = 0.0,
                                 _bends(s, A, B, H, x, scale))
             x, controllable = rounds.solve(x, bend)
         except RetimingError:
-            return unbent
+            return _end_reached(unbent, first_reached, x_end)
         if np.any(x < -X_RELATIVE_TOLERANCE * scale):
             # the bent rows let x below 0 (a Panda path with motor lines at velocity scaling
             # 0.05: -4.6e-6 at one point, 7e-4 of the largest x): no second-order step here
-            return unbent
-    return replace(_profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, bend, where),
-                   unbent=unbent)
+            return _end_reached(unbent, first_reached, x_end)
+        bent = _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows, bend, where)
+        return replace(_end_reached(bent, rounds.reached_end, x_end), unbent=unbent)
+    return _end_reached(unbent, first_reached, x_end)
+
+
+def _end_reached(profile: Profile, reached: float, x_end: float) -> Profile:
+    """`profile`, whose forward pass reached x = `reached` (1/s^2) at the end, if that is the
+    end's x_end (1/s^2) to INCONSISTENCY_TOLERANCE of x_end and X_RELATIVE_TOLERANCE of the
+    profile's x before it; EndOutOfReach if not.
+
+    The passes take X_RELATIVE_TOLERANCE of the path's largest x (their rounding there) and
+    the first-order one, which only starts the second, may fall short by its O(ds). Near a
+    reversal's turn the largest x was 3.4e8, and the passes met an end speed 1.03 x its reach
+    by a jump of x over the last 1.4e-11 of s, refused after as 3e6 x an acceleration limit
+    there, 'smooth the waypoints' (Panda with motor lines, fuzz_jtc.py 351 --moving-ends,
+    request 2179). An end at rest is reached whatever x's rounding."""
+    slack = X_RELATIVE_TOLERANCE * max(x_end, float(profile.x[-2]) if len(profile.x) > 1 else 0)
+    if x_end > 0 and reached < x_end * (1 - INCONSISTENCY_TOLERANCE) - slack:
+        raise EndOutOfReach(x_end, reached)
+    return profile
 
 
 def _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows: Rows,
@@ -314,6 +376,7 @@ class _Rounds:
     scale: float
     where: "callable"
     _segments: "_Segments | None" = None  # rows without sd terms: built once, bent after
+    reached_end: float = math.nan  # the last forward pass's x at the end, before it is x_end
 
     @cached_property
     def _sd_columns(self) -> np.ndarray:
@@ -397,6 +460,7 @@ class _Rounds:
             segments = self._segments if bend is None else self._segments.bent(bend, x_lin)
             controllable = segments.backward(self.x_end)
             x = segments.forward(self.x_start, self.x_end, controllable, self.scale, self.where)
+            self.reached_end = segments.reached_end
             if not has_sd_terms:
                 break
             change = float(np.max(np.abs(x - x_lin))) / self.scale
@@ -705,16 +769,15 @@ class _Segments:
         x, stuck = forward_pass(self._up0, self._low0, self._lines.slope, K, x_start, tol)
         if stuck >= 0:
             raise RetimingError(self._stuck_message(stuck, x[stuck], where))
+        self.reached_end = float(x[-1])
         # relative to the end's own x, not to the largest on the path: near a reversal's turn
         # the MVC reaches ~1e3, and 1e-6 of it let an end speed 4 % beyond reach be met by a
         # jump of x in the last segment (refused later as 1e9 x an acceleration limit); but
         # for an end at rest x's own rounding (X_RELATIVE_TOLERANCE) is no shortfall (a 1e-7
-        # rad Panda motion ended at x = -2e-22 and was refused as 'sd=nan')
+        # rad Panda motion ended at x = -2e-22 and was refused as 'sd=nan'). This is the
+        # passes' own rounding; solve() holds the profile it answers with to end_reached.
         if x[-1] < x_end * (1 - INCONSISTENCY_TOLERANCE) - X_RELATIVE_TOLERANCE * scale:
-            raise RetimingError(
-                f"the end path velocity sd={np.sqrt(x_end):.6g} 1/s cannot be reached: "
-                f"accelerating at the limits all the way gives at most "
-                f"sd={np.sqrt(max(x[-1], 0.0)):.6g} 1/s at the end")
+            raise EndOutOfReach(x_end, x[-1])
         x[-1] = max(x[-1], x_end)
         return x
 

@@ -16,9 +16,9 @@ from .limits import JointLimits
 from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
-from .sampling import (INTERPOLATION_LIMIT_RATIO, Trajectory, at_rest_end,
-                       controller_trajectory, times_at, uniform_times,
-                       unsplit_acceleration_ratio, with_jerk_jumps, with_rest_ramp)
+from .sampling import (INTERPOLATION_LIMIT_RATIO, UNSPLIT_KINDS, Trajectory, at_rest_end,
+                       controller_trajectory, times_at, uniform_times, unsplit_ratios,
+                       with_jerk_jumps, with_rest_ramp)
 from .verify import verified_profile
 
 # How the path runs through the waypoints: straight segments with C2 corner blends within
@@ -152,18 +152,21 @@ class Retimer:
             excess = np.array([float(getattr(report, f"{kind}_ratio").max(initial=0))
                                for kind in KINDS])
             # and JTC's quintic where its intervals are too short to split, as far over
-            # INTERPOLATION_LIMIT_RATIO as an excess of the samples' promise
-            unsplit = unsplit_acceleration_ratio(trajectory, limits)
+            # INTERPOLATION_LIMIT_RATIO as an excess of the samples': of its own kind, and of
+            # the acceleration for any kind, since what strays there is the quintic's
+            # acceleration and a slower motion spreads the samples until their intervals
+            # split (of 144 tiny moves ending moving, 4 were over an effort limit, 1.05 x,
+            # unseen; counted as effort alone 4 more were refused than counted as both)
+            unsplit = unsplit_ratios(trajectory, limits, self.dynamics)
+            as_samples = unsplit * (1 + FEASIBILITY_TOLERANCE) / INTERPOLATION_LIMIT_RATIO
+            for kind, ratio in zip(UNSPLIT_KINDS, as_samples):
+                excess[KINDS.index(kind)] = max(excess[KINDS.index(kind)], ratio)
             acceleration = KINDS.index("acceleration")
-            excess[acceleration] = max(excess[acceleration], unsplit
-                                       * (1 + FEASIBILITY_TOLERANCE) / INTERPOLATION_LIMIT_RATIO)
+            excess[acceleration] = max(excess[acceleration], as_samples.max())
             if max(excess) <= 1 + FEASIBILITY_TOLERANCE:
                 return profile, trajectory, report
             over = (f"the controller's samples of this {profile.duration:.4g} s motion leave "
-                    f"the limits ({'; '.join(report.violations())}"
-                    + (f"; its interpolation between samples too close to split reaches "
-                       f"{unsplit:.4g} x an acceleration limit" if unsplit
-                       > INTERPOLATION_LIMIT_RATIO else "") + ")")
+                    f"the limits ({'; '.join(report.violations() + _unsplit_over(unsplit))})")
             if round_ == LIMIT_ROUNDS:
                 break
             factors = _tightening(scaling, excess, last)
@@ -244,6 +247,14 @@ class Retimer:
         # and its retime 15 % slower (21.9 s against 19.1 s), for 3e-4 of the duration.
         return verified_profile(path, s, solve_on, limits, self.dynamics, where,
                                 neighbours=not limits.has_jerk_limits)
+
+
+def _unsplit_over(unsplit: np.ndarray) -> list[str]:
+    """What JTC's quintic over the intervals too short to split reaches beyond
+    INTERPOLATION_LIMIT_RATIO, from unsplit_ratios' (3,) ratios (UNSPLIT_KINDS)."""
+    return [f"its interpolation between samples too close to split reaches {ratio:.4g} x "
+            f"{'an' if kind[0] in 'ae' else 'a'} {kind} limit"
+            for kind, ratio in zip(UNSPLIT_KINDS, unsplit) if ratio > INTERPOLATION_LIMIT_RATIO]
 
 
 def _tightening(scaling: np.ndarray, excess: np.ndarray,

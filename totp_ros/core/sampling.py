@@ -7,7 +7,7 @@ from math import comb
 
 import numpy as np
 
-from .check import FEASIBILITY_TOLERANCE
+from .check import FEASIBILITY_TOLERANCE, joint_ratios
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import same_intervals
@@ -215,19 +215,45 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
     the (already scaled) velocity and acceleration limits, and of the effort limits with
     `dynamics` (None: no effort test). An interval that does not gets a sample at its middle.
     Times closer than MIN_SAMPLE_SPACING to the one before are dropped first (the last one is
-    kept).
+    kept). A motion shorter than UNRAMPED_FIRST is sampled without ramps where that follows.
     """
     t = spaced(t)
     ramps, jumps = _ramps(path, profile)
+    if len(ramps) and profile.duration < UNRAMPED_FIRST:
+        none = np.zeros((0, 2))
+        try:
+            samples, followed = _followed(path, profile, t, none, none, limits, dynamics)
+            if followed:
+                return samples
+        except RetimingError:  # too many samples or rounds without ramps: with them, then
+            pass
+    return _followed(path, profile, t, ramps, jumps, limits, dynamics)[0]
+
+
+# A motion shorter than this (s) tries its samples without acceleration ramps first, and keeps
+# them where JTC's quintic follows over every interval, those too short to split included: a
+# ramp's offset has no room to fade there (the fades of one over a 0.18 ms Panda move ending
+# moving took its samples to 5.5 x an acceleration limit, where the quintic between its two
+# ends alone kept within every limit). 1 ms is retimer.MIN_DURATION: only a motion that starts
+# or ends moving, which is not slowed to that, is this short.
+UNRAMPED_FIRST = 1e-3
+
+
+def _followed(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
+              jumps: np.ndarray, limits: JointLimits,
+              dynamics: RobotDynamics | None) -> tuple[Trajectory, bool]:
+    """controller_trajectory's samples with the acceleration `ramps` (R, 2) s covering `jumps`
+    (R, 2) s, and whether JTC's quintic follows over every interval between them, those too
+    short to split included."""
     known = _Known(path, profile)
     for _ in range(MAX_INTERPOLATION_ROUNDS):
         samples, ramps, used = _within_ramp_share(path, profile, t, ramps, jumps, limits, known)
         times = samples.t
         on_ramp = _inside(used, 0.5 * (times[:-1] + times[1:]))[1]
-        off = _interpolation_off(path, profile, samples, limits, on_ramp, dynamics, known)
-        off &= np.diff(times) >= 2 * RAMP_CLEARANCE  # shorter ones are not split
+        every = _interpolation_off(path, profile, samples, limits, on_ramp, dynamics, known)
+        off = every & (np.diff(times) >= 2 * RAMP_CLEARANCE)  # shorter ones are not split
         if not off.any():
-            return samples
+            return samples, not every.any()
         middle = 0.5 * (times[:-1] + times[1:])[off]
         t = spaced(np.concatenate([t, middle]))
         if len(t) > MAX_SAMPLES:
@@ -237,25 +263,36 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
                         f"{MAX_INTERPOLATION_ROUNDS} rounds of added samples")
 
 
-def unsplit_acceleration_ratio(samples: Trajectory, limits: JointLimits) -> float:
-    """The largest ratio to an acceleration limit (limits.acceleration_ratio: acceleration or
-    deceleration by the direction) of JTC's quintic over the sample intervals that
-    controller_trajectory leaves unsplit (shorter than 2 RAMP_CLEARANCE), at UNSPLIT_FRACTIONS
-    of each; 0 where there are none. On moves of 1e-9 to 1e-8 rad, 50 to 140 us long, every
-    interval was that short and the quintic reached 5.5 x a Panda limit there."""
+# The kinds of limit unsplit_ratios holds JTC's quintic to, in its order (check.KINDS' first
+# three: the quintic is not held to jerk limits, README, Jerk).
+UNSPLIT_KINDS = ("velocity", "acceleration", "effort")
+
+
+def unsplit_ratios(samples: Trajectory, limits: JointLimits,
+                   dynamics: RobotDynamics | None) -> np.ndarray:
+    """The largest ratios (3,) to a velocity, acceleration and effort limit (UNSPLIT_KINDS;
+    check.joint_ratios', efforts with `dynamics`) of JTC's quintic over the sample intervals
+    that controller_trajectory leaves unsplit (shorter than 2 RAMP_CLEARANCE), at
+    UNSPLIT_FRACTIONS of each; zeros where there are none. On moves of 1e-9 to 1e-8 rad, 50
+    to 140 us long, every interval was that short and the quintic reached 5.5 x a Panda
+    acceleration limit there; on a 27 us Panda move of 1e-9 rad ending moving, from a sample
+    on panda_joint2's effort limit to braking, 1.05 x that limit."""
     h = np.diff(samples.t)
     short = np.flatnonzero(h < 2 * RAMP_CLEARANCE)
     if not len(short):
-        return 0.0
-    intervals = np.repeat(short, len(UNSPLIT_FRACTIONS))
-    _, qd, qdd = _quintic_at(samples, h, intervals, np.tile(UNSPLIT_FRACTIONS, len(short)))
-    return float(limits.acceleration_ratio(qd, qdd).max())
+        return np.zeros(len(UNSPLIT_KINDS))
+    states = (state.reshape(-1, limits.dof) for state in _quintic_states(
+        samples, h, short, _UNSPLIT_WEIGHTS))
+    return np.array([ratio.max() for ratio in joint_ratios(*states, limits, dynamics)[:3]])
 
 
-# Where unsplit_acceleration_ratio looks (fractions of an interval): the quintic's acceleration
-# is a cubic in them, and samples 1/32 apart miss its peak by at most |a''| (1/64)^2 / 2, a
+# Where unsplit_ratios looks (fractions of an interval): the quintic's acceleration is a cubic
+# in them, and samples 1/32 apart miss its peak by at most |a''| (1/64)^2 / 2, a
 # 1/8192 of the second derivative's largest size on the interval.
 UNSPLIT_FRACTIONS = np.linspace(0.0, 1.0, 33)
+# The quintic Hermite basis and its two derivatives there, (33, 6) each (_quintic_states)
+_UNSPLIT_WEIGHTS = tuple(UNSPLIT_FRACTIONS[:, None] ** np.arange(6) @ basis.T
+                         for basis in (_BASIS, _BASIS_1, _BASIS_2))
 
 
 def spaced(t: np.ndarray) -> np.ndarray:
@@ -403,16 +440,27 @@ def _same_states(a: Trajectory, i: np.ndarray, b: Trajectory, j: np.ndarray) -> 
     return np.all((a.q[i] == b.q[j]) & (a.qd[i] == b.qd[j]) & (a.qdd[i] == b.qdd[j]), axis=1)
 
 
-def _quintic_states(samples: Trajectory, h: np.ndarray,
-                    intervals: np.ndarray) -> tuple[np.ndarray, ...]:
-    """q, qd, qdd (I, m, n) of the quintic through consecutive samples' q, qd, qdd at
-    TEST_FRACTIONS of the `intervals` (I,) (indices into h (K-1,) s): _quintic_at with the
-    fractions shared, one matrix product."""
+def _quintic_states(samples: Trajectory, h: np.ndarray, intervals: np.ndarray,
+                    weights: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, ...]:
+    """q, qd, qdd (I, m, n) of the quintic through consecutive samples' q, qd, qdd at m
+    fractions of the `intervals` (I,) (indices into h (K-1,) s), TEST_FRACTIONS or those
+    whose basis `weights` are given (3 of (m, 6): position, velocity, acceleration):
+    _quintic_at with the fractions shared, one matrix product each."""
     step = h[intervals, None]
     terms = _hermite_terms(samples, h, intervals)
     flat = terms.reshape(6, -1)
-    q, qd, qdd = ((weights @ flat).reshape(len(weights), *terms.shape[1:]).swapaxes(0, 1)
-                  for weights in (*_TEST_WEIGHTS, _TEST_WEIGHTS_2))
+    q, qd, qdd = ((basis @ flat).reshape(len(basis), *terms.shape[1:]).swapaxes(0, 1)
+                  for basis in (weights or (*_TEST_WEIGHTS, _TEST_WEIGHTS_2)))
+    # a joint at rest at one position at both ends stays there exactly: the product's fused
+    # multiply-adds left it 6e-13 rad/s of rounding, which made a held Panda joint's Coulomb
+    # friction kinetic instead of static (1.052 x its effort limit)
+    start, end = intervals, intervals + 1
+    held = ((samples.q[start] == samples.q[end]) & (samples.qd[start] == 0)
+            & (samples.qd[end] == 0) & (samples.qdd[start] == 0) & (samples.qdd[end] == 0))
+    if held.any():
+        held = np.broadcast_to(held[:, None, :], q.shape)
+        q = np.where(held, samples.q[start][:, None, :], q)
+        qd, qdd = np.where(held, 0.0, qd), np.where(held, 0.0, qdd)
     return q, qd / step[:, None], qdd / step[:, None] ** 2
 
 
