@@ -314,6 +314,50 @@ def test_the_tightening_reaches_an_excess_with_a_part_that_does_not_scale(offset
         assert plain > LIMIT_ROUNDS
 
 
+def test_a_kind_within_the_promise_is_not_tightened():
+    """A round with the acceleration 1.0027 x its limit and the velocity 1.000034 x (the
+    request below) tightens the acceleration alone, by 1 / 1.0027; then, the secant too
+    leaves the velocity as it is."""
+    excess = np.array([1.000034, 1.0027, 0.55, 0.0])
+    first = _tightening(np.ones(4), excess, None)
+    np.testing.assert_array_equal(first, [1.0, 1 / 1.0027, 1.0, 1.0])
+    second = _tightening(first, np.array([1.000034, 1.0026, 0.55, 0.0]), (np.ones(4), excess))
+    assert second[[0, 2, 3]].tolist() == [1.0, 1.0, 1.0] and second[1] < 1
+
+
+# A UR5 spline with two near-duplicate waypoints (fuzz_jtc.py 381 --moving-ends, request 1960)
+UR5_NEAR_DUPLICATES = np.array([
+    [-0.46820045346955108, -1.0514961526628646, 1.0743307848942341, -0.59369566877472157,
+     0.66287247247700254, -0.67703190489033982],
+    [1.1369632531272311, 0.23593030942203591, -0.48268833213288403, -0.095422588535432951,
+     0.76827126905556231, -0.27226972248655074],
+    [-0.82244879552520578, 0.3025539230405323, -0.48049492416619238, -0.015926777343936795,
+     1.0540979409371605, -0.20567441107746498],
+    [-0.82254749755031187, 0.30265276530569085, -0.48049951290610166, -0.01600163193491504,
+     1.0541595389959462, -0.20574720836661253],
+    [0.2652596319612317, -0.25171036398412994, 0.66507175567731924, -0.86602250096738798,
+     -0.82403461125431865, 0.83131527512271408],
+    [-0.25812840749254834, -0.45955921874757455, 0.77056778823376948, 0.46334273217360733,
+     0.80769120716673781, 1.0846385213912773]])
+
+
+def test_an_end_speed_on_its_velocity_limit_is_not_put_out_of_reach_by_the_rounds():
+    """The spline above, Coulomb friction at 5 %, scaling 0.3, asked to end at the limit
+    curve's speed there (0.036325), where wrist_2_joint's velocity limit binds: what
+    robots.reach asks. Its samples came out at 1.0027 x an acceleration limit and 1.000034 x
+    the velocity limit; the round under tighter limits tightened the velocity as well, and the
+    end speed was then 'above the largest the limits allow there, sd=0.0363239': refused.
+    Only a kind over the promise is tightened now (retimer._tightening): answered, within the
+    promise at the points and as JTC interpolates them."""
+    dynamics, base = load("ur5", 0.8)
+    limits = replace(base, coulomb_friction=0.05 * base.effort)
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    shape = dict(velocity_scaling=0.3, acceleration_scaling=0.3, efforts=False)
+    on_curve = np.sqrt(retimer.retime(UR5_NEAR_DUPLICATES, **shape).profile.mvc[-1])
+    result = retimer.retime(UR5_NEAR_DUPLICATES, sd_end=on_curve, **shape)
+    assert_sent_within_limits(result.trajectory, limits.scaled(0.3, 0.3), dynamics)
+
+
 def samples_sent_checked(points: np.ndarray, interpolation: str, scaling: tuple, period: float,
                          robot=PANDA):
     """The independent check of the samples the retimer of `robot` (dynamics, limits) sends for

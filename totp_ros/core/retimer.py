@@ -263,17 +263,21 @@ def _tightening(scaling: np.ndarray, excess: np.ndarray,
     limits, from its product of factors so far `scaling` and the samples' largest ratio to the
     limit `excess` under them; `last`, the round before's (scaling, excess), or None.
 
-    1 / excess for each kind over its limit (1 for the others); where the last two rounds
-    give a secant of the excess against the scaling that reaches 1 sooner, that one, at most
-    SECANT_STEPS times as far (in log scale) as 1 / excess."""
-    plain = 1 / np.maximum(excess, 1.0)
+    1 / excess for each kind over 1 + FEASIBILITY_TOLERANCE (1 for the others: a kind within
+    the promise is not tightened, since where the requested end speed rides its limit a
+    limit tighter by 1.000034 put the end out of reach, a 10.6 s UR5 move refused for an
+    acceleration 1.003 x its limit; fuzz_jtc.py 381 --moving-ends, request 1960); where the
+    last two rounds give a secant of the excess against the scaling that reaches 1 sooner,
+    that one, at most SECANT_STEPS times as far (in log scale) as 1 / excess."""
+    over = excess > 1 + FEASIBILITY_TOLERANCE
+    plain = np.where(over, 1 / np.maximum(excess, 1.0), 1.0)
     if last is None:
         return plain
     last_scaling, last_excess = last
     with np.errstate(divide="ignore", invalid="ignore"):
         slope = (last_excess - excess) / (last_scaling - scaling)  # excess per unit scaling
         secant = (scaling - (excess - 1) / slope) / scaling
-    usable = (excess > 1) & (slope > 0) & np.isfinite(secant) & (secant > 0)
+    usable = over & (slope > 0) & np.isfinite(secant) & (secant > 0)
     deepest = plain ** SECANT_STEPS
     return np.where(usable, np.clip(secant, deepest, plain), plain)
 
