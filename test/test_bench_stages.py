@@ -12,7 +12,7 @@ from totp_ros.core.check import check_trajectory
 from totp_ros.core.dynamics import RobotDynamics
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-from stages import STAGES, stage_profile, stage_timers  # noqa: E402
+from stages import STAGES, kernel_imports, stage_profile, stage_timers  # noqa: E402
 
 def panda_retimer() -> Retimer:
     dynamics, limits = load("panda", effort_scale=0.8)
@@ -27,6 +27,7 @@ PATH = np.array([[0.0, -0.3, 0.0, -2.0, 0.0, 1.6, 0.8],
 def test_timed_retime_is_the_plain_one_and_everything_is_put_back():
     panda = panda_retimer()
     before = {(owner, name): getattr(owner, name) for _, owner, name in STAGES}
+    before.update({(module, name): getattr(module, name) for module, name in kernel_imports()})
     plain = panda.retime(PATH, sample_period=0.01).trajectory
     with stage_timers() as totals:
         timed = panda.retime(PATH, sample_period=0.01).trajectory
@@ -60,3 +61,20 @@ def test_stages_and_other_add_up_to_the_mean_call():
     labels = list(dict.fromkeys(label for label, _, _ in STAGES))
     assert profile["other"] >= 0  # the stages do not overlap: their sum is within the call
     assert profile["rnea"] <= sum(profile[label] for label in labels)
+
+
+def test_the_kernels_timed_are_those_the_core_calls_from_python():
+    imports = kernel_imports()
+    names = {name for _, name in imports}
+    # the phase plane's passes, the path's cubic and the controller's quintic test among them
+    assert {"backward_pass", "forward_pass", "cubic_derivatives", "quintic_deviations"} <= names
+    assert all(module.__name__ != "totp_ros.core.kernels" for module, _ in imports)
+    panda = panda_retimer()
+    panda.retime(PATH, sample_period=0.01)
+    with stage_timers() as totals:
+        panda.retime(PATH, sample_period=0.01)
+    assert totals["kernel calls"] >= 10 and totals["kernels"] > 0
+    profile = stage_profile(lambda: panda.retime(PATH, sample_period=0.01), repeats=3)
+    # kernels and RNEA do not overlap (RNEA is Pinocchio's, called from Python): both within
+    # the mean call
+    assert profile["kernels"] + profile["rnea"] <= profile["mean"]
