@@ -1021,3 +1021,21 @@ def test_douglas_peucker_is_the_recursive_definition(seed, count, noise, toleran
     want, gaps = douglas_peucker_reference(points, tolerance)
     assert np.array_equal(np.flatnonzero(kept), want)
     np.testing.assert_allclose(distance[want[:-1]], gaps, rtol=1e-12, atol=1e-15)
+
+
+@settings(max_examples=40, deadline=None)
+@given(count=st.integers(2, 9), seed=st.integers(0, 2 ** 16),
+       deviation=st.sampled_from([0.5, 0.1, 0.001]), reverse=st.booleans())
+def test_blend_third_derivative_bounds_are_the_numpy_ones(count, seed, deviation, reverse):
+    """BlendedPath.third_derivative_bounds (kernels.blend_third_derivative_bounds) equals
+    _third_derivative_bounds_numpy bit for bit, on corners, reversals (a waypoint repeated
+    after the next one) and straight parts: the grid's density is built on them."""
+    rng = np.random.default_rng(seed)
+    waypoints = rng.uniform(-1, 1, (count, len(NAMES)))
+    if reverse and count >= 2:
+        waypoints = np.vstack([waypoints[:2], waypoints[:1], waypoints[2:]])
+    path = build_blended_path(waypoints, NAMES, deviation)
+    (s, got), (s_numpy, want) = path.third_derivative_bounds(), \
+        path._third_derivative_bounds_numpy()
+    assert np.array_equal(s, s_numpy) and np.array_equal(got, want)
+    assert (got > 0).any() or count == 2  # a path with a corner or a turn has a bound on it

@@ -64,7 +64,8 @@ from functools import cached_property
 import numpy as np
 
 from .errors import RetimingError
-from .kernels import blend_derivatives, douglas_peucker, smoothstep_inverse
+from .kernels import (blend_derivatives, blend_third_derivative_bounds, douglas_peucker,
+                      smoothstep_inverse)
 from .path import MERGE_TOLERANCE, validated_waypoints
 
 # Waypoints closer than this (joint-space distance, rad) to the previous kept one are dropped,
@@ -160,7 +161,17 @@ class BlendedPath:
     def third_derivative_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Breakpoints (P+1,) and max_j |theta_j'''| (rad per unit s^3) on each piece (P,): the
         breakpoints with each half blend cut into JERK_PIECES, and on each piece the largest
-        |w''| (|r'''| on a reversal) there, in closed form."""
+        |w''| (|r'''| on a reversal) there, in closed form; compiled
+        (kernels.blend_third_derivative_bounds), what _third_derivative_bounds_numpy computes."""
+        s = self._jerk_breakpoints
+        return s, blend_third_derivative_bounds(s, self.knots, self.directions,
+                                                self.half_length, self.kind, self.length,
+                                                self.length ** 3, TURN, _W2_EXTREMA,
+                                                _R3_EXTREMA)
+
+    def _third_derivative_bounds_numpy(self) -> tuple[np.ndarray, np.ndarray]:
+        """third_derivative_bounds in numpy: the definition the kernel follows (test_kernels
+        compares them)."""
         s = self._jerk_breakpoints
         start, end = s[:-1], s[1:]
         middle = (start + end) / 2
@@ -179,7 +190,7 @@ class BlendedPath:
                   for at in (start, end))
         w2 = _largest_on(lambda tau: 60 * tau * (1 - tau) * (1 - 2 * tau), _W2_EXTREMA,
                          (z0 + 1) / 2, (z1 + 1) / 2)
-        r3 = _largest_on(lambda z: 45 * z ** 3 - 30 * z, _R3_EXTREMA, z0, z1)
+        r3 = _largest_on(lambda z: z * (-30 + 45 * (z * z)), _R3_EXTREMA, z0, z1)
         bound = np.where(turn, r3 * v / d ** 2, w2 * change / (4 * d ** 2))
         return s, np.where(inside, bound * self.length ** 3, 0.0)
 

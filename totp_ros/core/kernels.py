@@ -145,6 +145,67 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
 
 
 @njit(cache=True)
+def blend_third_derivative_bounds(s, knots, directions, half_length, kind, length,
+                                  length_cubed, turn, w2_extrema, r3_extrema):
+    """max_j |theta_j'''| (rad per unit s^3) on each piece [s[p], s[p + 1]] (P,) of a blended
+    path, in closed form: BlendedPath._third_derivative_bounds_numpy piece by piece. The
+    arrays are blend.BlendedPath's, turn its reversal code, length_cubed length ** 3. A piece
+    lies in one half blend or on a straight part (0 there), the one of the knot nearest its
+    middle: a corner's |w''| (_corner_w2) times max_j |u2 - u1| / (4 d^2), a reversal's
+    |r'''| (_turn_r3) times max_j |v| / d^2, each the largest at the piece's ends and at the
+    extrema between them (w2_extrema in tau, r3_extrema in z)."""
+    m, n = len(knots), directions.shape[1]
+    last = directions.shape[0] - 1
+    out = np.zeros(len(s) - 1)
+    for p in range(len(s) - 1):
+        start, end = s[p], s[p + 1]
+        middle = (start + end) / 2
+        k = min(max(sorted_index(knots, middle, False), 1), m - 1)  # nearest, ties to the left
+        if abs(middle - knots[k - 1]) <= abs(knots[k] - middle):
+            k -= 1
+        if not abs(middle - knots[k]) * length < half_length[k]:
+            continue
+        d = half_length[k]
+        z0 = min(max((start - knots[k]) * length / d, -1.0), 1.0)
+        z1 = min(max((end - knots[k]) * length / d, -1.0), 1.0)
+        if kind[k] == turn:
+            side = min(max(k - 1 if middle < knots[k] else k, 0), last)
+            v = 0.0
+            for j in range(n):
+                v = _nan_max(v, abs(directions[side, j]))
+            largest = _nan_max(abs(_turn_r3(z0)), abs(_turn_r3(z1)))
+            for e in r3_extrema:
+                if z0 < e < z1:
+                    largest = _nan_max(largest, abs(_turn_r3(e)))
+            bound = largest * v / (d * d)
+        else:
+            before, after = min(max(k - 1, 0), last), min(max(k, 1), last)
+            change = 0.0
+            for j in range(n):
+                change = _nan_max(change, abs(directions[after, j] - directions[before, j]))
+            a, b = (z0 + 1) / 2, (z1 + 1) / 2
+            largest = _nan_max(abs(_corner_w2(a)), abs(_corner_w2(b)))
+            for e in w2_extrema:
+                if a < e < b:
+                    largest = _nan_max(largest, abs(_corner_w2(e)))
+            bound = largest * change / (4 * (d * d))
+        out[p] = bound * length_cubed
+    return out
+
+
+@njit(cache=True)
+def _corner_w2(tau):
+    """A corner blend's smoothstep w'' in tau, the fraction of the blend."""
+    return 60 * tau * (1 - tau) * (1 - 2 * tau)
+
+
+@njit(cache=True)
+def _turn_r3(z):
+    """A reversal's r''' in z, the offset from the turn over the half length."""
+    return z * (-30 + 45 * (z * z))
+
+
+@njit(cache=True)
 def smoothstep_inverse(w, halvings):
     """tau in [0, 1] (K,) with 10 tau^3 - 15 tau^4 + 6 tau^5 = w (K,) (increasing), by
     `halvings` bisection steps each. In numpy, lo, hi = zeros_like(w), ones_like(w), then
