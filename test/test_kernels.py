@@ -12,7 +12,7 @@ from polyline import polyline_distance
 from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
-from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME,
+from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, acceleration_jumps,
                                    backward_pass, bent_segment_gammas, douglas_peucker,
                                    forward_pass,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
@@ -1039,3 +1039,40 @@ def test_blend_third_derivative_bounds_are_the_numpy_ones(count, seed, deviation
         path._third_derivative_bounds_numpy()
     assert np.array_equal(s, s_numpy) and np.array_equal(got, want)
     assert (got > 0).any() or count == 2  # a path with a corner or a turn has a bound on it
+
+
+def acceleration_jumps_numpy(dq, ddq, x, sdd_start, sdd_end, h, sd, sdd, fraction, kink_span,
+                             cluster):
+    """kernels.acceleration_jumps as sampling._ramps computed it in numpy."""
+    count = len(x)
+    qdd = ddq[count:] * (sd ** 2)[:, None] + dq[count:] * sdd[:, None]
+    scale = np.abs(qdd).max(axis=0)
+    jump = np.abs(dq[1:count - 1] * (sdd_start[1:] - sdd_end[:-1])[:, None])
+    marked = np.any(jump > fraction * scale, axis=1)
+    start = ddq[:count - 1] * x[:-1, None] + dq[:count - 1] * sdd_start[:, None]
+    end = ddq[1:count] * x[1:, None] + dq[1:count] * sdd_end[:, None]
+    kink = np.abs(np.diff((end - start) / h[:, None], axis=0)) * kink_span
+    beside_short = np.minimum(h[:-1], h[1:]) < cluster
+    return marked | (beside_short & np.any(kink > fraction * scale, axis=1)), scale
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.integers(3, 40),
+       fraction=st.sampled_from([0.01, 0.3, 1.0]), smooth=st.booleans())
+def test_acceleration_jumps_are_the_numpy_marking(seed, count, fraction, smooth):
+    """acceleration_jumps equals its numpy form: jumps of sdd at grid points (none where the
+    profile is smooth, so that only kinks beside short segments mark), segments shorter and
+    longer than the cluster span."""
+    rng = np.random.default_rng(seed)
+    dq, ddq = rng.normal(size=(2, 2 * count - 1, 3))
+    x = rng.uniform(0.0, 2.0, count)
+    sdd_start = rng.normal(size=count - 1)
+    sdd_end = rng.normal(size=count - 1)
+    if smooth:
+        sdd_start[1:] = sdd_end[:-1]
+    h = rng.choice([1e-6, 1e-3], count - 1) * rng.uniform(0.5, 1.5, count - 1)
+    sd, sdd = rng.uniform(0.0, 2.0, count - 1), rng.normal(size=count - 1)
+    args = (dq, ddq, x, sdd_start, sdd_end, h, sd, sdd, fraction, 1e-6, 5e-5)
+    marked, scale = acceleration_jumps(*args)
+    want_marked, want_scale = acceleration_jumps_numpy(*args)
+    assert np.array_equal(marked, want_marked) and np.array_equal(scale, want_scale)

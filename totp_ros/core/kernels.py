@@ -726,6 +726,45 @@ def _clear_of(value, t, clearance):
 
 
 @njit(cache=True)
+def acceleration_jumps(dq, ddq, x, sdd_start, sdd_end, h, sd, sdd, fraction, kink_span,
+                       cluster):
+    """The inner grid points (N-2,) where a joint's acceleration jumps or kinks enough for a
+    ramp (sampling._ramps), and each joint's acceleration scale (n,): the largest |qdd| at the
+    segments' middles. dq, ddq (2N-1, n): theta', theta'' at the N grid points, then at the
+    N-1 middles, where the profile has sd and sdd; x (N,), each segment's sdd at its start
+    and end and its duration h (N-1,) s. In numpy, with count = N:
+    qdd = ddq[count:] sd^2 + dq[count:] sdd, scale = max |qdd| over the middles; a jump
+    |dq[1:count-1] (sdd_start[1:] - sdd_end[:-1])| over fraction scale for any joint; or, where
+    either neighbouring segment is shorter than `cluster`, a kink: the change of qdd's rate
+    across the point, |diff((end - start) / h)| kink_span, over fraction scale, with
+    start = ddq[:count-1] x[:-1] + dq[:count-1] sdd_start and
+    end = ddq[1:count] x[1:] + dq[1:count] sdd_end."""
+    count, n = len(x), dq.shape[1]
+    scale = np.zeros(n)
+    for i in range(count - 1):
+        for j in range(n):
+            value = ddq[count + i, j] * (sd[i] * sd[i]) + dq[count + i, j] * sdd[i]
+            scale[j] = _nan_max(scale[j], abs(value))
+    marked = np.zeros(max(count - 2, 0), dtype=np.bool_)
+    for i in range(count - 2):
+        short = h[i] < cluster or h[i + 1] < cluster
+        for j in range(n):
+            least = fraction * scale[j]
+            if abs(dq[i + 1, j] * (sdd_start[i + 1] - sdd_end[i])) > least:
+                marked[i] = True
+                break
+            if short:
+                before = (ddq[i + 1, j] * x[i + 1] + dq[i + 1, j] * sdd_end[i]
+                          - (ddq[i, j] * x[i] + dq[i, j] * sdd_start[i])) / h[i]
+                after = (ddq[i + 2, j] * x[i + 2] + dq[i + 2, j] * sdd_end[i + 1]
+                         - (ddq[i + 1, j] * x[i + 1] + dq[i + 1, j] * sdd_start[i + 1])) / h[i + 1]
+                if abs(after - before) * kink_span > least:
+                    marked[i] = True
+                    break
+    return marked, scale
+
+
+@njit(cache=True)
 def placed_ramps(ramps, jumps, t, clearance, min_spacing):
     """sampling.placed's ramps (R, 2) s among the sorted sample times t (K,): each ramp
     with an end within `clearance` of a sample, but not on it, narrowed about its centre to the

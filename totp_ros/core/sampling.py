@@ -14,8 +14,8 @@ from .grid import same_intervals
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import (placed_ramps, quintic_acceleration_strays, quintic_deviations,
-                      quintic_peak_accelerations, ramped_states)
+from .kernels import (acceleration_jumps, placed_ramps, quintic_acceleration_strays,
+                      quintic_deviations, quintic_peak_accelerations, ramped_states)
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -748,24 +748,17 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
     if len(s) < 3:
         return none, none
     # one evaluation of the path: theta', theta'' at the grid points, qdd at each segment's middle
-    count, h = len(s), np.diff(t)
+    h = np.diff(t)
     middle, sd, sdd = _path_motion(profile, t[:-1] + 0.5 * h)
     _, dq, ddq = path.derivatives(np.concatenate([s, middle]))
-    qdd = ddq[count:] * (sd ** 2)[:, None] + dq[count:] * sdd[:, None]
-    scale = np.abs(qdd).max(axis=0)
-    jump = np.abs(dq[1:count - 1] * (profile.sdd_start[1:] - profile.sdd_end[:-1])[:, None])
-    marked = np.any(jump > RAMP_JUMP_FRACTION * scale, axis=1)
-    # and the kinks beside a segment shorter than RAMP_CLUSTER where qdd's rate of change jumps
-    # by as much as a jump (KINK_SPAN): to the quintic a jump, though theta'' makes qdd
-    # continuous. A rate the segments share is none: a 10 ms move's grid is 21 us segments
-    # across each of which qdd changed by 1.5 % of its scale; marked as jumps, they got ramps
-    # over whole phases of the move, which left the samples at 1.4 x an acceleration limit.
-    x = profile.x[:, None]
-    start = ddq[:count - 1] * x[:-1] + dq[:count - 1] * profile.sdd_start[:, None]
-    end = ddq[1:count] * x[1:] + dq[1:count] * profile.sdd_end[:, None]
-    kink = np.abs(np.diff((end - start) / h[:, None], axis=0)) * KINK_SPAN
-    beside_short = np.minimum(h[:-1], h[1:]) < RAMP_CLUSTER
-    marked |= beside_short & np.any(kink > RAMP_JUMP_FRACTION * scale, axis=1)
+    # the jumps, and the kinks beside a segment shorter than RAMP_CLUSTER where qdd's rate of
+    # change jumps by as much as a jump (KINK_SPAN): to the quintic a jump, though theta''
+    # makes qdd continuous. A rate the segments share is none: a 10 ms move's grid is 21 us
+    # segments across each of which qdd changed by 1.5 % of its scale; marked as jumps, they
+    # got ramps over whole phases of the move, which left the samples at 1.4 x an acceleration
+    # limit.
+    marked, scale = acceleration_jumps(dq, ddq, profile.x, profile.sdd_start, profile.sdd_end,
+                                       h, sd, sdd, RAMP_JUMP_FRACTION, KINK_SPAN, RAMP_CLUSTER)
     marked = t[1:-1][marked]
     if not len(marked):
         return none, none
