@@ -13,10 +13,11 @@ from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, acceleration_jumps,
+                                   motion_cones, near_zero_inertia,
                                    backward_pass, bent_segment_gammas, douglas_peucker,
                                    forward_pass,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
-                                   segment_rows_at,
+                                   segment_bends, segment_rows_at,
                                    piece_effort_ratios, piece_kinematic_ratios,
                                    one_per_run, placed_ramps, profile_motion_kernel,
                                    quintic_deviations,
@@ -1076,3 +1077,42 @@ def test_acceleration_jumps_are_the_numpy_marking(seed, count, fraction, smooth)
     marked, scale = acceleration_jumps(*args)
     want_marked, want_scale = acceleration_jumps_numpy(*args)
     assert np.array_equal(marked, want_marked) and np.array_equal(scale, want_scale)
+
+
+def segment_bends_numpy(s, A, B, H, x, ratio):
+    """kernels.segment_bends as phase_plane._bends computed it in numpy."""
+    L, U, low_row, up_row = motion_cones(A, B, H, x)
+    ds = np.diff(s)
+    mean = np.diff(x) / (2 * ds)
+    low, high = (L[:-1] + L[1:]) / 2, (U[:-1] + U[1:]) / 2
+    finite = np.isfinite(L[:-1]) & np.isfinite(L[1:]) & np.isfinite(U[:-1]) & np.isfinite(U[1:])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lam = np.clip((mean - low) / (high - low), 0.0, 1.0)
+        bend = ((L[:-1] - L[1:]) + lam * ((U[:-1] - L[:-1]) - (U[1:] - L[1:]))) / 2
+    unbendable = near_zero_inertia(A, ratio, low_row, up_row)
+    keep = finite & (high > low) & ~unbendable & np.isfinite(bend)
+    return np.where(keep, np.maximum(bend, -(x[:-1] + x[1:]) / (2 * ds)), 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.integers(2, 40), rows=st.integers(1, 6),
+       one_sided=st.booleans())
+def test_segment_bends_are_the_numpy_bends(seed, count, rows, one_sided):
+    """segment_bends equals phase_plane's numpy form on random rows: cones bounded on both
+    sides or (one_sided) often on one only, sdd coefficients that change sign or shrink
+    between points (near zero inertia), x at and below the cones' edges."""
+    rng = np.random.default_rng(seed)
+    s = np.sort(np.r_[0.0, rng.uniform(0, 1, count - 2), 1.0])
+    # each row's sdd coefficient of one sign along the path, the first half positive (upper
+    # bounds), the second negative (lower), varying by 10 %; one_sided: some lower ones gone
+    sign = np.r_[np.ones(rows), -np.ones(rows)]
+    A = sign * rng.uniform(0.5, 1.5, 2 * rows) * (1 + 0.1 * rng.normal(size=(count, 2 * rows)))
+    if one_sided:
+        A[:, rows:] *= rng.choice([0.0, 1.0], (count, rows))
+    A[rng.integers(count), rng.integers(2 * rows)] *= -0.1  # a row through zero inertia
+    B, H = rng.normal(size=(2, count, 2 * rows))
+    H = np.abs(H)
+    x = rng.uniform(0.0, 2.0, count) * rng.choice([0.0, 1.0], count, p=[0.2, 0.8])
+    got = segment_bends(s, A, B, H, x, 0.75)
+    want = segment_bends_numpy(s, A, B, H, x, 0.75)
+    assert np.array_equal(got, want)

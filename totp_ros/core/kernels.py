@@ -1081,6 +1081,36 @@ def near_zero_inertia(A, ratio, low_row, up_row):
     return out
 
 
+@njit(cache=True)
+def segment_bends(s, A, B, H, x, ratio):
+    """phase_plane._bends: each segment's bend (N-1,) for the profile x (N,) under the
+    one-sided rows A sdd + B x <= H (N, R), from the cones [L, U] at its ends (motion_cones)
+    and near_zero_inertia's segments (at `ratio`). In numpy, per segment with
+    mean = (x_i+1 - x_i) / (2 ds), low, high the means of L and U at its ends,
+    lam = clip((mean - low) / (high - low), 0, 1):
+    bend = ((L_i - L_i+1) + lam ((U_i - L_i) - (U_i+1 - L_i+1))) / 2, at least
+    -(x_i + x_i+1) / (2 ds) (sdd_start >= -x_i / ds keeps the control value, and with it x,
+    positive in the segment); 0 where a cone is unbounded, high <= low, the segment is near
+    zero inertia, or the bend is not finite."""
+    L, U, low_row, up_row = motion_cones(A, B, H, x)
+    unbendable = near_zero_inertia(A, ratio, low_row, up_row)
+    out = np.zeros(len(s) - 1)
+    for i in range(len(s) - 1):
+        if not (np.isfinite(L[i]) and np.isfinite(L[i + 1]) and np.isfinite(U[i])
+                and np.isfinite(U[i + 1])) or unbendable[i]:
+            continue
+        ds = s[i + 1] - s[i]
+        low, high = (L[i] + L[i + 1]) / 2, (U[i] + U[i + 1]) / 2
+        if not high > low:
+            continue
+        lam = ((x[i + 1] - x[i]) / (2 * ds) - low) / (high - low)
+        lam = 0.0 if lam < 0 else (1.0 if lam > 1 else lam)  # nan stays nan
+        bend = ((L[i] - L[i + 1]) + lam * ((U[i] - L[i]) - (U[i + 1] - L[i + 1]))) / 2
+        if np.isfinite(bend):
+            out[i] = _nan_max(bend, -(x[i] + x[i + 1]) / (2 * ds))
+    return out
+
+
 # The two passes are sequential over the grid and cannot be vectorised; compiled, they take
 # ~0.02 ms instead of ~15 ms with numpy per step (Panda, 806 grid points).
 

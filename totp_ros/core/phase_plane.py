@@ -36,11 +36,10 @@ import numpy as np
 from .constraints import Rows
 from .errors import RetimingError
 from .kernels import (backward_pass, bent_segment_gammas, forward_pass,
-                      largest_feasible_lines, line_intercepts, line_slopes, motion_cones,
-                      lines_at, near_zero_inertia, one_sided_rows, piece_samples,
-                      profile_motion_kernel, pure_caps, segment_advance_kernel,
-                      segment_elapsed_kernel, segment_rows, segment_rows_at, tangent_rows,
-                      velocity_limit_curve)
+                      largest_feasible_lines, line_intercepts, line_slopes, lines_at,
+                      one_sided_rows, piece_samples, profile_motion_kernel, pure_caps,
+                      segment_advance_kernel, segment_bends, segment_elapsed_kernel,
+                      segment_rows, segment_rows_at, tangent_rows, velocity_limit_curve)
 
 # Relative size of x (sd^2) below which two values are the same: float64 rounding in the
 # per-segment bounds is ~1e-15 relative; 1e-9 leaves margin for a few hundred steps of it.
@@ -815,18 +814,7 @@ def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.nda
     any joint changing sign (a joint's q' or inertia term through zero) left a third of a Panda
     path's segments unbent, and durations 0.06 % to 0.1 % long against a fine toppra grid.
     """
-    L, U, low_row, up_row = motion_cones(A, B, H, x)
-    ds = np.diff(s)
-    mean = np.diff(x) / (2 * ds)
-    low, high = (L[:-1] + L[1:]) / 2, (U[:-1] + U[1:]) / 2
-    finite = np.isfinite(L[:-1]) & np.isfinite(L[1:]) & np.isfinite(U[:-1]) & np.isfinite(U[1:])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        lam = np.clip((mean - low) / (high - low), 0.0, 1.0)
-        bend = ((L[:-1] - L[1:]) + lam * ((U[:-1] - L[:-1]) - (U[1:] - L[1:]))) / 2
-    unbendable = near_zero_inertia(A, ZERO_INERTIA_RATIO, low_row, up_row)
-    keep = finite & (high > low) & ~unbendable & np.isfinite(bend)
-    # sdd_start >= -x_i / ds keeps the control value, and with it x, positive in the segment
-    return np.where(keep, np.maximum(bend, -(x[:-1] + x[1:]) / (2 * ds)), 0.0)
+    return segment_bends(s, A, B, H, x, ZERO_INERTIA_RATIO)  # compiled
 
 
 def _curve_bends(s: np.ndarray, x: np.ndarray, curve: np.ndarray, midpoint_rows: Rows | None,
