@@ -99,6 +99,7 @@ _R3_EXTREMA = np.array([-np.sqrt(2) / 3, np.sqrt(2) / 3])
 # the grid the peak's density all over it (sparse Panda paths: 604 to 1,113 grid points, were
 # 676 to 1,363).
 JERK_PIECES = 4
+_JERK_FRACTIONS = np.linspace(0.0, 1.0, 2 * JERK_PIECES + 1)  # their ends, in a blend
 # Bisection steps of kernels.smoothstep_inverse: each halves [0, 1], 53 reach float64's resolution
 SMOOTHSTEP_HALVINGS = 53
 
@@ -198,9 +199,8 @@ class BlendedPath:
     def _jerk_breakpoints(self) -> np.ndarray:
         """The breakpoints, each blend and reversal cut into 2 JERK_PIECES even pieces."""
         start, end = self.blend_intervals.T
-        fractions = np.linspace(0.0, 1.0, 2 * JERK_PIECES + 1)
         return np.union1d(self.breakpoints(),
-                          (start[:, None] + (end - start)[:, None] * fractions).ravel())
+                          (start[:, None] + (end - start)[:, None] * _JERK_FRACTIONS).ravel())
 
     def spline(self, s: np.ndarray, nu: int = 0) -> np.ndarray:
         """theta (nu = 0) or its nu-th derivative in s (nu <= 3) at s (K,), (K, n)."""
@@ -366,7 +366,7 @@ def _waypoint_knots(points: np.ndarray, corners: np.ndarray, knots: np.ndarray,
     s = np.maximum.accumulate(knots[segment] + along * (knots[segment + 1] - knots[segment]))
     s[corners] = knots
     close = MERGE_TOLERANCE / length
-    own = np.r_[True, np.diff(s) > close] & (knots[segment + 1] - s > close)
+    own = np.concatenate(([True], np.diff(s) > close)) & (knots[segment + 1] - s > close)
     own[corners] = True
     return _read_only(s[own])
 
@@ -388,7 +388,7 @@ def _corner_sizes(directions: np.ndarray, lengths: np.ndarray,
     # a turn has no deviation at all: the longest, whose parametrisation bends least (the time
     # along the same geometric line does not depend on it)
     inner_half = np.where(turn, reach, np.where(corner, np.minimum(reach, fits), 0.0))
-    return np.r_[0, inner_kind, 0], np.r_[0.0, inner_half, 0.0]
+    return np.concatenate(([0], inner_kind, [0])), np.concatenate(([0.0], inner_half, [0.0]))
 
 
 def _within_limits(path: BlendedPath, names: list[str], lower, upper) -> BlendedPath:

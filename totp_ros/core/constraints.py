@@ -44,8 +44,8 @@ class Rows:
     @staticmethod
     def stack(parts: list["Rows"]) -> "Rows":
         """The rows of `parts` side by side, at the same points."""
-        return Rows(*(np.hstack([getattr(p, f) for p in parts]) for f in "a b d c lo hi".split()),
-                    labels=sum((p.labels for p in parts), ()))
+        return Rows(*(np.concatenate([getattr(p, f) for p in parts], axis=1)
+                      for f in "a b d c lo hi".split()), labels=sum((p.labels for p in parts), ()))
 
     @staticmethod
     def joined(parts: list["Rows"]) -> "Rows":
@@ -64,7 +64,7 @@ def velocity_rows(limits: JointLimits, dq: np.ndarray) -> Rows:
     j = np.flatnonzero(np.isfinite(limits.velocity))
     zero = np.zeros((len(dq), len(j)))
     return Rows(zero, dq[:, j] ** 2, zero, zero, np.full_like(zero, -np.inf),
-                np.broadcast_to(limits.velocity[j] ** 2, zero.shape).copy(),
+                np.repeat((limits.velocity[j] ** 2)[None], len(dq), axis=0),
                 tuple(f"{limits.names[k]} velocity" for k in j))
 
 
@@ -122,7 +122,7 @@ def effort_rows(limits: JointLimits, dynamics: RobotDynamics, q: np.ndarray, dq:
     still[1:] &= sign[:-1] == 0
     still[:-1] &= sign[1:] == 0
     both = reversing & ~still
-    bound = np.broadcast_to(limits.effort[j] + np.where(still, coulomb, 0.0), m.shape).copy()
+    bound = limits.effort[j] + np.where(still, coulomb, 0.0)  # (K, J), as still
     labels = tuple(f"{limits.names[k]} effort" for k in j)
     speed = speed_gain * dq[:, j]
     parts = [Rows(m, c, speed, g + coulomb * np.where(both, 1.0, sign), -bound, bound, labels)]

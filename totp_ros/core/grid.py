@@ -27,6 +27,9 @@ MIN_GRID_POINTS = 400
 # UR5 path on 400 points overshot an effort limit by 0.5 % between grid points, on 2000 by
 # 0.05 %). 25 per rad gives the 400 above to any path shorter than 16 rad.
 MIN_POINTS_PER_RADIAN = 25
+# Where the path speed is taken on each piece of the path, as fractions of it: the slowest of
+# these stands for the piece's (on a spline piece the speed is smooth, on a blend monotone).
+SPEED_FRACTIONS = np.linspace(0.0, 1.0, 5)
 # Path speed below this fraction of the path length counts as this fraction: where a path
 # reverses the speed passes through zero, and the knot there is kept in the grid instead.
 SLOW_FRACTION = 1e-2
@@ -78,7 +81,7 @@ def solver_grid(path: Path, min_points: int = MIN_GRID_POINTS,
     breaks, jerk = path.third_derivative_bounds()  # max_j |q_j'''| on each piece
     h = np.diff(breaks)
     length = np.linalg.norm(np.diff(path.waypoints, axis=0), axis=1).sum()
-    inside = breaks[:-1, None] + h[:, None] * np.linspace(0, 1, 5)
+    inside = breaks[:-1, None] + h[:, None] * SPEED_FRACTIONS
     speed = np.linalg.norm(path.spline(inside.ravel(), 1), axis=1).reshape(inside.shape)
     slowest = np.maximum(speed.min(axis=1), SLOW_FRACTION * length)
     least = max(min_points, MIN_POINTS_PER_RADIAN * length)
@@ -119,8 +122,8 @@ def _with_transitions(breaks: np.ndarray,
     straight segments, where the third derivative is 0, took the blends' density end to end.
     """
     h = np.diff(breaks)
-    before = np.r_[0.0, density[:-1]]
-    after = np.r_[density[1:], 0.0]
+    before = np.concatenate(([0.0], density[:-1]))
+    after = np.concatenate((density[1:], [0.0]))
     with np.errstate(divide="ignore"):
         left = np.where(before > density, TRANSITION_SPACINGS / before, 0.0)
         right = np.where(after > density, TRANSITION_SPACINGS / after, 0.0)

@@ -764,7 +764,7 @@ def _ramps(path: Path, profile: Profile) -> tuple[np.ndarray, np.ndarray]:
         return none, none
     # jumps closer than RAMP_CLUSTER share one ramp, from its first to its last
     apart = np.diff(marked) > RAMP_CLUSTER
-    first, last = marked[np.r_[True, apart]], marked[np.r_[apart, True]]
+    first, last = marked[np.concatenate(([True], apart))], marked[np.append(apart, True)]
     # half the distance to the neighbouring jump or end, less the closest two samples may come
     room = np.concatenate([[first[0]], first[1:] - last[:-1], [profile.duration - last[-1]]])
     half = np.minimum(RAMP_HALF_WIDTH,

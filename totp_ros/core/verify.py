@@ -71,6 +71,7 @@ NEAR_FRACTION = 0.5
 # one grid segment over most of a half blend reached 1.0016 of an acceleration limit where
 # the bound on the whole segment said 1.0004).
 BLEND_PIECES = 4
+_BLEND_FRACTIONS = np.linspace(0.0, 1.0, 2 * BLEND_PIECES + 1)[1:-1]  # their inner ends
 # Pieces whose velocity bound from three samples in time is above 1 - this are bounded again
 # from five in time (the quarters added: _velocity_from_five). Where the profile follows the
 # velocity-limit curve (phase_plane._curve_bends: x through a segment's ends and middle) the
@@ -136,9 +137,8 @@ def _pieces(path: Path, s: np.ndarray) -> np.ndarray:
     breaks = np.union1d(s, path.breakpoints())
     if not len(path.blend_intervals):  # a spline's is (0, 2)
         return breaks
-    fractions = np.linspace(0.0, 1.0, 2 * BLEND_PIECES + 1)[1:-1]
     start, end = path.blend_intervals.T
-    inside = start[:, None] + (end - start)[:, None] * fractions
+    inside = start[:, None] + (end - start)[:, None] * _BLEND_FRACTIONS
     return np.union1d(breaks, inside.ravel())
 
 
@@ -197,7 +197,7 @@ def _piece_bounds(path: Path, profile: Profile, limits: JointLimits,
     s, x, sdd, tau = _samples(profile, segment, start, end)
     # one evaluation of the path: the samples, and the ends of pieces the next does not start
     # at (the last one's at least), for the joints' directions
-    open_end = np.r_[end[:-1] != start[1:], True]
+    open_end = np.append(end[:-1] != start[1:], True)
     q, dq, ddq = path.derivatives(np.concatenate([s.ravel(), end[open_end]]))
     shape = s.shape + (path.dof,)
     at_samples = s.size
