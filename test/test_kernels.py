@@ -3,6 +3,8 @@ for the spline, the blended path's numpy evaluation, sampling's ramps and fades,
 phase plane's numpy lines and Newton iteration, its rows, segments and backward pass as they
 were computed in numpy, verify's bounds per piece and sampling's test of the controller's
 quintic (each written in numpy here)."""
+import functools
+
 import numpy as np
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
@@ -13,7 +15,8 @@ from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, acceleration_jumps,
-                                   motion_cones, near_zero_inertia,
+                                   largest_changes, motion_cones, near_zero_inertia,
+                                   time_derivatives,
                                    backward_pass, bent_segment_gammas, douglas_peucker,
                                    forward_pass,
                                    line_intercepts, line_slopes, lines_at, pure_caps,
@@ -1116,3 +1119,23 @@ def test_segment_bends_are_the_numpy_bends(seed, count, rows, one_sided):
     got = segment_bends(s, A, B, H, x, 0.75)
     want = segment_bends_numpy(s, A, B, H, x, 0.75)
     assert np.array_equal(got, want)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), count=st.integers(1, 50))
+def test_time_derivatives_and_largest_changes_are_their_numpy_forms(seed, count):
+    """time_derivatives is sampling.evaluate's chain rule and largest_changes
+    _within_ramp_share's largest change, as they were written in numpy, bit for bit (a joint
+    without a velocity limit, whose share is inf, among them)."""
+    rng = np.random.default_rng(seed)
+    dq, ddq, qd, ours_qd, qdd, ours_qdd = rng.normal(size=(6, count, 3))
+    sd, sdd = rng.uniform(0, 3, count), rng.normal(size=count)
+    got = time_derivatives(dq, ddq, sd, sdd)
+    assert np.array_equal(got[0], dq * sd[:, None])
+    assert np.array_equal(got[1], ddq * (sd ** 2)[:, None] + dq * sdd[:, None])
+    velocity_share, acceleration_share = np.array([1e-3, np.inf, 2e-3]), rng.uniform(1e-3, 1, 3)
+    want = functools.reduce(np.maximum, np.concatenate([
+        np.abs(qd - ours_qd) / velocity_share, np.abs(qdd - ours_qdd) / acceleration_share],
+        axis=1).T)
+    assert np.array_equal(largest_changes(qd, ours_qd, qdd, ours_qdd, velocity_share,
+                                          acceleration_share), want)

@@ -726,6 +726,53 @@ def _clear_of(value, t, clearance):
 
 
 @njit(cache=True)
+def grid_point_efforts(rigid, need, segment, start, end, s, x, sdd_start, sdd_end, m, c, g):
+    """verify.path_efforts' efforts at the pieces' ends that are grid points, in place: for
+    piece p (of grid segment i = segment[p]) whose start is s[i] (end: s[i + 1]), rigid[p, 0]
+    (rigid[p, -1]) = m sdd + c x + g at that point, with the segment's sdd at that end, and
+    need[p, 0] (need[p, -1]) cleared. rigid, need (P, S, n), (P, S); m, c, g (N, n)."""
+    last = rigid.shape[1] - 1
+    for p in range(len(segment)):
+        i = segment[p]
+        for sample, point, at, sdd in ((0, i, start[p], sdd_start[i]),
+                                       (last, i + 1, end[p], sdd_end[i])):
+            if at == s[point]:
+                for j in range(rigid.shape[2]):
+                    rigid[p, sample, j] = m[point, j] * sdd + c[point, j] * x[point] + g[point, j]
+                need[p, sample] = False
+
+
+@njit(cache=True)
+def time_derivatives(dq, ddq, sd, sdd):
+    """Joint velocity qd = theta' sd and acceleration qdd = theta'' sd^2 + theta' sdd (K, n)
+    from the path's theta', theta'' (K, n) and the profile's sd (1/s), sdd (1/s^2) (K,)."""
+    qd, qdd = np.empty(dq.shape), np.empty(dq.shape)
+    for k in range(dq.shape[0]):
+        x = sd[k] * sd[k]
+        for j in range(dq.shape[1]):
+            qd[k, j] = dq[k, j] * sd[k]
+            qdd[k, j] = ddq[k, j] * x + dq[k, j] * sdd[k]
+    return qd, qdd
+
+
+@njit(cache=True)
+def largest_changes(qd, ours_qd, qdd, ours_qdd, velocity_share, acceleration_share):
+    """At each sample (K,): the largest change of a joint's velocity or acceleration (K, n)
+    from ours, as a share of its velocity_share or acceleration_share (n,); in numpy
+    max(|qd - ours_qd| / velocity_share, |qdd - ours_qdd| / acceleration_share) over the
+    joints (nan if any is)."""
+    out = np.empty(qd.shape[0])
+    for k in range(qd.shape[0]):
+        largest = abs(qd[k, 0] - ours_qd[k, 0]) / velocity_share[0]
+        for j in range(1, qd.shape[1]):
+            largest = _nan_max(largest, abs(qd[k, j] - ours_qd[k, j]) / velocity_share[j])
+        for j in range(qd.shape[1]):
+            largest = _nan_max(largest, abs(qdd[k, j] - ours_qdd[k, j]) / acceleration_share[j])
+        out[k] = largest
+    return out
+
+
+@njit(cache=True)
 def acceleration_jumps(dq, ddq, x, sdd_start, sdd_end, h, sd, sdd, fraction, kink_span,
                        cluster):
     """The inner grid points (N-2,) where a joint's acceleration jumps or kinks enough for a

@@ -1,7 +1,6 @@
 """From a phase-plane profile to a timed joint trajectory: t -> s(t) -> q, qd, qdd."""
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from math import comb
 
@@ -14,8 +13,9 @@ from .grid import same_intervals
 from .limits import JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import (acceleration_jumps, placed_ramps, quintic_acceleration_strays,
-                      quintic_deviations, quintic_peak_accelerations, ramped_states)
+from .kernels import (acceleration_jumps, largest_changes, placed_ramps,
+                      quintic_acceleration_strays, quintic_deviations,
+                      quintic_peak_accelerations, ramped_states, time_derivatives)
 from .phase_plane import Profile
 
 # Upper bound on output samples: 1e6 points is 16 minutes at 1 kHz, a few hundred MB as a ROS
@@ -88,7 +88,7 @@ def evaluate(path: Path, profile: Profile, t: np.ndarray) -> Trajectory:
     """q, qd = theta' sd, qdd = theta'' sd^2 + theta' sdd at times t (K,), sdd of each segment."""
     s, sd, u = _path_motion(profile, t)
     q, dq, ddq = path.derivatives(s)
-    return Trajectory(t, q, dq * sd[:, None], ddq * (sd ** 2)[:, None] + dq * u[:, None])
+    return Trajectory(t, q, *time_derivatives(dq, ddq, sd, u))
 
 
 def _path_motion(profile: Profile, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -660,9 +660,8 @@ def _within_ramp_share(path: Path, profile: Profile, t: np.ndarray, ramps: np.nd
             return samples, ramps, used
         # the change as a share of RAMP_SHARE, joint by joint (inside a ramp the acceleration
         # runs from one side's to the other's by design)
-        change = functools.reduce(np.maximum, np.concatenate([
-            np.abs(samples.qd - ours.qd) / velocity_share,
-            np.abs(samples.qdd - ours.qdd) / acceleration_share], axis=1).T)
+        change = largest_changes(samples.qd, ours.qd, samples.qdd, ours.qdd, velocity_share,
+                                 acceleration_share)
         over = (change > 1) & ~_inside(used, samples.t)[1]
         changed_t, changed = samples.t[over], change[over]
         k = np.clip(np.searchsorted(before_t, changed_t), 0, max(len(before_t) - 1, 0))

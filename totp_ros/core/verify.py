@@ -36,8 +36,8 @@ from .check import FEASIBILITY_TOLERANCE, KINDS
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MAX_GRID_POINTS, distinct, points_inside, same_intervals
-from .kernels import (PIECE_SAMPLES_IN_TIME, piece_effort_ratios, piece_kinematic_ratios,
-                      sampled_range, worst_per_segment)
+from .kernels import (PIECE_SAMPLES_IN_TIME, grid_point_efforts, piece_effort_ratios,
+                      piece_kinematic_ratios, sampled_range, worst_per_segment)
 from .limits import JointLimits
 from .path import Path
 from .phase_plane import Profile
@@ -280,13 +280,8 @@ def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
         need[shared, -1] = False
     if terms is not None and path.stops is None:
         # the segment's sdd at that end: it runs linearly along a bent segment
-        for sample, point, at, sdd in ((0, segment, start, profile.sdd_start),
-                                       (-1, segment + 1, end, profile.sdd_end)):
-            on_grid = at == profile.s[point]
-            i, k = point[on_grid], segment[on_grid]
-            m, c, g = (term[i] for term in terms)
-            rigid[on_grid, sample] = m * sdd[k][:, None] + c * profile.x[i][:, None] + g
-            need[on_grid, sample] = False
+        grid_point_efforts(rigid, need, segment, start, end, profile.s, profile.x,
+                           profile.sdd_start, profile.sdd_end, *terms)
     rigid[need] = dynamics.rnea(q[need], qd[need], qdd[need])
     rigid[shared, -1] = rigid[np.flatnonzero(shared) + 1, 0]
     return rigid
