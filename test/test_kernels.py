@@ -1139,3 +1139,24 @@ def test_time_derivatives_and_largest_changes_are_their_numpy_forms(seed, count)
         axis=1).T)
     assert np.array_equal(largest_changes(qd, ours_qd, qdd, ours_qdd, velocity_share,
                                           acceleration_share), want)
+
+
+def test_the_kernels_that_divide_take_numpys_division_by_zero():
+    """A segment of no duration (h = 0) or length (ds = 0) gives inf and nan as numpy does, not
+    ZeroDivisionError (the kernels are compiled with numba's numpy error model)."""
+    rng = np.random.default_rng(3)
+    count = 6
+    dq, ddq = rng.normal(size=(2, 2 * count - 1, 2))
+    x, h = rng.uniform(0.5, 1.0, count), np.full(count - 1, 1e-6)
+    h[2] = 0.0
+    args = (dq, ddq, x, rng.normal(size=count - 1), rng.normal(size=count - 1), h,
+            rng.uniform(0, 1, count - 1), rng.normal(size=count - 1), 0.01, 1e-6, 5e-5)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = acceleration_jumps_numpy(*args)
+        s = np.array([0.0, 0.2, 0.2, 0.6, 1.0])
+        A = np.tile([1.0, -1.0], (5, 1))
+        B, H, xs = np.zeros((5, 2)), np.ones((5, 2)), np.linspace(0.1, 0.5, 5)
+        bends = segment_bends_numpy(s, A, B, H, xs, 0.75)
+    got = acceleration_jumps(*args)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    assert np.array_equal(segment_bends(s, A, B, H, xs, 0.75), bends, equal_nan=True)

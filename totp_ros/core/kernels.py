@@ -144,7 +144,7 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def blend_third_derivative_bounds(s, knots, directions, half_length, kind, length,
                                   length_cubed, turn, w2_extrema, r3_extrema):
     """max_j |theta_j'''| (rad per unit s^3) on each piece [s[p], s[p + 1]] (P,) of a blended
@@ -755,7 +755,7 @@ def time_derivatives(dq, ddq, sd, sdd):
     return qd, qdd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def largest_changes(qd, ours_qd, qdd, ours_qdd, velocity_share, acceleration_share):
     """At each sample (K,): the largest change of a joint's velocity or acceleration (K, n)
     from ours, as a share of its velocity_share or acceleration_share (n,); in numpy
@@ -772,7 +772,7 @@ def largest_changes(qd, ours_qd, qdd, ours_qdd, velocity_share, acceleration_sha
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def acceleration_jumps(dq, ddq, x, sdd_start, sdd_end, h, sd, sdd, fraction, kink_span,
                        cluster):
     """The inner grid points (N-2,) where a joint's acceleration jumps or kinks enough for a
@@ -1128,7 +1128,7 @@ def near_zero_inertia(A, ratio, low_row, up_row):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def segment_bends(s, A, B, H, x, ratio):
     """phase_plane._bends: each segment's bend (N-1,) for the profile x (N,) under the
     one-sided rows A sdd + B x <= H (N, R), from the cones [L, U] at its ends (motion_cones)
