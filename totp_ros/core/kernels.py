@@ -104,7 +104,7 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
             w = tau ** 3 * (10 + tau * (-15 + 6 * tau))
             big_w = tau ** 4 * (2.5 + tau * (-3 + tau))
             w1 = 30 * tau ** 2 * (1 - tau) ** 2
-            w2 = 60 * tau * (1 - tau) * (1 - 2 * tau)
+            w2 = _corner_w2(tau)
             for j in range(n):
                 u1, u2 = directions[k - 1, j], directions[k, j]
                 out[0, p, j] = waypoints[k, j] - d * u1 + 2 * d * ((tau - big_w) * u1 + big_w * u2)
@@ -120,7 +120,7 @@ def blend_derivatives(s, knots, waypoints, directions, half_length, kind, length
             r = y * (1.875 + y * (-1.25 + 0.375 * y))
             r1 = z * (3.75 + y * (-5 + 2.25 * y))
             r2 = 3.75 + y * (-15 + 11.25 * y)
-            r3 = z * (-30 + 45 * y)
+            r3 = _turn_r3(z)
             for j in range(n):
                 v = -directions[k - 1, j] if z < 0 else directions[k, j]  # away from the turn
                 out[0, p, j] = waypoints[k, j] + d * r * v

@@ -322,7 +322,7 @@ def _solved(s: np.ndarray, rows: Rows, sd_start: float, sd_end: float, where,
         try:
             A, B, H = rounds.sided()
             bend = _curve_bends(s, x, mvc_velocity, midpoint_rows,
-                                _bends(s, A, B, H, x, scale))
+                                _bends(s, A, B, H, x))
             x, controllable = rounds.solve(x, bend)
         except RetimingError:
             return _end_reached(unbent, first_reached, x_end)
@@ -774,7 +774,7 @@ class _Segments:
         # jump of x in the last segment (refused later as 1e9 x an acceleration limit); but
         # for an end at rest x's own rounding (X_RELATIVE_TOLERANCE) is no shortfall (a 1e-7
         # rad Panda motion ended at x = -2e-22 and was refused as 'sd=nan'). This is the
-        # passes' own rounding; solve() holds the profile it answers with to end_reached.
+        # passes' own rounding; solve() holds the profile it answers with to _end_reached.
         if x[-1] < x_end * (1 - INCONSISTENCY_TOLERANCE) - X_RELATIVE_TOLERANCE * scale:
             raise EndOutOfReach(x_end, x[-1])
         x[-1] = max(x[-1], x_end)
@@ -795,8 +795,8 @@ class _Segments:
 # The second-order step: sdd linear along each segment
 
 
-def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray, x: np.ndarray,
-           scale: float) -> np.ndarray:
+def _bends(s: np.ndarray, A: np.ndarray, B: np.ndarray, H: np.ndarray,
+           x: np.ndarray) -> np.ndarray:
     """(N-1,) each segment's bend b (sdd from mean + b to mean - b along it) for the profile x,
     under the one-sided rows A sdd + B x <= H (N, R), linearised at x.
 
