@@ -95,14 +95,14 @@ $(STAMPS)/package: setup.py setup.cfg package.xml resource/totp_ros $(STAMPS)/in
 	@echo "setup: done"
 
 # 5. compiled ahead: the package's bytecode, and numba's kernels into their cache
-#    (totp_ros/core/__pycache__) by the node's own warm-up retime on the Panda (and with motor
-#    lines and jerk limits, which the node's start leaves out), so that the first start of the
-#    node on a fresh clone, and its first such request, are as quick as later ones. numba keys
-#    its cache on the source files, so this is redone when the core changes.
+#    (totp_ros/core/__pycache__) by the node's own warm-up retimes on the Panda, and with motor
+#    lines and jerk limits, which the node's start leaves out (totp_ros/compile_ahead.py; colcon
+#    build's install does the same, setup.py), so that the first start of the node on a fresh
+#    clone, and its first such request, are as quick as later ones. numba keys its cache on
+#    the source files, so this is redone when the core changes.
 $(STAMPS)/compiled: $(wildcard totp_ros/*.py totp_ros/core/*.py) $(STAMPS)/package
 	@echo "setup: compiling ahead (bytecode, numba kernels; log: $(BUILD)/compile.log)"
-	@{ $(PY) -m compileall -q totp_ros && $(PY) -c "from totp_ros.config import load_retimer; \
-	   from totp_ros.node import warm_up; warm_up(load_retimer('config/panda.yaml'), every_kernel=True)" ; } \
+	@{ $(PY) -m compileall -q totp_ros && $(PY) -m totp_ros.compile_ahead config/panda.yaml ; } \
 	   > $(BUILD)/compile.log 2>&1 \
 	  || { tail -n 20 $(BUILD)/compile.log; echo "setup: compiling ahead failed, see $(BUILD)/compile.log"; exit 1; }
 	@touch $@

@@ -32,6 +32,7 @@ from typing import Sequence
 import numpy as np
 import yaml
 
+from .compile_ahead import warm_up
 from .core.check import check_trajectory
 from .config import NODE_NAME, SPECS, Settings, build_retimer, check_value, \
     load_params_file, robot_xml, settings_from_parameters
@@ -285,24 +286,8 @@ def _load(args) -> tuple[Settings, Retimer]:
         raise RetimingError(f"{args.params}: neither robot_description nor "
                             "robot_description_file is set: the tools need the robot model")
     retimer = build_retimer(settings, urdf)
-    _warm_up(retimer)
+    warm_up(retimer)  # the solve times reported are then those of a warm process
     return settings, retimer
-
-
-def _warm_up(retimer: Retimer) -> None:
-    """Retime a short path once, so that the solve times reported for the user's files are
-    those of a warm process: the first retime call of a process also loads the compiled solver
-    passes (~0.2 s, against ~10 ms for a Panda path after that)."""
-    limits = retimer.limits
-    lower = np.where(np.isfinite(limits.position_lower), limits.position_lower, -1.0)
-    upper = np.where(np.isfinite(limits.position_upper), limits.position_upper, 1.0)
-    middle, span = (lower + upper) / 2, np.minimum(upper - lower, 1.0)
-    # jerk-free: the jerk-limited solver compiles nothing, and its LPs would only add time
-    jerk_free = Retimer(limits.without_jerk(), retimer.dynamics)
-    try:
-        jerk_free.retime(np.stack([middle - 0.1 * span, middle + 0.1 * span]), sample_period=0)
-    except RetimingError:
-        pass  # the user's own paths will say what is wrong
 
 
 def _scaling(args, settings: Settings) -> dict[str, float]:

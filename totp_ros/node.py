@@ -20,7 +20,6 @@ import math
 import signal
 import sys
 import traceback
-from dataclasses import replace
 
 import numpy as np
 import rclpy
@@ -39,9 +38,9 @@ from trajectory_msgs.msg import JointTrajectory
 from totp_ros_interfaces.srv import CheckTrajectory, RetimeTrajectory
 
 from . import config
+from .compile_ahead import warm_up
 from .core.check import KINDS, check_trajectory
 from .core.errors import ConfigurationError, RetimingError
-from .core.retimer import INTERPOLATIONS, Retimer
 from .joint_order import column_order
 from .memory import keep_freed_memory
 from .messages import seconds, trajectory_points
@@ -422,34 +421,6 @@ def _coerced(name: str, value):
                                                   and isinstance(value, float)):
         raise ConfigurationError(f"{name} must be a {type(default).__name__}, got {value!r}")
     return value
-
-
-def warm_up(retimer, every_kernel: bool = False) -> None:
-    """Retime a short path once so that the first request does not pay for compilation; with
-    `every_kernel` (make setup's compile-ahead) also with speed-dependent effort rows and with
-    jerk limits, whose kernels the node's start does not wait for (loaded from numba's cache
-    later, they cost the first such request milliseconds, not a compilation)."""
-    middle = (retimer.limits.position_lower + retimer.limits.position_upper) / 2
-    middle = np.where(np.isfinite(middle), middle, 0.0)
-    span = np.minimum(retimer.limits.position_upper - retimer.limits.position_lower, 1.0)
-    span = np.where(np.isfinite(span), span, 1.0)
-    path = np.array([middle - 0.05 * span, middle + 0.05 * span])
-    # jerk-free: the jerk-limited LPs would only delay 'ready'
-    limits = retimer.limits.without_jerk()
-    kinds = [(limits, shape) for shape in INTERPOLATIONS]  # each path kind has its own kernels
-    if every_kernel:
-        motor = replace(limits, no_load_velocity=2 * limits.velocity,
-                        viscous_friction=0.01 * np.where(np.isfinite(limits.effort),
-                                                         limits.effort, 0.0))
-        # any finite jerk limit where the robot has none: it only has to make the LPs run
-        jerk = replace(retimer.limits, jerk=np.where(np.isfinite(retimer.limits.jerk),
-                                                     retimer.limits.jerk, 5000.0))
-        kinds += [(motor, "spline"), (jerk, "spline")]
-    for kind_limits, shape in kinds:
-        try:
-            Retimer(kind_limits, retimer.dynamics).retime(path, path_interpolation=shape)
-        except RetimingError:
-            pass  # a robot that cannot hold this pose; the real requests will say so
 
 
 def main(args=None) -> int:

@@ -1,0 +1,80 @@
+"""totp_ros.compile_ahead: after `python -m totp_ros.compile_ahead` (make setup, colcon
+build's install) into an empty numba cache, no kind of request compiles anything.
+
+Two processes of their own, on a cache directory of the test's own (NUMBA_CACHE_DIR): the
+compile-ahead, then requests of every kind (both path kinds, torque or none, motor lines,
+jerk limits, Cartesian limits, ends that move, dense noisy paths, the CLI's check) with numba's
+compile events recorded. A kernel the warm-up misses would compile on a user's first such
+request, 0.1 to 2 s of it.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import yaml
+from robots import CONFIG
+
+# The requests, with numba's compile events recorded; prints one line per compiled function
+REQUESTS = textwrap.dedent("""
+    import sys
+    from dataclasses import replace
+    import numpy as np
+    from numba.core import event
+    sys.path.insert(0, {test!r})
+    from robots import noisy_lines, random_waypoints, with_motor_lines
+    from totp_ros.config import load_retimer
+    from totp_ros.core.check import check_trajectory
+    from totp_ros.core.retimer import Retimer
+
+    panda = load_retimer({panda!r})
+    cartesian = load_retimer({cartesian!r})
+    free = panda.limits.without_jerk()
+    rng = np.random.default_rng(3)
+    eight = random_waypoints(free, 8, rng)
+    dense = noisy_lines(free, 4, 40, seed=5, jitter=1e-4)
+    requests = [
+        (Retimer(free, panda.dynamics), eight, dict(path_interpolation="spline")),
+        (Retimer(free, panda.dynamics), eight, dict(path_interpolation="blend")),
+        (Retimer(free, None), eight, dict(path_interpolation="blend")),
+        (Retimer(free, panda.dynamics), dense, dict(sample_period=0.0)),
+        (Retimer(free, panda.dynamics), eight, dict(sd_end=0.05)),
+        (Retimer(with_motor_lines(free), panda.dynamics), eight, {{}}),
+        (panda, eight[:4], {{}}),
+        (cartesian, eight[:4], {{}}),
+    ]
+    with event.install_recorder("numba:compile") as recorded:
+        for retimer, waypoints, keywords in requests:
+            samples = retimer.retime(waypoints, **keywords).trajectory
+            check_trajectory(samples.t, samples.q, samples.qd, samples.qdd, retimer.limits,
+                             retimer.dynamics)
+    for entry in recorded.buffer:
+        if entry[1].is_start:
+            function = entry[1].data["dispatcher"].py_func
+            print("compiled:", function.__module__, function.__qualname__)
+""")
+
+
+def test_after_compiling_ahead_no_request_compiles(tmp_path):
+    """Every request kind above, in a process whose numba cache only the compile-ahead filled,
+    compiles no function (numba reports each compilation as an event)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    ahead = subprocess.run([sys.executable, "-m", "totp_ros.compile_ahead",
+                            str(CONFIG / "panda.yaml")], env=env, capture_output=True,
+                           text=True, timeout=600)
+    assert ahead.returncode == 0, ahead.stderr
+    assert "compiled ahead" in ahead.stdout
+    parameters = yaml.safe_load((CONFIG / "panda.yaml").read_text())
+    parameters["totp_retimer"]["ros__parameters"]["cartesian_limits"] = {
+        "panda_hand": {"max_trans_vel": 0.25, "max_rot_vel": 1.0, "max_trans_acc": 2.0}}
+    cartesian = tmp_path / "cartesian.yaml"
+    cartesian.write_text(yaml.safe_dump(parameters))
+    script = REQUESTS.format(test=str(Path(__file__).parent), panda=str(CONFIG / "panda.yaml"),
+                             cartesian=str(cartesian))
+    requests = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                              text=True, timeout=600)
+    assert requests.returncode == 0, requests.stderr
+    assert requests.stdout.strip() == "", requests.stdout
