@@ -34,7 +34,8 @@ class InstallCompiled(install):
 
     def run(self):
         super().run()
-        compile_ahead(self.install_lib)
+        if self.root is None:  # with a root (a wheel's staging) the files move and go stale
+            compile_ahead(self.install_lib)
 
 
 class DevelopCompiled(develop):
@@ -44,6 +45,7 @@ class DevelopCompiled(develop):
         super().run()
         if not self.uninstall:
             compile_ahead(str(HERE))
+
 
 setup(
     name=package_name,
