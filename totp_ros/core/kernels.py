@@ -16,15 +16,22 @@ from numba import njit
 # about 0.5 s each to compile, these a fifth of that; and an array expression inside a kernel
 # (out[k] *= factor, a + b of arrays) costs seconds where the loop it stands for costs a tenth
 # (blend_derivatives: 6.1 s with one, 1.6 s without), so the kernels write loops.
+# numba compiles each kernel on its own and does not inline one kernel's call of another, which
+# costs tens of ns a call: the helpers of the inner loops of the searches and of the motion
+# within a segment (sorted_index, _floor ... _elapsed_in) are inline="always", which took
+# profile_motion_kernel from 374 to 210 us and cubic_derivatives from 244 to 116 us on a Panda
+# retime's calls, 4 % to 7 % off a retime, for about 1.6 s more compiling on an empty cache.
+# The other helpers stay calls: inlined too, they made their callers no faster (some slower:
+# quintic_peak_accelerations 124 to 184 us) and the compile about 5 s longer.
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _before(x, y):
     """Whether float x sorts before y in numpy's order (NaN last)."""
     return x < y or (y != y and x == x)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sorted_index(a, value, right):
     """np.searchsorted(a, value, side="right" if right else "left") for a sorted (K,) and a
     scalar value: numpy's binary search, in numpy's order of floats."""
@@ -1247,13 +1254,13 @@ def tangent_rows(B, D, H, sd0):
 # -- the motion within a phase-plane segment (phase_plane.segment_advance, segment_elapsed) ---
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _floor(value, floor):
     """np.maximum(value, floor) of two floats (nan stays nan)."""
     return value if value >= floor or value != value else floor
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _motion_series(y, s_series, c_series, series_range):
     """S(y) = sinh(sqrt y) / sqrt y and C(y) = (cosh(sqrt y) - 1) / y (sin, cos for y < 0) of
     phase_plane's comment on the motion within a segment: Horner on the series' coefficients
@@ -1269,7 +1276,7 @@ def _motion_series(y, s_series, c_series, series_range):
     return np.sin(root) / root, (1 - np.cos(root)) / abs(y)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _advance_one(x0, mean, bend, ds, tau, s_series, c_series, series_range):
     """h, sd and sdd a time tau into one segment (unclipped): with sd0 = sqrt(max(x0, 0)),
     u0 = mean + bend, kappa = -2 bend / ds, y = kappa tau^2, h = sd0 tau S + u0 tau^2 C,
@@ -1297,7 +1304,7 @@ def segment_advance_kernel(segment, x0, mean, bend, ds, tau, s_series, c_series,
     return h, sd, sdd
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _advance_in(i, x0, mean, bend, ds, tau, s_series, c_series, series_range):
     """_advance_one on segment i a time tau into it, h clipped to [0, ds[i]] (nan kept) and
     sd to >= 0: one point of segment_advance_kernel and profile_motion_kernel."""
@@ -1323,7 +1330,7 @@ def profile_motion_kernel(t, s, x0, mean, bend, ds, times, s_series, c_series, s
     return at, sd, sdd
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _second_root(sd0, u0, Q, z, h):
     """Whether a swing (kappa < 0, z = kappa Q^2 in [-1, 0)) reaches h at the second root of
     sin(omega tau) = omega Q (past its fastest point): the distance at each root,
@@ -1359,7 +1366,7 @@ def segment_elapsed_kernel(segment, x0, mean, bend, ds, h, asinh_series, series_
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _elapsed_in(i, hk, x0, mean, bend, ds, asinh_series, series_range, cancellation,
                 newton_steps, s_series, c_series, motion_range):
     """The time to distance hk into segment i: one point of segment_elapsed_kernel."""
