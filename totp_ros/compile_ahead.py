@@ -13,10 +13,8 @@ import time
 from dataclasses import replace
 
 import numpy as np
-from numba.core.dispatcher import Dispatcher
 
 from .config import load_retimer
-from .core import kernels
 from .core.errors import RetimingError
 from .core.retimer import INTERPOLATIONS, Retimer
 
@@ -29,7 +27,7 @@ WARM_UP_REACH = 0.4
 
 
 def warm_up(retimer: Retimer, every_kernel: bool = False) -> None:
-    """Retime a short path once per path_interpolation, so that the first request does not
+    """Retime a path once per path_interpolation, so that the first request does not
     pay for compilation; with `every_kernel` also with speed-dependent effort rows and with jerk
     limits, whose kernels the node's start does not wait for (loaded from numba's cache later,
     they cost the first such request milliseconds, not a compilation)."""
@@ -55,12 +53,6 @@ def warm_up(retimer: Retimer, every_kernel: bool = False) -> None:
             Retimer(kind_limits, retimer.dynamics).retime(path, path_interpolation=shape)
         except RetimingError:
             pass  # a robot that cannot hold this pose; the real requests will say so
-
-
-def compiled_kernels() -> list[str]:
-    """The names of kernels.py's kernels that this process has compiled or loaded."""
-    return sorted(name for name, value in vars(kernels).items()
-                  if isinstance(value, Dispatcher) and value.signatures)
 
 
 def main(argv: list[str] | None = None) -> int:
