@@ -21,7 +21,6 @@ from robots import CONFIG
 # The requests, with numba's compile events recorded; prints one line per compiled function
 REQUESTS = textwrap.dedent("""
     import sys
-    from dataclasses import replace
     import numpy as np
     from numba.core import event
     sys.path.insert(0, {test!r})
