@@ -618,6 +618,58 @@ def test_a_move_shorter_than_a_controller_period_is_slowed_to_one_and_followed(
     assert_followed(result, limits, dynamics)
 
 
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 16), count=st.sampled_from([2, 3]),
+       share=st.floats(0.975, 0.995), interpolation=st.sampled_from(["blend", "spline"]),
+       period=st.sampled_from([0.0, 0.001, 0.01]), robot=st.sampled_from(["panda", "ur5"]),
+       coulomb=st.booleans())
+def test_a_move_just_shorter_than_a_controller_period_is_answered_and_followed(
+        seed, count, share, interpolation, period, robot, coulomb):
+    """Moves of about 2e-6 rad whose time-optimal motion takes 0.975 to 0.995 of
+    retimer.MIN_DURATION, slowed to it: the ramps' fades took their samples to 1.001 to
+    1.004 x an acceleration limit, and tighter limits leave a motion slowed to its minimum
+    duration as it is, so they were refused after every round (130 of 1,920 such moves, optima
+    of 0.978 to 0.992 ms). The minimum is stretched instead (Retimer._checked, _stretch):
+    answered, a little longer than MIN_DURATION, within 1.001 at the samples, JTC within
+    RATIO."""
+    dynamics, limits = load(robot, 0.8)
+    if coulomb:
+        limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    retimer = Retimer(limits, dynamics, path_interpolation=interpolation)
+    waypoints = tiny_steps(limits, seed, 1e-6)[:count]
+    optimum = retimer.solve(retimer.build(waypoints, limits), limits).duration
+    # at the limits from rest to rest, a move's time grows as the square root of its length
+    waypoints = waypoints[0] + (waypoints - waypoints[0]) * (share * MIN_DURATION / optimum) ** 2
+    assume(retimer.solve(retimer.build(waypoints, limits), limits).duration < MIN_DURATION)
+    result = retimer.retime(waypoints, sample_period=period, efforts=False)
+    # stretched by the rounds' excesses (1.004 x at most here), the secant's steps up to
+    # retimer.SECANT_STEPS times as far: 1.017 x at the most in this test's examples
+    assert MIN_DURATION <= result.profile.duration < 1.05 * MIN_DURATION
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= 1.001, report.violations()
+    assert_followed(result, limits, dynamics)
+
+
+def test_a_tiny_move_slowed_to_a_controller_period_with_coulomb_friction_is_answered():
+    """fuzz_jtc.py 471 --jerk --jerk-friction, request 3976: a UR5 blend of two waypoints
+    2e-6 rad apart, Coulomb friction at 5 % of the effort limits, 1 kHz; optimal in 0.98982 ms,
+    slowed to 1 ms, refused after 4 rounds of tighter limits at 1.003 x elbow_joint's
+    acceleration limit. Answered now, in 1.0006 ms, within 1.001 and JTC within RATIO."""
+    dynamics, limits = load("ur5", 0.8)
+    limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    waypoints = np.array([
+        [-1.1900712186434577, -1.0413128556351552, -1.083813881403191, 0.08345599733407526,
+         0.2510507322661793, -0.07953402453355594],
+        [-1.1900716851528634, -1.0413126943013815, -1.0838158409000558, 0.08345583604842748,
+         0.2510520027039776, -0.07953358228792352]])
+    result = Retimer(limits, dynamics, path_interpolation="blend").retime(
+        waypoints, sample_period=0.001, efforts=False)
+    assert MIN_DURATION <= result.profile.duration < 1.01 * MIN_DURATION
+    assert result.report.worst <= 1.001, result.report.violations()
+    assert_followed(result, limits, dynamics)
+
+
 @pytest.mark.parametrize("seed, step", [(0, 1e-9), (1, 1e-8), (2, 1e-8)])
 def test_a_move_too_short_for_its_ramps_to_fade_is_sampled_without_them(seed, step):
     """UR5 spline moves of 1e-9 and 1e-8 rad steps ending moving at 30 % of their reach, 50 to

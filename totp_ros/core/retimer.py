@@ -51,6 +51,14 @@ SECANT_STEPS = 8.0
 # samples at 3.9 to 16 x an acceleration limit, which tighter limits do not shrink (8 of 72
 # refused), and of 1e-9 rad JTC's quintic up to 1.005; slowed, all within 1.001.
 MIN_DURATION = 1e-3
+# How a motion slowed by a factor k (Profile.slowed) moves each kind of KINDS: velocities by
+# 1 / k, accelerations by 1 / k^2, efforts' inertial part by about 1 / k^2 (gravity and
+# friction stay), jerk by 1 / k^3 (no jerk-limited motion is slowed). Tighter limits do not
+# change a motion slowed to its minimum duration: a bang-bang move is the same shape scaled to
+# the same time (moves of 2e-6 rad whose optimum took 0.99 ms, their samples at 1.003 x an
+# acceleration limit after every round, were refused). _checked stretches that minimum by what
+# each kind's tightening asks of it instead (_stretch).
+SLOWING_ORDERS = np.array([1.0, 2.0, 2.0, 3.0])
 
 
 @dataclass(frozen=True)
@@ -118,15 +126,16 @@ class Retimer:
         return RetimeResult(path, profile, trajectory, time.perf_counter() - started, report)
 
     def optimal_profile(self, path: Path | BlendedPath, limits: JointLimits,
-                        sd_start: float = 0.0, sd_end: float = 0.0) -> Profile | JerkProfile:
+                        sd_start: float = 0.0, sd_end: float = 0.0,
+                        min_duration: float = MIN_DURATION) -> Profile | JerkProfile:
         """The time-optimal profile of `path` under `limits` (already scaled): the phase-plane
-        one (solve; slowed to MIN_DURATION if it is shorter and at rest at both ends), and from
-        it the jerk-limited one where the limits bound jerk."""
+        one (solve; slowed to `min_duration` (s) if it is shorter and at rest at both ends), and
+        from it the jerk-limited one where the limits bound jerk."""
         profile = self.solve(path, limits, sd_start, sd_end)
         if not limits.has_jerk_limits:
             at_rest = sd_start == 0 and sd_end == 0
-            short = 0 < profile.duration < MIN_DURATION
-            return profile.slowed(MIN_DURATION / profile.duration) if at_rest and short \
+            short = 0 < profile.duration < min_duration
+            return profile.slowed(min_duration / profile.duration) if at_rest and short \
                 else profile
         # the jerk-free optimum is where the jerk-limited one starts (its first-order form:
         # jerk.py caps and seeds with x linear between grid points, and from the bent one a
@@ -174,7 +183,8 @@ class Retimer:
             scaling = scaling * factors
             tight = tight.scaled(*factors)
             try:
-                profile = self.optimal_profile(path, tight, sd_start, sd_end)
+                profile = self.optimal_profile(path, tight, sd_start, sd_end,
+                                               MIN_DURATION * _stretch(scaling))
             except RetimingError as error:
                 raise RetimingError(f"{over}, and under limits tighter by that: {error}") \
                     from None
@@ -280,6 +290,13 @@ def _tightening(scaling: np.ndarray, excess: np.ndarray,
     usable = over & (slope > 0) & np.isfinite(secant) & (secant > 0)
     deepest = plain ** SECANT_STEPS
     return np.where(usable, np.clip(secant, deepest, plain), plain)
+
+
+def _stretch(scaling: np.ndarray) -> float:
+    """The factor (>= 1) by which a motion slowed to MIN_DURATION is slowed further under
+    limits scaled by `scaling` (one factor per KINDS, in (0, 1]) so far: the slowing that takes
+    each kind down by its factor, scaling ^ (-1 / SLOWING_ORDERS), the largest of them."""
+    return float(np.max(scaling ** (-1 / SLOWING_ORDERS)))
 
 
 def grid_terms(dynamics: RobotDynamics, s: np.ndarray, q: np.ndarray, dq: np.ndarray,
