@@ -22,11 +22,11 @@ from robots import (load, noisy_lines, random_waypoints, reach, reversal, tiny_s
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.retimer import MIN_DURATION, Retimer
-from totp_ros.core.sampling import (INTERPOLATION_LIMIT_RATIO, MIN_SAMPLE_SPACING, REST_RAMP,
-                                    TEST_FRACTIONS, UNRAMPED_FIRST, Trajectory, _effort_off,
-                                    _Known, _velocity_zeros, controller_samples,
-                                    controller_trajectory, evaluate, placed, spaced, times_at,
-                                    uniform_times)
+from totp_ros.core.sampling import (EFFORT_FRACTIONS, INTERPOLATION_LIMIT_RATIO,
+                                    MIN_SAMPLE_SPACING, REST_RAMP, TEST_FRACTIONS,
+                                    UNRAMPED_FIRST, Trajectory, _effort_off, _Known,
+                                    _velocity_zeros, controller_samples, controller_trajectory,
+                                    evaluate, placed, spaced, times_at, uniform_times)
 
 POSITION_TOLERANCE = 1e-4  # rad: how far the controller's setpoints may be from our trajectory
 RATIO = 1.01  # the controller's setpoints may reach this ratio to any limit (issue 14)
@@ -248,8 +248,8 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
                                                                         period):
     """sampling._effort_off runs RNEA only where the quintic's acceleration strays enough from
     ours to matter: on the first round of samples of the paths above, every interval it skips
-    has the quintic's effort (RNEA at every test fraction, independently) within
-    INTERPOLATION_LIMIT_RATIO. (Samples without ramps: the screen rules out few intervals of
+    has the quintic's effort (RNEA at every place of the effort test, EFFORT_FRACTIONS,
+    independently) within INTERPOLATION_LIMIT_RATIO. (Samples without ramps: the screen rules out few intervals of
     these, and the exact test finds some over.)"""
     dynamics, limits = load("panda", 0.8)
     waypoints = np.loadtxt(DATA / f"panda_noisy_effort_path_{number}.csv", delimiter=",")
@@ -263,11 +263,13 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
     ours = evaluate(result.path, result.profile, times).qdd.reshape(len(h), len(TEST_FRACTIONS), -1)
     none = np.zeros(len(h), dtype=bool)
     screened = _effort_off(samples, h, ours, limits, dynamics, none)
-    # the exact test, here with the model's own quintic (jtc_model) at the same fractions
+    # the exact test, here with the model's own quintic (jtc_model) at the effort test's places
+    places = (samples.t[:-1, None] + h[:, None] * EFFORT_FRACTIONS).ravel()
     points = jtc_model.from_samples(samples.t, samples.q, samples.qd, samples.qdd)
-    q, qd, qdd = jtc_model.sample(points, times)
-    each = [slice(k * len(TEST_FRACTIONS), (k + 1) * len(TEST_FRACTIONS)) for k in range(len(h))]
-    report = [check_trajectory(times[k], q[k], qd[k], qdd[k], limits,
+    q, qd, qdd = jtc_model.sample(points, places)
+    count = len(EFFORT_FRACTIONS)
+    each = [slice(k * count, (k + 1) * count) for k in range(len(h))]
+    report = [check_trajectory(places[k], q[k], qd[k], qdd[k], limits,
                                dynamics).effort_ratio.max() for k in each]
     exact = np.array(report) > INTERPOLATION_LIMIT_RATIO
     assert exact.any()  # these samples alone would take JTC over

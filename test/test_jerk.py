@@ -251,6 +251,26 @@ def test_a_noisy_blended_path_with_jerk_limits_is_answered_within_them():
     assert_within_limits(result, limits, dynamics)
 
 
+def test_the_controllers_effort_between_the_test_fractions_is_held_to_the_limits():
+    """fuzz_jtc.py 491 --jerk, request 935: a noisy 52-waypoint Panda line, blended within
+    1e-3 rad (the noise stays), jerk limits of 5000 rad/s^3, one point per waypoint. Over an
+    11.8 ms interval where panda_joint2's jerk-limited acceleration rises away from its effort
+    limit, JTC's quintic first overshoots, and its effort peaked at 0.07 of the interval at
+    1.0104 x the limit, 1.004 at the first test fraction (1/8). The effort test runs at
+    sixteenths now (sampling.EFFORT_FRACTIONS): JTC within 1.01 (1.002), the points within
+    1.001."""
+    dynamics, limits = load("panda", 0.8)
+    limits = replace(limits, jerk=np.full(limits.dof, 5000.0))
+    waypoints = np.loadtxt(DATA / "panda_noisy_jerk_effort_path.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="blend").retime(
+        waypoints, max_deviation=1e-3, sample_period=0.0, efforts=False)
+    assert isinstance(result.profile, JerkProfile)
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= 1 + FEASIBILITY_TOLERANCE, report.violations()
+    assert_jtc_within_limits(result, limits, dynamics)
+
+
 @pytest.mark.parametrize("step, jerk_scaling", [(1e-3, 1e-4), (1e-3, 1e-5), (1e-9, 1.0)])
 def test_a_motion_bound_by_jerk_all_along_a_curved_path_is_answered(step, jerk_scaling):
     """Panda splines through three waypoints (robots.tiny_steps, seed 4) where the jerk limits

@@ -164,6 +164,14 @@ INTERPOLATION_LIMIT_RATIO = 1.005
 # Where each sample interval is tested, as fractions of it: 7 interior points resolve the few
 # humps that a quintic's difference to a piecewise-quadratic s(t) can have.
 TEST_FRACTIONS = np.arange(1, 8) / 8
+# Where the effort test (_effort_off) evaluates the quintic: twice as densely, TEST_FRACTIONS
+# among them. Where the quintic's acceleration overshoots ours near an end of a long interval,
+# its effort peaks between eighths: over an 11.8 ms interval of a jerk-limited Panda ramp, one
+# point per waypoint, JTC reached 1.0104 of an effort limit at 0.07 of it and 1.004 at 1/8
+# (fuzz_jtc.py 491 --jerk, request 935). At sixteenths a peak lies at most 1/32 from a place,
+# and at that effort's curvature (4.3 of a limit per unit fraction squared) is missed by at
+# most 0.002, inside the 0.005 from INTERPOLATION_LIMIT_RATIO to the 1.01 JTC is held to.
+EFFORT_FRACTIONS = np.arange(1, 16) / 16
 # Closest two samples may come, in s: a thousand nanoseconds, so that the integer nanoseconds of
 # builtin_interfaces/Duration keep them strictly increasing, and far below any controller period.
 MIN_SAMPLE_SPACING = 1e-6
@@ -203,6 +211,9 @@ _TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
                       for basis in (_BASIS, _BASIS_1))
 # ... and the second derivative's, for the quintic's states there (_quintic_states)
 _TEST_WEIGHTS_2 = TEST_FRACTIONS[:, None] ** np.arange(6) @ _BASIS_2.T
+# The basis and its two derivatives at EFFORT_FRACTIONS, for the quintic's states there
+_EFFORT_WEIGHTS = tuple(EFFORT_FRACTIONS[:, None] ** np.arange(6) @ basis.T
+                        for basis in (_BASIS, _BASIS_1, _BASIS_2))
 
 
 def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: JointLimits,
@@ -213,7 +224,8 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
     The quintic between consecutive samples is tested at TEST_FRACTIONS: it must stay within
     INTERPOLATION_POSITION_TOLERANCE of the trajectory and within INTERPOLATION_LIMIT_RATIO of
     the (already scaled) velocity and acceleration limits, and of the effort limits with
-    `dynamics` (None: no effort test). An interval that does not gets a sample at its middle.
+    `dynamics` (None: no effort test; at EFFORT_FRACTIONS). An interval that does not gets a
+    sample at its middle.
     Times closer than MIN_SAMPLE_SPACING to the one before are dropped first (the last one is
     kept). A motion shorter than UNRAMPED_FIRST is sampled without ramps where that follows.
     """
@@ -328,7 +340,7 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits
                        known: _Known) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
     limits at TEST_FRACTIONS, the acceleration limits anywhere, or with `dynamics` the effort
-    limits at TEST_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
+    limits at EFFORT_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
     ramp's cubic, its acceleration between the two sides' and its effort with it, only where a
     joint with Coulomb friction reverses)? `known`: what the last round computed, reused."""
     t = samples.t
@@ -374,7 +386,8 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
                 known: _Known | None = None) -> np.ndarray:
     """For each interval of h (K-1,) s between samples: is the effort of the quintic's motion
     (RNEA and friction, as check.py takes it) over INTERPOLATION_LIMIT_RATIO of an effort
-    limit at TEST_FRACTIONS? ours_qdd (K-1, m, n): our accelerations there; on_ramp (K-1,):
+    limit at EFFORT_FRACTIONS? ours_qdd (K-1, m, n): our accelerations at TEST_FRACTIONS (for
+    the screen below); on_ramp (K-1,):
     the intervals on a ramp (tested only where a joint with Coulomb friction reverses);
     `known`: the last round's verdicts, taken for the same quintics (interval and samples).
 
@@ -415,7 +428,8 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     if len(test):
         # the test fractions of each interval, and both sides of each Coulomb joint's zero
         n = samples.q.shape[1]
-        states = [state.reshape(-1, n) for state in _quintic_states(samples, h, test)]
+        states = [state.reshape(-1, n)
+                  for state in _quintic_states(samples, h, test, _EFFORT_WEIGHTS)]
         if len(zero_in):
             tested = np.isin(zero_in, test)
             zero_in, zero_at = zero_in[tested], zero_at[tested]
@@ -425,7 +439,7 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
         rigid = dynamics.rnea(*states)
         ratio = limits.effort_ratio(rigid + limits.friction(states[1], rigid), states[1])
         worst = np.zeros(len(h))
-        fractions = len(test) * len(TEST_FRACTIONS)
+        fractions = len(test) * len(EFFORT_FRACTIONS)
         worst[test] = ratio[:fractions].reshape(len(test), -1).max(axis=1)
         if len(zero_in):
             np.maximum.at(worst, np.tile(zero_in, 2), ratio[fractions:].max(axis=1))
