@@ -249,8 +249,8 @@ def test_the_effort_tests_screen_skips_only_intervals_within_the_limits(number, 
     """sampling._effort_off runs RNEA only where the quintic's acceleration strays enough from
     ours to matter: on the first round of samples of the paths above, every interval it skips
     has the quintic's effort (RNEA at every place of the effort test, EFFORT_FRACTIONS,
-    independently) within INTERPOLATION_LIMIT_RATIO. (Samples without ramps: the screen rules out few intervals of
-    these, and the exact test finds some over.)"""
+    independently) within INTERPOLATION_LIMIT_RATIO. (Samples without ramps: the screen rules
+    out few intervals of these, and the exact test finds some over.)"""
     dynamics, limits = load("panda", 0.8)
     waypoints = np.loadtxt(DATA / f"panda_noisy_effort_path_{number}.csv", delimiter=",")
     with unthinned():

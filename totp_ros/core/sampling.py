@@ -387,9 +387,9 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     """For each interval of h (K-1,) s between samples: is the effort of the quintic's motion
     (RNEA and friction, as check.py takes it) over INTERPOLATION_LIMIT_RATIO of an effort
     limit at EFFORT_FRACTIONS? ours_qdd (K-1, m, n): our accelerations at TEST_FRACTIONS (for
-    the screen below); on_ramp (K-1,):
-    the intervals on a ramp (tested only where a joint with Coulomb friction reverses);
-    `known`: the last round's verdicts, taken for the same quintics (interval and samples).
+    the screen below); on_ramp (K-1,): the intervals on a ramp (tested only where a joint with
+    Coulomb friction reverses); `known`: the last round's verdicts, taken for the same quintics
+    (interval and samples).
 
     Within its position tolerance the quintic's acceleration may stray from ours where the
     trajectory rides an effort limit, and the effort with it: over intervals of 8 to 15 ms on
@@ -426,7 +426,7 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
         verdict[test[reuse]] = before_verdict[j[reuse]]
         test = test[~reuse]
     if len(test):
-        # the test fractions of each interval, and both sides of each Coulomb joint's zero
+        # the effort test's places in each interval, and both sides of each Coulomb joint's zero
         n = samples.q.shape[1]
         states = [state.reshape(-1, n)
                   for state in _quintic_states(samples, h, test, _EFFORT_WEIGHTS)]
