@@ -58,7 +58,7 @@ MIN_DURATION = 1e-3
 # the same time (moves of 2e-6 rad whose optimum took 0.99 ms, their samples at 1.003 x an
 # acceleration limit after every round, were refused). _checked stretches that minimum by what
 # each kind's tightening asks of it instead (_stretch).
-SLOWING_ORDERS = np.array([1.0, 2.0, 2.0, 3.0])
+SLOWING_ORDER = {"velocity": 1.0, "acceleration": 2.0, "effort": 2.0, "jerk": 3.0}
 
 
 @dataclass(frozen=True)
@@ -295,8 +295,9 @@ def _tightening(scaling: np.ndarray, excess: np.ndarray,
 def _stretch(scaling: np.ndarray) -> float:
     """The factor (>= 1) by which a motion slowed to MIN_DURATION is slowed further under
     limits scaled by `scaling` (one factor per KINDS, in (0, 1]) so far: the slowing that takes
-    each kind down by its factor, scaling ^ (-1 / SLOWING_ORDERS), the largest of them."""
-    return float(np.max(scaling ** (-1 / SLOWING_ORDERS)))
+    each kind down by its factor, scaling ^ (-1 / SLOWING_ORDER), the largest of them."""
+    orders = np.array([SLOWING_ORDER[kind] for kind in KINDS])
+    return float(np.max(scaling ** (-1 / orders)))
 
 
 def grid_terms(dynamics: RobotDynamics, s: np.ndarray, q: np.ndarray, dq: np.ndarray,

@@ -203,17 +203,23 @@ _BASIS_1 = np.hstack([_BASIS[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d/d
 _BASIS_2 = np.hstack([_BASIS_1[:, 1:] * np.arange(1, 6), np.zeros((6, 1))])  # d^2/dtau^2
 
 
+def _weights_at(fractions: np.ndarray,
+                bases: tuple[np.ndarray, ...] = (_BASIS, _BASIS_1, _BASIS_2)) -> tuple:
+    """The basis `bases` (each (6, 6), _BASIS and its derivatives) at `fractions` (m,) of an
+    interval, (m, 6) each: the weights of q0, h qd0, h^2 qdd0, q1, h qd1, h^2 qdd1 there."""
+    powers = fractions[:, None] ** np.arange(6)
+    return tuple(powers @ basis.T for basis in bases)
+
+
 # The weights of an offset and of its velocity (rows 0 and 1) in position, velocity and
 # acceleration, (3, 2, 6): how a ramp's offset fades (kernels.ramped_states)
 _FADE_BASIS = np.stack([_BASIS[:2], _BASIS_1[:2], _BASIS_2[:2]])
 # The basis and its derivative at TEST_FRACTIONS, (m, 6) each (kernels.quintic_deviations)
-_TEST_WEIGHTS = tuple(TEST_FRACTIONS[:, None] ** np.arange(6) @ basis.T
-                      for basis in (_BASIS, _BASIS_1))
+_TEST_WEIGHTS = _weights_at(TEST_FRACTIONS, (_BASIS, _BASIS_1))
 # ... and the second derivative's, for the quintic's states there (_quintic_states)
-_TEST_WEIGHTS_2 = TEST_FRACTIONS[:, None] ** np.arange(6) @ _BASIS_2.T
+(_TEST_WEIGHTS_2,) = _weights_at(TEST_FRACTIONS, (_BASIS_2,))
 # The basis and its two derivatives at EFFORT_FRACTIONS, for the quintic's states there
-_EFFORT_WEIGHTS = tuple(EFFORT_FRACTIONS[:, None] ** np.arange(6) @ basis.T
-                        for basis in (_BASIS, _BASIS_1, _BASIS_2))
+_EFFORT_WEIGHTS = _weights_at(EFFORT_FRACTIONS)
 
 
 def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: JointLimits,
@@ -303,8 +309,7 @@ def unsplit_ratios(samples: Trajectory, limits: JointLimits,
 # 1/8192 of the second derivative's largest size on the interval.
 UNSPLIT_FRACTIONS = np.linspace(0.0, 1.0, 33)
 # The quintic Hermite basis and its two derivatives there, (33, 6) each (_quintic_states)
-_UNSPLIT_WEIGHTS = tuple(UNSPLIT_FRACTIONS[:, None] ** np.arange(6) @ basis.T
-                         for basis in (_BASIS, _BASIS_1, _BASIS_2))
+_UNSPLIT_WEIGHTS = _weights_at(UNSPLIT_FRACTIONS)
 
 
 def spaced(t: np.ndarray) -> np.ndarray:
@@ -484,9 +489,7 @@ def _quintic_at(samples: Trajectory, h: np.ndarray, intervals: np.ndarray,
     fractions tau (P,) of the `intervals` (P,) (indices into h (K-1,) s)."""
     step = h[intervals, None]
     terms = _hermite_terms(samples, h, intervals)
-    powers = tau[:, None] ** np.arange(6)
-    q, qd, qdd = (np.einsum("pr,rpn->pn", powers @ basis.T, terms)
-                  for basis in (_BASIS, _BASIS_1, _BASIS_2))
+    q, qd, qdd = (np.einsum("pr,rpn->pn", weights, terms) for weights in _weights_at(tau))
     return q, qd / step, qdd / step ** 2
 
 
