@@ -668,7 +668,9 @@ def test_a_tiny_move_slowed_to_a_controller_period_with_coulomb_friction_is_answ
     result = Retimer(limits, dynamics, path_interpolation="blend").retime(
         waypoints, sample_period=0.001, efforts=False)
     assert MIN_DURATION <= result.profile.duration < 1.01 * MIN_DURATION
-    assert result.report.worst <= 1.001, result.report.violations()
+    tr = result.trajectory
+    report = check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, limits, dynamics)
+    assert report.worst <= 1.001, report.violations()
     assert_followed(result, limits, dynamics)
 
 
