@@ -80,11 +80,17 @@ def reach(retimer: Retimer, waypoints: np.ndarray, **shape) -> float:
     try:
         retimer.retime(waypoints, sd_end=on_curve, efforts=False, **shape)
     except RetimingError as refusal:
-        found = re.search(r"cannot be reached: .* at most sd=([0-9.e+-]+) 1/s", str(refusal))
-        if not found:
+        named = named_reach(refusal)
+        if named is None:
             raise
-        return float(found.group(1))
+        return named
     return on_curve
+
+
+def named_reach(refusal: RetimingError) -> float | None:
+    """The end speed (1/s) a refusal of an end speed out of reach names; None for another."""
+    found = re.search(r"cannot be reached: .* at most sd=([0-9.e+-]+) 1/s", str(refusal))
+    return None if found is None else float(found.group(1))
 
 
 def reversal(limits: JointLimits, seed: int, back: float, spread: float) -> np.ndarray:

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from robots import load, reach, with_motor_lines
+from robots import load, named_reach, reach, with_motor_lines
 from test_solver_closed_form import PENDULUM, one_joint
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.constraints import Rows
@@ -227,7 +227,7 @@ def test_an_end_speed_with_motor_lines_is_not_refused_for_its_tangent_at_the_sta
         assert report.worst <= 1 + 1e-3, report.violations()
     with pytest.raises(RetimingError, match="cannot be reached") as refusal:
         retimer.retime(waypoints, sd_end=0.82, efforts=False)  # the curve: 0.820076
-    reach = float(re.search(r"at most sd=([0-9.e+-]+) 1/s", str(refusal.value)).group(1))
+    reach = named_reach(refusal.value)
     assert 0.8 < reach < 0.82
 
 

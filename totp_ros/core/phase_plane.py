@@ -170,6 +170,10 @@ class Profile:
     bend: np.ndarray | None = None
     # the first-order profile the bends came from (constant sdd per segment), where there are
     unbent: "Profile | None" = None
+    # 1/s^2: the x the forward pass reached at the last point, before x[-1] was set to the
+    # requested end's (to _end_reached's tolerance below it: the rest of x[-1] is a jump over
+    # the last segment); None: not known
+    reached_end: float | None = None
 
     @property
     def sd(self) -> np.ndarray:
@@ -250,6 +254,7 @@ class Profile:
         scale = factor ** -2
         return replace(self, x=self.x * scale, t=self.t * factor, sdd=self.sdd * scale,
                        bend=None if self.bend is None else self.bend * scale,
+                       reached_end=None if self.reached_end is None else self.reached_end * scale,
                        unbent=None if self.unbent is None else self.unbent.slowed(factor))
 
 
@@ -258,10 +263,21 @@ class EndOutOfReach(RetimingError):
     reached there, named rounded down (a request of the figure named is within reach)."""
 
     def __init__(self, x_end: float, reached: float):
-        super().__init__(f"the end path velocity sd={np.sqrt(x_end):.6g} 1/s cannot be "
-                         f"reached: accelerating at the limits all the way gives at most "
-                         f"sd={_rounded_down(np.sqrt(max(reached, 0.0)))} 1/s at the end")
+        asked, most = _told_apart(np.sqrt(x_end), np.sqrt(max(reached, 0.0)))
+        super().__init__(f"the end path velocity sd={asked} 1/s cannot be reached: "
+                         f"accelerating at the limits all the way gives at most sd={most} 1/s "
+                         "at the end")
         self.reached = reached
+
+
+def _told_apart(asked: float, most: float) -> tuple[str, str]:
+    """`asked` (rounded) and `most` (< asked, rounded down) to 6 significant digits, or to as
+    many more as it takes for the two figures to differ."""
+    for digits in range(6, 17):
+        figures = f"{asked:.{digits}g}", _rounded_down(most, digits)
+        if figures[0] != figures[1]:
+            break
+    return figures
 
 
 def _rounded_down(value: float, digits: int = 6) -> str:
@@ -349,7 +365,7 @@ def _end_reached(profile: Profile, reached: float, x_end: float) -> Profile:
     slack = X_RELATIVE_TOLERANCE * max(x_end, float(profile.x[-2]) if len(profile.x) > 1 else 0)
     if x_end > 0 and reached < x_end * (1 - INCONSISTENCY_TOLERANCE) - slack:
         raise EndOutOfReach(x_end, reached)
-    return profile
+    return replace(profile, reached_end=reached)
 
 
 def _profile(s, x, mvc, mvc_velocity, controllable, mvc_rows, rows: Rows,

@@ -23,7 +23,9 @@ difference. A failing segment is cut evenly, and at the breakpoints inside it.
 
 Bounded work: at most MAX_VERIFY_ROUNDS re-solves, each on at most grid.MAX_GRID_POINTS points;
 a segment is cut into at most MAX_SPLIT per round. When the bound is reached the path is refused,
-naming the place, the joint and the limit; a trajectory over a limit is never returned.
+naming the place, the joint and the limit, or, where what fails is the jump of x the forward
+pass made to a moving end's speed, that end speed as out of reach (_jumps_to_end); a trajectory
+over a limit is never returned.
 """
 from __future__ import annotations
 
@@ -40,7 +42,7 @@ from .kernels import (PIECE_SAMPLES_IN_TIME, grid_point_efforts, piece_effort_ra
                       piece_kinematic_ratios, sampled_range, worst_per_segment)
 from .limits import JointLimits
 from .path import Path
-from .phase_plane import Profile
+from .phase_plane import EndOutOfReach, Profile
 
 # Bounds must stay under 1 + this: half the promise (check.FEASIBILITY_TOLERANCE), the other
 # half left for what the effort and velocity bounds' sampling cannot see (their third
@@ -89,7 +91,8 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
     next to a cut one too (NEIGHBOUR_SPLIT), or only the segments over.
 
     Raises RetimingError naming the place, joint and limit when MAX_VERIFY_ROUNDS or
-    MAX_GRID_POINTS is reached first.
+    MAX_GRID_POINTS is reached first; EndOutOfReach, naming the speed reached, where that place
+    is the last segment and what fails there is a jump to the requested end (_jumps_to_end).
     """
     known = None  # the last round's profile and bounds
     for round_ in range(MAX_VERIFY_ROUNDS + 1):
@@ -106,6 +109,8 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         if neighbours:
             cut, split = _with_neighbours(cut, split, len(s) - 1)
         if round_ == MAX_VERIFY_ROUNDS or len(s) + np.sum(split - 1) > MAX_GRID_POINTS:
+            if w == len(s) - 2 and _jumps_to_end(profile):
+                raise EndOutOfReach(float(profile.x[-1]), profile.reached_end)
             raise RetimingError(
                 f"the {limits.names[joint[w]]} {KINDS[kind[w]]} limit would be exceeded "
                 f"{where(s[w])} (s={s[w]:.4f}): {ratio[w]:.5g} x the limit between grid points "
@@ -117,6 +122,20 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         inserted.append(points_inside(s, cut, path.breakpoints())[0])
         s = distinct(np.concatenate([s, *inserted]))
     raise AssertionError("unreachable")
+
+
+def _jumps_to_end(profile: Profile) -> bool:
+    """Whether most of the last segment's change of x is a jump at its end: the profile's x[-1],
+    the requested end's, above what its forward pass reached there (Profile.reached_end). The
+    acceleration of a jump grows as the segment is cut, where a bulge's shrinks, and a refusal
+    there is the end speed's. The last two waypoints 1.6e-6 rad apart, a spline's end speed on
+    the limit curve fell short by 3e-7 of x, and cut 6 times down to 1.8e-11 of s, the last
+    segment went from 1.02 to 560 x an acceleration limit (fuzz_jtc.py 481 --moving-ends,
+    request 707); on a UR5 spline a jump of 8e-10 of x reached 64 x over 1e-12 of s."""
+    if profile.reached_end is None:
+        return False
+    jump = profile.x[-1] - profile.reached_end
+    return bool(jump > abs(profile.reached_end - profile.x[-2]))
 
 
 def _with_neighbours(cut: np.ndarray, split: np.ndarray,
