@@ -1,6 +1,6 @@
 """Fuzz what joint_trajectory_controller executes: not part of `make test`, run by hand.
 
-    python3 test/fuzz_jtc.py SEED SECONDS [--jerk [--jerk-friction]] [--moving-ends]
+    python3 test/fuzz_jtc.py SEED SECONDS [--jerk [--jerk-friction]] [--moving-ends] [--cartesian]
     (with totp_ros importable)
 
 Random requests on the Panda and the UR5 (effort limits at 0.8): sparse poses, noisy dense lines,
@@ -10,10 +10,12 @@ acceleration scaling 1 or 0.3; plain limits, motor lines with viscous friction, 
 (and with --jerk, jerk limits of 5000 rad/s^3 too; with --jerk-friction as well, each
 jerk-limited request also has motor lines or Coulomb friction, a third of each, drawn apart so
 that a seed's requests stay those of --jerk; with --moving-ends, each jerk-free request ends
-moving, at 30 % to 97 % of the fastest end speed it can reach, drawn apart too). Each answer is
-checked twice by check.py (efforts by RNEA): its points (within 1.001) and JTC's motion between
-them from jtc_model.py, densely (within 1.01 of every limit; with --jerk, of every limit but
-jerk, which JTC's quintic is not held to: README, Jerk).
+moving, at 30 % to 97 % of the fastest end speed it can reach, drawn apart too; with
+--cartesian, each request also bounds the tool link's speed, turn rate or acceleration, or
+two or all three of them, drawn apart too). Each answer is checked twice by check.py (efforts
+by RNEA, the tool's motion by Pinocchio's frame kinematics): its points (within 1.001) and JTC's
+motion between them from jtc_model.py, densely (within 1.01 of every limit; with --jerk, of
+every limit but jerk, which JTC's quintic is not held to: README, Jerk).
 One line per request that goes over, is refused, or raises; the same SEED gives the same requests.
 """
 from __future__ import annotations
@@ -30,10 +32,15 @@ import jtc_model
 from robots import load, noisy_lines, random_waypoints, reach, reversal, with_motor_lines
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
+from totp_ros.core.limits import CARTESIAN_KEYS, parse_cartesian_limits
 from totp_ros.core.retimer import Retimer
 
 KINDS = ("sparse", "noisy", "reversal", "dupes", "tiny", "planner")
 VARIANTS = ("plain", "motor", "coulomb")
+TOOLS = {"panda": "panda_hand", "ur5": "tool0"}  # the link --cartesian bounds
+# --cartesian's ranges (m/s, rad/s, m/s^2): from a crawl to about what the arms reach unbounded
+CARTESIAN_RANGES = {"max_trans_vel": (0.05, 1.5), "max_rot_vel": (0.2, 3.0),
+                    "max_trans_acc": (0.5, 10.0)}
 
 
 def waypoints(kind: str, limits, rng: np.random.Generator) -> np.ndarray:
@@ -75,6 +82,7 @@ def worst(report, skip_jerk: bool) -> tuple[float, str]:
     """The largest ratio of a check report and its '<kind>' (jerk left out if skip_jerk)."""
     kinds = ("velocity", "acceleration", "effort") + (() if skip_jerk else ("jerk",))
     ratios = {kind: float(getattr(report, f"{kind}_ratio").max(initial=0)) for kind in kinds}
+    ratios.update(zip(report.cartesian_labels, map(float, report.cartesian_ratio)))
     kind = max(ratios, key=ratios.get)
     return ratios[kind], kind
 
@@ -86,6 +94,17 @@ def with_friction(limits, request: int, seed: int):
     return variant_limits(extra, limits), extra
 
 
+def with_cartesian(limits, name: str, dynamics, request: int, seed: int):
+    """`limits` with one, two or three of the tool link's Cartesian limits (CARTESIAN_RANGES,
+    log-uniform), from a generator of the seed and request alone, and their words."""
+    rng = np.random.default_rng([seed, request, 2])
+    keys = [key for key in CARTESIAN_KEYS if rng.random() < 0.5] or [str(rng.choice(
+        list(CARTESIAN_KEYS)))]
+    entry = {key: float(np.exp(rng.uniform(*np.log(CARTESIAN_RANGES[key])))) for key in keys}
+    cartesian = parse_cartesian_limits({TOOLS[name]: entry}, dynamics)
+    return replace(limits, cartesian=cartesian), " ".join(f"{k} {v:.4g}" for k, v in entry.items())
+
+
 def end_share(request: int, seed: int) -> float:
     """The share of its reach a request ends moving at (--moving-ends), from a generator of the
     seed and request alone."""
@@ -93,7 +112,7 @@ def end_share(request: int, seed: int) -> float:
 
 
 def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False,
-         moving_ends: bool = False) -> dict:
+         moving_ends: bool = False, cartesian: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     robots = {name: load(name, 0.8) for name in ("panda", "ur5")}
     variants = VARIANTS + (("jerk",) if jerk else ())
@@ -112,6 +131,9 @@ def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False,
             variant_name = f"jerk+{extra}"
         else:
             variant_name = variant
+        if cartesian:
+            limits, words = with_cartesian(limits, name, dynamics, request, seed)
+            variant_name += f" ({words})"
         shape = str(rng.choice(["spline", "blend"]))
         period, scale = float(rng.choice([0.01, 0.001, 0.0])), float(rng.choice([1.0, 0.3]))
         # a blend within 1e-3 rad keeps the noise of most noisy lines (0.1 thins it away)
@@ -152,4 +174,5 @@ def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False,
 
 if __name__ == "__main__":
     main(int(sys.argv[1]), float(sys.argv[2]), "--jerk" in sys.argv[3:],
-         "--jerk-friction" in sys.argv[3:], "--moving-ends" in sys.argv[3:])
+         "--jerk-friction" in sys.argv[3:], "--moving-ends" in sys.argv[3:],
+         "--cartesian" in sys.argv[3:])

@@ -10,6 +10,8 @@ a real node process.
 from __future__ import annotations
 
 import subprocess
+from dataclasses import replace
+from pathlib import Path
 from types import SimpleNamespace
 
 import node_helpers
@@ -20,7 +22,7 @@ import test_cli
 import yaml
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
-from robots import CONFIG, URDF, random_waypoints
+from robots import CONFIG, URDF, load, random_waypoints, with_motor_lines
 from scipy.integrate import quad
 
 from totp_ros.client import RetimerClient
@@ -29,10 +31,13 @@ from totp_ros.core.check import check_trajectory
 from totp_ros.core.constraints import (CARTESIAN_ACCELERATION_ROWS, _disc_rows, is_cartesian,
                                       path_rows)
 from totp_ros.core.errors import ConfigurationError, RetimingError
+from totp_ros.core.limits import parse_cartesian_limits
+from totp_ros.core.retimer import Retimer
 from totp_ros.messages import played_faster
 from totp_ros.plot import _part_of_mvc, plot_result
 
 HAND = "panda_hand"
+DATA = Path(__file__).parent / "data"
 SPEED, TURN = 0.25, 1.0  # the issue's case: hand at 0.25 m/s and 1 rad/s
 OVER = 1.001  # every sample within 0.1 % of every limit
 REACHED = 0.99  # time-optimal: the binding limit is reached (to 1 %) somewhere
@@ -413,3 +418,24 @@ def test_node_with_an_unknown_link_does_not_start(ros_env, tmp_path):
     assert done.returncode == 1, done.stdout + done.stderr
     assert "cannot start: cartesian_limits.panda_hnd: no link panda_hnd" in done.stderr
     assert "panda_hand, " in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("period", [0.0, 1e-3])
+def test_a_noisy_ur5_path_with_motor_lines_keeps_the_tool_acceleration_limit(period):
+    """A noisy 109-waypoint UR5 spline with motor lines and viscous friction, tool0's
+    acceleration at most 2.943 m/s^2, scalings 0.3 (fuzz_jtc.py 541 --cartesian, request 14).
+    Its samples reached 1.017 x the tool's limit at one point per waypoint (1.010 at 1 kHz):
+    the retimer's rounds of tighter limits tightened the joints' kinds only, and the answer
+    was over its own check. Every sample is within the limit now, by the test's own
+    kinematics (Hand)."""
+    dynamics, limits = load("ur5", 0.8)
+    entry = {"max_trans_acc": 2.943}
+    limits = replace(with_motor_lines(limits),
+                     cartesian=parse_cartesian_limits({"tool0": entry}, dynamics))
+    waypoints = np.loadtxt(DATA / "ur5_noisy_motor_tool_acceleration_path.csv", delimiter=",")
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    result = retimer.retime(waypoints, velocity_scaling=0.3, acceleration_scaling=0.3,
+                            sample_period=period, efforts=False)
+    _, _, acceleration = hand_ratios(Hand("tool0", "ur5"), result.trajectory, np.inf, np.inf,
+                                     0.3 * entry["max_trans_acc"])
+    assert REACHED <= acceleration <= OVER

@@ -214,6 +214,16 @@ def _number(name: str, key: str, value: Any, positive: bool,
 # The keys of a `cartesian_limits.<link>` entry (MoveIt Pilz's names) and what each bounds.
 CARTESIAN_KEYS = {"max_trans_vel": "translational speed", "max_rot_vel": "angular speed",
                   "max_trans_acc": "translational acceleration"}
+# The scaling factor that scales each of them (CartesianLimits.scaled)
+CARTESIAN_SCALING = {"max_trans_vel": "velocity", "max_rot_vel": "velocity",
+                     "max_trans_acc": "acceleration"}
+
+
+def cartesian_scaling(label: str) -> str:
+    """'velocity' or 'acceleration': the scaling factor that scales the Cartesian limit a
+    label names ('<link> ' and one of CARTESIAN_KEYS' words, as check.py's and the rows')."""
+    return next(CARTESIAN_SCALING[key] for key, words in CARTESIAN_KEYS.items()
+                if label.endswith(f" {words}"))
 
 
 @dataclass(frozen=True)

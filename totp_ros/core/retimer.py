@@ -12,7 +12,7 @@ from .constraints import Rows, cartesian_segment_rows, path_rows, velocity_rows
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import MIN_GRID_POINTS, distinct, solver_grid
-from .limits import JointLimits
+from .limits import JointLimits, cartesian_scaling
 from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
@@ -149,17 +149,17 @@ class Retimer:
         """The profile, its samples and their CheckReport against `limits`: as solved, or
         solved again under limits tighter by each kind's excess until no ratio is over
         1 + FEASIBILITY_TOLERANCE (JTC's quintic over intervals too short to split counting as
-        the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO). RetimingError
-        when LIMIT_ROUNDS do not get there or the tighter limits admit no motion. (Positions
-        and Cartesian limits, which no scaling tightens, are left to the report.)"""
+        the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO; a Cartesian limit
+        as the kind whose scaling scales it, _excess). RetimingError when LIMIT_ROUNDS do not
+        get there or the tighter limits admit no motion. (Positions, which no scaling
+        tightens, are left to the report.)"""
         tight = limits
         scaling, last = np.ones(len(KINDS)), None  # each kind's product of factors so far
         for round_ in range(LIMIT_ROUNDS + 1):
             trajectory = self._samples(path, profile, tight, sample_period, sd_end == 0)
             report = check_trajectory(trajectory.t, trajectory.q, trajectory.qd,
                                       trajectory.qdd, limits, self.dynamics)
-            excess = np.array([float(getattr(report, f"{kind}_ratio").max(initial=0))
-                               for kind in KINDS])
+            excess = _excess(report)
             # and JTC's quintic where its intervals are too short to split, as far over
             # INTERPOLATION_LIMIT_RATIO as an excess of the samples': of its own kind, and of
             # the acceleration for any kind, since what strays there is the quintic's
@@ -265,6 +265,20 @@ def _unsplit_over(unsplit: np.ndarray) -> list[str]:
     return [f"its interpolation between samples too close to split reaches {ratio:.4g} x "
             f"{'an' if kind[0] in 'ae' else 'a'} {kind} limit"
             for kind, ratio in zip(UNSPLIT_KINDS, unsplit) if ratio > INTERPOLATION_LIMIT_RATIO]
+
+
+def _excess(report: CheckReport) -> np.ndarray:
+    """The samples' largest ratio to a limit of each of KINDS, (4,); a Cartesian limit's counts
+    as the kind whose scaling factor scales it (CartesianLimits.scaled: the link speeds with
+    the velocity's, the link acceleration with the acceleration's). Left to the report, a
+    tool's acceleration at 1.017 x its limit was answered as over: the ramps of the samples and
+    the curvature between grid points move the link's acceleration as they do a joint's
+    (fuzz_jtc.py 541 --cartesian, request 14)."""
+    excess = np.array([float(getattr(report, f"{kind}_ratio").max(initial=0)) for kind in KINDS])
+    for label, ratio in zip(report.cartesian_labels, report.cartesian_ratio):
+        kind = KINDS.index(cartesian_scaling(label))
+        excess[kind] = max(excess[kind], float(ratio))
+    return excess
 
 
 def _tightening(scaling: np.ndarray, excess: np.ndarray,
