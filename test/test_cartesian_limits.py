@@ -14,6 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
+import jtc_model
 import node_helpers
 import numpy as np
 import pinocchio as pin
@@ -33,6 +34,7 @@ from totp_ros.core.constraints import (CARTESIAN_ACCELERATION_ROWS, _disc_rows, 
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.limits import parse_cartesian_limits
 from totp_ros.core.retimer import Retimer
+from totp_ros.core.sampling import link_deviation_bounds
 from totp_ros.messages import played_faster
 from totp_ros.plot import _part_of_mvc, plot_result
 
@@ -74,16 +76,19 @@ class Hand:
 
     def motion(self, q, qd, qdd):
         """|v| (m/s), |w| (rad/s), |a| (m/s^2) of the hand's origin, world frame, each (K,)."""
+        return np.linalg.norm(self.vectors(q, qd, qdd), axis=2)
+
+    def vectors(self, q, qd, qdd):
+        """v (m/s), w (rad/s), a (m/s^2) of the hand's origin, world frame, (3, K, 3)."""
         world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = np.zeros((len(q), 3))
+        out = np.zeros((3, len(q), 3))
         for k in range(len(q)):
             pin.forwardKinematics(self.model, self.data, self._full(q[k]), self._full(qd[k]),
                                   self._full(qdd[k]))
             twist = pin.getFrameVelocity(self.model, self.data, self.frame, world)
             acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.frame, world)
-            out[k] = (np.linalg.norm(twist.linear), np.linalg.norm(twist.angular),
-                      np.linalg.norm(acc.linear))
-        return out.T
+            out[:, k] = twist.linear, twist.angular, acc.linear
+        return out
 
     def radius(self, q) -> float:
         """Distance (m) of the hand's origin from joint 1's axis at arm pose q (7,)."""
@@ -439,3 +444,61 @@ def test_a_noisy_ur5_path_with_motor_lines_keeps_the_tool_acceleration_limit(per
     _, _, acceleration = hand_ratios(Hand("tool0", "ur5"), result.trajectory, np.inf, np.inf,
                                      0.3 * entry["max_trans_acc"])
     assert REACHED <= acceleration <= OVER
+
+
+ROBOT_LINKS = [("panda", "panda_hand"), ("panda", "panda_link3"), ("ur5", "tool0"),
+               ("ur5", "wrist_1_link")]
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(which=st.sampled_from(ROBOT_LINKS), seed=st.integers(0, 2 ** 31),
+       speed=st.sampled_from([0.0, 0.3, 3.0]), size=st.sampled_from([1e-6, 1e-4, 1e-2, 0.3]))
+def test_the_link_deviation_bounds_hold(which, seed, speed, size):
+    """sampling.link_deviation_bounds, which leaves JTC's quintic untested at a link where its
+    joint motion keeps close to ours, bounds how far the link's velocity, angular velocity and
+    acceleration (as vectors, by the test's own Pinocchio model of the full URDF) move between
+    two joint states: random states, joint speeds up to `speed` rad/s, accelerations up to
+    10 rad/s^2, the second state `size` away in each."""
+    robot, link = which
+    dynamics, limits = load(robot)
+    rng = np.random.default_rng(seed)
+    reach, moves = dynamics.frame_reach([dynamics.model.getFrameId(link)])
+    first = (random_waypoints(limits, 20, rng, 1.0), rng.uniform(-speed, speed, (20, limits.dof)),
+             rng.uniform(-10, 10, (20, limits.dof)))
+    second = tuple(x + rng.uniform(-size, size, x.shape) for x in first)
+    apart = tuple(np.abs(a - b) for a, b in zip(second, first))
+    sizes = np.abs(second[1]), np.abs(first[1]), np.abs(second[2])
+    bounds = link_deviation_bounds(apart, sizes, reach[0], moves[0])
+    hand = Hand(link, robot)
+    moved = np.linalg.norm(hand.vectors(*second) - hand.vectors(*first), axis=2)  # (3, 20)
+    assert np.all(moved <= np.array(bounds) * (1 + 1e-9) + 1e-12), (moved / np.array(bounds)).max()
+
+
+@pytest.mark.parametrize("robot, link, data, interpolation, period, entry", [
+    # a UR5 spline whose waypoint 3 is repeated within 1e-4 rad, at 100 Hz: 1.115 x before
+    ("ur5", "tool0", "ur5_near_duplicate_tool_acceleration_path.csv", "spline", 0.01,
+     {"max_trans_acc": 0.6984878995872444}),
+    # a 2 ms Panda move with Coulomb friction, one point per waypoint: 2.577 x before (the
+    # limits as the fuzzer drew them: at 0.8354 m/s^2 the quintic happened to stay within)
+    ("panda", "panda_hand", "panda_tiny_coulomb_hand_path.csv", "blend", 0.0,
+     {"max_rot_vel": 0.7502184966936336, "max_trans_acc": 0.8353945823970691})])
+def test_what_jtc_commands_between_the_points_keeps_the_link_limits(robot, link, data,
+                                                                   interpolation, period, entry):
+    """JTC's quintic between the points, held to each joint's limits, went over a link's:
+    with a link limit far under what the joints allow, the quintic's room in the joints adds up
+    at the link (fuzz_jtc.py 551 --cartesian, requests 20 and 173). What JTC commands (its
+    quintic through the points, jtc_model.py, densely) keeps the link within 1.01 of its limits
+    now, by the test's own kinematics (Hand), and the motion is as long as it was."""
+    dynamics, limits = load(robot, 0.8)
+    if "coulomb" in data:
+        limits = replace(limits, coulomb_friction=0.05 * limits.effort)
+    limits = replace(limits, cartesian=parse_cartesian_limits({link: entry}, dynamics))
+    waypoints = np.loadtxt(DATA / data, delimiter=",")
+    tr = Retimer(limits, dynamics, path_interpolation=interpolation).retime(
+        waypoints, max_deviation=0.1 if interpolation == "blend" else 0.01,
+        sample_period=period, efforts=False).trajectory
+    _, q, qd, qdd = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
+    ratios = hand_ratios(Hand(link, robot), SimpleNamespace(q=q, qd=qd, qdd=qdd),
+                         *(entry.get(key, np.inf) for key in ("max_trans_vel", "max_rot_vel",
+                                                              "max_trans_acc")))
+    assert max(ratios) <= 1.01, ratios

@@ -353,9 +353,10 @@ def test_what_a_round_reuses_from_the_last_is_what_it_would_compute(monkeypatch)
         assert all(np.array_equal(a, b) for a, b in zip(
             (samples.q, samples.qd, samples.qdd), (fresh.q, fresh.qd, fresh.qdd)))
         h = np.diff(t)
-        q, qdd = known.at_fractions(t, h)
+        q, qd, qdd = known.at_fractions(t, h)
         at = evaluate(path, profile, (t[:-1, None] + h[:, None] * TEST_FRACTIONS).ravel())
         assert np.array_equal(q.ravel(), at.q.ravel())
+        assert np.array_equal(qd.ravel(), at.qd.ravel())
         assert np.array_equal(qdd.ravel(), at.qdd.ravel())
         if rounds:  # as if a ramp's fade had moved a few samples
             samples = replace(samples, qdd=samples.qdd.copy())

@@ -229,6 +229,28 @@ class RobotDynamics:
                                                                   change[:, :, :3], dq)
         return twist[..., :3], twist[..., 3:], acceleration
 
+    def frame_reach(self, frames: list[int]) -> tuple[np.ndarray, np.ndarray] | None:
+        """(reach, moves), (F, n) each: for each frame and joint, a bound (m) on the distance
+        of the frame's origin from the joint's axis in any configuration (the lengths of the
+        joint placements from it down to the frame, and the frame's own), and 1 where the joint
+        moves the frame (is above it), 0 where not. None where a joint above a frame is not
+        revolute (a prismatic stroke moves the distance). With it a frame's motion is bounded
+        by sums over its joints: |dp/dq_j| <= reach_j, each second and third derivative of p by
+        the largest reach, and the derivatives of its axes' directions by 1."""
+        model = self.model
+        reach, moves = np.zeros((2, len(frames), model.nv))
+        for f, frame in enumerate(frames):
+            length = float(np.linalg.norm(model.frames[frame].placement.translation))
+            joint = model.frames[frame].parentJoint
+            while joint > 0:
+                if not model.joints[joint].shortname().startswith("JointModelR"):
+                    return None
+                reach[f, model.joints[joint].idx_v] = length
+                moves[f, model.joints[joint].idx_v] = 1.0
+                length += float(np.linalg.norm(model.jointPlacements[joint].translation))
+                joint = model.parents[joint]
+        return reach, moves
+
     def frame_motion(self, frames: list[int], q: np.ndarray, qd: np.ndarray,
                      qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per frame origin at K joint states (q, qd, qdd), (F, K, 3), world axes: linear

@@ -17,8 +17,8 @@ from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
 from .sampling import (INTERPOLATION_LIMIT_RATIO, UNSPLIT_KINDS, Trajectory, at_rest_end,
-                       controller_trajectory, times_at, uniform_times, unsplit_ratios,
-                       with_jerk_jumps, with_rest_ramp)
+                       controller_trajectory, times_at, uniform_times,
+                       unsplit_cartesian_ratios, unsplit_ratios, with_jerk_jumps, with_rest_ramp)
 from .verify import verified_profile
 
 # How the path runs through the waypoints: straight segments with C2 corner blends within
@@ -149,10 +149,10 @@ class Retimer:
         """The profile, its samples and their CheckReport against `limits`: as solved, or
         solved again under limits tighter by each kind's excess until no ratio is over
         1 + FEASIBILITY_TOLERANCE (JTC's quintic over intervals too short to split counting as
-        the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO; a Cartesian limit
-        as the kind whose scaling scales it, _excess). RetimingError when LIMIT_ROUNDS do not
-        get there or the tighter limits admit no motion. (Positions, which no scaling
-        tightens, are left to the report.)"""
+        the samples' acceleration, its ratio over INTERPOLATION_LIMIT_RATIO; a Cartesian limit,
+        of the samples or of the quintic there, as the kind whose scaling scales it, _excess).
+        RetimingError when LIMIT_ROUNDS do not get there or the tighter limits admit no
+        motion. (Positions, which no scaling tightens, are left to the report.)"""
         tight = limits
         scaling, last = np.ones(len(KINDS)), None  # each kind's product of factors so far
         for round_ in range(LIMIT_ROUNDS + 1):
@@ -172,10 +172,20 @@ class Retimer:
                 excess[KINDS.index(kind)] = max(excess[KINDS.index(kind)], ratio)
             acceleration = KINDS.index("acceleration")
             excess[acceleration] = max(excess[acceleration], as_samples.max())
+            # and its link motion there, as the kind whose scaling scales each link limit
+            labels, links = unsplit_cartesian_ratios(trajectory, limits.cartesian)
+            for label, ratio in zip(labels, links):
+                kind = KINDS.index(cartesian_scaling(label))
+                excess[kind] = max(excess[kind], ratio * (1 + FEASIBILITY_TOLERANCE)
+                                   / INTERPOLATION_LIMIT_RATIO)
             if max(excess) <= 1 + FEASIBILITY_TOLERANCE:
                 return profile, trajectory, report
+            why = report.violations() + _unsplit_over(unsplit) + [
+                f"its interpolation between samples too close to split reaches {ratio:.4g} x "
+                f"the {label} limit" for label, ratio in zip(labels, links)
+                if ratio > INTERPOLATION_LIMIT_RATIO]
             over = (f"the controller's samples of this {profile.duration:.4g} s motion leave "
-                    f"the limits ({'; '.join(report.violations() + _unsplit_over(unsplit))})")
+                    f"the limits ({'; '.join(why)})")
             if round_ == LIMIT_ROUNDS:
                 break
             factors = _tightening(scaling, excess, last)

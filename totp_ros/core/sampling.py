@@ -6,11 +6,11 @@ from math import comb
 
 import numpy as np
 
-from .check import FEASIBILITY_TOLERANCE, joint_ratios
+from .check import FEASIBILITY_TOLERANCE, cartesian_ratios, joint_ratios
 from .dynamics import RobotDynamics
 from .errors import RetimingError
 from .grid import same_intervals
-from .limits import JointLimits
+from .limits import CartesianLimits, JointLimits
 from .path import Path
 from .jerk import JerkProfile
 from .kernels import (acceleration_jumps, largest_changes, placed_ramps,
@@ -101,8 +101,8 @@ def _path_motion(profile: Profile, t: np.ndarray) -> tuple[np.ndarray, np.ndarra
 class _Known:
     """What controller_trajectory's rounds computed last, for the next to reuse: a round adds
     samples where the quintic fails and keeps the others, and evaluate (pointwise in time), our
-    trajectory at an interval's TEST_FRACTIONS and the effort test of the quintic over it (a
-    function of its two samples alone) come out the same where nothing changed.
+    trajectory at an interval's TEST_FRACTIONS and the effort and Cartesian tests of the quintic
+    over it (functions of its two samples alone) come out the same where nothing changed.
     (On a noisy dense Panda path, four rounds: 29 ms of the samples' 35.)"""
 
     def __init__(self, path: Path, profile: Profile):
@@ -110,6 +110,7 @@ class _Known:
         self.base: Trajectory | None = None  # evaluate at the last samples' times
         self.fractions: tuple | None = None  # (times (K,), our q and qdd (K-1, m, n))
         self.effort: tuple | None = None  # (samples, verdict (K-1,): -1 untested, 0, 1)
+        self.cartesian: tuple | None = None  # the same, of the Cartesian test
 
     def evaluate(self, times: np.ndarray) -> Trajectory:
         """evaluate(path, profile, times) for sorted `times`, the known ones not again."""
@@ -125,20 +126,22 @@ class _Known:
         self.base = out
         return out
 
-    def at_fractions(self, t: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Our q and qdd (K-1, m, n) at TEST_FRACTIONS of the intervals h (K-1,) of times t."""
+    def at_fractions(self, t: np.ndarray,
+                     h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Our q, qd and qdd (K-1, m, n) at TEST_FRACTIONS of the intervals h (K-1,) of times
+        t."""
         same = same_intervals(t, self.fractions[0]) if self.fractions else np.full(len(h), -1)
         new = same < 0
         times = (t[:-1][new, None] + h[new, None] * TEST_FRACTIONS).ravel()
         fresh = evaluate(self.path, self.profile, times)
         shape = (int(new.sum()), len(TEST_FRACTIONS), -1)
         if self.fractions is None:
-            q, qdd = fresh.q.reshape(shape), fresh.qdd.reshape(shape)
+            states = tuple(value.reshape(shape) for value in (fresh.q, fresh.qd, fresh.qdd))
         else:
-            q, qdd = (_merged(old[same[~new]], value.reshape(shape), new) for old, value in
-                      zip(self.fractions[1:], (fresh.q, fresh.qdd)))
-        self.fractions = (t, q, qdd)
-        return q, qdd
+            states = tuple(_merged(old[same[~new]], value.reshape(shape), new) for old, value
+                           in zip(self.fractions[1:], (fresh.q, fresh.qd, fresh.qdd)))
+        self.fractions = (t, *states)
+        return states
 
 
 def _merged(old: np.ndarray, new: np.ndarray, is_new: np.ndarray) -> np.ndarray:
@@ -229,9 +232,9 @@ def controller_trajectory(path: Path, profile: Profile, t: np.ndarray, limits: J
 
     The quintic between consecutive samples is tested at TEST_FRACTIONS: it must stay within
     INTERPOLATION_POSITION_TOLERANCE of the trajectory and within INTERPOLATION_LIMIT_RATIO of
-    the (already scaled) velocity and acceleration limits, and of the effort limits with
-    `dynamics` (None: no effort test; at EFFORT_FRACTIONS). An interval that does not gets a
-    sample at its middle.
+    the (already scaled) velocity and acceleration limits, of the Cartesian limits, and of the
+    effort limits with `dynamics` (None: no effort test; at EFFORT_FRACTIONS). An interval that
+    does not gets a sample at its middle.
     Times closer than MIN_SAMPLE_SPACING to the one before are dropped first (the last one is
     kept). A motion shorter than UNRAMPED_FIRST is sampled without ramps where that follows.
     """
@@ -304,6 +307,20 @@ def unsplit_ratios(samples: Trajectory, limits: JointLimits,
     return np.array([ratio.max() for ratio in joint_ratios(*states, limits, dynamics)[:3]])
 
 
+def unsplit_cartesian_ratios(samples: Trajectory,
+                             cartesian: CartesianLimits | None) -> tuple[tuple[str, ...],
+                                                                          np.ndarray]:
+    """Labels (C,) and the largest ratios (C,) to each Cartesian limit (check.cartesian_ratios')
+    of JTC's quintic over the sample intervals controller_trajectory leaves unsplit, at
+    UNSPLIT_FRACTIONS of each, as unsplit_ratios for the joints'; zeros where there are none."""
+    if cartesian is None:
+        return (), np.zeros(0)
+    h = np.diff(samples.t)
+    labels, ratios = _quintic_cartesian(samples, h, np.flatnonzero(h < 2 * RAMP_CLEARANCE),
+                                        cartesian, _UNSPLIT_WEIGHTS)
+    return labels, ratios.max(axis=(0, 1), initial=0)
+
+
 # Where unsplit_ratios looks (fractions of an interval): the quintic's acceleration is a cubic
 # in them, and samples 1/32 apart miss its peak by at most |a''| (1/64)^2 / 2, a
 # 1/8192 of the second derivative's largest size on the interval.
@@ -344,13 +361,15 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits
                        on_ramp: np.ndarray, dynamics: RobotDynamics | None,
                        known: _Known) -> np.ndarray:
     """For each interval between samples: does the quintic leave our positions or the velocity
-    limits at TEST_FRACTIONS, the acceleration limits anywhere, or with `dynamics` the effort
+    limits at TEST_FRACTIONS, the acceleration limits anywhere, with `dynamics` the effort
     limits at EFFORT_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
     ramp's cubic, its acceleration between the two sides' and its effort with it, only where a
-    joint with Coulomb friction reverses)? `known`: what the last round computed, reused."""
+    joint with Coulomb friction reverses), or a Cartesian limit at TEST_FRACTIONS
+    (_cartesian_off)? `known`: what the last round computed, reused."""
     t = samples.t
     h = np.diff(t)
-    ours_q, ours_qdd = known.at_fractions(t, h)
+    ours = known.at_fractions(t, h)
+    ours_q, ours_qdd = ours[0], ours[2]
     # and the acceleration limits (the tighter side): the second-order profile runs on them
     # over whole arcs, where a quintic over sparse samples bulged 2.5 % over (UR5, waypoint
     # mode); the first-order profile's slack under them had hidden that
@@ -364,6 +383,8 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits
     off = (off_path > INTERPOLATION_POSITION_TOLERANCE) | (too_fast > INTERPOLATION_LIMIT_RATIO)
     if dynamics is not None and np.isfinite(limits.effort).any():
         off |= _effort_off(samples, h, ours_qdd, limits, dynamics, on_ramp, known)
+    if limits.cartesian is not None:
+        off |= _cartesian_off(samples, h, ours, limits.cartesian, known)
     return off
 
 
@@ -452,6 +473,93 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
     if known is not None:
         known.effort = (samples, verdict)
     return verdict == 1
+
+
+def _cartesian_off(samples: Trajectory, h: np.ndarray, ours: tuple[np.ndarray, ...],
+                   cartesian: CartesianLimits, known: _Known | None = None) -> np.ndarray:
+    """For each interval between samples (K-1,): does the quintic leave INTERPOLATION_LIMIT_RATIO
+    of a Cartesian limit at TEST_FRACTIONS? Held to each joint's limits, it is not held to a
+    link's: a link limit far under what the joints allow leaves the quintic room in the joints
+    that adds up at the link (fuzz_jtc.py 551 --cartesian: 1.02 x a hand's angular speed limit
+    at one point per waypoint, 1.11 x a tool's acceleration limit at 100 Hz). A frame's
+    kinematics costs about 10 us a point, and only the intervals where the quintic's joint
+    motion strays from `ours` (q, qd, qdd (K-1, m, n) at TEST_FRACTIONS) enough to move a link
+    by EFFORT_SLACK of its limit are tested (_link_strays); an interval whose two samples are
+    the last round's keeps its verdict."""
+    verdict = np.full(len(h), -1, dtype=np.int8)  # over (1) or not (0); -1: not tested
+    every = np.arange(len(h))
+    if known is not None and known.cartesian is not None:
+        before, before_verdict = known.cartesian
+        same = same_intervals(samples.t, before.t)
+        j = np.maximum(same, 0)
+        reuse = (same >= 0) & _same_states(samples, every, before, j) & _same_states(
+            samples, every + 1, before, j + 1)
+        verdict[reuse] = before_verdict[j[reuse]]
+    test = np.flatnonzero(verdict < 0)
+    quintic = _quintic_states(samples, h, test)
+    strays = _link_strays(quintic, tuple(state[test] for state in ours), cartesian)
+    verdict[test[~strays]] = 0
+    test = test[strays]
+    if len(test):
+        _, ratios = _quintic_cartesian(samples, h, test, cartesian)
+        verdict[test] = ratios.max(axis=(1, 2), initial=0) > INTERPOLATION_LIMIT_RATIO
+    if known is not None:
+        known.cartesian = (samples, verdict)
+    return verdict == 1
+
+
+def _link_strays(quintic: tuple[np.ndarray, ...], ours: tuple[np.ndarray, ...],
+                 cartesian: CartesianLimits) -> np.ndarray:
+    """For each of I intervals: can the quintic's link motion differ from ours by EFFORT_SLACK
+    of a Cartesian limit at one of the m fractions (link_deviation_bounds, of each joint's
+    largest deviation and motion over them)? quintic, ours: q, qd, qdd (I, m, n) each. Where a
+    joint above a link is not revolute every interval strays. Ours within
+    1 + FEASIBILITY_TOLERANCE there, the quintic is then within INTERPOLATION_LIMIT_RATIO, as
+    _effort_off assumes of the efforts."""
+    frames = cartesian.kinematics.frame_reach(list(cartesian.frames))
+    if frames is None:
+        return np.ones(len(quintic[0]), dtype=bool)
+    apart = tuple(np.abs(a - b).max(axis=1) for a, b in zip(quintic, ours))
+    sizes = tuple(np.abs(x).max(axis=1) for x in (quintic[1], ours[1], quintic[2]))
+    strays = np.zeros(len(quintic[0]), dtype=bool)
+    for f, (reach, moves) in enumerate(zip(*frames)):
+        for bound, limit in zip(link_deviation_bounds(apart, sizes, reach, moves),
+                                (cartesian.trans_vel[f], cartesian.rot_vel[f],
+                                 cartesian.trans_acc[f])):
+            if np.isfinite(limit):
+                strays |= bound > EFFORT_SLACK * limit
+    return strays
+
+
+def link_deviation_bounds(apart: tuple[np.ndarray, ...], sizes: tuple[np.ndarray, ...],
+                          reach: np.ndarray, moves: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Bounds on how far a link's speed (m/s), turn rate (rad/s) and acceleration (m/s^2) at
+    joint states a = (q, qd, qdd) can be from those at b, each (...,): `apart` |q_a - q_b|,
+    |qd_a - qd_b|, |qdd_a - qdd_b| and `sizes` |qd_a|, |qd_b|, |qdd_a|, each (..., n) (or
+    bounds on them), and RobotDynamics.frame_reach's `reach` r and `moves` (n,) of the link.
+    With R the largest r and |.| the sum over the joints that move the link, d = a - b: the
+    speed differs by at most sum r_j |dqd_j| + R |dq| |qd_a|, the turn rate by
+    |dqd| + |dq| |qd_a|, the acceleration by sum r_j |dqdd_j| + R |dq| |qdd_a|
+    + R (|qd_a| + |qd_b|) |dqd| + R |dq| |qd_b|^2."""
+    dq, dqd, dqdd = apart
+    R = float(reach.max(initial=0))
+    move, turn = dq @ moves, dqd @ moves
+    speed_a, speed_b, push = (x @ moves for x in sizes)
+    return (dqd @ reach + R * move * speed_a, turn + move * speed_a,
+            dqdd @ reach + R * move * push + R * (speed_a + speed_b) * turn
+            + R * move * speed_b ** 2)
+
+
+def _quintic_cartesian(samples: Trajectory, h: np.ndarray, intervals: np.ndarray,
+                       cartesian: CartesianLimits,
+                       weights: tuple[np.ndarray, ...] | None = None
+                       ) -> tuple[tuple[str, ...], np.ndarray]:
+    """Labels (C,) and the ratios (I, m, C) to each Cartesian limit of the quintic over the
+    `intervals` (I,) at the m fractions of _quintic_states (TEST_FRACTIONS or `weights`')."""
+    n = samples.q.shape[1]
+    states = _quintic_states(samples, h, intervals, weights)
+    labels, ratios = cartesian_ratios(cartesian, *(state.reshape(-1, n) for state in states))
+    return labels, ratios.reshape(len(intervals), -1, len(labels))
 
 
 def _same_states(a: Trajectory, i: np.ndarray, b: Trajectory, j: np.ndarray) -> np.ndarray:
