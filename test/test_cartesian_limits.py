@@ -23,7 +23,7 @@ import test_cli
 import yaml
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
-from robots import CONFIG, URDF, load, random_waypoints, with_motor_lines
+from robots import CONFIG, URDF, load, random_waypoints, reach, with_motor_lines
 from scipy.integrate import quad
 
 from totp_ros.client import RetimerClient
@@ -502,3 +502,22 @@ def test_what_jtc_commands_between_the_points_keeps_the_link_limits(robot, link,
                          *(entry.get(key, np.inf) for key in ("max_trans_vel", "max_rot_vel",
                                                               "max_trans_acc")))
     assert max(ratios) <= 1.01, ratios
+
+
+def test_a_motion_that_ends_moving_keeps_the_link_limits():
+    """A Panda move with the hand's three limits, ending at half the fastest end speed it can
+    reach, at 100 Hz: without the rest ramp's close samples at its end, no interval was too
+    short to split, and the test of those intervals' link motion crashed on none (ValueError;
+    fuzz_jtc.py 591 --cartesian --moving-ends, every request ending moving). Its points and
+    what JTC commands through them keep the hand within the limits (Hand, densely)."""
+    dynamics, limits = load("panda", 0.8)
+    entry = {"max_trans_vel": 0.5, "max_rot_vel": 1.0, "max_trans_acc": 2.0}
+    limits = replace(limits, cartesian=parse_cartesian_limits({HAND: entry}, dynamics))
+    retimer = Retimer(limits, dynamics, path_interpolation="spline")
+    waypoints = random_waypoints(limits, 3, np.random.default_rng(1), 0.5)
+    sd_end = 0.5 * reach(retimer, waypoints)
+    tr = retimer.retime(waypoints, sample_period=0.01, sd_end=sd_end, efforts=False).trajectory
+    assert np.linalg.norm(tr.qd[-1]) > 0
+    assert max(hand_ratios(Hand(), tr, *entry.values())) <= OVER
+    _, q, qd, qdd = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
+    assert max(hand_ratios(Hand(), SimpleNamespace(q=q, qd=qd, qdd=qdd), *entry.values())) <= 1.01

@@ -556,10 +556,11 @@ def _quintic_cartesian(samples: Trajectory, h: np.ndarray, intervals: np.ndarray
                        ) -> tuple[tuple[str, ...], np.ndarray]:
     """Labels (C,) and the ratios (I, m, C) to each Cartesian limit of the quintic over the
     `intervals` (I,) at the m fractions of _quintic_states (TEST_FRACTIONS or `weights`')."""
-    n = samples.q.shape[1]
     states = _quintic_states(samples, h, intervals, weights)
-    labels, ratios = cartesian_ratios(cartesian, *(state.reshape(-1, n) for state in states))
-    return labels, ratios.reshape(len(intervals), -1, len(labels))
+    shape = states[0].shape  # (I, m, n)
+    labels, ratios = cartesian_ratios(cartesian, *(state.reshape(-1, shape[2])
+                                                   for state in states))
+    return labels, ratios.reshape(shape[0], shape[1], len(labels))
 
 
 def _same_states(a: Trajectory, i: np.ndarray, b: Trajectory, j: np.ndarray) -> np.ndarray:
