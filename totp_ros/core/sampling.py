@@ -327,6 +327,8 @@ def unsplit_cartesian_ratios(samples: Trajectory,
 UNSPLIT_FRACTIONS = np.linspace(0.0, 1.0, 33)
 # The quintic Hermite basis and its two derivatives there, (33, 6) each (_quintic_states)
 _UNSPLIT_WEIGHTS = _weights_at(UNSPLIT_FRACTIONS)
+# and at the eighths of an interval with its ends, (9, 6) each (_cartesian_off)
+_EIGHTHS_WEIGHTS = _weights_at(np.linspace(0.0, 1.0, 9))
 
 
 def spaced(t: np.ndarray) -> np.ndarray:
@@ -485,7 +487,14 @@ def _cartesian_off(samples: Trajectory, h: np.ndarray, ours: tuple[np.ndarray, .
     kinematics costs about 10 us a point, and only the intervals where the quintic's joint
     motion strays from `ours` (q, qd, qdd (K-1, m, n) at TEST_FRACTIONS) enough to move a link
     by EFFORT_SLACK of its limit are tested (_link_strays); an interval whose two samples are
-    the last round's keeps its verdict."""
+    the last round's keeps its verdict. They are tested at the eighths and their ends, and
+    again at UNSPLIT_FRACTIONS (1/32 apart) where the largest second difference there, d,
+    leaves room for a peak over INTERPOLATION_LIMIT_RATIO between them (by d / 8: a peak is at
+    most 1/16 from an eighth, and a ratio with curvature f'' misses it by f'' (1/16)^2 / 2,
+    with d = f'' / 64). A UR5 tool's acceleration under jerk limits peaked at 1/16 of an
+    interval at 1.0151 x its limit, 0.989 at the eighths, its curvature 30 of the limit per
+    unit fraction squared, which places 1/32 apart miss by at most 0.0037 (fuzz_jtc.py 601
+    --cartesian --jerk, request 193)."""
     verdict = np.full(len(h), -1, dtype=np.int8)  # over (1) or not (0); -1: not tested
     every = np.arange(len(h))
     if known is not None and known.cartesian is not None:
@@ -500,9 +509,15 @@ def _cartesian_off(samples: Trajectory, h: np.ndarray, ours: tuple[np.ndarray, .
     strays = _link_strays(quintic, tuple(state[test] for state in ours), cartesian)
     verdict[test[~strays]] = 0
     test = test[strays]
-    if len(test):
-        _, ratios = _quintic_cartesian(samples, h, test, cartesian)
+    if len(test):  # at the ninths' ends, then at UNSPLIT_FRACTIONS where a peak may hide
+        _, ratios = _quintic_cartesian(samples, h, test, cartesian, _EIGHTHS_WEIGHTS)
+        hidden = np.abs(np.diff(ratios, 2, axis=1)).max(axis=(1, 2), initial=0) / 8
         verdict[test] = ratios.max(axis=(1, 2), initial=0) > INTERPOLATION_LIMIT_RATIO
+        near = (verdict[test] == 0) & (ratios.max(axis=(1, 2), initial=0) + hidden
+                                       > INTERPOLATION_LIMIT_RATIO)
+        if near.any():
+            _, ratios = _quintic_cartesian(samples, h, test[near], cartesian, _UNSPLIT_WEIGHTS)
+            verdict[test[near]] = ratios.max(axis=(1, 2), initial=0) > INTERPOLATION_LIMIT_RATIO
     if known is not None:
         known.cartesian = (samples, verdict)
     return verdict == 1
