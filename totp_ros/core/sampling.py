@@ -108,7 +108,7 @@ class _Known:
     def __init__(self, path: Path, profile: Profile):
         self.path, self.profile = path, profile
         self.base: Trajectory | None = None  # evaluate at the last samples' times
-        self.fractions: tuple | None = None  # (times (K,), our q and qdd (K-1, m, n))
+        self.fractions: tuple | None = None  # (times (K,), our q, qd, qdd (K-1, m, n))
         self.effort: tuple | None = None  # (samples, verdict (K-1,): -1 untested, 0, 1)
         self.cartesian: tuple | None = None  # the same, of the Cartesian test
 
@@ -366,8 +366,8 @@ def _interpolation_off(path: Path, profile: Profile, samples: Trajectory, limits
     limits at TEST_FRACTIONS, the acceleration limits anywhere, with `dynamics` the effort
     limits at EFFORT_FRACTIONS (_effort_off; on the intervals `on_ramp`, where the quintic is a
     ramp's cubic, its acceleration between the two sides' and its effort with it, only where a
-    joint with Coulomb friction reverses), or a Cartesian limit at TEST_FRACTIONS
-    (_cartesian_off)? `known`: what the last round computed, reused."""
+    joint with Coulomb friction reverses), or a Cartesian limit (_cartesian_off)? `known`:
+    what the last round computed, reused."""
     t = samples.t
     h = np.diff(t)
     ours = known.at_fractions(t, h)
@@ -480,7 +480,7 @@ def _effort_off(samples: Trajectory, h: np.ndarray, ours_qdd: np.ndarray, limits
 def _cartesian_off(samples: Trajectory, h: np.ndarray, ours: tuple[np.ndarray, ...],
                    cartesian: CartesianLimits, known: _Known | None = None) -> np.ndarray:
     """For each interval between samples (K-1,): does the quintic leave INTERPOLATION_LIMIT_RATIO
-    of a Cartesian limit at TEST_FRACTIONS? Held to each joint's limits, it is not held to a
+    of a Cartesian limit (at the places below)? Held to each joint's limits, it is not held to a
     link's: a link limit far under what the joints allow leaves the quintic room in the joints
     that adds up at the link (fuzz_jtc.py 551 --cartesian: 1.02 x a hand's angular speed limit
     at one point per waypoint, 1.11 x a tool's acceleration limit at 100 Hz). A frame's
@@ -509,7 +509,7 @@ def _cartesian_off(samples: Trajectory, h: np.ndarray, ours: tuple[np.ndarray, .
     strays = _link_strays(quintic, tuple(state[test] for state in ours), cartesian)
     verdict[test[~strays]] = 0
     test = test[strays]
-    if len(test):  # at the ninths' ends, then at UNSPLIT_FRACTIONS where a peak may hide
+    if len(test):  # at the eighths and the ends, then at UNSPLIT_FRACTIONS where a peak hides
         _, ratios = _quintic_cartesian(samples, h, test, cartesian, _EIGHTHS_WEIGHTS)
         hidden = np.abs(np.diff(ratios, 2, axis=1)).max(axis=(1, 2), initial=0) / 8
         verdict[test] = ratios.max(axis=(1, 2), initial=0) > INTERPOLATION_LIMIT_RATIO
