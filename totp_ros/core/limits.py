@@ -5,6 +5,7 @@ Units: positions rad (m), velocities rad/s (m/s), accelerations rad/s^2 (m/s^2),
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any, Mapping
 
 import numpy as np
@@ -242,6 +243,11 @@ class CartesianLimits:
     rot_vel: np.ndarray
     trans_acc: np.ndarray
     kinematics: RobotDynamics
+
+    @cached_property
+    def reach(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """RobotDynamics.frame_reach of the links' frames, (reach, moves) (F, n) each."""
+        return self.kinematics.frame_reach(list(self.frames))
 
     def scaled(self, velocity: float, acceleration: float) -> "CartesianLimits":
         """Speeds times the velocity scaling factor, accelerations times the acceleration one."""

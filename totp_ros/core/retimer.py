@@ -17,8 +17,8 @@ from .path import Path, build_path
 from .jerk import JerkProfile, solve_jerk
 from .phase_plane import Profile, solve
 from .sampling import (INTERPOLATION_LIMIT_RATIO, UNSPLIT_KINDS, Trajectory, at_rest_end,
-                       controller_trajectory, times_at, uniform_times,
-                       unsplit_cartesian_ratios, unsplit_ratios, with_jerk_jumps, with_rest_ramp)
+                       controller_trajectory, times_at, uniform_times, unsplit_ratios,
+                       with_jerk_jumps, with_rest_ramp)
 from .verify import verified_profile
 
 # How the path runs through the waypoints: straight segments with C2 corner blends within
@@ -166,24 +166,18 @@ class Retimer:
             # acceleration and a slower motion spreads the samples until their intervals
             # split (of 144 tiny moves ending moving, 4 were over an effort limit, 1.05 x,
             # unseen; counted as effort alone 4 more were refused than counted as both)
-            unsplit = unsplit_ratios(trajectory, limits, self.dynamics)
+            unsplit, labels, links = unsplit_ratios(trajectory, limits, self.dynamics)
             as_samples = unsplit * (1 + FEASIBILITY_TOLERANCE) / INTERPOLATION_LIMIT_RATIO
             for kind, ratio in zip(UNSPLIT_KINDS, as_samples):
                 excess[KINDS.index(kind)] = max(excess[KINDS.index(kind)], ratio)
             acceleration = KINDS.index("acceleration")
             excess[acceleration] = max(excess[acceleration], as_samples.max())
             # and its link motion there, as the kind whose scaling scales each link limit
-            labels, links = unsplit_cartesian_ratios(trajectory, limits.cartesian)
-            for label, ratio in zip(labels, links):
-                kind = KINDS.index(cartesian_scaling(label))
-                excess[kind] = max(excess[kind], ratio * (1 + FEASIBILITY_TOLERANCE)
-                                   / INTERPOLATION_LIMIT_RATIO)
+            _raise_by_links(excess, labels,
+                            links * (1 + FEASIBILITY_TOLERANCE) / INTERPOLATION_LIMIT_RATIO)
             if max(excess) <= 1 + FEASIBILITY_TOLERANCE:
                 return profile, trajectory, report
-            why = report.violations() + _unsplit_over(unsplit) + [
-                f"its interpolation between samples too close to split reaches {ratio:.4g} x "
-                f"the {label} limit" for label, ratio in zip(labels, links)
-                if ratio > INTERPOLATION_LIMIT_RATIO]
+            why = report.violations() + _unsplit_over(unsplit, labels, links)
             over = (f"the controller's samples of this {profile.duration:.4g} s motion leave "
                     f"the limits ({'; '.join(why)})")
             if round_ == LIMIT_ROUNDS:
@@ -269,26 +263,36 @@ class Retimer:
                                 neighbours=not limits.has_jerk_limits)
 
 
-def _unsplit_over(unsplit: np.ndarray) -> list[str]:
+def _unsplit_over(unsplit: np.ndarray, labels: tuple[str, ...],
+                  links: np.ndarray) -> list[str]:
     """What JTC's quintic over the intervals too short to split reaches beyond
-    INTERPOLATION_LIMIT_RATIO, from unsplit_ratios' (3,) ratios (UNSPLIT_KINDS)."""
+    INTERPOLATION_LIMIT_RATIO, from unsplit_ratios' (3,) ratios (UNSPLIT_KINDS) and its
+    Cartesian `labels` and `links` ratios (C,)."""
+    limits = [f"{'an' if kind[0] in 'ae' else 'a'} {kind} limit" for kind in UNSPLIT_KINDS]
+    limits += [f"the {label} limit" for label in labels]
     return [f"its interpolation between samples too close to split reaches {ratio:.4g} x "
-            f"{'an' if kind[0] in 'ae' else 'a'} {kind} limit"
-            for kind, ratio in zip(UNSPLIT_KINDS, unsplit) if ratio > INTERPOLATION_LIMIT_RATIO]
+            f"{limit}" for limit, ratio in zip(limits, np.concatenate([unsplit, links]))
+            if ratio > INTERPOLATION_LIMIT_RATIO]
 
 
 def _excess(report: CheckReport) -> np.ndarray:
     """The samples' largest ratio to a limit of each of KINDS, (4,); a Cartesian limit's counts
-    as the kind whose scaling factor scales it (CartesianLimits.scaled: the link speeds with
-    the velocity's, the link acceleration with the acceleration's). Left to the report, a
-    tool's acceleration at 1.017 x its limit was answered as over: the ramps of the samples and
-    the curvature between grid points move the link's acceleration as they do a joint's
+    as the kind whose scaling factor scales it (_raise_by_links). Left to the report, a tool's
+    acceleration at 1.017 x its limit was answered as over: the ramps of the samples and the
+    curvature between grid points move the link's acceleration as they do a joint's
     (fuzz_jtc.py 541 --cartesian, request 14)."""
     excess = np.array([float(getattr(report, f"{kind}_ratio").max(initial=0)) for kind in KINDS])
-    for label, ratio in zip(report.cartesian_labels, report.cartesian_ratio):
+    _raise_by_links(excess, report.cartesian_labels, report.cartesian_ratio)
+    return excess
+
+
+def _raise_by_links(excess: np.ndarray, labels: tuple[str, ...], ratios: np.ndarray) -> None:
+    """`excess` (one per KINDS) raised, in place, to each Cartesian limit's ratio (C,) for the
+    kind whose scaling factor scales that limit (limits.cartesian_scaling: the link speeds
+    with the velocity's, the link acceleration with the acceleration's)."""
+    for label, ratio in zip(labels, ratios):
         kind = KINDS.index(cartesian_scaling(label))
         excess[kind] = max(excess[kind], float(ratio))
-    return excess
 
 
 def _tightening(scaling: np.ndarray, excess: np.ndarray,

@@ -289,36 +289,25 @@ def _followed(path: Path, profile: Profile, t: np.ndarray, ramps: np.ndarray,
 UNSPLIT_KINDS = ("velocity", "acceleration", "effort")
 
 
-def unsplit_ratios(samples: Trajectory, limits: JointLimits,
-                   dynamics: RobotDynamics | None) -> np.ndarray:
+def unsplit_ratios(samples: Trajectory, limits: JointLimits, dynamics: RobotDynamics | None
+                   ) -> tuple[np.ndarray, tuple[str, ...], np.ndarray]:
     """The largest ratios (3,) to a velocity, acceleration and effort limit (UNSPLIT_KINDS;
     check.joint_ratios', efforts with `dynamics`) of JTC's quintic over the sample intervals
     that controller_trajectory leaves unsplit (shorter than 2 RAMP_CLEARANCE), at
-    UNSPLIT_FRACTIONS of each; zeros where there are none. On moves of 1e-9 to 1e-8 rad, 50
-    to 140 us long, every interval was that short and the quintic reached 5.5 x a Panda
-    acceleration limit there; on a 27 us Panda move of 1e-9 rad ending moving, from a sample
-    on panda_joint2's effort limit to braking, 1.05 x that limit."""
+    UNSPLIT_FRACTIONS of each, and the labels (C,) and largest ratios (C,) to each Cartesian
+    limit there (check.cartesian_ratios'); zeros and no labels where there are none. On moves
+    of 1e-9 to 1e-8 rad, 50 to 140 us long, every interval was that short and the quintic
+    reached 5.5 x a Panda acceleration limit there; on a 27 us Panda move of 1e-9 rad ending
+    moving, from a sample on panda_joint2's effort limit to braking, 1.05 x that limit."""
     h = np.diff(samples.t)
     short = np.flatnonzero(h < 2 * RAMP_CLEARANCE)
     if not len(short):
-        return np.zeros(len(UNSPLIT_KINDS))
-    states = (state.reshape(-1, limits.dof) for state in _quintic_states(
-        samples, h, short, _UNSPLIT_WEIGHTS))
-    return np.array([ratio.max() for ratio in joint_ratios(*states, limits, dynamics)[:3]])
-
-
-def unsplit_cartesian_ratios(samples: Trajectory,
-                             cartesian: CartesianLimits | None) -> tuple[tuple[str, ...],
-                                                                          np.ndarray]:
-    """Labels (C,) and the largest ratios (C,) to each Cartesian limit (check.cartesian_ratios')
-    of JTC's quintic over the sample intervals controller_trajectory leaves unsplit, at
-    UNSPLIT_FRACTIONS of each, as unsplit_ratios for the joints'; zeros where there are none."""
-    if cartesian is None:
-        return (), np.zeros(0)
-    h = np.diff(samples.t)
-    labels, ratios = _quintic_cartesian(samples, h, np.flatnonzero(h < 2 * RAMP_CLEARANCE),
-                                        cartesian, _UNSPLIT_WEIGHTS)
-    return labels, ratios.max(axis=(0, 1), initial=0)
+        return np.zeros(len(UNSPLIT_KINDS)), (), np.zeros(0)
+    states = [state.reshape(-1, limits.dof) for state in _quintic_states(
+        samples, h, short, _UNSPLIT_WEIGHTS)]
+    joints = np.array([ratio.max() for ratio in joint_ratios(*states, limits, dynamics)[:3]])
+    labels, links = cartesian_ratios(limits.cartesian, *states)
+    return joints, labels, links.max(axis=0, initial=0)
 
 
 # Where unsplit_ratios looks (fractions of an interval): the quintic's acceleration is a cubic
@@ -531,7 +520,7 @@ def _link_strays(quintic: tuple[np.ndarray, ...], ours: tuple[np.ndarray, ...],
     joint above a link is not revolute every interval strays. Ours within
     1 + FEASIBILITY_TOLERANCE there, the quintic is then within INTERPOLATION_LIMIT_RATIO, as
     _effort_off assumes of the efforts."""
-    frames = cartesian.kinematics.frame_reach(list(cartesian.frames))
+    frames = cartesian.reach
     if frames is None:
         return np.ones(len(quintic[0]), dtype=bool)
     apart = tuple(np.abs(a - b).max(axis=1) for a, b in zip(quintic, ours))
