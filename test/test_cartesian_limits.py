@@ -34,7 +34,7 @@ from totp_ros.core.constraints import (CARTESIAN_ACCELERATION_ROWS, _disc_rows, 
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.limits import parse_cartesian_limits
 from totp_ros.core.retimer import Retimer
-from totp_ros.core.sampling import link_deviation_bounds
+from totp_ros.core.sampling import INTERPOLATION_LIMIT_RATIO, evaluate, link_deviation_bounds
 from totp_ros.messages import played_faster
 from totp_ros.plot import _part_of_mvc, plot_result
 
@@ -521,3 +521,64 @@ def test_a_motion_that_ends_moving_keeps_the_link_limits():
     assert max(hand_ratios(Hand(), tr, *entry.values())) <= OVER
     _, q, qd, qdd = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
     assert max(hand_ratios(Hand(), SimpleNamespace(q=q, qd=qd, qdd=qdd), *entry.values())) <= 1.01
+
+
+def plan_ratios(link: Hand, result, limit: float, points: int = 20001) -> float:
+    """The largest ratio of the link's acceleration to `limit` (m/s^2) along the solver's own
+    motion (result.profile on result.path), at `points` times evenly over it: between the grid
+    points, where no sample is (at 100 Hz a sample every 10 ms; the grid's points are 1 to
+    20 ms apart on these paths)."""
+    t = np.linspace(0.0, result.trajectory.t[-1], points)
+    plan = evaluate(result.path, result.profile, t)
+    return float(link.motion(plan.q, plan.qd, plan.qdd)[2].max() / limit)
+
+
+def test_the_hand_acceleration_holds_between_grid_points_and_jtc_follows():
+    """A 7-waypoint Panda blend with a waypoint repeated within 1e-9 rad, the hand's angular
+    speed and acceleration limited, scalings 0.3, at 100 Hz (fuzz_jtc.py 551 --cartesian,
+    request 91). The rows hold the acceleration at grid points only, and the solver's motion
+    went 1.0105 x the hand's limit between them, where no sample saw it; JTC's quintic through
+    the samples followed it to 1.0101 x. verify.py bounds the link limits between grid points
+    now: the motion (densely) is within 0.1 % of the limit, and what JTC commands through the
+    samples within 0.5 % (sampling.INTERPOLATION_LIMIT_RATIO)."""
+    dynamics, limits = load("panda", 0.8)
+    entry = {"max_rot_vel": 0.49290710915533476, "max_trans_acc": 1.9602982635607928}
+    limits = replace(limits, cartesian=parse_cartesian_limits({HAND: entry}, dynamics))
+    waypoints = np.loadtxt(DATA / "panda_duplicate_hand_acceleration_path.csv", delimiter=",")
+    result = Retimer(limits, dynamics, path_interpolation="blend").retime(
+        waypoints, velocity_scaling=0.3, acceleration_scaling=0.3, max_deviation=0.01,
+        sample_period=0.01, efforts=False)
+    limit = 0.3 * entry["max_trans_acc"]
+    assert REACHED <= plan_ratios(Hand(), result, limit, 200001) <= OVER
+    tr = result.trajectory
+    _, q, qd, qdd = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
+    assert max(hand_ratios(Hand(), SimpleNamespace(q=q, qd=qd, qdd=qdd), np.inf,
+                           0.3 * entry["max_rot_vel"], limit)) <= INTERPOLATION_LIMIT_RATIO
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 31))
+# seeds whose motion went 1.0047 and 1.0083 x between grid points before verify.py bounded it
+@example(seed=31)
+@example(seed=52)
+def test_any_path_keeps_the_hand_acceleration_between_grid_points(seed):
+    """Random Panda paths of 2 to 7 waypoints, half of them with a waypoint repeated within
+    1e-6 rad, spline or blend, scalings 1 or 0.3, the hand's acceleration limited to 0.5 to
+    10 m/s^2 (log-uniform), at 100 Hz: the solver's motion, densely, within 0.1 % of the limit
+    (the test's own kinematics, Hand). Before the fix 6 of 60 such seeds went 1.0012 to
+    1.0083 x."""
+    dynamics, limits = load("panda", 0.8)
+    rng = np.random.default_rng(seed)
+    count = int(rng.integers(2, 8))
+    waypoints = random_waypoints(limits, count, rng, 0.6)
+    if rng.random() < 0.5:
+        k = int(rng.integers(0, count))
+        waypoints = np.insert(waypoints, k, waypoints[k] + rng.uniform(-1e-6, 1e-6, 7), axis=0)
+    acc = float(np.exp(rng.uniform(np.log(0.5), np.log(10.0))))
+    shape, scale = str(rng.choice(["spline", "blend"])), float(rng.choice([1.0, 0.3]))
+    limits = replace(limits, cartesian=parse_cartesian_limits({HAND: {"max_trans_acc": acc}},
+                                                              dynamics))
+    result = Retimer(limits, dynamics, path_interpolation=shape, refine_overshoot=True).retime(
+        waypoints, velocity_scaling=scale, acceleration_scaling=scale, sample_period=0.01,
+        efforts=False)
+    assert plan_ratios(Hand(), result, scale * acc) <= OVER

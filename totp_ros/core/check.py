@@ -10,7 +10,7 @@ import numpy as np
 
 from .dynamics import RobotDynamics
 from .errors import RetimingError
-from .limits import CARTESIAN_KEYS, CartesianLimits, JointLimits
+from .limits import CartesianLimits, JointLimits
 
 # rad (m): how far past a position limit a sample may be. Samples of a path that runs along a
 # limit sit off it by the few micro-radians of the controller's acceleration ramps (sampling.py,
@@ -139,16 +139,11 @@ def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.nd
     classical acceleration at (q, qd, qdd) (K, n): forward kinematics, no Jacobian, no path."""
     if cartesian is None:
         return (), np.zeros((len(q), 0))
-    linear, angular, acceleration = cartesian.kinematics.frame_motion(
-        list(cartesian.frames), q, qd, qdd)
+    motion = cartesian.kinematics.frame_motion(list(cartesian.frames), q, qd, qdd)
     labels, ratios = [], []
-    for f, link in enumerate(cartesian.links):
-        for vector, limit, kind in zip((linear[f], angular[f], acceleration[f]),
-                                       (cartesian.trans_vel[f], cartesian.rot_vel[f],
-                                        cartesian.trans_acc[f]), CARTESIAN_KEYS.values()):
-            if np.isfinite(limit):
-                labels.append(f"{link} {kind}")
-                ratios.append(np.linalg.norm(vector, axis=1) / limit)
+    for f, k, label, limit in cartesian.bounded:
+        labels.append(label)
+        ratios.append(np.linalg.norm(motion[k][f], axis=1) / limit)
     return tuple(labels), np.stack(ratios, axis=1) if ratios else np.zeros((len(q), 0))
 
 

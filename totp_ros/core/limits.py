@@ -249,6 +249,17 @@ class CartesianLimits:
         """RobotDynamics.frame_reach of the links' frames, (reach, moves) (F, n) each."""
         return self.kinematics.frame_reach(list(self.frames))
 
+    @property
+    def bounded(self) -> tuple[tuple[int, int, str, float], ...]:
+        """The finite limits, link by link and in CARTESIAN_KEYS' order: (frame index f, k,
+        label '<link> <kind>', limit), k indexing (linear velocity, angular velocity,
+        linear acceleration) as RobotDynamics.frame_motion returns them."""
+        values = (self.trans_vel, self.rot_vel, self.trans_acc)
+        return tuple((f, k, f"{link} {kind}", float(values[k][f]))
+                     for f, link in enumerate(self.links)
+                     for k, kind in enumerate(CARTESIAN_KEYS.values())
+                     if np.isfinite(values[k][f]))
+
     def scaled(self, velocity: float, acceleration: float) -> "CartesianLimits":
         """Speeds times the velocity scaling factor, accelerations times the acceleration one."""
         return replace(self, trans_vel=self.trans_vel * velocity,

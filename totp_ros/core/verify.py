@@ -17,6 +17,8 @@ difference. A failing segment is cut evenly, and at the breakpoints inside it.
 - Velocity and effort (one RNEA per sample) are sampled in time, in which sd is linear and every
   quantity smooth even where sd = 0: the bound is exact up to the samples' third differences.
   Velocity within VELOCITY_RECHECK of its limit is bounded again from five samples in time.
+- A link's speed, angular speed and acceleration (Cartesian limits) are sampled in time as
+  the efforts are, by Pinocchio's frame motion, and bounded as vectors (_link_bounds).
 - The limit that applies follows the joint's direction on the piece, from the exact range of
   theta' there: acceleration or deceleration, kinetic Coulomb friction of that sign, both where
   the joint reverses on the piece, static friction where it does not move.
@@ -40,7 +42,7 @@ from .errors import RetimingError
 from .grid import MAX_GRID_POINTS, distinct, points_inside, same_intervals
 from .kernels import (PIECE_SAMPLES_IN_TIME, grid_point_efforts, piece_effort_ratios,
                       piece_kinematic_ratios, sampled_range, worst_per_segment)
-from .limits import JointLimits
+from .limits import CartesianLimits, JointLimits, cartesian_scaling
 from .path import Path
 from .phase_plane import EndOutOfReach, Profile
 
@@ -112,7 +114,7 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
             if w == len(s) - 2 and _jumps_to_end(profile):
                 raise EndOutOfReach(float(profile.x[-1]), profile.reached_end)
             raise RetimingError(
-                f"the {limits.names[joint[w]]} {KINDS[kind[w]]} limit would be exceeded "
+                f"the {_limit_name(limits, joint[w], kind[w])} limit would be exceeded "
                 f"{where(s[w])} (s={s[w]:.4f}): {ratio[w]:.5g} x the limit between grid points "
                 f"even on a grid of {len(s)} points refined {round_} times there; smooth the "
                 "waypoints there")
@@ -122,6 +124,14 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
         inserted.append(points_inside(s, cut, path.breakpoints())[0])
         s = distinct(np.concatenate([s, *inserted]))
     raise AssertionError("unreachable")
+
+
+def _limit_name(limits: JointLimits, column: int, kind: int) -> str:
+    """What segment_bounds' worst (column, KINDS index) names: '<joint> <kind>' for a joint's
+    column, the label of CartesianLimits.bounded for a column past the joints'."""
+    if column < len(limits.names):
+        return f"{limits.names[column]} {KINDS[kind]}"
+    return limits.cartesian.bounded[column - len(limits.names)][2]
 
 
 def _jumps_to_end(profile: Profile) -> bool:
@@ -233,12 +243,55 @@ def _piece_bounds(path: Path, profile: Profile, limits: JointLimits,
         velocity[near] = _velocity_from_five(path, profile, segment[near], s[near], tau[near],
                                              qd[near], limits.velocity)
     effort = np.zeros(direction.shape)
+    q = q[:at_samples].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
     if dynamics is not None and np.isfinite(limits.effort).any():
-        q = q[:at_samples].reshape(shape)[:, PIECE_SAMPLES_IN_TIME]
         rigid = path_efforts(path, profile, dynamics, terms, segment, start, end, q, qd, qdd)
         effort = piece_effort_ratios(rigid, qd, limits.viscous_friction + limits.back_emf_gain(),
                                      limits.coulomb_friction, direction, limits.effort)
-    return worst_per_segment(np.stack([velocity, acceleration, effort]), segment, segments)
+    ratios = np.stack([velocity, acceleration, effort])
+    if limits.cartesian is not None and limits.cartesian.bounded:
+        shared = _shared_ends(path, profile, segment, end)
+        ratios = np.concatenate([ratios, _link_bounds(limits.cartesian, q, qd, qdd, shared)],
+                                axis=2)
+    return worst_per_segment(ratios, segment, segments)
+
+
+def _shared_ends(path: Path, profile: Profile, segment: np.ndarray,
+                 end: np.ndarray) -> np.ndarray:
+    """For each piece (P,) of grid segments `segment`, ending at `end`: is its end the next
+    piece's start, inside a grid segment (at a breakpoint of the path), with the path C2 there?
+    Its state is then the next piece's first to rounding, and what is computed of that one
+    stands for it (on a dense path a third of the states)."""
+    shared = np.zeros(len(segment), dtype=bool)
+    if path.stops is None:
+        shared[:-1] = end[:-1] != profile.s[segment[:-1] + 1]
+    return shared
+
+
+def _link_bounds(cartesian: CartesianLimits, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                 shared: np.ndarray) -> np.ndarray:
+    """Bounds (3, P, C) on the ratio of each of cartesian.bounded's limits (C) on the pieces
+    sampled at their start, middle in time and end, q, qd, qdd (P, 3, n), in the row of KINDS
+    that scales the limit (limits.cartesian_scaling; 0 in the others). Pinocchio's frame motion
+    at the samples, `shared` ends (_shared_ends) from the next piece's start; the bound on each
+    vector v is the largest |v| of the three plus an eighth of |v0 - 2 v1 + v2|, the module's
+    bound for a vector: the samples are evenly spaced in time, and the chords through them
+    leave a quadratic by an eighth of its second difference. (The rows hold the link speeds at
+    grid points and SEGMENT_FRACTIONS, the acceleration at grid points only: a Panda hand's
+    went 1.0105 x its limit between 100 Hz points, fuzz_jtc.py 551 --cartesian, request 91.)"""
+    need = np.ones(q.shape[:2], dtype=bool)
+    need[shared, -1] = False
+    motion = cartesian.kinematics.frame_motion(list(cartesian.frames), q[need], qd[need],
+                                               qdd[need])
+    bounds = np.zeros((3, len(q), len(cartesian.bounded)))  # KINDS but jerk
+    vector = np.empty(q.shape[:2] + (3,))
+    for c, (f, k, label, limit) in enumerate(cartesian.bounded):
+        vector[need] = motion[k][f]
+        vector[shared, -1] = vector[np.flatnonzero(shared) + 1, 0]
+        second = np.linalg.norm(vector[:, 0] - 2 * vector[:, 1] + vector[:, 2], axis=1)
+        largest = np.linalg.norm(vector, axis=2).max(axis=1)
+        bounds[KINDS.index(cartesian_scaling(label)), :, c] = (largest + second / 8) / limit
+    return bounds
 
 
 def _samples(profile: Profile, segment: np.ndarray, start: np.ndarray,
@@ -287,16 +340,12 @@ def path_efforts(path: Path, profile: Profile, dynamics: RobotDynamics,
     [start[p], end[p]] of grid segments `segment` (P,) (all the pieces of those segments, in
     order), first and last sample at the piece's ends. Where such an end is a grid point,
     m sdd + c x + g from the solver's `terms` (exact: RNEA is linear in qdd and quadratic in
-    qd; the path is C2 there unless a joint stops, and then `terms` is not used). A piece's end
-    inside a grid segment (at a breakpoint of the path) is the next piece's start, and where
-    the path is C2 the same state to rounding: its effort is that one's (on a dense path a third
-    of the RNEA calls). RNEA on the others."""
+    qd; the path is C2 there unless a joint stops, and then `terms` is not used). The ends
+    shared with the next piece's start (_shared_ends) take its effort. RNEA on the others."""
     need = np.ones(q.shape[:2], dtype=bool)
     rigid = np.empty(q.shape)
-    shared = np.zeros(len(segment), dtype=bool)  # pieces whose end is the next one's start
-    if path.stops is None:
-        shared[:-1] = end[:-1] != profile.s[segment[:-1] + 1]
-        need[shared, -1] = False
+    shared = _shared_ends(path, profile, segment, end)
+    need[shared, -1] = False
     if terms is not None and path.stops is None:
         # the segment's sdd at that end: it runs linearly along a bent segment
         grid_point_efforts(rigid, need, segment, start, end, profile.s, profile.x,
