@@ -23,10 +23,12 @@ from .limits import CARTESIAN_KEYS, CartesianLimits, JointLimits
 # for an acceleration along the link's velocity or square to it (where the polygon has vertices).
 CARTESIAN_ACCELERATION_ROWS = 16
 # Link speeds are also enforced inside every grid segment, at these fractions of it: their curve
-# v^2 / |J_v q'|^2 bends faster than the grid (made for the joints) follows. Measured on random
-# Panda paths at 0.25 m/s, 1 kHz samples: with the grid points and the middle alone the hand
-# reached 1.0013 of its limit; with the quarters too, 1.0003.
-SEGMENT_FRACTIONS = (0.25, 0.5, 0.75)
+# v^2 / |J_v q'|^2 bends faster than the grid (made for the joints) follows, and verify.py cuts
+# the segments where the speed bulges between. On 16 Panda paths of 8 waypoints with the hand's
+# limits, with verify.py's link bounds: the middle alone took 48 to 52 ms a retime (median),
+# the quarters too 74 ms, none 52 to 56 ms on grids up to 18 % larger (the verification's
+# cuts), for the same durations within 2e-5.
+SEGMENT_FRACTIONS = (0.5,)
 
 
 @dataclass(frozen=True)
