@@ -33,6 +33,7 @@ from totp_ros.core.constraints import (CARTESIAN_ACCELERATION_ROWS, _disc_rows, 
                                       path_rows)
 from totp_ros.core.errors import ConfigurationError, RetimingError
 from totp_ros.core.limits import parse_cartesian_limits
+from totp_ros.core import verify
 from totp_ros.core.retimer import Retimer
 from totp_ros.core.sampling import INTERPOLATION_LIMIT_RATIO, evaluate, link_deviation_bounds
 from totp_ros.messages import played_faster
@@ -582,3 +583,34 @@ def test_any_path_keeps_the_hand_acceleration_between_grid_points(seed):
         waypoints, velocity_scaling=scale, acceleration_scaling=scale, sample_period=0.01,
         efforts=False)
     assert plan_ratios(Hand(), result, scale * acc) <= OVER
+
+
+@pytest.mark.parametrize("interpolation", ["spline", "blend"])
+def test_the_link_motion_verify_takes_at_grid_points_is_the_links(monkeypatch, interpolation):
+    """verify.py takes a link's velocity, angular velocity and acceleration at the pieces' ends
+    that are grid points from the rows' path terms (e sd, w sd, e sdd + f x, with each
+    segment's own sdd at each end) instead of the frame motion: every such vector, against the
+    test's own kinematics (Hand) at the same joint states, on a spline and a blend with the
+    hand's three limits."""
+    dynamics, limits = load("panda", 0.8)
+    entry = {"max_trans_vel": 0.25, "max_rot_vel": 1.0, "max_trans_acc": 2.0}
+    limits = replace(limits, cartesian=parse_cartesian_limits({HAND: entry}, dynamics))
+    hand, seen = Hand(), []
+    original = verify._link_bounds
+
+    def compared(cartesian, q, qd, qdd, shared, grid):
+        if grid is not None:
+            at, taken = grid
+            want = hand.vectors(q[at], qd[at], qdd[at])
+            seen.append(max(np.abs(got[0] - w).max() / np.abs(w).max()
+                            for got, w in zip(taken, want)))
+        return original(cartesian, q, qd, qdd, shared, grid)
+
+    monkeypatch.setattr(verify, "_link_bounds", compared)
+    waypoints = random_waypoints(limits, 6, np.random.default_rng(3), 0.5)
+    Retimer(limits, dynamics, path_interpolation=interpolation, refine_overshoot=True).retime(
+        waypoints, sample_period=0.01, efforts=False)
+    # a piece's end sample is taken just before it (verify._samples): at a rest end, where x
+    # is 0 at the grid point, sd = sqrt(x) there is the square root of a rounding, 1e-7 of
+    # the hand's speeds; elsewhere the two agree to 1e-12
+    assert seen and max(seen) < 1e-6, seen

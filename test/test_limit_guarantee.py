@@ -444,9 +444,10 @@ def test_verify_reuses_the_bounds_of_the_segments_a_round_left_as_they_were(monk
                       path_interpolation=interpolation)
     original, rounds = verify.segment_bounds, []
 
-    def compared(path, profile, limits, dynamics, terms=None, known=None):
-        got = original(path, profile, limits, dynamics, terms, known)
-        for value, fresh in zip(got, original(path, profile, limits, dynamics, terms)):
+    def compared(path, profile, limits, dynamics, terms=None, known=None, links=None):
+        got = original(path, profile, limits, dynamics, terms, known, links)
+        for value, fresh in zip(got, original(path, profile, limits, dynamics, terms,
+                                              links=links)):
             np.testing.assert_array_equal(value, fresh)
         taken = 0 if known is None else int(np.sum(verify._same_segments(profile, known[0]) >= 0))
         rounds.append((taken, len(profile.s) - 1))

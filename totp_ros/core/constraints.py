@@ -138,7 +138,7 @@ def effort_rows(limits: JointLimits, dynamics: RobotDynamics, q: np.ndarray, dq:
 
 
 def cartesian_rows(cartesian: CartesianLimits | None, q: np.ndarray, dq: np.ndarray,
-                   ddq: np.ndarray | None) -> Rows:
+                   ddq: np.ndarray | None, terms: tuple[np.ndarray, ...] | None = None) -> Rows:
     """Rows of the limits on link frames (none for None; the speeds alone when ddq is None),
     labels '<link> <kind>' with kind one of CARTESIAN_KEYS' values.
 
@@ -146,12 +146,13 @@ def cartesian_rows(cartesian: CartesianLimits | None, q: np.ndarray, dq: np.ndar
     speed. Translational acceleration e sdd + f sd^2 (e = J_v q', f = J_v q'' + dJ_v/ds q'):
     |e sdd + f x| = |R (sdd, x)| for the 2 x 2 upper-triangular R with R^T R the Gram matrix of
     (e, f), and the disc |R (sdd, x)| <= A becomes the inscribed polygon of
-    CARTESIAN_ACCELERATION_ROWS.
+    CARTESIAN_ACCELERATION_ROWS. `terms`: frame_path_terms(cartesian.frames, q, dq, ddq) if
+    the caller has them already.
     """
     if cartesian is None:
         return _no_rows(len(q))
-    linear, angular, second = cartesian.kinematics.frame_path_terms(
-        list(cartesian.frames), q, dq, ddq)
+    linear, angular, second = terms if terms is not None else \
+        cartesian.kinematics.frame_path_terms(list(cartesian.frames), q, dq, ddq)
     kinds = list(CARTESIAN_KEYS.values())
     parts = []
     for f, link in enumerate(cartesian.links):
@@ -228,11 +229,13 @@ def _disc_rows(e: np.ndarray, f: np.ndarray, limit: float, label: str) -> Rows:
 
 def path_rows(limits: JointLimits, dynamics: RobotDynamics | None, q: np.ndarray,
               dq: np.ndarray, ddq: np.ndarray,
-              terms: tuple[np.ndarray, ...] | None = None) -> Rows:
+              terms: tuple[np.ndarray, ...] | None = None,
+              link_terms: tuple[np.ndarray, ...] | None = None) -> Rows:
     """Every limit of `limits` on a grid; effort rows need `dynamics` (None: no effort rows).
-    `terms`: dynamics.path_terms(dq, ddq, q) if the caller has them already."""
+    `terms`: dynamics.path_terms(dq, ddq, q), `link_terms`: the Cartesian-limited frames'
+    frame_path_terms (cartesian_rows), if the caller has them already."""
     parts = [velocity_rows(limits, dq), acceleration_rows(limits, dq, ddq)]
     if dynamics is not None:
         parts.append(effort_rows(limits, dynamics, q, dq, ddq, terms))
-    parts.append(cartesian_rows(limits.cartesian, q, dq, ddq))
+    parts.append(cartesian_rows(limits.cartesian, q, dq, ddq, link_terms))
     return Rows.stack(parts)

@@ -235,19 +235,23 @@ class Retimer:
 
         known = {"s": None, "terms": None}  # the last solve's grid and its path terms
 
-        def solve_on(s: np.ndarray) -> tuple[Profile, tuple | None]:
+        def solve_on(s: np.ndarray) -> tuple[Profile, tuple | None, tuple | None]:
             q, dq, ddq = path.derivatives(s)
-            terms = None
+            terms = links = None
             if self.dynamics is not None:
                 terms = grid_terms(self.dynamics, s, q, dq, ddq, known["s"], known["terms"])
                 known.update(s=s, terms=terms)
-            rows = path_rows(limits, self.dynamics, q, dq, ddq, terms)
+            if limits.cartesian is not None:  # for the rows, and verify.py at grid points
+                links = limits.cartesian.kinematics.frame_path_terms(
+                    list(limits.cartesian.frames), q, dq, ddq)
+            rows = path_rows(limits, self.dynamics, q, dq, ddq, terms, links)
             if path.stops is not None:  # theta'' jumps there: the rows of both sides
                 before = path.derivatives(np.maximum(np.nextafter(s, -np.inf), 0.0))
                 rows = Rows.stack([rows, path_rows(limits, self.dynamics, *before)])
             middle = Rows.stack([velocity_rows(limits, path.spline((s[:-1] + s[1:]) / 2, 1)),
                                  cartesian_segment_rows(limits.cartesian, s, path.derivatives)])
-            return solve(s, rows, sd_start, sd_end, where=where, midpoint_rows=middle), terms
+            return (solve(s, rows, sd_start, sd_end, where=where, midpoint_rows=middle), terms,
+                    links)
 
         # from or to rest, a bound with a term in sd needs the quadratic grading there
         square = bool(speed_dependent.any())

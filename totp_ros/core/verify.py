@@ -88,8 +88,9 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
                      limits: JointLimits, dynamics: RobotDynamics | None,
                      where: Callable[[float], str], neighbours: bool = True) -> Profile:
     """The profile of `solve_on(grid)` on `s` (G,), refined until every segment verifies.
-    `solve_on` returns (profile, dynamics.path_terms at its grid, or None if it has none): the
-    verification takes the efforts at grid points from those. `neighbours`: cut the segments
+    `solve_on` returns (profile, dynamics.path_terms at its grid or None if it has none, the
+    link frames' path terms there (LinkTerms) or None): the verification takes the efforts and
+    the links' motion at grid points from those. `neighbours`: cut the segments
     next to a cut one too (NEIGHBOUR_SPLIT), or only the segments over.
 
     Raises RetimingError naming the place, joint and limit when MAX_VERIFY_ROUNDS or
@@ -98,8 +99,8 @@ def verified_profile(path: Path, s: np.ndarray, solve_on: Callable[[np.ndarray],
     """
     known = None  # the last round's profile and bounds
     for round_ in range(MAX_VERIFY_ROUNDS + 1):
-        profile, terms = solve_on(s)
-        ratio, joint, kind = segment_bounds(path, profile, limits, dynamics, terms, known)
+        profile, terms, links = solve_on(s)
+        ratio, joint, kind = segment_bounds(path, profile, limits, dynamics, terms, known, links)
         known = (profile, (ratio, joint, kind))
         bad = np.flatnonzero(ratio > 1 + VERIFY_TOLERANCE)
         if not len(bad):
@@ -173,15 +174,19 @@ def _pieces(path: Path, s: np.ndarray) -> np.ndarray:
 
 # m, c, g of tau = m sdd + c sd^2 + g (RobotDynamics.path_terms) at each grid point, each (N, n)
 GridTerms = tuple[np.ndarray, np.ndarray, np.ndarray]
+# J_v q', J_w q', J_v q'' + dJ_v/ds q' of each Cartesian-limited link frame at each grid point,
+# (F, N, 3) each (RobotDynamics.frame_path_terms, in cartesian.frames' order)
+LinkTerms = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
                    dynamics: RobotDynamics | None, terms: GridTerms | None = None,
-                   known: tuple[Profile, tuple[np.ndarray, ...]] | None = None
-                   ) -> tuple[np.ndarray, ...]:
+                   known: tuple[Profile, tuple[np.ndarray, ...]] | None = None,
+                   links: LinkTerms | None = None) -> tuple[np.ndarray, ...]:
     """Upper bounds on every ratio to a limit within each grid segment (N-1,), with the joint
     and the KINDS index of the worst. `terms` at profile.s, if given, stand in for RNEA at the
-    samples on grid points (path_efforts). `known`: an earlier profile of the same path and
+    samples on grid points (path_efforts), and `links` for the frame motion there
+    (_link_bounds). `known`: an earlier profile of the same path and
     limits with its bounds; a segment that is one of its, bit for bit (_same_segments), takes
     its bounds: they are functions of the path between the segment's ends and of its x, sdd
     and bend alone (a refinement leaves most of a profile as it was: 30 % to 70 % of the
@@ -195,7 +200,7 @@ def segment_bounds(path: Path, profile: Profile, limits: JointLimits,
     if same is not None:
         new = same[segment] < 0
         segment, start, end = segment[new], start[new], end[new]
-    bounds = _piece_bounds(path, profile, limits, dynamics, terms, segment, start, end,
+    bounds = _piece_bounds(path, profile, limits, dynamics, terms, links, segment, start, end,
                            segments)
     if same is not None:
         old = np.flatnonzero(same >= 0)
@@ -216,7 +221,7 @@ def _same_segments(profile: Profile, other: Profile) -> np.ndarray:
 
 def _piece_bounds(path: Path, profile: Profile, limits: JointLimits,
                   dynamics: RobotDynamics | None, terms: GridTerms | None,
-                  segment: np.ndarray, start: np.ndarray, end: np.ndarray,
+                  links: LinkTerms | None, segment: np.ndarray, start: np.ndarray, end: np.ndarray,
                   segments: int) -> tuple[np.ndarray, ...]:
     """segment_bounds over the pieces [start[p], end[p]] (P,) of the grid segments `segment`
     (P,), all the pieces of each of those segments, in order: (segments,) each, -inf for the
@@ -251,8 +256,10 @@ def _piece_bounds(path: Path, profile: Profile, limits: JointLimits,
     ratios = np.stack([velocity, acceleration, effort])
     if limits.cartesian is not None and limits.cartesian.bounded:
         shared = _shared_ends(path, profile, segment, end)
-        ratios = np.concatenate([ratios, _link_bounds(limits.cartesian, q, qd, qdd, shared)],
-                                axis=2)
+        grid = None if links is None or path.stops is not None else (
+            _grid_link_motion(profile, links, segment, start, end))
+        ratios = np.concatenate(
+            [ratios, _link_bounds(limits.cartesian, q, qd, qdd, shared, grid)], axis=2)
     return worst_per_segment(ratios, segment, segments)
 
 
@@ -269,29 +276,56 @@ def _shared_ends(path: Path, profile: Profile, segment: np.ndarray,
 
 
 def _link_bounds(cartesian: CartesianLimits, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                 shared: np.ndarray) -> np.ndarray:
+                 shared: np.ndarray, grid: tuple[np.ndarray, tuple] | None) -> np.ndarray:
     """Bounds (3, P, C) on the ratio of each of cartesian.bounded's limits (C) on the pieces
     sampled at their start, middle in time and end, q, qd, qdd (P, 3, n), in the row of KINDS
     that scales the limit (limits.cartesian_scaling; 0 in the others). Pinocchio's frame motion
-    at the samples, `shared` ends (_shared_ends) from the next piece's start; the bound on each
-    vector v is the largest |v| of the three plus an eighth of |v0 - 2 v1 + v2|, the module's
-    bound for a vector: the samples are evenly spaced in time, and the chords through them
-    leave a quadratic by an eighth of its second difference. (The rows hold the link speeds at
-    grid points and SEGMENT_FRACTIONS, the acceleration at grid points only: a Panda hand's
-    went 1.0105 x its limit between 100 Hz points, fuzz_jtc.py 551 --cartesian, request 91.)"""
+    at the samples; `shared` ends (_shared_ends) from the next piece's start, and where `grid`
+    is given (_grid_link_motion), the samples at grid points from the rows' path terms. The
+    bound on each vector v is the largest |v| of the three plus an eighth of
+    |v0 - 2 v1 + v2|, the module's bound for a vector: the samples are evenly spaced in time,
+    and the chords through them leave a quadratic by an eighth of its second difference. (The
+    rows hold the link speeds at grid points and SEGMENT_FRACTIONS, the acceleration at grid
+    points only: a Panda hand's went 1.0105 x its limit between 100 Hz points, fuzz_jtc.py 551
+    --cartesian, request 91.)"""
     need = np.ones(q.shape[:2], dtype=bool)
     need[shared, -1] = False
+    if grid is not None:
+        need &= ~grid[0]
     motion = cartesian.kinematics.frame_motion(list(cartesian.frames), q[need], qd[need],
                                                qdd[need])
     bounds = np.zeros((3, len(q), len(cartesian.bounded)))  # KINDS but jerk
     vector = np.empty(q.shape[:2] + (3,))
     for c, (f, k, label, limit) in enumerate(cartesian.bounded):
         vector[need] = motion[k][f]
+        if grid is not None:
+            vector[grid[0]] = grid[1][k][f]
         vector[shared, -1] = vector[np.flatnonzero(shared) + 1, 0]
         second = np.linalg.norm(vector[:, 0] - 2 * vector[:, 1] + vector[:, 2], axis=1)
         largest = np.linalg.norm(vector, axis=2).max(axis=1)
         bounds[KINDS.index(cartesian_scaling(label)), :, c] = (largest + second / 8) / limit
     return bounds
+
+
+def _grid_link_motion(profile: Profile, links: LinkTerms, segment: np.ndarray,
+                      start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, tuple]:
+    """Which samples (P, 3) of the pieces (start, middle in time, end) of grid segments
+    `segment` are grid points, and the frame motion there (F, G, 3) each, in the samples' order
+    (row-major): velocity e sd, angular velocity w sd, acceleration e sdd + f x from the rows'
+    path terms (e, w, f) = `links`, with the segment's sdd at that end (it runs linearly along a
+    bent segment). Exact where the path is C2: the frame motion is linear in qdd and qd = q' sd,
+    qdd = q'' x + q' sdd."""
+    at = np.zeros((len(segment), 3), dtype=bool)
+    at[:, 0] = start == profile.s[segment]
+    at[:, 2] = end == profile.s[segment + 1]
+    point = np.stack([segment, segment, segment + 1], axis=1)[at]
+    sdd = np.stack([profile.sdd_start[segment], profile.sdd_start[segment],
+                    profile.sdd_end[segment]], axis=1)[at]
+    x = profile.x[point]
+    e, w, f = (term[:, point] for term in links)
+    sd = np.sqrt(x)[:, None]
+    return at, (e * sd, w * sd, e * sdd[:, None] + f * x[:, None])
+
 
 
 def _samples(profile: Profile, segment: np.ndarray, start: np.ndarray,
