@@ -549,11 +549,11 @@ def test_the_hand_acceleration_holds_between_grid_points_and_jtc_follows():
     result = Retimer(limits, dynamics, path_interpolation="blend").retime(
         waypoints, velocity_scaling=0.3, acceleration_scaling=0.3, max_deviation=0.01,
         sample_period=0.01, efforts=False)
-    limit = 0.3 * entry["max_trans_acc"]
-    assert REACHED <= plan_ratios(Hand(), result, limit, 200001) <= OVER
+    limit, hand = 0.3 * entry["max_trans_acc"], Hand()
+    assert REACHED <= plan_ratios(hand, result, limit, 200001) <= OVER
     tr = result.trajectory
     _, q, qd, qdd = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
-    assert max(hand_ratios(Hand(), SimpleNamespace(q=q, qd=qd, qdd=qdd), np.inf,
+    assert max(hand_ratios(hand, SimpleNamespace(q=q, qd=qd, qdd=qdd), np.inf,
                            0.3 * entry["max_rot_vel"], limit)) <= INTERPOLATION_LIMIT_RATIO
 
 

@@ -153,16 +153,12 @@ def cartesian_rows(cartesian: CartesianLimits | None, q: np.ndarray, dq: np.ndar
         return _no_rows(len(q))
     linear, angular, second = terms if terms is not None else \
         cartesian.kinematics.frame_path_terms(list(cartesian.frames), q, dq, ddq)
-    kinds = list(CARTESIAN_KEYS.values())
     parts = []
-    for f, link in enumerate(cartesian.links):
-        for vector, limit, kind in ((linear[f], cartesian.trans_vel[f], kinds[0]),
-                                    (angular[f], cartesian.rot_vel[f], kinds[1])):
-            if np.isfinite(limit):
-                parts.append(_speed_row(vector, limit, f"{link} {kind}"))
-        if ddq is not None and np.isfinite(cartesian.trans_acc[f]):
-            parts.append(_disc_rows(linear[f], second[f], cartesian.trans_acc[f],
-                                    f"{link} {kinds[2]}"))
+    for f, k, label, limit in cartesian.bounded:  # k: speed, angular speed, acceleration
+        if k < 2:
+            parts.append(_speed_row((linear, angular)[k][f], limit, label))
+        elif ddq is not None:
+            parts.append(_disc_rows(linear[f], second[f], limit, label))
     return Rows.stack(parts) if parts else _no_rows(len(q))
 
 

@@ -249,7 +249,7 @@ class CartesianLimits:
         """RobotDynamics.frame_reach of the links' frames, (reach, moves) (F, n) each."""
         return self.kinematics.frame_reach(list(self.frames))
 
-    @property
+    @cached_property
     def bounded(self) -> tuple[tuple[int, int, str, float], ...]:
         """The finite limits, link by link and in CARTESIAN_KEYS' order: (frame index f, k,
         label '<link> <kind>', limit), k indexing (linear velocity, angular velocity,
