@@ -1,4 +1,6 @@
-"""RobotDynamics.path_terms against Pinocchio's own RNEA, point by point.
+"""RobotDynamics.path_terms against Pinocchio's own RNEA, point by point, and its links'
+motion (frame_motion, frame_path_terms: a compiled forward kinematics of the chain) against
+Pinocchio's forward kinematics and frame Jacobians.
 
 The reference is the three-RNEA formulation in Pinocchio itself (pin.rnea at each point):
 g = rnea(q, 0, 0), m = rnea(q, 0, q') - g, c = rnea(q, q', q'') - g. Checked on the real robots
@@ -112,17 +114,23 @@ def unit(rng):
     return axis / np.linalg.norm(axis)
 
 
-@settings(max_examples=25, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(1, 8), st.booleans())
-def test_synthetic_trees(seed, count, armature):
-    rng = np.random.default_rng(seed)
+def random_tree(rng, count: int, armature: bool) -> pin.Model:
+    """synthetic_tree of `count` joints of random single-axis kinds (aligned and unaligned,
+    turning and sliding), each hanging from any earlier joint (branches)."""
     factories = [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ, pin.JointModelPX,
                  pin.JointModelPY, pin.JointModelPZ,
                  lambda: pin.JointModelRevoluteUnaligned(unit(rng)),
                  lambda: pin.JointModelPrismaticUnaligned(unit(rng))]
     kinds = [factories[k] for k in rng.integers(0, len(factories), count)]
-    parents = [int(rng.integers(0, i + 1)) for i in range(count)]  # any earlier joint: branches
-    dynamics = RobotDynamics(synthetic_tree(rng, kinds, parents, armature))
+    parents = [int(rng.integers(0, i + 1)) for i in range(count)]
+    return synthetic_tree(rng, kinds, parents, armature)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 8), st.booleans())
+def test_synthetic_trees(seed, count, armature):
+    rng = np.random.default_rng(seed)
+    dynamics = RobotDynamics(random_tree(rng, count, armature))
     assert_agrees(dynamics, *random_states(rng, 50, count))
 
 
@@ -159,3 +167,97 @@ def test_grid_terms_reuse_the_known_points_and_compute_the_others():
     for g, want in zip(got, dynamics.path_terms(dq, ddq, q)):
         np.testing.assert_array_equal(g, want)
     assert points == [len(fine) - len(coarse)] * 3
+
+
+def pinocchio_frame_motion(model: pin.Model, frames, q, qd, qdd):
+    """The reference: Pinocchio's forward kinematics state by state, then its frame velocity
+    and classical acceleration in LOCAL_WORLD_ALIGNED; (F, K, 3) each."""
+    data, world = model.createData(), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    out = np.zeros((3, len(frames), len(q), 3))
+    for k in range(len(q)):
+        pin.forwardKinematics(model, data, q[k], qd[k], qdd[k])
+        for f, frame in enumerate(frames):
+            twist = pin.getFrameVelocity(model, data, frame, world)
+            out[:, f, k] = (twist.linear, twist.angular,
+                            pin.getFrameClassicalAcceleration(model, data, frame, world).linear)
+    return out
+
+
+def assert_frame_motion_agrees(dynamics: RobotDynamics, frames, q, qd, qdd):
+    want = pinocchio_frame_motion(dynamics.model, frames, q, qd, qdd)
+    for name, got, expected in zip(("velocity", "angular velocity", "acceleration"),
+                                   dynamics.frame_motion(frames, q, qd, qdd), want):
+        assert got.shape == expected.shape, name
+        scale = 1.0 + np.abs(expected).max(initial=0.0)
+        assert np.abs(got - expected).max(initial=0.0) <= AGREEMENT * scale, name
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5"])
+def test_frame_motion_is_pinocchios_on_the_real_robots(robot):
+    """Every link of the robot, at random states: the compiled forward kinematics gives
+    Pinocchio's frame velocities and classical accelerations."""
+    dynamics, _ = load(robot)
+    frames = [dynamics.link_frame(name) for name in dynamics.link_names]
+    assert_frame_motion_agrees(dynamics, frames,
+                               *random_states(np.random.default_rng(2), 200, dynamics.dof))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 8))
+def test_frame_motion_is_pinocchios_on_synthetic_trees(seed, count):
+    """Trees of every single-axis joint kind (aligned and unaligned, turning and sliding), with
+    branches, and frames at random placements on random joints (the world's too)."""
+    rng = np.random.default_rng(seed)
+    model = random_tree(rng, count, armature=False)
+    frames = [model.addFrame(pin.Frame(f"f{i}", int(joint), pin.SE3(pin.exp3(rng.normal(size=3)),
+                                                                     rng.normal(size=3) * 0.4),
+                                       pin.FrameType.OP_FRAME))
+              for i, joint in enumerate(rng.integers(0, count + 1, 4))]
+    assert_frame_motion_agrees(RobotDynamics(model), frames, *random_states(rng, 30, count))
+
+
+def test_frame_path_terms_are_the_jacobians_along_the_path():
+    """J_v q', J_w q' and J_v q'' + dJ_v/ds q' from Pinocchio's frame Jacobian and its time
+    variation at qd = q' (the links' path terms the rows take), and zero acceleration terms
+    without q''."""
+    dynamics, _ = load("panda")
+    frames = [dynamics.link_frame("panda_hand"), dynamics.link_frame("panda_link4")]
+    q, dq, ddq = random_states(np.random.default_rng(5), 40, dynamics.dof)
+    model, data = dynamics.model, dynamics.model.createData()
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    want = np.zeros((3, len(frames), len(q), 3))
+    for k in range(len(q)):
+        pin.computeJointJacobiansTimeVariation(model, data, q[k], dq[k])
+        pin.computeJointJacobians(model, data, q[k])
+        for f, frame in enumerate(frames):
+            jacobian = pin.getFrameJacobian(model, data, frame, world)
+            change = pin.getFrameJacobianTimeVariation(model, data, frame, world)
+            want[:, f, k] = (jacobian[:3] @ dq[k], jacobian[3:] @ dq[k],
+                             jacobian[:3] @ ddq[k] + change[:3] @ dq[k])
+    got = dynamics.frame_path_terms(frames, q, dq, ddq)
+    for g, w in zip(got, want):
+        assert np.abs(g - w).max() <= AGREEMENT * (1.0 + np.abs(w).max())
+    without = dynamics.frame_path_terms(frames, q, dq, None)
+    np.testing.assert_array_equal(without[0], got[0])
+    assert not np.any(without[2])
+
+
+def test_frame_motion_refuses_a_joint_that_is_not_revolute_or_prismatic():
+    """A helical joint (turns and slides; no URDF has one) is named, not miscomputed."""
+    model = synthetic_tree(np.random.default_rng(0), [
+        pin.JointModelRZ, lambda: pin.JointModelHelicalUnaligned(np.array([0.0, 0.0, 1.0]), 0.1)],
+        [0, 1], armature=False)
+    tip = model.addFrame(pin.Frame("tip", 2, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    q = np.zeros((2, 2))
+    with pytest.raises(ConfigurationError, match="joint j1 .* revolute or prismatic"):
+        RobotDynamics(model).frame_motion([tip], q, q, q)
+
+
+def test_frame_motion_at_no_state_and_one():
+    dynamics, _ = load("ur5")
+    frames = [dynamics.link_frame("tool0")]
+    for count in (0, 1):
+        q = np.zeros((count, dynamics.dof))
+        assert all(x.shape == (1, count, 3) for x in dynamics.frame_motion(frames, q, q, q))
+    assert_frame_motion_agrees(dynamics, frames,
+                               *random_states(np.random.default_rng(6), 1, dynamics.dof))

@@ -16,6 +16,7 @@ import numpy as np
 
 from .config import load_retimer
 from .core.errors import RetimingError
+from .core.limits import CARTESIAN_KEYS, parse_cartesian_limits
 from .core.retimer import INTERPOLATIONS, Retimer
 
 # rad/s^3: a jerk limit for the joints a robot's file gives none, in the warm-up with jerk
@@ -24,13 +25,17 @@ WARM_UP_JERK = 5000.0
 # The warm-up path's reach either side of the middle of each joint's range, as a fraction of
 # the range (of 1 rad at most)
 WARM_UP_REACH = 0.4
+# m/s, rad/s, m/s^2: the Cartesian limits of the warm-up with them, on the model's last link;
+# any positive value does, it only has to make the links' rows and checks run
+WARM_UP_CARTESIAN = 1.0
 
 
 def warm_up(retimer: Retimer, every_kernel: bool = False) -> None:
     """Retime a path once per path_interpolation, so that the first request does not
-    pay for compilation; with `every_kernel` also with speed-dependent effort rows and with jerk
-    limits, whose kernels the node's start does not wait for (loaded from numba's cache later,
-    they cost the first such request milliseconds, not a compilation)."""
+    pay for compilation; with `every_kernel` also with speed-dependent effort rows, with jerk
+    limits and with Cartesian limits, whose kernels the node's start does not wait for (loaded
+    from numba's cache later, they cost the first such request milliseconds, not a
+    compilation)."""
     middle = (retimer.limits.position_lower + retimer.limits.position_upper) / 2
     middle = np.where(np.isfinite(middle), middle, 0.0)
     span = np.minimum(retimer.limits.position_upper - retimer.limits.position_lower, 1.0)
@@ -48,6 +53,11 @@ def warm_up(retimer: Retimer, every_kernel: bool = False) -> None:
         jerk = replace(retimer.limits, jerk=np.where(np.isfinite(retimer.limits.jerk),
                                                      retimer.limits.jerk, WARM_UP_JERK))
         kinds += [(motor, "spline"), (jerk, "spline")]
+        if retimer.dynamics is not None:  # the links' motion has a kernel of its own
+            link = retimer.dynamics.link_names[-1]
+            cartesian = parse_cartesian_limits(
+                {link: {key: WARM_UP_CARTESIAN for key in CARTESIAN_KEYS}}, retimer.dynamics)
+            kinds.append((replace(limits, cartesian=cartesian), "spline"))
     for kind_limits, shape in kinds:
         try:
             Retimer(kind_limits, retimer.dynamics).retime(path, path_interpolation=shape)

@@ -8,11 +8,13 @@ from __future__ import annotations
 import math
 import os
 import time
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import ConfigurationError
+from .kernels import chain_frame_motion
 
 
 # Threads of Pinocchio's batched RNEA (rneaInParallel, OpenMP). A retime's grid of 700 to 1,400
@@ -200,34 +202,16 @@ class RobotDynamics:
 
     def frame_path_terms(self, frames: list[int], q: np.ndarray, dq: np.ndarray,
                          ddq: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Along a path q(s), per frame origin in world axes (LOCAL_WORLD_ALIGNED), (F, K, 3):
-        J_v q' (m per unit s), J_w q' (rad per unit s) and J_v q'' + (dJ_v/ds) q' (m per unit
-        s^2; zeros when ddq is None), from the frame Jacobian J(q) and its derivative along q'
-        (Pinocchio's Jacobian time variation with qd = q', which is dJ/ds).
+        """Along a path q(s), per frame origin in world axes, (F, K, 3): J_v q' (m per unit s),
+        J_w q' (rad per unit s) and J_v q'' + (dJ_v/ds) q' (m per unit s^2; zeros when ddq is
+        None), J(q) the frame Jacobian (LOCAL_WORLD_ALIGNED).
 
-        The origin's velocity is then J_v q' sd, its acceleration
-        J_v q' sdd + (J_v q'' + dJ_v/ds q') sd^2.
+        They are the frame's motion at qd = q' and qdd = q'' (frame_motion): the origin's
+        velocity is then J_v q' sd, its acceleration J_v q' sdd + (J_v q'' + dJ_v/ds q') sd^2.
         """
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        jacobian = np.zeros((len(frames), len(q), 6, self.dof))
-        change = np.zeros_like(jacobian)
-        for k in range(len(q)):  # Jacobians with frame placements from the joints' (no update)
-            if ddq is None:
-                pin.computeJointJacobians(self.model, self.data, q[k])
-            else:
-                pin.computeJointJacobiansTimeVariation(self.model, self.data, q[k], dq[k])
-            for f, frame in enumerate(frames):
-                # (6, n), or (6,) from Pinocchio's Python bindings when n == 1
-                jacobian[f, k] = pin.getFrameJacobian(self.model, self.data, frame,
-                                                      world).reshape(6, -1)
-                if ddq is not None:
-                    change[f, k] = pin.getFrameJacobianTimeVariation(
-                        self.model, self.data, frame, world).reshape(6, -1)
-        twist = np.einsum("fkij,kj->fki", jacobian, dq)
-        acceleration = np.zeros_like(twist[..., :3]) if ddq is None else np.einsum(
-            "fkij,kj->fki", jacobian[:, :, :3], ddq) + np.einsum("fkij,kj->fki",
-                                                                  change[:, :, :3], dq)
-        return twist[..., :3], twist[..., 3:], acceleration
+        velocity, angular, acceleration = self.frame_motion(
+            frames, q, dq, np.zeros_like(dq) if ddq is None else ddq)
+        return velocity, angular, np.zeros_like(acceleration) if ddq is None else acceleration
 
     def frame_reach(self, frames: list[int]) -> tuple[np.ndarray, np.ndarray] | None:
         """(reach, moves), (F, n) each: for each frame and joint, a bound (m) on the distance
@@ -253,16 +237,52 @@ class RobotDynamics:
 
     def frame_motion(self, frames: list[int], q: np.ndarray, qd: np.ndarray,
                      qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per frame origin at K joint states (q, qd, qdd), (F, K, 3), world axes: linear
-        velocity (m/s), angular velocity (rad/s), classical linear acceleration (m/s^2); from
-        Pinocchio's forward kinematics (frame velocity and acceleration, no Jacobian)."""
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        twist = np.zeros((len(frames), len(q), 6))
-        acceleration = np.zeros((len(frames), len(q), 3))
-        for k in range(len(q)):
-            pin.forwardKinematics(self.model, self.data, q[k], qd[k], qdd[k])
-            for f, frame in enumerate(frames):
-                twist[f, k] = pin.getFrameVelocity(self.model, self.data, frame, world).vector
-                acceleration[f, k] = pin.getFrameClassicalAcceleration(
-                    self.model, self.data, frame, world).linear
-        return twist[..., :3], twist[..., 3:], acceleration
+        """Per frame origin at K joint states (q, qd, qdd) (K, n), (F, K, 3), world axes: linear
+        velocity (m/s), angular velocity (rad/s), classical linear acceleration (m/s^2).
+
+        By the compiled forward kinematics of the model's chain (kernels.chain_frame_motion,
+        _chain): 0.5 us a state where Pinocchio's forwardKinematics and frame getters, called
+        from Python state by state, took 4 to 6 (Panda, one to three frames); the tests hold it
+        to Pinocchio's.
+        """
+        joint = np.array([self.model.frames[frame].parentJoint for frame in frames],
+                         dtype=np.int64)
+        offset = np.array([self.model.frames[frame].placement.translation for frame in frames],
+                          dtype=float).reshape(len(frames), 3)
+        states = (np.ascontiguousarray(x, dtype=float).reshape(-1, self.dof) for x in (q, qd, qdd))
+        return chain_frame_motion(*self._chain, joint, offset, *states)
+
+    @cached_property
+    def _chain(self) -> tuple[np.ndarray, ...]:
+        """The model's joints as chain_frame_motion walks them, arrays over the joints (J,)
+        (0 is the world): parent, velocity column, placement in the parent (rotation (J, 3, 3),
+        translation (J, 3)), unit axis (J, 3) and 1 where the joint turns, 0 where it slides.
+
+        Each axis is the joint's motion subspace, Pinocchio's own: the joint frame's velocity
+        when the joint alone moves at 1 (rad or m)/s. ConfigurationError for a joint that
+        neither turns about nor slides along one axis (a helical joint; no URDF has one).
+        """
+        model, data = self.model, self.model.createData()
+        joints = model.njoints
+        rotation, translation = np.zeros((joints, 3, 3)), np.zeros((joints, 3))
+        axis, turns = np.zeros((joints, 3)), np.zeros(joints)
+        column = np.zeros(joints, dtype=np.int64)
+        for j in range(1, joints):
+            rotation[j] = model.jointPlacements[j].rotation
+            translation[j] = model.jointPlacements[j].translation
+            column[j] = model.joints[j].idx_v
+            alone = np.zeros(model.nv)
+            alone[column[j]] = 1.0
+            pin.forwardKinematics(model, data, pin.neutral(model), alone)
+            linear, angular = data.v[j].linear, data.v[j].angular
+            # the subspace is a unit axis Pinocchio stores normalised; 1e-12 is its rounding
+            turns[j] = float(np.linalg.norm(linear) < 1e-12)
+            axis[j] = angular if turns[j] else linear
+            if abs(np.linalg.norm(axis[j]) - 1) > 1e-12 or (turns[j] == 0 and
+                                                           np.linalg.norm(angular) > 1e-12):
+                raise ConfigurationError(
+                    f"joint {model.names[j]} ({model.joints[j].shortname()}) neither turns "
+                    "about nor slides along one axis: Cartesian limits need revolute or "
+                    "prismatic joints")
+        return (np.array(model.parents, dtype=np.int64), column, rotation, translation, axis,
+                turns)

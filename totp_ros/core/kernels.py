@@ -1812,3 +1812,106 @@ def cubic_position_after(x0, p, m0, m1, h, tau, gauss_x, gauss_w, steps):
             sigma = min(max(sigma - step, 0.0), h[k])
         out[k] = sigma
     return out
+
+
+# -- the motion of link frames (Cartesian limits; dynamics.RobotDynamics.frame_motion) ---------
+@njit(cache=True, inline="always")
+def _add_cross(out, scale, a, b):
+    """out += scale * np.cross(a, b), vectors (3,)."""
+    out[0] += scale * (a[1] * b[2] - a[2] * b[1])
+    out[1] += scale * (a[2] * b[0] - a[0] * b[2])
+    out[2] += scale * (a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True, inline="always")
+def _times_into(out, rotation, vector):
+    """out = rotation @ vector, (3, 3) and (3,)."""
+    for m in range(3):
+        out[m] = (rotation[m, 0] * vector[0] + rotation[m, 1] * vector[1]
+                  + rotation[m, 2] * vector[2])
+
+
+@njit(cache=True, inline="always")
+def _rotation_about(out, u, angle):
+    """out (3, 3) = the rotation by `angle` (rad) about the unit axis u (3,) (Rodrigues)."""
+    c, s = np.cos(angle), np.sin(angle)
+    for m in range(3):
+        for n in range(3):
+            out[m, n] = (1 - c) * u[m] * u[n] + (c if m == n else 0.0)
+    out[0, 1] -= s * u[2]
+    out[0, 2] += s * u[1]
+    out[1, 0] += s * u[2]
+    out[1, 2] -= s * u[0]
+    out[2, 0] -= s * u[1]
+    out[2, 1] += s * u[0]
+
+
+@njit(cache=True)
+def chain_frame_motion(parent, column, rotation, translation, axis, turns, frame_joint,
+                       frame_offset, q, qd, qdd):
+    """Forward kinematics of a chain of 1-dof joints at K states, for F frames: per frame
+    (F, K, 3) each, in world axes: its origin's velocity, its angular velocity and its origin's
+    classical acceleration (what Pinocchio's forwardKinematics then getFrameVelocity and
+    getFrameClassicalAcceleration in LOCAL_WORLD_ALIGNED give).
+
+    Joint j (1..J-1; 0 is the world) has `parent[j]` < j, its coordinate q[:, column[j]], its
+    placement in its parent (rotation[j] (3, 3), translation[j] (3,)) and a unit `axis[j]`,
+    which it turns about (turns[j] = 1) or slides along (0). A frame is fixed to joint
+    frame_joint[f] at frame_offset[f] (3,). Joint by joint, with the joint's axis z in world
+    axes and r the joint's origin from its parent's: w = w_p + z qd (revolute), v = v_p +
+    w_p x r (+ z qd, prismatic), the angular acceleration w_p' + z qdd + w_p x z qd, the
+    acceleration a_p + w_p' x r + w_p x (w_p x r) (+ z qdd + 2 w_p x z qd, prismatic).
+    """
+    joints, frames, states = len(parent), len(frame_joint), len(q)
+    velocity = np.zeros((frames, states, 3))
+    angular = np.zeros((frames, states, 3))
+    acceleration = np.zeros((frames, states, 3))
+    R = np.zeros((joints, 3, 3))  # each joint frame's orientation in the world
+    w, v = np.zeros((joints, 3)), np.zeros((joints, 3))  # angular and origin velocity
+    dw, a = np.zeros((joints, 3)), np.zeros((joints, 3))  # their time derivatives
+    before, turn = np.zeros((3, 3)), np.zeros((3, 3))
+    z, r, wr = np.zeros(3), np.zeros(3), np.zeros(3)
+    for m in range(3):
+        R[0, m, m] = 1.0
+    for k in range(states):
+        for j in range(1, joints):
+            p = parent[j]
+            for m in range(3):
+                for n in range(3):
+                    before[m, n] = (R[p, m, 0] * rotation[j, 0, n]
+                                    + R[p, m, 1] * rotation[j, 1, n]
+                                    + R[p, m, 2] * rotation[j, 2, n])
+            x, xd, xdd = q[k, column[j]], qd[k, column[j]], qdd[k, column[j]]
+            _times_into(z, before, axis[j])
+            _times_into(r, R[p], translation[j])
+            slide = (1.0 - turns[j]) * x
+            _rotation_about(turn, axis[j], turns[j] * x)
+            for m in range(3):
+                r[m] += z[m] * slide
+                for n in range(3):
+                    R[j, m, n] = (before[m, 0] * turn[0, n] + before[m, 1] * turn[1, n]
+                                  + before[m, 2] * turn[2, n])
+                w[j, m] = w[p, m] + turns[j] * z[m] * xd
+                dw[j, m] = dw[p, m] + turns[j] * z[m] * xdd
+                v[j, m] = v[p, m] + (1.0 - turns[j]) * z[m] * xd
+                a[j, m] = a[p, m] + (1.0 - turns[j]) * z[m] * xdd
+                wr[m] = 0.0
+            _add_cross(wr, 1.0, w[p], r)
+            _add_cross(v[j], 1.0, w[p], r)
+            _add_cross(dw[j], turns[j] * xd, w[p], z)
+            _add_cross(a[j], 1.0, dw[p], r)
+            _add_cross(a[j], 1.0, w[p], wr)
+            _add_cross(a[j], 2.0 * (1.0 - turns[j]) * xd, w[p], z)
+        for f in range(frames):
+            j = frame_joint[f]
+            _times_into(r, R[j], frame_offset[f])
+            for m in range(3):
+                angular[f, k, m] = w[j, m]
+                velocity[f, k, m] = v[j, m]
+                acceleration[f, k, m] = a[j, m]
+                wr[m] = 0.0
+            _add_cross(wr, 1.0, w[j], r)
+            _add_cross(velocity[f, k], 1.0, w[j], r)
+            _add_cross(acceleration[f, k], 1.0, dw[j], r)
+            _add_cross(acceleration[f, k], 1.0, w[j], wr)
+    return velocity, angular, acceleration
