@@ -2,11 +2,11 @@
 
 Prints, in one run: the table against toppra (medians over repeated runs after a warm-up),
 where a retime's time goes by stage (stages.py) on the missed targets' problems, velocity and
-acceleration only on sparse paths against TOTG's reference figures, speed-dependent
-effort rows against the same path without them, the Panda with one core busy, the growth of
-our time with the waypoint count (and bench/growth.png), the ~/retime round trip through DDS
-with its parts and the node's start-up (bench_ros.py), and last the targets with their figures
-and ratios.
+acceleration only on sparse paths against TOTG's reference figures, speed-dependent effort rows
+and the hand's Cartesian limits against the same path without them, the Panda with one core
+busy, the growth of our time with the waypoint count (and bench/growth.png), the ~/retime round
+trip through DDS with its parts and the node's start-up (bench_ros.py), and last the targets
+with their figures and ratios.
 """
 from __future__ import annotations
 
@@ -35,6 +35,7 @@ from toppra_user import toppra_retime  # noqa: E402
 from totp_ros.config import load_retimer  # noqa: E402
 from totp_ros.core.check import check_trajectory  # noqa: E402
 from totp_ros.core.dynamics import ThreadChoice  # noqa: E402
+from totp_ros.core.limits import parse_cartesian_limits  # noqa: E402
 from totp_ros.core.retimer import Retimer  # noqa: E402
 from totp_ros.memory import keep_freed_memory  # noqa: E402
 
@@ -175,6 +176,17 @@ def with_motor_lines(retimer: Retimer) -> Retimer:
                    path_interpolation=retimer.path_interpolation)
 
 
+def with_and_without(plain: Retimer, other: Retimer, count: int) -> tuple[dict, dict, float]:
+    """ours() of `plain` and of `other` on the planner path of `count` waypoints, their "time"
+    timed alternately (paired_times), and the median of the pairs' ratios other / plain."""
+    waypoints = planner_path(plain.limits, count, seed=count)
+    without, with_ = ours(plain, waypoints, repeats=1), ours(other, waypoints, repeats=1)
+    without["time"], with_["time"], ratio = paired_times(
+        *(lambda r=r: r.retime(waypoints, sample_period=PERIOD, efforts=False)
+          for r in (plain, other)))
+    return without, with_, ratio
+
+
 def speed_dependent_table() -> tuple[list[str], dict]:
     """The Panda path with and without speed-dependent effort rows, timed alternately
     (paired_times: the ratio is the median of the pairs')."""
@@ -185,16 +197,40 @@ def speed_dependent_table() -> tuple[list[str], dict]:
     print("\n".join(lines), flush=True)
     figures = {}
     for count in (8, 30):
-        waypoints = planner_path(plain.limits, count, seed=count)
-        without, with_ = ours(plain, waypoints, repeats=1), ours(motor, waypoints, repeats=1)
-        without["time"], with_["time"], figures[count] = paired_times(
-            *(lambda r=r: r.retime(waypoints, sample_period=PERIOD, efforts=False)
-              for r in (plain, motor)))
+        without, with_, figures[count] = with_and_without(plain, motor, count)
         lines.append(f"| {count} | {without['time'] * 1e3:.2f} | {with_['time'] * 1e3:.2f} | "
                      f"{figures[count]:.2f} | {without['duration']:.4f}, "
                      f"{with_['duration']:.4f} | {with_['worst']:.4f} |")
         print(lines[-1], flush=True)
     return lines, figures
+
+
+# The hand's Cartesian limits of the README's example (a collaborative cell's reduced speed):
+# m/s, rad/s, m/s^2, Pilz's names
+HAND_LIMITS = {"panda_hand": {"max_trans_vel": 0.25, "max_rot_vel": 1.0, "max_trans_acc": 2.0}}
+
+
+def cartesian_table() -> list[str]:
+    """The Panda path with and without the hand's Cartesian limits (HAND_LIMITS), timed
+    alternately (paired_times), with the samples sent at 100 Hz and the worst ratio at 1 kHz
+    (joints and links)."""
+    plain = robot_retimer("panda")
+    hand = Retimer(replace(plain.limits, cartesian=parse_cartesian_limits(HAND_LIMITS,
+                                                                          plain.dynamics)),
+                   plain.dynamics, refine_overshoot=plain.refine_overshoot,
+                   path_interpolation=plain.path_interpolation)
+    lines = ["| Panda, waypoints | without (ms) | with the hand's limits (ms) | ratio | "
+             "durations (s) | samples at 100 Hz | worst ratio with |",
+             "|---|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    for count in (8, 30):
+        without, with_, ratio = with_and_without(plain, hand, count)
+        lines.append(f"| {count} | {without['time'] * 1e3:.2f} | {with_['time'] * 1e3:.2f} | "
+                     f"{ratio:.2f} | {without['duration']:.4f}, {with_['duration']:.4f} | "
+                     f"{len(without['result'].trajectory.t)}, "
+                     f"{len(with_['result'].trajectory.t)} | {with_['worst']:.4f} |")
+        print(lines[-1], flush=True)
+    return lines
 
 
 def blend_table() -> list[str]:
@@ -428,6 +464,9 @@ def main() -> None:
           f"{NO_LOAD_OVER_VELOCITY:g}x the velocity limit, viscous friction "
           f"{VISCOUS_PER_EFFORT:g} x effort limit per rad/s), against the same path without:")
     _, speed = speed_dependent_table()
+    print(f"\nCartesian limits on the Panda's hand ({HAND_LIMITS['panda_hand']}), against the "
+          "same path without:")
+    cartesian_table()
     print(f"\nPanda, 8 waypoints, torque limits, while another process keeps one of the "
           f"{os.cpu_count()} cores busy:")
     loaded_table()
