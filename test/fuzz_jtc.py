@@ -29,7 +29,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 import jtc_model
-from robots import load, noisy_lines, random_waypoints, reach, reversal, with_motor_lines
+from robots import (independently_checked, load, noisy_lines, random_waypoints, reach, reversal,
+                    with_motor_lines)
 from totp_ros.core.check import check_trajectory
 from totp_ros.core.errors import RetimingError
 from totp_ros.core.limits import CARTESIAN_KEYS, parse_cartesian_limits
@@ -151,7 +152,7 @@ def main(seed: int, seconds: float, jerk: bool, jerk_friction: bool = False,
             what += f" sd_end {sd_end:.6g}" if moving else ""
             tr = retimer.retime(points, **request_shape, sample_period=period, efforts=False,
                                 sd_end=sd_end).trajectory
-            scaled = limits.scaled(scale, scale)
+            scaled = independently_checked(limits.scaled(scale, scale))
             own = worst(check_trajectory(tr.t, tr.q, tr.qd, tr.qdd, scaled, dynamics), False)
             executed = jtc_model.commanded(tr.t, tr.q, tr.qd, tr.qdd)
             jtc = worst(check_trajectory(*executed, scaled, dynamics), variant == "jerk")

@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from totp_ros.config import load_retimer, resolve_resource
@@ -32,6 +33,40 @@ def load(name: str, effort_scale: float = 1.0,
     retimer = load_retimer(CONFIG / f"{name}.yaml")
     limits = retimer.limits.scaled(effort=effort_scale)
     return retimer.dynamics, limits if jerk else limits.without_jerk()
+
+
+def pinocchio_frame_motion(model: pin.Model, frames, q, qd, qdd):
+    """The reference: Pinocchio's forward kinematics state by state, then its frame velocity
+    and classical acceleration in LOCAL_WORLD_ALIGNED; (F, K, 3) each."""
+    data, world = model.createData(), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    out = np.zeros((3, len(frames), len(q), 3))
+    for k in range(len(q)):
+        pin.forwardKinematics(model, data, q[k], qd[k], qdd[k])
+        for f, frame in enumerate(frames):
+            twist = pin.getFrameVelocity(model, data, frame, world)
+            out[:, f, k] = (twist.linear, twist.angular,
+                            pin.getFrameClassicalAcceleration(model, data, frame, world).linear)
+    return out
+
+
+class PinocchioKinematics:
+    """The `kinematics` of a CartesianLimits evaluated by pinocchio_frame_motion instead of
+    the model's compiled chain (RobotDynamics.frame_motion): check.py's Cartesian ratios from
+    an independent source, for a check of an answer that does not share the solver's code."""
+
+    def __init__(self, model: pin.Model):
+        self.model = model
+
+    def frame_motion(self, frames, q, qd, qdd):
+        return pinocchio_frame_motion(self.model, frames, q, qd, qdd)
+
+
+def independently_checked(limits: JointLimits) -> JointLimits:
+    """`limits` whose Cartesian limits, if any, are evaluated by PinocchioKinematics."""
+    if limits.cartesian is None:
+        return limits
+    kinematics = PinocchioKinematics(limits.cartesian.kinematics.model)
+    return replace(limits, cartesian=replace(limits.cartesian, kinematics=kinematics))
 
 
 def random_waypoints(limits: JointLimits, count: int, rng: np.random.Generator,

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robots import load
+from robots import load, pinocchio_frame_motion
 from totp_ros.core.dynamics import (MAX_PAUSE, PAUSE, WINDOW, RobotDynamics,
                                     ThreadChoice)
 from totp_ros.core.errors import ConfigurationError
@@ -167,20 +167,6 @@ def test_grid_terms_reuse_the_known_points_and_compute_the_others():
     for g, want in zip(got, dynamics.path_terms(dq, ddq, q)):
         np.testing.assert_array_equal(g, want)
     assert points == [len(fine) - len(coarse)] * 3
-
-
-def pinocchio_frame_motion(model: pin.Model, frames, q, qd, qdd):
-    """The reference: Pinocchio's forward kinematics state by state, then its frame velocity
-    and classical acceleration in LOCAL_WORLD_ALIGNED; (F, K, 3) each."""
-    data, world = model.createData(), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    out = np.zeros((3, len(frames), len(q), 3))
-    for k in range(len(q)):
-        pin.forwardKinematics(model, data, q[k], qd[k], qdd[k])
-        for f, frame in enumerate(frames):
-            twist = pin.getFrameVelocity(model, data, frame, world)
-            out[:, f, k] = (twist.linear, twist.angular,
-                            pin.getFrameClassicalAcceleration(model, data, frame, world).linear)
-    return out
 
 
 def assert_frame_motion_agrees(dynamics: RobotDynamics, frames, q, qd, qdd):

@@ -135,8 +135,9 @@ def joint_ratios(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, limits: JointLi
 def cartesian_ratios(cartesian: CartesianLimits | None, q: np.ndarray, qd: np.ndarray,
                      qdd: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
     """Labels '<link> <kind>' (C,) and the ratios (K, C) of each link's speed, angular speed
-    and acceleration to its limit at every sample, from Pinocchio's frame velocity and
-    classical acceleration at (q, qd, qdd) (K, n): forward kinematics, no Jacobian, no path."""
+    and acceleration to its limit at every sample, from the frames' velocity and classical
+    acceleration at (q, qd, qdd) (K, n) (CartesianLimits.kinematics.frame_motion): forward
+    kinematics, no Jacobian, no path."""
     if cartesian is None:
         return (), np.zeros((len(q), 0))
     motion = cartesian.kinematics.frame_motion(list(cartesian.frames), q, qd, qdd)

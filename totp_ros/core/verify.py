@@ -18,7 +18,8 @@ difference. A failing segment is cut evenly, and at the breakpoints inside it.
   quantity smooth even where sd = 0: the bound is exact up to the samples' third differences.
   Velocity within VELOCITY_RECHECK of its limit is bounded again from five samples in time.
 - A link's speed, angular speed and acceleration (Cartesian limits) are sampled in time as
-  the efforts are, by Pinocchio's frame motion, and bounded as vectors (_link_bounds).
+  the efforts are, by the frames' motion (RobotDynamics.frame_motion), and bounded as
+  vectors (_link_bounds).
 - The limit that applies follows the joint's direction on the piece, from the exact range of
   theta' there: acceleration or deceleration, kinetic Coulomb friction of that sign, both where
   the joint reverses on the piece, static friction where it does not move.
@@ -279,15 +280,15 @@ def _link_bounds(cartesian: CartesianLimits, q: np.ndarray, qd: np.ndarray, qdd:
                  shared: np.ndarray, grid: tuple[np.ndarray, tuple] | None) -> np.ndarray:
     """Bounds (3, P, C) on the ratio of each of cartesian.bounded's limits (C) on the pieces
     sampled at their start, middle in time and end, q, qd, qdd (P, 3, n), in the row of KINDS
-    that scales the limit (limits.cartesian_scaling; 0 in the others). Pinocchio's frame motion
-    at the samples; `shared` ends (_shared_ends) from the next piece's start, and where `grid`
-    is given (_grid_link_motion), the samples at grid points from the rows' path terms. The
-    bound on each vector v is the largest |v| of the three plus an eighth of
-    |v0 - 2 v1 + v2|, the module's bound for a vector: the samples are evenly spaced in time,
-    and the chords through them leave a quadratic by an eighth of its second difference. (The
-    rows hold the link speeds at grid points and SEGMENT_FRACTIONS, the acceleration at grid
-    points only: a Panda hand's went 1.0105 x its limit between 100 Hz points, fuzz_jtc.py 551
-    --cartesian, request 91.)"""
+    that scales the limit (limits.cartesian_scaling; 0 in the others). The frames' motion
+    (RobotDynamics.frame_motion) at the samples; `shared` ends (_shared_ends) from the next
+    piece's start, and where `grid` is given (_grid_link_motion), the samples at grid points
+    from the rows' path terms. The bound on each vector v is the largest |v| of the three
+    plus an eighth of |v0 - 2 v1 + v2|, the module's bound for a vector: the samples are evenly
+    spaced in time, and the chords through them leave a quadratic by an eighth of its second
+    difference. (The rows hold the link speeds at grid points and SEGMENT_FRACTIONS, the
+    acceleration at grid points only: a Panda hand's went 1.0105 x its limit between 100 Hz
+    points, fuzz_jtc.py 551 --cartesian, request 91.)"""
     need = np.ones(q.shape[:2], dtype=bool)
     need[shared, -1] = False
     if grid is not None:
