@@ -1,5 +1,6 @@
 """totp_ros.compile_ahead: after `python -m totp_ros.compile_ahead` (make setup, colcon
-build's install) into an empty numba cache, no kind of request compiles anything.
+build's install) into an empty numba cache, no kind of request compiles anything; on an empty
+cache the node's start compiles its kernels in two processes, and all it needs.
 
 Two processes of their own, on a cache directory of the test's own (NUMBA_CACHE_DIR): the
 compile-ahead, then requests of every kind (both path kinds, torque or none, motor lines,
@@ -17,6 +18,9 @@ from pathlib import Path
 
 import yaml
 from robots import CONFIG
+
+from totp_ros.compile_ahead import kernel_halves
+from totp_ros.kernel_signatures import KERNELS
 
 # The requests, with numba's compile events recorded; prints one line per compiled function
 REQUESTS = textwrap.dedent("""
@@ -77,3 +81,46 @@ def test_after_compiling_ahead_no_request_compiles(tmp_path):
                               text=True, timeout=600)
     assert requests.returncode == 0, requests.stderr
     assert requests.stdout.strip() == "", requests.stdout
+
+
+# The node's warm-up (compile_in_two, then its retimes) with numba's compile events recorded;
+# prints whether the cache was empty and each kernel the retimes compiled
+START = textwrap.dedent("""
+    from numba.core import event
+    from totp_ros.compile_ahead import compile_in_two, warm_up_retimes
+    from totp_ros.config import load_retimer
+
+    retimer = load_retimer({panda!r})
+    cold = compile_in_two()
+    print("cold" if cold else "warm")
+    with event.install_recorder("numba:compile") as recorded:
+        warm_up_retimes(retimer)
+    for entry in recorded.buffer:
+        if entry[1].is_start:
+            print("compiled:", entry[1].data["dispatcher"].py_func.__qualname__)
+""")
+
+
+def test_an_empty_cache_compiles_in_two_processes_what_the_start_needs(tmp_path):
+    """On an empty numba cache the node's start compiles kernel_signatures.KERNELS in two
+    processes (compile_in_two), and then its warm-up retimes compile nothing: KERNELS holds
+    every kernel, at the argument types, that they call (if not, run `python -m
+    totp_ros.compile_ahead --record-signatures config/panda.yaml`). A second start on that
+    cache finds it warm and compiles nothing either."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    script = START.format(panda=str(CONFIG / "panda.yaml"))
+    for expected in ("cold", "warm"):
+        start = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                               text=True, timeout=600)
+        assert start.returncode == 0, start.stderr
+        assert start.stdout.split() == [expected], start.stdout
+
+
+def test_the_kernel_halves_share_the_compile_time():
+    """compile_in_two's parts: every recorded kernel in exactly one, their compile seconds
+    within the heaviest kernel's of each other (the greedy split's bound)."""
+    mine, theirs = kernel_halves()
+    cost = {name: seconds for name, seconds, _ in KERNELS}
+    assert sorted(mine + theirs) == sorted(cost)
+    heaviest = max(cost.values())
+    assert abs(sum(cost[n] for n in mine) - sum(cost[n] for n in theirs)) <= heaviest

@@ -3,21 +3,34 @@
 No ROS here. The node's start runs `warm_up` on its robot; `python -m totp_ros.compile_ahead
 PARAMS_FILE` runs it with every kind of row, so that numba's cache holds every kernel a request
 can need and no start or request of the node compiles: `make setup` runs it on the tree,
-colcon build's install step (setup.py) on the installed package.
+colcon build's install step (setup.py) on the installed package. On an empty cache (a new numba,
+a wiped cache) `warm_up` first compiles the kernels its retimes need in two processes at once
+(`compile_in_two`, from the argument types recorded in kernel_signatures.py).
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import sys
+import tempfile
+import textwrap
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+from numba.core import sigutils
+from numba.core import types as numba_types
+from numba.core.dispatcher import Dispatcher
 
 from .config import load_retimer
+from .core import kernels
 from .core.errors import RetimingError
 from .core.limits import CARTESIAN_KEYS, parse_cartesian_limits
 from .core.retimer import INTERPOLATIONS, Retimer
+from .kernel_signatures import KERNELS
 
 # rad/s^3: a jerk limit for the joints a robot's file gives none, in the warm-up with jerk
 # limits; any finite value does, it only has to make the jerk-limited LPs run
@@ -28,9 +41,85 @@ WARM_UP_REACH = 0.4
 # m/s, rad/s, m/s^2: the Cartesian limits of the warm-up with them, on the model's last link;
 # any positive value does, it only has to make the links' rows and checks run
 WARM_UP_CARTESIAN = 1.0
+# s: how long the start waits for the helper of compile_in_two, ten times its half of the
+# compilation here (about 15 s); past that it is stopped, and what it had not compiled the
+# warm-up's retimes compile themselves
+HELPER_TIMEOUT = 150.0
 
 
-def warm_up(retimer: Retimer, every_kernel: bool = False) -> None:
+def kernel_halves() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """KERNELS' names in two parts of about equal compile time (the heaviest first, each to the
+    lighter part): this process's and the helper's of compile_in_two."""
+    parts: tuple[list[str], list[str]] = ([], [])
+    seconds = [0.0, 0.0]
+    for name, cost, _ in sorted(KERNELS, key=lambda kernel: -kernel[1]):
+        lighter = int(seconds[1] < seconds[0])
+        parts[lighter].append(name)
+        seconds[lighter] += cost
+    return tuple(parts[0]), tuple(parts[1])
+
+
+def compile_kernels(names: tuple[str, ...]) -> int:
+    """Compile, or load from numba's cache, the named kernels at their argument types in
+    KERNELS; the number of them that compiled (were not in the cache). A name that is no
+    longer a compiled kernel, or types it no longer takes, are passed over: this only saves
+    time, and the retimes compile what it leaves (test_compile_ahead keeps KERNELS current)."""
+    recorded = {name: signatures for name, _, signatures in KERNELS}
+    compiled = 0
+    for name in names:
+        kernel = getattr(kernels, name, None)
+        if not isinstance(kernel, Dispatcher):
+            continue
+        misses = sum(kernel.stats.cache_misses.values())
+        for signature in recorded.get(name, ()):
+            try:
+                # as argument types: numba's cache keys an entry by the signature it was
+                # given, and a call looks its own types up, not their text
+                kernel.compile(tuple(sigutils.normalize_signature(signature)[0]))
+            except Exception:  # a type this numba or kernel no longer reads: left to the call
+                continue
+        compiled += int(sum(kernel.stats.cache_misses.values()) > misses)
+    return compiled
+
+
+def compile_in_two() -> bool:
+    """Whether numba's cache was empty; if it was, the kernels of KERNELS are compiled half in
+    this process and half in a helper process at once, which on 2 cores takes about half the
+    time of the warm-up's retimes compiling them one by one. The cache is tried on this part's
+    lightest kernel: if it loads, nothing more is done here."""
+    mine, theirs = kernel_halves()
+    if not mine or not compile_kernels(mine[-1:]):
+        return False
+    try:
+        helper = subprocess.Popen([sys.executable, "-m", "totp_ros.compile_ahead", "--kernels",
+                                   ",".join(theirs)], env=_child_env(), stdout=subprocess.DEVNULL)
+    except OSError:  # no process to be had: the retimes compile its part
+        helper = None
+    compile_kernels(mine[:-1])
+    if helper is not None:
+        try:
+            helper.wait(timeout=HELPER_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            helper.kill()
+            helper.wait()
+    return True
+
+
+def _child_env(**variables: str) -> dict[str, str]:
+    """This process's environment, with `variables`, for a Python process that imports totp_ros
+    from where this one did, whatever PYTHONPATH said."""
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(path for path in sys.path if path),
+                **variables)
+
+
+def warm_up(retimer: Retimer, every_kernel: bool = False) -> bool:
+    """compile_in_two, then warm_up_retimes: whether numba's cache was empty."""
+    cold = compile_in_two()
+    warm_up_retimes(retimer, every_kernel)
+    return cold
+
+
+def warm_up_retimes(retimer: Retimer, every_kernel: bool = False) -> None:
     """Retime a path once per path_interpolation, so that the first request does not
     pay for compilation; with `every_kernel` also with speed-dependent effort rows, with jerk
     limits and with Cartesian limits, whose kernels the node's start does not wait for (loaded
@@ -65,14 +154,111 @@ def warm_up(retimer: Retimer, every_kernel: bool = False) -> None:
             pass  # a robot that cannot hold this pose; the real requests will say so
 
 
+# Run on an empty numba cache: the node's warm-up retimes with numba's compile events
+# recorded; prints {kernel: [seconds, [argument types]]} of the kernels they compiled
+RECORDER = textwrap.dedent("""
+    import json, sys
+    from numba.core import event
+    from numba.core.dispatcher import Dispatcher
+    from totp_ros.compile_ahead import signature_text, warm_up_retimes
+    from totp_ros.config import load_retimer
+    from totp_ros.core import kernels
+
+    retimer = load_retimer(sys.argv[1])
+    with event.install_recorder("numba:compile") as recorded:
+        warm_up_retimes(retimer)
+    # compiles nest (a kernel's callees and numba's own functions compile inside it): the
+    # outermost are the kernels called from Python, their time the callees' too
+    seconds, open_compiles = {}, []
+    for stamp, entry in recorded.buffer:
+        if entry.is_start:
+            open_compiles.append((entry.data["dispatcher"].py_func.__name__, stamp))
+            continue
+        name, started = open_compiles.pop()
+        if not open_compiles:
+            seconds[name] = seconds.get(name, 0.0) + stamp - started
+    found = {}
+    for name in seconds:
+        kernel = getattr(kernels, name, None)
+        if isinstance(kernel, Dispatcher) and kernel.signatures:
+            found[name] = [seconds[name], [signature_text(sig) for sig in kernel.signatures]]
+    print(json.dumps(found))
+""")
+
+
+def signature_text(signature: tuple) -> str:
+    """numba argument types as numba's own signature string, '(float64[:, ::1], int64,)'."""
+    def text(kind) -> str:
+        if not isinstance(kind, numba_types.Array):
+            return "boolean" if str(kind) == "bool" else str(kind)
+        if not kind.mutable:
+            raise ValueError(f"{kind}: numba's signature strings have no read-only array")
+        axes = [":"] * kind.ndim
+        if kind.layout in ("C", "F"):
+            axes[-1 if kind.layout == "C" else 0] = "::1"
+        return f"{text(kind.dtype)}[{', '.join(axes)}]"
+    return "(" + ", ".join(text(kind) for kind in signature) + ",)"
+
+
+def record_signatures(params: str) -> str:
+    """kernel_signatures.py's text: the kernels the node's warm-up retimes on the robot of
+    `params` compile, with their argument types and compile seconds, measured in a process of
+    its own on an empty numba cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        found = json.loads(subprocess.run([sys.executable, "-c", RECORDER, params],
+                                          env=_child_env(NUMBA_CACHE_DIR=cache),
+                                          capture_output=True, text=True, check=True).stdout)
+    rows = [f"    ({name!r}, {cost:.2f}, (\n" + "".join(_wrapped(t) for t in types) + "    )),"
+            for name, (cost, types) in sorted(found.items(), key=lambda kernel: -kernel[1][0])]
+    return KERNEL_SIGNATURES_HEADER + "KERNELS = (\n" + "\n".join(rows) + "\n)\n"
+
+
+def _wrapped(text: str, width: int = 88) -> str:
+    """A signature string as implicitly joined literals of at most `width` characters, lines
+    of kernel_signatures.py."""
+    pieces, line = [], ""
+    for part in text.split(" "):
+        if line and len(line) + len(part) + 1 > width:
+            pieces.append(line + " ")
+            line = part
+        else:
+            line = f"{line} {part}" if line else part
+    pieces.append(line)
+    return "".join(f"        {piece!r}\n" for piece in pieces[:-1]) + f"        {pieces[-1]!r},\n"
+
+
+KERNEL_SIGNATURES_HEADER = (
+    '"""The kernels the node\'s warm-up retimes compile, each with the seconds it took to '
+    'compile\non an empty numba cache and its argument types: what compile_ahead.compile_in_two '
+    'shares\nbetween two processes. Written by `python -m totp_ros.compile_ahead '
+    '--record-signatures`;\ntest_compile_ahead fails when the warm-up needs another kernel or '
+    'type.\n"""\n\n')
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m totp_ros.compile_ahead",
         description="Compile every kernel of the solver into numba's cache (retimes on the "
                     "robot of a params file), so that the node's start and first requests "
                     "compile nothing.")
-    parser.add_argument("params", help="a params file with the robot (config/panda.yaml)")
+    parser.add_argument("params", nargs="?", default=None,
+                        help="a params file with the robot (config/panda.yaml)")
+    parser.add_argument("--kernels", help="only compile these kernels (comma-separated) at "
+                        "their types in kernel_signatures.py: compile_in_two's helper")
+    parser.add_argument("--record-signatures", action="store_true",
+                        help="write kernel_signatures.py anew from the node's warm-up on the "
+                        "params file's robot, measured on an empty numba cache")
     args = parser.parse_args(argv)
+    if args.kernels is not None:
+        compile_kernels(tuple(args.kernels.split(",")))
+        return 0
+    if args.params is None:
+        parser.error("a params file is needed")
+    if args.record_signatures:
+        target = Path(__file__).with_name("kernel_signatures.py")
+        target.write_text(record_signatures(args.params))
+        print(f"wrote {target}")
+        return 0
     started = time.perf_counter()
     warm_up(load_retimer(args.params), every_kernel=True)
     print(f"compiled ahead: the solver's kernels are in numba's cache "

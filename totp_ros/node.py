@@ -19,6 +19,7 @@ import gc
 import math
 import signal
 import sys
+import time
 import traceback
 
 import numpy as np
@@ -165,7 +166,10 @@ class RetimerNode(Node):
 
     def _load_model(self, xml: str, source: str) -> None:
         retimer = config.build_retimer(self.settings, xml)
-        warm_up(retimer)
+        started = time.perf_counter()
+        if warm_up(retimer):
+            self.get_logger().info(f"numba's cache was empty: compiled the solver's kernels in "
+                                   f"two processes ({time.perf_counter() - started:.1f} s)")
         self.retimer, self.model_source, self.model_problem = retimer, source, ""
 
     def _on_model(self, message: String) -> None:
