@@ -23,6 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+# before anything imports pinocchio, as in the node: totp_ros sets the OpenMP threads of the
+# batched RNEA passive (totp_ros/__init__.py), which libgomp reads when pinocchio loads it
+import totp_ros  # noqa: F401,E402,I100
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_ros  # noqa: E402
 from stages import stage_table  # noqa: E402

@@ -7,13 +7,17 @@ g = rnea(q, 0, 0), m = rnea(q, 0, q') - g, c = rnea(q, q', q'') - g. Checked on 
 (example-robot-data Panda with its fingers locked, UR5) and on synthetic trees that hold every
 single-axis joint kind the URDF parser makes, with branches, offsets and armature.
 """
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robots import load, pinocchio_frame_motion
+from robots import CONFIG, load, pinocchio_frame_motion
 from totp_ros.core.dynamics import (MAX_PAUSE, PAUSE, WINDOW, RobotDynamics,
                                     ThreadChoice)
 from totp_ros.core.errors import ConfigurationError
@@ -247,3 +251,35 @@ def test_frame_motion_at_no_state_and_one():
         assert all(x.shape == (1, count, 3) for x in dynamics.frame_motion(frames, q, q, q))
     assert_frame_motion_agrees(dynamics, frames,
                                *random_states(np.random.default_rng(6), 1, dynamics.dof))
+
+
+# A retime, then 200 ms asleep, in a process of its own (libgomp reads its wait policy when
+# pinocchio first loads it): prints the CPU seconds the process used while asleep
+SPIN_AFTER = """
+import time
+import numpy as np
+from totp_ros.config import load_retimer
+retimer = load_retimer({params!r})
+waypoints = np.linspace(retimer.limits.position_lower, retimer.limits.position_upper, 8)
+waypoints = 0.5 * waypoints + 0.25 * (retimer.limits.position_lower + retimer.limits.position_upper)
+retimer.retime(waypoints, sample_period=0.01)
+started = time.process_time()
+time.sleep(0.2)
+print(time.process_time() - started)
+"""
+
+
+@pytest.mark.parametrize("policy, spins", [(None, False), ("ACTIVE", True)])
+def test_the_rnea_threads_sleep_between_batches(policy, spins):
+    """Importing totp_ros makes the batched RNEA's OpenMP threads passive: asleep, the process
+    uses next to no CPU after a retime (0.2 ms of 200 ms here; libgomp's default spin took 11
+    ms, a user's ACTIVE, which stays, the whole 200)."""
+    env = {key: value for key, value in os.environ.items() if key != "OMP_WAIT_POLICY"}
+    env.update({} if policy is None else {"OMP_WAIT_POLICY": policy})
+    script = SPIN_AFTER.format(params=str(CONFIG / "panda.yaml"))
+    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    asleep = float(run.stdout.split()[-1])
+    # 3 ms: fifteen times what passive threads used, a quarter of the default's spin here
+    assert (asleep > 0.1) if spins else (asleep < 0.003), asleep
