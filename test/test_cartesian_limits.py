@@ -23,7 +23,8 @@ import test_cli
 import yaml
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
-from robots import CONFIG, URDF, load, random_waypoints, reach, with_motor_lines
+from robots import (CONFIG, URDF, load, pinocchio_frame_motion, random_waypoints, reach,
+                    with_motor_lines)
 from scipy.integrate import quad
 
 from totp_ros.client import RetimerClient
@@ -73,7 +74,10 @@ class Hand:
         self.frame = self.model.getFrameId(link)
 
     def _full(self, x):
-        return np.concatenate([x, np.zeros(self.model.nq - len(x))])
+        """The full model's coordinates: x (n,) or (K, n), the fingers' (last) at 0."""
+        x = np.asarray(x, dtype=float)
+        return np.concatenate([x, np.zeros(x.shape[:-1] + (self.model.nq - x.shape[-1],))],
+                              axis=-1)
 
     def motion(self, q, qd, qdd):
         """|v| (m/s), |w| (rad/s), |a| (m/s^2) of the hand's origin, world frame, each (K,)."""
@@ -81,15 +85,8 @@ class Hand:
 
     def vectors(self, q, qd, qdd):
         """v (m/s), w (rad/s), a (m/s^2) of the hand's origin, world frame, (3, K, 3)."""
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = np.zeros((3, len(q), 3))
-        for k in range(len(q)):
-            pin.forwardKinematics(self.model, self.data, self._full(q[k]), self._full(qd[k]),
-                                  self._full(qdd[k]))
-            twist = pin.getFrameVelocity(self.model, self.data, self.frame, world)
-            acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.frame, world)
-            out[:, k] = twist.linear, twist.angular, acc.linear
-        return out
+        return pinocchio_frame_motion(self.model, [self.frame], self._full(q), self._full(qd),
+                                      self._full(qdd))[:, 0]
 
     def radius(self, q) -> float:
         """Distance (m) of the hand's origin from joint 1's axis at arm pose q (7,)."""
