@@ -14,7 +14,7 @@ HERE = Path(__file__).resolve().parent
 
 def compile_ahead(package_parent: str) -> None:
     """numba's kernels compiled into the cache of the package under `package_parent`
-    (totp_ros/compile_ahead.py, about 30 s), so that the installed node's first start
+    (totp_ros/compile_ahead.py, in two processes, about 25 s), so that the installed node's first start
     compiles nothing. If it fails the install goes on, with a warning: the node then compiles
     on its first start."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
@@ -26,7 +26,7 @@ def compile_ahead(package_parent: str) -> None:
         print(run.stdout.strip())
     else:
         print(f'{package_name}: compiling the solver ahead failed; the node will compile it on '
-              f'its first start (20 to 30 s):\n{run.stderr[-2000:]}', file=sys.stderr)
+              f'its first start (about 15 s):\n{run.stderr[-2000:]}', file=sys.stderr)
 
 
 class InstallCompiled(install):

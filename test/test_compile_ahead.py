@@ -1,8 +1,9 @@
 """totp_ros.compile_ahead: after `python -m totp_ros.compile_ahead` (make setup, colcon
 build's install) into an empty numba cache, no kind of request compiles anything; on an empty
-cache the node's start compiles its kernels in two processes, and all it needs.
+cache the node's start compiles its kernels in two processes, and all it needs; so does the
+compile-ahead, for every kind.
 
-Two processes of their own, on a cache directory of the test's own (NUMBA_CACHE_DIR): the
+Processes of their own, on a cache directory of the test's own (NUMBA_CACHE_DIR): the
 compile-ahead, then requests of every kind (both path kinds, torque or none, motor lines,
 jerk limits, Cartesian limits, ends that move, dense noisy paths, the CLI's check) with numba's
 compile events recorded. A kernel the warm-up misses would compile on a user's first such
@@ -16,11 +17,19 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
 import yaml
 from robots import CONFIG
 
-from totp_ros.compile_ahead import kernel_halves
-from totp_ros.kernel_signatures import KERNELS
+from totp_ros.compile_ahead import kernel_halves, recorded_kernels
+
+# Script lines that print one line per function numba compiled while `recorded` was open
+PRINT_COMPILED = textwrap.dedent("""
+    for entry in recorded.buffer:
+        if entry[1].is_start:
+            function = entry[1].data["dispatcher"].py_func
+            print("compiled:", function.__module__, function.__qualname__)
+""")
 
 # The requests, with numba's compile events recorded; prints one line per compiled function
 REQUESTS = textwrap.dedent("""
@@ -54,21 +63,37 @@ REQUESTS = textwrap.dedent("""
             samples = retimer.retime(waypoints, **keywords).trajectory
             check_trajectory(samples.t, samples.q, samples.qd, samples.qdd, retimer.limits,
                              retimer.dynamics)
-    for entry in recorded.buffer:
-        if entry[1].is_start:
-            function = entry[1].data["dispatcher"].py_func
-            print("compiled:", function.__module__, function.__qualname__)
+""") + PRINT_COMPILED
+
+# `python -m totp_ros.compile_ahead PARAMS`, its warm-up retimes with numba's compile events
+# recorded (after compile_in_two's two processes): prints each function they compiled
+AHEAD = textwrap.dedent("""
+    import sys
+    from numba.core import event
+    from totp_ros import compile_ahead
+
+    retimes = compile_ahead.warm_up_retimes
+
+    def recorded_retimes(*arguments, **keywords):
+        with event.install_recorder("numba:compile") as recorded:
+            retimes(*arguments, **keywords)
+""") + textwrap.indent(PRINT_COMPILED, "    ") + textwrap.dedent("""
+    compile_ahead.warm_up_retimes = recorded_retimes
+    sys.exit(compile_ahead.main(sys.argv[1:]))
 """)
 
 
 def test_after_compiling_ahead_no_request_compiles(tmp_path):
-    """Every request kind above, in a process whose numba cache only the compile-ahead filled,
-    compiles no function (numba reports each compilation as an event)."""
+    """The compile-ahead's warm-up retimes compile nothing after its two processes
+    (kernel_signatures.EVERY_KIND_KERNELS is current; if not, run `python -m
+    totp_ros.compile_ahead --record-signatures config/panda.yaml`); then every request kind
+    above, in a process whose numba cache only the compile-ahead filled, compiles no function
+    either (numba reports each compilation as an event)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    ahead = subprocess.run([sys.executable, "-m", "totp_ros.compile_ahead",
-                            str(CONFIG / "panda.yaml")], env=env, capture_output=True,
-                           text=True, timeout=600)
+    ahead = subprocess.run([sys.executable, "-c", AHEAD, str(CONFIG / "panda.yaml")], env=env,
+                           capture_output=True, text=True, timeout=600)
     assert ahead.returncode == 0, ahead.stderr
+    assert "compiled:" not in ahead.stdout, ahead.stdout
     assert "compiled ahead" in ahead.stdout
     parameters = yaml.safe_load((CONFIG / "panda.yaml").read_text())
     parameters["totp_retimer"]["ros__parameters"]["cartesian_limits"] = {
@@ -95,10 +120,7 @@ START = textwrap.dedent("""
     print("cold" if cold else "warm")
     with event.install_recorder("numba:compile") as recorded:
         warm_up_retimes(retimer)
-    for entry in recorded.buffer:
-        if entry[1].is_start:
-            print("compiled:", entry[1].data["dispatcher"].py_func.__qualname__)
-""")
+""") + PRINT_COMPILED
 
 
 def test_an_empty_cache_compiles_in_two_processes_what_the_start_needs(tmp_path):
@@ -116,11 +138,22 @@ def test_an_empty_cache_compiles_in_two_processes_what_the_start_needs(tmp_path)
         assert start.stdout.split() == [expected], start.stdout
 
 
-def test_the_kernel_halves_share_the_compile_time():
-    """compile_in_two's parts: every recorded kernel in exactly one, their compile seconds
-    within the heaviest kernel's of each other (the greedy split's bound)."""
-    mine, theirs = kernel_halves()
-    cost = {name: seconds for name, seconds, _ in KERNELS}
+@pytest.mark.parametrize("every_kind", [False, True])
+def test_the_kernel_halves_share_the_compile_time(every_kind):
+    """compile_in_two's parts, for the node's start and for every kind: every recorded kernel
+    in exactly one, their compile seconds within the heaviest kernel's of each other (the
+    greedy split's bound)."""
+    mine, theirs = kernel_halves(every_kind)
+    cost = {name: seconds for name, seconds, _ in recorded_kernels(every_kind)}
     assert sorted(mine + theirs) == sorted(cost)
     heaviest = max(cost.values())
     assert abs(sum(cost[n] for n in mine) - sum(cost[n] for n in theirs)) <= heaviest
+
+
+def test_every_kind_adds_to_the_start_s_kernels():
+    """recorded_kernels(every_kind) holds each of the start's kernels with all its types, and
+    more kernels (the jerk LPs', the links')."""
+    start = {name: set(types) for name, _, types in recorded_kernels()}
+    every = {name: set(types) for name, _, types in recorded_kernels(every_kind=True)}
+    assert all(types <= every[name] for name, types in start.items())
+    assert set(every) > set(start)

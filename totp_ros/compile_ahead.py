@@ -5,7 +5,8 @@ PARAMS_FILE` runs it with every kind of row, so that numba's cache holds every k
 can need and no start or request of the node compiles: `make setup` runs it on the tree,
 colcon build's install step (setup.py) on the installed package. On an empty cache (a new numba,
 a wiped cache) `warm_up` first compiles the kernels its retimes need in two processes at once
-(`compile_in_two`, from the argument types recorded in kernel_signatures.py).
+(`compile_in_two`, from the argument types recorded in kernel_signatures.py); so does the
+every-kind warm-up, always, for the kernels of every kind.
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ from .core import kernels
 from .core.errors import RetimingError
 from .core.limits import CARTESIAN_KEYS, parse_cartesian_limits
 from .core.retimer import INTERPOLATIONS, Retimer
-from .kernel_signatures import KERNELS
+from .kernel_signatures import EVERY_KIND_KERNELS, KERNELS
 
 # rad/s^3: a jerk limit for the joints a robot's file gives none, in the warm-up with jerk
 # limits; any finite value does, it only has to make the jerk-limited LPs run
@@ -47,62 +48,83 @@ WARM_UP_CARTESIAN = 1.0
 HELPER_TIMEOUT = 150.0
 
 
-def kernel_halves() -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """KERNELS' names in two parts of about equal compile time (the heaviest first, each to the
-    lighter part): this process's and the helper's of compile_in_two."""
+def recorded_kernels(every_kind: bool = False) -> tuple[tuple[str, float, tuple[str, ...]], ...]:
+    """(name, compile seconds, argument types) of the kernels the node's warm-up retimes
+    compile (KERNELS), with `every_kind` merged with those the every-kind warm-up adds
+    (EVERY_KIND_KERNELS: other kernels, other types of the same ones), one row a kernel."""
+    rows = {name: (cost, signatures) for name, cost, signatures in KERNELS}
+    for name, cost, signatures in EVERY_KIND_KERNELS if every_kind else ():
+        before, known = rows.get(name, (0.0, ()))
+        rows[name] = (before + cost, known + signatures)
+    return tuple((name, cost, signatures) for name, (cost, signatures) in rows.items())
+
+
+def kernel_halves(every_kind: bool = False) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """recorded_kernels' names in two parts of about equal compile time (the heaviest first,
+    each to the lighter part): this process's and the helper's of compile_in_two."""
     parts: tuple[list[str], list[str]] = ([], [])
     seconds = [0.0, 0.0]
-    for name, cost, _ in sorted(KERNELS, key=lambda kernel: -kernel[1]):
+    for name, cost, _ in sorted(recorded_kernels(every_kind), key=lambda kernel: -kernel[1]):
         lighter = int(seconds[1] < seconds[0])
         parts[lighter].append(name)
         seconds[lighter] += cost
     return tuple(parts[0]), tuple(parts[1])
 
 
-def compile_kernels(names: tuple[str, ...]) -> int:
+def compile_kernels(names: tuple[str, ...], every_kind: bool = False) -> int:
     """Compile, or load from numba's cache, the named kernels at their argument types in
-    KERNELS; the number of them that compiled (were not in the cache). A name that is no
-    longer a compiled kernel, or types it no longer takes, are passed over: this only saves
-    time, and the retimes compile what it leaves (test_compile_ahead keeps KERNELS current)."""
-    recorded = {name: signatures for name, _, signatures in KERNELS}
-    compiled = 0
-    for name in names:
-        kernel = getattr(kernels, name, None)
-        if not isinstance(kernel, Dispatcher):
-            continue
-        misses = sum(kernel.stats.cache_misses.values())
-        for signature in recorded.get(name, ()):
-            try:
-                # as argument types: numba's cache keys an entry by the signature it was
-                # given, and a call looks its own types up, not their text
-                kernel.compile(tuple(sigutils.normalize_signature(signature)[0]))
-            except Exception:  # a type this numba or kernel no longer reads: left to the call
-                continue
-        compiled += int(sum(kernel.stats.cache_misses.values()) > misses)
-    return compiled
+    recorded_kernels(every_kind); the number of them that compiled (were not in the cache)."""
+    recorded = {name: signatures for name, _, signatures in recorded_kernels(every_kind)}
+    return sum(compile_kernel(name, recorded.get(name, ())) for name in names)
 
 
-def compile_in_two() -> bool:
-    """Whether numba's cache was empty; if it was, the kernels of KERNELS are compiled half in
-    this process and half in a helper process at once, which on 2 cores takes about half the
-    time of the warm-up's retimes compiling them one by one. The cache is tried on this part's
-    lightest kernel: if it loads, nothing more is done here."""
-    mine, theirs = kernel_halves()
-    if not mine or not compile_kernels(mine[-1:]):
+def compile_kernel(name: str, signatures: tuple[str, ...]) -> bool:
+    """Compile, or load from numba's cache, kernels.`name` at the argument types `signatures`
+    (numba's signature strings); whether it compiled. A name that is no longer a compiled
+    kernel, or types it no longer takes, are passed over: this only saves time, and the
+    retimes compile what it leaves (test_compile_ahead keeps the records current)."""
+    kernel = getattr(kernels, name, None)
+    if not isinstance(kernel, Dispatcher):
         return False
+    misses = sum(kernel.stats.cache_misses.values())
+    for signature in signatures:
+        try:
+            # as argument types: numba's cache keys an entry by the signature it was given,
+            # and a call looks its own types up, not their text
+            kernel.compile(tuple(sigutils.normalize_signature(signature)[0]))
+        except Exception:  # a type this numba or kernel no longer reads: left to the call
+            continue
+    return sum(kernel.stats.cache_misses.values()) > misses
+
+
+def compile_in_two(every_kind: bool = False) -> bool:
+    """Whether numba's cache lacked a kernel (the every-kind warm-up: one of this process's
+    half); if it did, the recorded kernels are compiled half in this process and half in a helper process at once, which on 2 cores takes about half
+    the time of the warm-up's retimes compiling them one by one.
+
+    The node's start (`every_kind` False) tries the cache on this part's lightest kernel: if it
+    loads, nothing more is done here. The every-kind warm-up (make setup, colcon build's
+    install) always starts the helper: its kernels may be missing where the start's are not
+    (a node started before), and on a full cache the helper only loads them."""
+    mine, theirs = kernel_halves(every_kind)
+    if not mine:
+        return False
+    if not every_kind and not compile_kernels(mine[-1:]):
+        return False
+    arguments = ["--kernels", ",".join(theirs)] + (["--every-kind"] if every_kind else [])
     try:
-        helper = subprocess.Popen([sys.executable, "-m", "totp_ros.compile_ahead", "--kernels",
-                                   ",".join(theirs)], env=_child_env(), stdout=subprocess.DEVNULL)
+        helper = subprocess.Popen([sys.executable, "-m", "totp_ros.compile_ahead", *arguments],
+                                  env=_child_env(), stdout=subprocess.DEVNULL)
     except OSError:  # no process to be had: the retimes compile its part
         helper = None
-    compile_kernels(mine[:-1])
+    compiled = compile_kernels(mine if every_kind else mine[:-1], every_kind)
     if helper is not None:
         try:
             helper.wait(timeout=HELPER_TIMEOUT)
         except subprocess.TimeoutExpired:
             helper.kill()
             helper.wait()
-    return True
+    return not every_kind or bool(compiled)
 
 
 def _child_env(**variables: str) -> dict[str, str]:
@@ -113,8 +135,8 @@ def _child_env(**variables: str) -> dict[str, str]:
 
 
 def warm_up(retimer: Retimer, every_kernel: bool = False) -> bool:
-    """compile_in_two, then warm_up_retimes: whether numba's cache was empty."""
-    cold = compile_in_two()
+    """compile_in_two, then warm_up_retimes: whether numba's cache lacked a kernel."""
+    cold = compile_in_two(every_kernel)
     warm_up_retimes(retimer, every_kernel)
     return cold
 
@@ -154,8 +176,9 @@ def warm_up_retimes(retimer: Retimer, every_kernel: bool = False) -> None:
             pass  # a robot that cannot hold this pose; the real requests will say so
 
 
-# Run on an empty numba cache: the node's warm-up retimes with numba's compile events
-# recorded; prints {kernel: [seconds, [argument types]]} of the kernels they compiled
+# Run on an empty numba cache: the node's warm-up retimes (with argv[2] "every", the every-kind
+# warm-up's) with numba's compile events recorded; prints {kernel: [seconds, [argument types]]}
+# of the kernels they compiled
 RECORDER = textwrap.dedent("""
     import json, sys
     from numba.core import event
@@ -166,7 +189,7 @@ RECORDER = textwrap.dedent("""
 
     retimer = load_retimer(sys.argv[1])
     with event.install_recorder("numba:compile") as recorded:
-        warm_up_retimes(retimer)
+        warm_up_retimes(retimer, every_kernel=sys.argv[2] == "every")
     # compiles nest (a kernel's callees and numba's own functions compile inside it): the
     # outermost are the kernels called from Python, their time the callees' too
     seconds, open_compiles = {}, []
@@ -202,15 +225,36 @@ def signature_text(signature: tuple) -> str:
 
 def record_signatures(params: str) -> str:
     """kernel_signatures.py's text: the kernels the node's warm-up retimes on the robot of
-    `params` compile, with their argument types and compile seconds, measured in a process of
-    its own on an empty numba cache."""
+    `params` compile (KERNELS), and those the every-kind warm-up adds (EVERY_KIND_KERNELS:
+    their seconds are the every-kind warm-up's less the node's), with their argument types and
+    compile seconds, each measured in a process of its own on an empty numba cache."""
+    start, every = (_recorded_compiles(params, kinds) for kinds in ("start", "every"))
+    added = []
+    for name, (cost, types) in every.items():
+        before_cost, before_types = start.get(name, (0.0, []))
+        new_types = [text for text in types if text not in before_types]
+        if new_types:
+            added.append((name, max(cost - before_cost, 0.0), new_types))
+    return KERNEL_SIGNATURES_HEADER + _table("KERNELS", [
+        (name, cost, types) for name, (cost, types) in start.items()]) + "\n" + _table(
+        "EVERY_KIND_KERNELS", added)
+
+
+def _recorded_compiles(params: str, kinds: str) -> dict[str, tuple[float, list[str]]]:
+    """RECORDER's {kernel: (seconds, argument types)} of the warm-up of `kinds` ("start",
+    "every") on an empty numba cache of its own."""
     with tempfile.TemporaryDirectory() as cache:
-        found = json.loads(subprocess.run([sys.executable, "-c", RECORDER, params],
-                                          env=_child_env(NUMBA_CACHE_DIR=cache),
-                                          capture_output=True, text=True, check=True).stdout)
-    rows = [f"    ({name!r}, {cost:.2f}, (\n" + "".join(_wrapped(t) for t in types) + "    )),"
-            for name, (cost, types) in sorted(found.items(), key=lambda kernel: -kernel[1][0])]
-    return KERNEL_SIGNATURES_HEADER + "KERNELS = (\n" + "\n".join(rows) + "\n)\n"
+        return json.loads(subprocess.run([sys.executable, "-c", RECORDER, params, kinds],
+                                         env=_child_env(NUMBA_CACHE_DIR=cache),
+                                         capture_output=True, text=True, check=True).stdout)
+
+
+def _table(name: str, rows: list[tuple[str, float, list[str]]]) -> str:
+    """kernel_signatures.py's lines of the table `name` of (kernel, seconds, types) rows, the
+    heaviest kernel first."""
+    lines = [f"    ({kernel!r}, {cost:.2f}, (\n" + "".join(_wrapped(t) for t in types) + "    )),"
+             for kernel, cost, types in sorted(rows, key=lambda row: -row[1])]
+    return f"{name} = (\n" + "\n".join(lines) + ("\n" if lines else "") + ")\n"
 
 
 def _wrapped(text: str, width: int = 88) -> str:
@@ -228,11 +272,11 @@ def _wrapped(text: str, width: int = 88) -> str:
 
 
 KERNEL_SIGNATURES_HEADER = (
-    '"""The kernels the node\'s warm-up retimes compile, each with the seconds it took to '
-    'compile\non an empty numba cache and its argument types: what compile_ahead.compile_in_two '
-    'shares\nbetween two processes. Written by `python -m totp_ros.compile_ahead '
-    '--record-signatures`;\ntest_compile_ahead fails when the warm-up needs another kernel or '
-    'type.\n"""\n\n')
+    '"""The kernels the node\'s warm-up retimes compile (KERNELS) and those the every-kind '
+    'warm-up\nadds (EVERY_KIND_KERNELS), each with the seconds it took to compile on an empty '
+    'numba cache\nand its argument types: what compile_ahead.compile_in_two shares between two '
+    'processes.\nWritten by `python -m totp_ros.compile_ahead --record-signatures`; '
+    'test_compile_ahead fails\nwhen a warm-up needs another kernel or type.\n"""\n\n')
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -245,12 +289,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="a params file with the robot (config/panda.yaml)")
     parser.add_argument("--kernels", help="only compile these kernels (comma-separated) at "
                         "their types in kernel_signatures.py: compile_in_two's helper")
+    parser.add_argument("--every-kind", action="store_true",
+                        help="with --kernels: at the types of every kind of request too")
     parser.add_argument("--record-signatures", action="store_true",
-                        help="write kernel_signatures.py anew from the node's warm-up on the "
-                        "params file's robot, measured on an empty numba cache")
+                        help="write kernel_signatures.py anew from the node's warm-up and the "
+                        "every-kind warm-up on the params file's robot, measured on empty "
+                        "numba caches")
     args = parser.parse_args(argv)
     if args.kernels is not None:
-        compile_kernels(tuple(args.kernels.split(",")))
+        compile_kernels(tuple(args.kernels.split(",")), args.every_kind)
         return 0
     if args.params is None:
         parser.error("a params file is needed")
