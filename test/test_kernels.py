@@ -15,7 +15,8 @@ from totp_ros.core.blend import SMOOTHSTEP_HALVINGS, build_blended_path
 from totp_ros.core.constraints import Rows
 from totp_ros.core.grid import MIN_SPACING
 from totp_ros.core.kernels import (PIECE_SAMPLES_IN_S, PIECE_SAMPLES_IN_TIME, acceleration_jumps,
-                                   largest_changes, motion_cones, near_zero_inertia,
+                                   largest_changes, link_stray_spans, motion_cones,
+                                   near_zero_inertia,
                                    time_derivatives,
                                    backward_pass, bent_segment_gammas, douglas_peucker,
                                    forward_pass,
@@ -250,6 +251,22 @@ def test_sampled_range_is_numpys():
         low, high = sampled_range(samples)
         np.testing.assert_allclose(low, samples.min(axis=1) - second, rtol=0, atol=1e-15)
         np.testing.assert_allclose(high, samples.max(axis=1) + second, rtol=0, atol=1e-15)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), places=st.integers(1, 9), nan=st.booleans())
+def test_link_stray_spans_are_numpys(seed, places, nan):
+    """sampling._link_strays' spans: the largest distances and sizes over each interval's places,
+    exactly numpy's, a NaN carried as numpy's max carries it."""
+    rng = np.random.default_rng(seed)
+    arrays = [rng.normal(size=(20, places, 4)) * 10.0 ** rng.integers(-9, 3) for _ in range(6)]
+    if nan:
+        arrays[rng.integers(0, 6)][rng.integers(0, 20), rng.integers(0, places),
+                                   rng.integers(0, 4)] = np.nan
+    quintic, ours = arrays[:3], arrays[3:]
+    want = [np.abs(a - b).max(axis=1) for a, b in zip(quintic, ours)] + [
+        np.abs(x).max(axis=1) for x in (quintic[1], ours[1], quintic[2])]
+    np.testing.assert_array_equal(link_stray_spans(*arrays), np.stack(want))
 
 
 # ----------------------------------------------------------------------------------------------

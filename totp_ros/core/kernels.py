@@ -594,6 +594,33 @@ def quintic_acceleration_strays(h, q, qd, qdd, ours, w2):
 
 
 @njit(cache=True)
+def link_stray_spans(quintic_q, quintic_qd, quintic_qdd, q, qd, qdd):
+    """The largest over the m places of each of I intervals, arrays (I, m, n) each: (6, I, n),
+    in numpy abs(quintic_q - q), abs(quintic_qd - qd), abs(quintic_qdd - qdd), abs(quintic_qd),
+    abs(qd) and abs(quintic_qdd), each .max(axis=1) (NaN where a place is), stacked: the
+    quintic's distances from our motion and the speeds sampling._link_strays bounds a link's
+    motion by."""
+    intervals, places, n = q.shape
+    out = np.empty((6, intervals, n))
+    for k in range(intervals):
+        for j in range(n):
+            d0 = abs(quintic_q[k, 0, j] - q[k, 0, j])
+            d1 = abs(quintic_qd[k, 0, j] - qd[k, 0, j])
+            d2 = abs(quintic_qdd[k, 0, j] - qdd[k, 0, j])
+            s0, s1, s2 = abs(quintic_qd[k, 0, j]), abs(qd[k, 0, j]), abs(quintic_qdd[k, 0, j])
+            for f in range(1, places):
+                d0 = _nan_max(d0, abs(quintic_q[k, f, j] - q[k, f, j]))
+                d1 = _nan_max(d1, abs(quintic_qd[k, f, j] - qd[k, f, j]))
+                d2 = _nan_max(d2, abs(quintic_qdd[k, f, j] - qdd[k, f, j]))
+                s0 = _nan_max(s0, abs(quintic_qd[k, f, j]))
+                s1 = _nan_max(s1, abs(qd[k, f, j]))
+                s2 = _nan_max(s2, abs(quintic_qdd[k, f, j]))
+            out[0, k, j], out[1, k, j], out[2, k, j] = d0, d1, d2
+            out[3, k, j], out[4, k, j], out[5, k, j] = s0, s1, s2
+    return out
+
+
+@njit(cache=True)
 def quintic_peak_accelerations(h, q, qd, qdd, acceleration_basis, tight):
     """For each of K-1 intervals of h (K-1,) s between samples q, qd, qdd (K, n): the largest
     ratio of the |acceleration| of the quintic through both ends' q, qd, qdd to `tight` (n,)

@@ -13,7 +13,7 @@ from .grid import same_intervals
 from .limits import CartesianLimits, JointLimits
 from .path import Path
 from .jerk import JerkProfile
-from .kernels import (acceleration_jumps, largest_changes, placed_ramps,
+from .kernels import (acceleration_jumps, largest_changes, link_stray_spans, placed_ramps,
                       quintic_acceleration_strays, quintic_deviations,
                       quintic_peak_accelerations, ramped_states, time_derivatives)
 from .phase_plane import Profile
@@ -523,8 +523,8 @@ def _link_strays(quintic: tuple[np.ndarray, ...], ours: tuple[np.ndarray, ...],
     frames = cartesian.reach
     if frames is None:
         return np.ones(len(quintic[0]), dtype=bool)
-    apart = tuple(np.abs(a - b).max(axis=1) for a, b in zip(quintic, ours))
-    sizes = tuple(np.abs(x).max(axis=1) for x in (quintic[1], ours[1], quintic[2]))
+    spans = link_stray_spans(*(np.ascontiguousarray(x) for x in (*quintic, *ours)))
+    apart, sizes = tuple(spans[:3]), tuple(spans[3:])
     strays = np.zeros(len(quintic[0]), dtype=bool)
     for f, (reach, moves) in enumerate(zip(*frames)):
         for bound, limit in zip(link_deviation_bounds(apart, sizes, reach, moves),
