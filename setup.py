@@ -14,9 +14,9 @@ HERE = Path(__file__).resolve().parent
 
 def compile_ahead(package_parent: str) -> None:
     """numba's kernels compiled into the cache of the package under `package_parent`
-    (totp_ros/compile_ahead.py, in two processes, about 25 s), so that the installed node's first start
-    compiles nothing. If it fails the install goes on, with a warning: the node then compiles
-    on its first start."""
+    (totp_ros/compile_ahead.py, in two processes, about 25 s), so that the installed node's
+    first start compiles nothing. If it fails the install goes on, with a warning: the node
+    then compiles on its first start."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [package_parent] + [p for p in [os.environ.get('PYTHONPATH')] if p]))
     run = subprocess.run(

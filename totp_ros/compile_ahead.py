@@ -98,14 +98,14 @@ def compile_kernel(name: str, signatures: tuple[str, ...]) -> bool:
 
 
 def compile_in_two(every_kind: bool = False) -> bool:
-    """Whether numba's cache lacked a kernel (the every-kind warm-up: one of this process's
-    half); if it did, the recorded kernels are compiled half in this process and half in a helper process at once, which on 2 cores takes about half
-    the time of the warm-up's retimes compiling them one by one.
+    """Whether the recorded kernels were compiled half in this process and half in a helper
+    process at once, which on 2 cores takes about half the time of the warm-up's retimes
+    compiling them one by one.
 
-    The node's start (`every_kind` False) tries the cache on this part's lightest kernel: if it
-    loads, nothing more is done here. The every-kind warm-up (make setup, colcon build's
-    install) always starts the helper: its kernels may be missing where the start's are not
-    (a node started before), and on a full cache the helper only loads them."""
+    The node's start (`every_kind` False) does so when numba's cache lacks this part's lightest
+    kernel; else nothing more is done here. The every-kind warm-up (make setup, colcon build's
+    install) always does: its kernels may be missing where the start's are not (a node started
+    before), and on a full cache the helper only loads them."""
     mine, theirs = kernel_halves(every_kind)
     if not mine:
         return False
@@ -117,14 +117,14 @@ def compile_in_two(every_kind: bool = False) -> bool:
                                   env=_child_env(), stdout=subprocess.DEVNULL)
     except OSError:  # no process to be had: the retimes compile its part
         helper = None
-    compiled = compile_kernels(mine if every_kind else mine[:-1], every_kind)
+    compile_kernels(mine if every_kind else mine[:-1], every_kind)
     if helper is not None:
         try:
             helper.wait(timeout=HELPER_TIMEOUT)
         except subprocess.TimeoutExpired:
             helper.kill()
             helper.wait()
-    return not every_kind or bool(compiled)
+    return True
 
 
 def _child_env(**variables: str) -> dict[str, str]:
@@ -135,7 +135,8 @@ def _child_env(**variables: str) -> dict[str, str]:
 
 
 def warm_up(retimer: Retimer, every_kernel: bool = False) -> bool:
-    """compile_in_two, then warm_up_retimes: whether numba's cache lacked a kernel."""
+    """compile_in_two, then warm_up_retimes: whether compile_in_two compiled (for the node's
+    start: whether numba's cache was empty)."""
     cold = compile_in_two(every_kernel)
     warm_up_retimes(retimer, every_kernel)
     return cold
